@@ -685,3 +685,22 @@ def test_shortest_with_radii_is_the_brute_force_minimum_over_words():
         assert dubins.path(start, end, got.word, got.radii).lengths == got.lengths
     with pytest.raises(ValueError, match="radii_by_position must be 3 numbers"):
         dubins.shortest_with_radii(Pose(0, 0, 0), Pose(1, 0, 0), (1.0, 1.0))
+
+
+def test_batch_turning_is_the_arcs_length_over_the_radius():
+    # Reference: the scalar shortest path's own pieces (arcs only, straight excluded).
+    rng = np.random.default_rng(11)
+    n = 400
+    starts = np.column_stack([rng.uniform(-20, 20, (n, 2)), rng.uniform(-4, 4, n)])
+    ends = np.column_stack([rng.uniform(-20, 20, (n, 2)), rng.uniform(-4, 4, n)])
+    ends[:40, :2] = starts[:40, :2] + rng.normal(0.0, 1e-3, (40, 2))  # near-coincident ends
+    r = 3.0
+    summary = dubins.lengths_and_turning(starts, ends, r)
+    assert np.array_equal(summary.length, dubins.lengths(starts, ends, r))
+    for i in range(n):
+        p = dubins.shortest(Pose(*starts[i]), Pose(*ends[i]), r)
+        arcs = sum(L for L, rr in zip(p.lengths, p.arc_radii, strict=True) if rr != math.inf)
+        assert summary.turning[i] == pytest.approx(arcs / r, abs=1e-12)
+        assert summary.length[i] == pytest.approx(p.length, abs=1e-12)
+    with pytest.raises(ValueError, match="radius"):
+        dubins.lengths_and_turning(starts, ends, 0.0)

@@ -689,26 +689,83 @@ def lengths(starts: ArrayLike, ends: ArrayLike, radius: float | ArrayLike) -> np
     return out
 
 
+@dataclass(frozen=True)
+class ShortestSummary:
+    """Lengths and total turning of the shortest Dubins paths of many pose pairs."""
+
+    length: np.ndarray  #: ``(N,)`` as :func:`lengths`
+    turning: np.ndarray  #: ``(N,)`` radians turned on the arcs (the arcs' lengths / radius)
+
+
+def lengths_and_turning(starts: ArrayLike, ends: ArrayLike, radius: float) -> ShortestSummary:
+    """:func:`lengths`, and how much each shortest path turns, vectorised.
+
+    Parameters
+    ----------
+    starts, ends : array_like, shape (N, 3)
+        Pose pairs as rows ``x, y, heading``.
+    radius : float
+        Turn radius of every arc, finite and ``> 0``.
+
+    Returns
+    -------
+    ShortestSummary
+        ``length[i]`` and ``turning[i]`` of ``shortest(starts[i], ends[i], radius)``
+        (turning: the sum of its arcs' lengths divided by ``radius``).
+    """
+    p0 = _as_pose_array("starts", starts)
+    p1 = _as_pose_array("ends", ends)
+    if p0.shape != p1.shape:
+        raise ValueError(f"starts and ends must have the same shape, got {p0.shape} and {p1.shape}")
+    r = _check_radius("radius", radius)
+    length, turning = _unit_words(p0, p1, np.full(p0.shape[0], r))
+    length.flags.writeable = False
+    turning.flags.writeable = False
+    return ShortestSummary(length, turning)
+
+
 #: Pose pairs per chunk in :func:`lengths`.
 _CHUNK = 8192
 
 
-def _unit_lengths(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Shortest lengths for pose rows ``p0``, ``p1`` ``(n, 3)`` and radii ``r`` ``(n,)``."""
-    # Work in units of the radius: every word's geometry then has unit circles.
+def _unit_frame(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> tuple:
+    """The end pose offset in units of the radius (every word's geometry then has unit
+    circles), the headings with their sines and cosines, and the tolerances."""
     x = (p1[:, 0] - p0[:, 0]) / r
     y = (p1[:, 1] - p0[:, 1]) / r
     h0 = p0[:, 2]
     h1 = p1[:, 2]
     sn0, cs0, sn1, cs1 = np.sin(h0), np.cos(h0), np.sin(h1), np.cos(h1)
     eps = COINCIDENCE_TOLERANCE * (2.0 + np.abs(x) + np.abs(y))
-    lim = 1.0 + FEASIBILITY_TOLERANCE
-    best = _same_side(1, x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim)
-    np.minimum(best, _same_side(-1, x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim), out=best)
-    np.minimum(best, _inner(1, x, y, h0, h1, sn0, cs0, sn1, cs1), out=best)
-    np.minimum(best, _inner(-1, x, y, h0, h1, sn0, cs0, sn1, cs1), out=best)
+    return x, y, h0, h1, sn0, cs0, sn1, cs1, eps, 1.0 + FEASIBILITY_TOLERANCE
+
+
+def _unit_lengths(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Shortest lengths for pose rows ``p0``, ``p1`` ``(n, 3)`` and radii ``r`` ``(n,)``."""
+    x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim = _unit_frame(p0, p1, r)
+    best = _same_side(1, x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim, False)[0]
+    np.minimum(best, _same_side(-1, x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim, False)[0], out=best)
+    np.minimum(best, _inner(1, x, y, h0, h1, sn0, cs0, sn1, cs1)[0], out=best)
+    np.minimum(best, _inner(-1, x, y, h0, h1, sn0, cs0, sn1, cs1)[0], out=best)
     best *= r
     return best
+
+
+def _unit_words(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shortest lengths and their total turning (radians), pose rows ``(n, 3)``, radii
+    ``(n,)``."""
+    x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim = _unit_frame(p0, p1, r)
+    best, straight = _same_side(1, x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim)
+    for total, line in (
+        _same_side(-1, x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim),
+        _inner(1, x, y, h0, h1, sn0, cs0, sn1, cs1),
+        _inner(-1, x, y, h0, h1, sn0, cs0, sn1, cs1),
+    ):
+        shorter = total < best
+        best = np.where(shorter, total, best)
+        straight = np.where(shorter, line, straight)
+    # In units of the radius, an arc's length is its turning angle.
+    return best * r, best - straight
 
 
 def _same_side(
@@ -723,9 +780,10 @@ def _same_side(
     cs1: np.ndarray,
     eps: np.ndarray,
     lim: float,
-) -> np.ndarray:
+    with_straight: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Shorter of the CSC word ``d S d`` and the CCC word ``d (-d) d`` (unit radii): both
-    join the same two end circles."""
+    join the same two end circles.  Returns the length and its straight part."""
     big_dx = x - d * (sn1 - sn0)
     big_dy = y + d * (cs1 - cs0)
     dist = np.sqrt(big_dx * big_dx + big_dy * big_dy)
@@ -744,7 +802,11 @@ def _same_side(
         _sweep_v(u - g + _HALF_PI) + np.maximum(0.0, math.pi - 2.0 * g) + _sweep_v(v - g + _HALF_PI)
     )
     ccc = np.where(c <= lim, np.minimum(long, short), _INF)
-    return np.where(coincident, turn, np.minimum(csc, ccc))
+    total = np.where(coincident, turn, np.minimum(csc, ccc))
+    if not with_straight:
+        return total, None
+    straight = np.where(~coincident & (csc <= ccc), dist, 0.0)
+    return total, straight
 
 
 def _inner(
@@ -757,8 +819,9 @@ def _inner(
     cs0: np.ndarray,
     sn1: np.ndarray,
     cs1: np.ndarray,
-) -> np.ndarray:
-    """The CSC word ``d1 S -d1`` (unit radii), ``inf`` where its circles overlap."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The CSC word ``d1 S -d1`` (unit radii), ``inf`` where its circles overlap; the
+    length and its straight part."""
     big_dx = x + d1 * (sn1 + sn0)
     big_dy = y - d1 * (cs1 + cs0)
     dist2 = big_dx * big_dx + big_dy * big_dy
@@ -769,4 +832,4 @@ def _inner(
     length = np.sqrt(np.where(l2 <= tol, 0.0, l2))
     psi = np.arctan2(length * big_dy - k * big_dx, length * big_dx + k * big_dy)
     total = _sweep_v(d1 * (psi - h0)) + length + _sweep_v(d1 * (psi - h1))
-    return np.where(feasible, total, _INF)
+    return np.where(feasible, total, _INF), length

@@ -925,13 +925,24 @@ class _Detours:
         limit = 0.5 * (need + self.current[i])
         # The whole range is scanned: the shortest legs' length jumps where a word stops
         # existing, so the first sample above ``need`` need not bracket the nearest root.
-        rows = [(0.0, *both(0.0))]
+        offsets = [0.0]
         d = DETOUR_FIRST_OFFSET * max(self.current[i], 1.0 / self.kappa_max)
         while d <= limit:
-            rows.append((d, *both(d)))
+            offsets.append(d)
             d *= SCAN_RATIO
-        t = np.array(rows)
-        return _DetourScan(i, side, both, waypoint, t[:, 0], t[:, 1], t[:, 2])
+        ds = np.array(offsets)
+        if self.family == "dubins":
+            # The whole scan in two vectorised calls instead of two scalar ones per offset.
+            w = np.column_stack([mid.x + ds * nx, mid.y + ds * ny, np.full(len(ds), mid.heading)])
+            r = 1.0 / self.kappa_max
+            first = dubins.lengths_and_turning(np.tile(a.to_array(), (len(ds), 1)), w, r)
+            second = dubins.lengths_and_turning(w, np.tile(b.to_array(), (len(ds), 1)), r)
+            y = first.length + second.length
+            turn = first.turning + second.turning
+        else:
+            rows = np.array([both(float(v)) for v in ds])
+            y, turn = rows[:, 0], rows[:, 1]
+        return _DetourScan(i, side, both, waypoint, ds, y, turn)
 
     def candidate(self, parts: list[tuple[_DetourScan, float]]) -> _Candidate:
         """The candidate of detours ``(scan, offset)`` on distinct legs."""
