@@ -52,7 +52,7 @@ and inter-UAV conflicts are still resolved.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -94,18 +94,25 @@ SEPARATION_GROWTH = 1.0
 #: chord, growing by DETOUR_GROWTH per step (at most DETOUR_SCAN_STEPS steps, then at most
 #: DETOUR_BISECTIONS bisections), until the re-planned path is flyable, clear and within
 #: DETOUR_SHORTFALL of the target below it; the stretch then finishes exactly.  1% of the
-#: target is well within what a curved leg's shape parameters can add.
+#: target is well within what a curved leg's shape parameters can add.  Where the stretch
+#: cannot (a PH leg at its curvature bound), the bisection goes on: 48 halvings of the
+#: bracket reach the length tolerance (1e-9 relative) wherever the length is continuous in
+#: the offset.
 DETOUR_RULE = (
     "when the stretch cannot reach the target length, a waypoint offset sideways from the "
-    "midpoint of the longest leg (then the next, left then right) is moved outward until the "
-    "re-planned path is flyable, clear and within 1% below the target; the stretch then "
-    "makes it exact"
+    "midpoint of the longest leg (then 0.3 and 0.7 of it, then the next leg; left then "
+    "right) is moved outward, past offsets whose re-planned legs are not flyable or clear, "
+    "until the re-planned path is flyable, clear and within 1% below the target; the "
+    "stretch then makes it exact, or the bisection on the offset does"
 )
 DETOUR_FIRST_FRACTION = 0.02
 DETOUR_GROWTH = 1.6
 DETOUR_SCAN_STEPS = 12
-DETOUR_BISECTIONS = 16
+DETOUR_BISECTIONS = 48
 DETOUR_SHORTFALL = 0.01
+#: Where along a leg (fractions of its length) a detour waypoint is offset from, in order:
+#: the midpoint first; off-centre anchors for legs whose halves are not flyable through it.
+DETOUR_ANCHORS = (0.5, 0.3, 0.7)
 
 #: How a waypoint added by an adjustment (steps (v) and (vii)) enters a UAV's path.
 ADJUSTMENT_RULE = (
@@ -256,10 +263,11 @@ def _flyable(uav_id: str, poses: tuple[Pose, ...], cfg: _Config) -> _Flyable:
         # No curvature-continuous chain within the bound: each leg's shortest flyable PH
         # quintic, tangent-continuous only (the note says so).
         built = [
-            cfg.builders[uav_id].build(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)
+            cfg.builders[uav_id].pieces(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)
         ]
-        legs = tuple(leg.path for leg in built)
-        track = _Track(poses, legs, _chain(legs))
+        legs = tuple(p for leg in built for p in leg.paths)
+        joints = (poses[0], *(q for leg in built for q in leg.poses[1:]))
+        track = _Track(joints, legs, _chain(legs))
         note = (
             f"{uav_id}: no curvature-continuous PH chain within kappa_max "
             f"(max |kappa|/kappa_max = {fly.max_curvature_ratio:.6g}); legs only "
@@ -480,6 +488,7 @@ class _Detour:
     sign: float
     target: float
     rnd: int
+    fraction: float = 0.5  # where along the leg the offset starts, as a fraction of it
 
     def through(self, d: float, cfg: _Config) -> _Track | None:
         """The re-planned track through the waypoint at offset ``d`` (None: not flyable or
@@ -493,7 +502,8 @@ class _Detour:
             return None
         pose = Pose(float(xy[0]), float(xy[1]), float(self.point[2]))
         why = (
-            f"{d:.6g} to the {_side_word(self.sign)} of leg {self.leg}'s midpoint, so that "
+            f"{d:.6g} to the {_side_word(self.sign)} of leg {self.leg} at {self.fraction:g} of "
+            f"its length, so that "
             f"{self.uav_id} can be stretched to {self.target:.9g}"
         )
         split = _split_leg(
@@ -501,39 +511,46 @@ class _Detour:
         )
         if isinstance(split, str):
             return None
-        new = split.legs[self.leg : self.leg + 2]
+        new = split.legs[self.leg : self.leg + 1 + len(split.legs) - len(self.track.legs)]
         if conflicts.obstacle_hits(_chain(new), cfg.obstacles, r):
             return None
         return split
 
-    def search(self, chord: float, cfg: _Config) -> _Track | None:
-        """The scan and bisection of :data:`DETOUR_RULE`."""
+    def search(self, chord: float, cfg: _Config) -> Iterator[_Track]:
+        """The scan and bisection of :data:`DETOUR_RULE`: tracks within
+        :data:`DETOUR_SHORTFALL` below the target (or exact), nearest the target last.
+
+        An offset whose re-planned legs are not flyable or not clear is passed over (the
+        scan goes on outward), so one bad offset does not end the search; the bisection
+        runs on the last bracket of valid offsets, to the length tolerance if need be."""
         floor = self.target * (1.0 - DETOUR_SHORTFALL)
         lo, hi = 0.0, math.nan
         d = DETOUR_FIRST_FRACTION * chord
         for _ in range(DETOUR_SCAN_STEPS):
             t = self.through(d, cfg)
-            if t is None:
-                return None
-            length = float(t.path.length)
-            if floor <= length <= self.target:
-                return t
-            if length > self.target:
-                hi = d
-                break
-            lo, d = d, d * DETOUR_GROWTH
+            if t is not None:
+                length = float(t.path.length)
+                if floor <= length <= self.target:
+                    yield t
+                if length > self.target:
+                    hi = d
+                    break
+                lo = d
+            d *= DETOUR_GROWTH
         if not math.isfinite(hi):
-            return None
+            return
         for _ in range(DETOUR_BISECTIONS):
             mid = 0.5 * (lo + hi)
             t = self.through(mid, cfg)
             if t is None:
-                return None
+                return
             length = float(t.path.length)
+            if abs(length - self.target) <= LENGTH_TOLERANCE * self.target:
+                yield t
+                return
             if floor <= length <= self.target:
-                return t
+                yield t
             lo, hi = (mid, hi) if length < self.target else (lo, mid)
-        return None
 
 
 def _detour_to_length(
@@ -548,29 +565,30 @@ def _detour_to_length(
     for i in sorted(range(len(legs)), key=lambda j: -float(legs[j].length)):
         a, b = track.poses[i], track.poses[i + 1]
         chord = math.hypot(b.x - a.x, b.y - a.y)
-        pm = np.asarray(track.path.poses([0.5 * (offsets[i] + offsets[i + 1])])[0], dtype=float)
-        for sign in (1.0, -1.0):
-            found = _Detour(uav_id, track, i, pm, sign, target, rnd).search(chord, cfg)
-            if found is None:
-                continue
-            if abs(float(found.path.length) - target) <= LENGTH_TOLERANCE * target:
-                return found, f"{uav_id}: detour waypoint (exact)", ""
-            st = stretch.stretch_to_length(
-                uav_id,
-                found.poses,
-                found.legs,
-                cfg.family,
-                target,
-                cfg.kappa[uav_id],
-                sharpness_max=cfg.sharpness.get(uav_id),
-                obstacles=cfg.obstacles,
-                safety_radius=r,
-                round_number=rnd,
-            )
-            if st.exact and not conflicts.obstacle_hits(st.path, cfg.obstacles, r):
-                added = found.added + _added_from(st.added, rnd)
-                out = _Track(tuple(st.poses), tuple(st.legs), st.path, added)
-                return out, f"{uav_id}: detour waypoint, then {st.how} ({st.reason})", ""
+        for fraction in DETOUR_ANCHORS:
+            s = offsets[i] + fraction * (offsets[i + 1] - offsets[i])
+            pm = np.asarray(track.path.poses([s])[0], dtype=float)
+            for sign in (1.0, -1.0):
+                detour = _Detour(uav_id, track, i, pm, sign, target, rnd, fraction)
+                for found in detour.search(chord, cfg):
+                    if abs(float(found.path.length) - target) <= LENGTH_TOLERANCE * target:
+                        return found, f"{uav_id}: detour waypoint (exact)", ""
+                    st = stretch.stretch_to_length(
+                        uav_id,
+                        found.poses,
+                        found.legs,
+                        cfg.family,
+                        target,
+                        cfg.kappa[uav_id],
+                        sharpness_max=cfg.sharpness.get(uav_id),
+                        obstacles=cfg.obstacles,
+                        safety_radius=r,
+                        round_number=rnd,
+                    )
+                    if st.exact and not conflicts.obstacle_hits(st.path, cfg.obstacles, r):
+                        added = found.added + _added_from(st.added, rnd)
+                        out = _Track(tuple(st.poses), tuple(st.legs), st.path, added)
+                        return out, f"{uav_id}: detour waypoint, then {st.how} ({st.reason})", ""
     return None
 
 
@@ -621,18 +639,20 @@ def _safe_leg(safe: _Track, final: _Track, s: float) -> int:
 
 
 def _split_leg(uav_id: str, track: _Track, leg: int, added: _Added, cfg: _Config) -> _Track | str:
-    """:data:`ADJUSTMENT_RULE`: leg ``leg`` replaced by the family's two shortest flyable legs
-    through ``added``; the reason (a string) when one of them is not flyable."""
+    """:data:`ADJUSTMENT_RULE`: leg ``leg`` replaced by the family's shortest flyable legs
+    through ``added`` (PH: each may be several quintics, :data:`~planner.heuristics.legs.
+    PH_FOLLOW_RULE`, whose joints become poses of the track); the reason (a string) when one
+    of them is not flyable."""
     builder = cfg.builders[uav_id]
     a, b = track.poses[leg], track.poses[leg + 1]
     try:
-        first, second = builder.build(a, added.pose), builder.build(added.pose, b)
+        first, second = builder.pieces(a, added.pose), builder.pieces(added.pose, b)
     except ValueError as exc:
         return f"{uav_id}: no flyable leg through the new waypoint ({exc})"
     if not (first.flyable and second.flyable):
         return f"{uav_id}: no flyable leg of the family through the new waypoint"
-    legs = (*track.legs[:leg], first.path, second.path, *track.legs[leg + 1 :])
-    poses = _insert(track.poses, leg, added.pose)
+    legs = (*track.legs[:leg], *first.paths, *second.paths, *track.legs[leg + 1 :])
+    poses = (*track.poses[:leg], *first.poses, *second.poses[1:], *track.poses[leg + 2 :])
     return _Track(poses, legs, _chain(legs), track.added + (added,))
 
 
@@ -857,6 +877,27 @@ def _check_options(
 # --------------------------------------------------------------------------------------
 
 
+def _grouped(track: _Track, waypoints: Sequence[Pose]) -> _Track:
+    """The track with one leg per pair of consecutive waypoints (the UAV's own and the
+    added ones): the pieces of a leg that follows a Dubins path (PH,
+    :data:`~planner.heuristics.legs.PH_FOLLOW_RULE`) joined into one chain, and their joints
+    dropped from the poses, so that a plan's segments and poses stay one leg per pose pair."""
+    keep = set(waypoints) | {w.pose for w in track.added}
+    if all(p in keep for p in track.poses):
+        return track
+    poses: list[Pose] = [track.poses[0]]
+    legs: list[Any] = []
+    pieces: list[Any] = []
+    last = len(track.legs) - 1
+    for k, (leg, end) in enumerate(zip(track.legs, track.poses[1:], strict=True)):
+        pieces.append(leg)
+        if end in keep or k == last:
+            legs.append(pieces[0] if len(pieces) == 1 else _chain(pieces))
+            poses.append(end)
+            pieces = []
+    return _Track(tuple(poses), tuple(legs), _chain(legs), track.added)
+
+
 def _final_added(track: _Track, uav_id: str) -> list[Any]:
     from planner.plan import AddedWaypoint
 
@@ -957,6 +998,7 @@ def cooperative_plan(
     # (i) flyable paths.
     initial: dict[str, Any] = {}
     tracks: dict[str, _Track] = {}
+    own_poses: dict[str, tuple[Pose, ...]] = {}
     failures: list[str] = []
     fly_notes: list[str] = []
     planar = False
@@ -972,6 +1014,7 @@ def cooperative_plan(
                 f"{uav.id} free headings (deg): "
                 + ", ".join(f"#{i} {math.degrees(h):.2f}" for i, h in free.items())
             )
+        own_poses[uav.id] = tuple(poses)
         fly = _flyable(uav.id, tuple(poses), cfg)
         initial[uav.id] = fly.initial
         tracks[uav.id] = fly.track
@@ -1106,6 +1149,7 @@ def cooperative_plan(
                 (f"reference {ref}; " if ref else "") + "; ".join(stretch_notes),
             )
         )
+    final = {u: _grouped(t, own_poses[u]) for u, t in final.items()}
     added = [w for u, t in final.items() for w in _final_added(t, u)]
     return Plan.for_scenario(
         scenario,

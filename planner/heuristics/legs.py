@@ -33,6 +33,26 @@ REVERSAL_TOLERANCE = 1e-12
 #: Consecutive waypoints closer than this (scenario units) have no chord direction.
 COINCIDENT_TOLERANCE = 1e-12
 
+#: PH legs that no single quintic flies (close poses, large turns, loops) follow a Dubins
+#: path instead: its radius is ``1 / (ratio * kappa_max)`` for the first ratio here whose
+#: pieces are all flyable.  A Hermite quintic (default speeds) between two poses of an arc
+#: turning at most :data:`PH_FOLLOW_TURN` overshoots the arc's curvature by under 8%
+#: (measured on random pose pairs: max ratio 0.862 at ratio 0.8), so 0.9 flies almost
+#: always and the rest are fallbacks.
+PH_FOLLOW_RATIOS = (0.9, 0.8, 0.7, 0.6)
+
+#: Largest turn (radians) of one PH piece along a Dubins arc.
+PH_FOLLOW_TURN = math.pi / 4
+
+#: What a PH leg is when no single quintic within ``kappa_max`` is shorter; recorded in the
+#: plans of the cooperative heuristic.
+PH_FOLLOW_RULE = (
+    "a PH leg is the shortest flyable PH quintic, or, where that is not flyable or is longer, "
+    "PH quintics (default end-derivative magnitudes) between poses of the shortest Dubins "
+    "path of radius 1 / (0.9 kappa_max) (0.8, 0.7, 0.6 if a piece is not flyable), one per "
+    "straight and per at most 45 degrees of arc: tangent-continuous at their joints"
+)
+
 
 def default_sharpness_max(kappa_max: float) -> float:
     """Default bound on ``|dkappa/ds|`` for clothoid turns: ``kappa_max**2``.
@@ -136,6 +156,66 @@ class Leg:
 
 
 @dataclass(frozen=True)
+class LegPieces:
+    """A leg as consecutive pieces, each a path of the family from pose to pose.
+
+    Attributes
+    ----------
+    paths : tuple of Path
+        One path per piece; ``paths[k]`` runs from ``poses[k]`` to ``poses[k + 1]``.
+    poses : tuple of Pose
+        ``len(paths) + 1`` poses: the leg's start, the joints between pieces, its end.
+    flyable : bool
+        As :attr:`Leg.flyable`.
+    """
+
+    paths: tuple[Any, ...]
+    poses: tuple[Pose, ...]
+    flyable: bool
+
+    @property
+    def length(self) -> float:
+        """Total length of the pieces."""
+        return math.fsum(float(p.length) for p in self.paths)
+
+
+def ph_following_dubins(start: Pose, end: Pose, kappa_max: float) -> LegPieces:
+    """PH quintics along the shortest Dubins path (:data:`PH_FOLLOW_RULE`).
+
+    Parameters
+    ----------
+    start, end : Pose
+    kappa_max : float
+        Curvature bound, > 0.
+
+    Returns
+    -------
+    LegPieces
+        Flyable pieces (exact :attr:`~planner.curves.ph.PHQuintic.max_curvature` checked);
+        ``flyable=False`` only if no ratio of :data:`PH_FOLLOW_RATIOS` gives flyable pieces.
+    """
+    from planner.curves import dubins, ph
+    from planner.curves.path import Arc
+
+    for ratio in PH_FOLLOW_RATIOS:
+        guide = dubins.shortest(start, end, 1.0 / (ratio * kappa_max))
+        cuts = [0.0]
+        offset = 0.0
+        for e in guide.elements:
+            if e.length <= 0.0:
+                continue
+            n = math.ceil(abs(e.sweep) / PH_FOLLOW_TURN) if isinstance(e, Arc) else 1
+            cuts += [offset + e.length * (j + 1) / n for j in range(max(n, 1))]
+            offset += e.length
+        inner = guide.poses(np.array(cuts[1:-1])) if len(cuts) > 2 else np.empty((0, 3))
+        poses = (start, *(Pose(float(p[0]), float(p[1]), float(p[2])) for p in inner), end)
+        paths = tuple(ph.quintic_hermite(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True))
+        if all(c.max_curvature <= kappa_max for c in paths):
+            return LegPieces(paths, poses, True)
+    return LegPieces(paths, poses, False)
+
+
+@dataclass(frozen=True)
 class LegBuilder:
     """The shortest flyable leg of ``family`` for a UAV with ``kappa_max``.
 
@@ -170,6 +250,18 @@ class LegBuilder:
 
         fit = ph.shortest_flyable(start, end, self.kappa_max)
         return Leg(fit.curve, bool(fit.feasible))
+
+    def pieces(self, start: Pose, end: Pose) -> LegPieces:
+        """The shortest flyable leg as pieces of the family: one piece, except for PH where
+        :func:`ph_following_dubins` is used when it is flyable and no single quintic within
+        ``kappa_max`` is shorter (:data:`PH_FOLLOW_RULE`)."""
+        leg = self.build(start, end)
+        if self.family != "ph":
+            return LegPieces((leg.path,), (start, end), leg.flyable)
+        follow = ph_following_dubins(start, end, self.kappa_max)
+        if follow.flyable and (not leg.flyable or follow.length < leg.path.length):
+            return follow
+        return LegPieces((leg.path,), (start, end), leg.flyable)
 
 
 def waypoint_poses(uav: Any) -> tuple[list[Pose], dict[str, float]]:
