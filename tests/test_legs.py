@@ -1,0 +1,85 @@
+"""Leg building: PH legs that follow a Dubins path where no single quintic flies."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from planner.curves import dubins, ph
+from planner.geometry import Pose
+from planner.heuristics.legs import (
+    PH_FOLLOW_RATIOS,
+    LegBuilder,
+    ph_following_dubins,
+)
+
+#: Joints of consecutive pieces meet exactly (both are built from the same pose), so only
+#: rounding of the Hermite construction separates them.
+JOINT_TOLERANCE = 1e-9
+
+#: Dense parameter samples for an independent curvature check (parametric form).
+DENSE = np.linspace(0.0, 1.0, 2001)
+
+
+def random_pairs(n: int, seed: int) -> list[tuple[Pose, Pose]]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        a = Pose(*rng.uniform(0, 40, 2), rng.uniform(-math.pi, math.pi))
+        b = Pose(*rng.uniform(0, 40, 2), rng.uniform(-math.pi, math.pi))
+        out.append((a, b))
+    return out
+
+
+@pytest.mark.parametrize(("a", "b"), random_pairs(60, 3))
+def test_following_pieces_are_flyable_joined_and_near_the_dubins_length(a, b):
+    kappa = 0.08
+    legs = ph_following_dubins(a, b, kappa)
+    assert legs.flyable
+    assert len(legs.poses) == len(legs.paths) + 1
+    assert legs.poses[0] == a and legs.poses[-1] == b
+    for c, p, q in zip(legs.paths, legs.poses[:-1], legs.poses[1:], strict=True):
+        assert isinstance(c, ph.PHQuintic)
+        # Dense, parametric curvature: an independent check of max_curvature.
+        assert np.abs(c.curvature_at(DENSE)).max() <= kappa
+        for end, pose in ((c.start, p), (c.end, q)):
+            assert math.hypot(end.x - pose.x, end.y - pose.y) <= JOINT_TOLERANCE * 40
+            assert abs(math.remainder(end.heading - pose.heading, math.tau)) <= JOINT_TOLERANCE
+    # No flyable path is shorter than the Dubins shortest at 1 / kappa (a lower bound), and
+    # the pieces stay close to the Dubins path they follow (the largest radius tried).
+    assert legs.length >= dubins.shortest(a, b, 1.0 / kappa).length * (1.0 - 1e-9)
+    loosest = dubins.shortest(a, b, 1.0 / (min(PH_FOLLOW_RATIOS) * kappa)).length
+    assert legs.length <= 1.01 * max(loosest, dubins.shortest(a, b, 1.0 / kappa).length * 1.5)
+
+
+@pytest.mark.parametrize(("a", "b"), random_pairs(30, 5) + [(Pose(0, 0, 0), Pose(60, 10, 0.2))])
+def test_builder_pieces_take_the_shorter_flyable_option(a, b):
+    builder = LegBuilder("ph", 0.08)
+    single = ph.shortest_flyable(a, b, 0.08)
+    follow = ph_following_dubins(a, b, 0.08)
+    pieces = builder.pieces(a, b)
+    assert pieces.flyable
+    options = [follow.length] + ([single.curve.length] if single.feasible else [])
+    assert pieces.length == pytest.approx(min(options), rel=1e-12)
+    if len(pieces.paths) == 1:
+        assert pieces.paths == (single.curve,) and pieces.poses == (a, b)
+
+
+def test_close_poses_with_a_large_turn_follow_a_dubins_path():
+    builder = LegBuilder("ph", 0.08)
+    c, d = Pose(0.0, 0.0, 0.0), Pose(5.0, 8.0, math.pi)
+    assert not ph.shortest_flyable(c, d, 0.08).feasible
+    follow = builder.pieces(c, d)
+    assert follow.flyable and len(follow.paths) > 1
+    assert all(np.abs(p.curvature_at(DENSE)).max() <= 0.08 for p in follow.paths)
+
+
+@pytest.mark.parametrize("family", ["dubins", "clothoid"])
+def test_builder_pieces_of_other_families_are_the_single_leg(family):
+    builder = LegBuilder(family, 0.1)
+    a, b = Pose(0.0, 0.0, 0.0), Pose(30.0, 20.0, 1.0)
+    pieces = builder.pieces(a, b)
+    assert pieces.poses == (a, b) and len(pieces.paths) == 1
+    assert pieces.paths[0].length == pytest.approx(builder.build(a, b).path.length, rel=1e-12)
