@@ -406,3 +406,48 @@ def test_bezier_curve_rejects_arc_lengths_out_of_range() -> None:
         c.poses([c.length * 1.01])
     with pytest.raises(ValueError, match="parameters"):
         c.arc_length([1.5])
+
+
+#: A PH quintic's arc length (length 61.93, speed ~10 at the end) and a target next to the
+#: end on which Newton's updates, seeded from a 33-point table as the PH module does, used
+#: to dither by ~1e-15 (one ulp of ``s`` over the speed) about the root without ever
+#: dropping below PARAMETER_TOL: the loop ran to MAX_NEWTON_STEPS (200 calls).
+DITHER_ARC = np.array(
+    [
+        0.0,
+        4.231555096616356,
+        18.657458799924505,
+        52.976556476053545,
+        60.73428371469056,
+        61.92987373406142,
+    ]
+)
+DITHER_TARGET = 61.92260847680442
+#: Newton from the table's guess converges quadratically: three or four steps reach
+#: rounding; anything near MAX_NEWTON_STEPS is the dithering.
+INVERT_MAX_CALLS = 8
+
+
+def test_invert_monotone_stops_at_rounding_instead_of_dithering() -> None:
+    calls = []
+    speed = bezier.derivative(DITHER_ARC)
+
+    def value(t: np.ndarray) -> np.ndarray:
+        calls.append(t.size)
+        return bezier.evaluate(DITHER_ARC, t)
+
+    total = float(DITHER_ARC[-1])
+    table_t = np.linspace(0.0, 1.0, 33)
+    s = np.concatenate([[DITHER_TARGET], np.linspace(0.0, total, 401)])
+    guess = np.interp(s, bezier.evaluate(DITHER_ARC, table_t), table_t)
+    t = bezier.invert_monotone(s, total, value, lambda t: bezier.evaluate(speed, t), initial=guess)
+    assert len(calls) <= INVERT_MAX_CALLS
+    # The residual is what evaluating S resolves: a couple of ulps of the length.
+    residual = np.abs(bezier.evaluate(DITHER_ARC, t) - s)
+    assert np.max(residual) <= 4.0 * np.spacing(total)
+    # Independent check of the parameters: the roots of the power-form polynomial.
+    power = bezier.to_power(DITHER_ARC)
+    for si, ti in zip(s[::40], t[::40], strict=True):
+        roots = Polynomial(power - np.eye(6)[0] * si).roots()
+        keep = (np.abs(roots.imag) < 1e-9) & (roots.real > -1e-9) & (roots.real < 1.0 + 1e-9)
+        assert np.min(np.abs(roots.real[keep] - ti)) <= 1e-13

@@ -766,3 +766,86 @@ def test_spatial_inverse_arc_length_inverts_the_closed_form() -> None:
     )
     s = np.linspace(0.0, curve.length, 129)
     assert np.max(np.abs(curve.arc_length(curve.parameter_at(s)) - s)) <= 1e-13 * curve.length
+
+
+# ---------------------------------------------------------------------------------------
+# fast paths against their plain references
+
+#: Eigenvalues of the same matrix from two LAPACK front ends: rounding of the roots.
+EIG_RTOL = 1e-10
+
+
+def test_companion_eigenvalues_match_numpy() -> None:
+    rng = np.random.default_rng(3)
+    for degree in (2, 5, 9):
+        for _ in range(50):
+            c = rng.normal(size=degree + 1) * 10.0 ** rng.uniform(-3, 3, degree + 1)
+            m = np.eye(degree, k=-1)
+            m[0, :] = -c[degree - 1 :: -1][:degree] / c[degree]
+            wr, wi = ph.companion_eigenvalues(m)
+            ref = np.linalg.eigvals(m)
+            got = np.sort_complex(wr + 1j * wi)
+            np.testing.assert_allclose(
+                got, np.sort_complex(ref), rtol=EIG_RTOL, atol=EIG_RTOL * np.max(np.abs(ref))
+            )
+            # And the unit-interval roots are roots of the polynomial itself.
+            for t in ph._unit_roots(c.tolist()):
+                p = np.polynomial.polynomial.polyval(t, c)
+                assert abs(p) <= 1e-6 * np.sum(np.abs(c))
+
+
+def test_inverse_arc_length_on_random_curves_to_rounding() -> None:
+    """Against the closed-form S(t) from the control points (Gauss-Legendre exact), on
+    random preimages (including slow spots where sigma nearly vanishes)."""
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        z = rng.normal(size=6) * rng.uniform(0.1, 3.0, 6)
+        curve = ph.PHQuintic(complex(z[0], z[1]), complex(z[2], z[3]), complex(z[4], z[5]))
+        s = np.concatenate(
+            [np.linspace(0.0, curve.length, 101), rng.uniform(0.0, curve.length, 50)]
+        )
+        t = curve.parameter_at(s)
+        assert np.all((t >= 0.0) & (t <= 1.0))
+        cp = curve.control_points
+        # S(t) by 64-point Gauss-Legendre on [0, t] (exact for the quartic speed).
+        ref = np.array([ti * float(speed_from_cp(cp, ti * GAUSS_X) @ GAUSS_W) for ti in t])
+        np.testing.assert_allclose(ref, s, rtol=0.0, atol=ROUND_OFF * curve.length)
+        order = np.argsort(s, kind="stable")
+        assert np.all(np.diff(t[order]) >= 0.0)
+
+
+def starts_reference(scan) -> list[tuple[float, int, int, int]]:
+    """The documented start rule written plainly: per branch, 3 x 3 local minima (edges
+    repeated) of the length among the sampled-flyable and the near-flyable cells and of the
+    ratio among the near-flyable cells; shortest first, each dropping later ones within
+    BASIN_CELLS (Chebyshev) on its branch."""
+    n = ph.SCAN_GRID
+    found = set()
+    for k in range(4):
+        ratio, length = scan.ratio[k], scan.length[k]
+        near = ratio <= ph.NEAR_RATIO
+        for mask, value in ((ratio <= 1.0, length), (near, length), (near, ratio)):
+            v = np.where(mask, value, np.inf) if value is length else value
+            padded = np.pad(v, 1, mode="edge")
+            for i, j in zip(*np.nonzero(mask), strict=True):
+                if v[i, j] <= padded[i : i + 3, j : j + 3].min():
+                    found.add((float(length[i, j]), k, i * n + j))
+    out = []
+    for length, k, f in sorted(found):
+        i, j = divmod(f, n)
+        if not any(
+            b == k and max(abs(bi - i), abs(bj - j)) <= ph.BASIN_CELLS for _, b, bi, bj in out
+        ):
+            out.append((length, k, i, j))
+    return out[: ph.MAX_REFINEMENTS]
+
+
+@pytest.mark.parametrize(("start", "end", "kappa_max"), [SLIVER_CASE, *THIN_CASES[:3]])
+def test_scan_starts_follow_the_documented_rule(start, end, kappa_max) -> None:
+    p0 = complex(start.x, start.y)
+    dp = complex(end.x, end.y) - p0
+    family = ph._HermiteFamily(p0, dp, start.heading, end.heading, max(abs(dp), 1 / kappa_max))
+    scan = ph._scan(family, kappa_max, math.log(ph.SPEED_MIN), math.log(ph.SPEED_MAX))
+    got = [(s.length, s.branch, s.i, s.j) for s in ph._starts(scan)]
+    assert got == starts_reference(scan)
+    assert len(got) > 1

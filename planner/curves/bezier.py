@@ -37,15 +37,20 @@ ARC_LENGTH_RTOL = 1e-13
 #: Panels are split at most this many times; a speed with a zero (cusp) converges
 #: geometrically under bisection, and 2**-40 of the parameter range is far below any sample.
 MAX_PANEL_DEPTH = 40
-#: Inverse arc length stops when the Newton update is below this (parameter units): a few
-#: ulps of t in [0, 1].
 #: Up to this degree, evaluation on [0, 1] uses the explicit basis (binomials stay exact
 #: in double precision far beyond it; high degrees keep de Casteljau's cancellation-free
 #: recursion, whose cost no longer matters next to theirs).
 BASIS_DEGREE_LIMIT = 12
+#: Inverse arc length stops when the Newton update is below this (parameter units): a few
+#: ulps of t in [0, 1].
 PARAMETER_TOL = 1e-15
 #: Bisection halves the bracket each step; 200 steps exhaust double precision many times.
 MAX_NEWTON_STEPS = 200
+#: Inverse arc length also stops once the residual ``|value(t) - s|`` is at most this many
+#: ulps of the larger of ``s`` and ``total``: ``value`` itself is only that accurate, so
+#: further Newton updates (``f / slope``, up to ~1e-15 where ``slope`` is small) only dither
+#: about the root and used to run the loop to :data:`MAX_NEWTON_STEPS`.
+RESIDUAL_ULPS = 2.0
 #: A derivative shorter than this (relative to the control polygon's extent) is a stationary
 #: point (e.g. ``p1 == p0``); its heading comes from the first non-vanishing derivative.
 STATIONARY_RTOL = 1e-14
@@ -432,8 +437,10 @@ def invert_monotone(
         newton = ti - step
         outside = ~((newton >= lo[idx]) & (newton <= hi[idx]))
         nt = np.where(outside, 0.5 * (lo[idx] + hi[idx]), newton)
-        done = (np.abs(nt - ti) <= PARAMETER_TOL) | (f == 0.0) | (hi[idx] - lo[idx] <= 0.0)
-        t[idx] = np.where(f == 0.0, ti, nt)
+        settled = np.abs(f) <= RESIDUAL_ULPS * np.spacing(np.maximum(np.abs(s[idx]), total))
+        done = (np.abs(nt - ti) <= PARAMETER_TOL) | settled | (hi[idx] - lo[idx] <= 0.0)
+        # A settled residual is as small as ``value`` resolves: ``t`` stays where it is.
+        t[idx] = np.where((f == 0.0) | settled, ti, nt)
         active[idx[done]] = False
     return t
 

@@ -32,7 +32,7 @@ import cmath
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Any, overload
 
 import numpy as np
@@ -168,14 +168,72 @@ def _arc_length_table(arc_length: Any) -> tuple[np.ndarray, np.ndarray]:
     return t, arc_length(t)
 
 
+_B5 = np.array([1.0, 5.0, 10.0, 10.0, 5.0, 1.0])
+_B4 = np.array([1.0, 4.0, 6.0, 4.0, 1.0])
+
+
+def _arc_length_and_speed(
+    arc: np.ndarray, speed: np.ndarray, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``S(t)`` and ``sigma(t)`` from their Bernstein coefficients (degrees 5 and 4), by the
+    explicit basis on ``[0, 1]`` (as :func:`planner.curves.bezier.evaluate`), sharing the
+    powers of ``t`` and ``1 - t``."""
+    u = 1.0 - t
+    tp = np.empty((t.size, 6))
+    up = np.empty((t.size, 6))
+    tp[:, 0] = up[:, 5] = 1.0
+    tp[:, 1] = t
+    up[:, 4] = u
+    for k in range(2, 6):
+        np.multiply(tp[:, k - 1], t, out=tp[:, k])
+        np.multiply(up[:, 6 - k], u, out=up[:, 5 - k])
+    return (tp * up) @ (_B5 * arc), (tp[:, :5] * up[:, 1:]) @ (_B4 * speed)
+
+
 def _inverse_arc_length(curve: Any, s: ArrayLike) -> np.ndarray:
-    """``t(s)`` of a planar or spatial PH curve, Newton seeded from its arc-length table."""
+    """``t(s)`` of a planar or spatial PH curve.
+
+    Newton's method on the closed-form ``S(t) - s`` (derivative ``sigma``), seeded by linear
+    interpolation in the curve's arc-length table, whose cell around ``s`` is the starting
+    bracket; a step that leaves the bracket is replaced by its midpoint (bisection).  Stops
+    at a residual of :data:`~planner.curves.bezier.RESIDUAL_ULPS` ulps of the length (what
+    ``S`` resolves) or a step of :data:`~planner.curves.bezier.PARAMETER_TOL`.
+    """
     ss = as_arc_lengths(s, curve.length)
     t_table, s_table = curve._arc_length_table
-    guess = np.interp(ss, s_table, t_table)
-    return bezier.invert_monotone(
-        ss, curve.length, curve.arc_length, curve.parametric_speed, initial=guess
-    )
+    arc = curve.arc_length_coefficients
+    speed = curve.speed_coefficients
+    n = t_table.size
+    cell = np.clip(np.searchsorted(s_table, ss, side="right") - 1, 0, n - 2)
+    lo = t_table[cell]
+    hi = t_table[cell + 1]
+    s_lo = s_table[cell]
+    width = s_table[cell + 1] - s_lo
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(width > 0.0, (ss - s_lo) / width, 0.0)
+    t = lo + np.clip(frac, 0.0, 1.0) * (hi - lo)
+    tol = bezier.RESIDUAL_ULPS * np.spacing(max(float(curve.length), float(np.max(s_table))))
+    active = np.arange(ss.size)
+    for _ in range(bezier.MAX_NEWTON_STEPS):
+        ti = t[active]
+        value, slope = _arc_length_and_speed(arc, speed, ti)
+        f = value - ss[active]
+        settled = np.abs(f) <= tol
+        below = f < 0.0
+        lo_i = np.where(below, ti, lo[active])
+        hi_i = np.where(below, hi[active], ti)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = ti - np.where(slope > 0.0, f / slope, np.inf)
+        inside = (newton >= lo_i) & (newton <= hi_i)
+        nt = np.where(inside, newton, 0.5 * (lo_i + hi_i))
+        done = settled | (np.abs(nt - ti) <= bezier.PARAMETER_TOL) | (hi_i <= lo_i)
+        t[active] = np.where(settled, ti, nt)
+        lo[active] = lo_i
+        hi[active] = hi_i
+        active = active[~done]
+        if active.size == 0:
+            break
+    return t
 
 
 def _roots_in_unit_interval(q2: float, q1: float, q0: float) -> list[float]:
@@ -295,6 +353,30 @@ def _power_forms(
     return q, s
 
 
+@lru_cache(maxsize=16)
+def _subdiagonal(degree: int) -> np.ndarray:
+    """The companion matrix's constant part: ones below the diagonal (read-only)."""
+    return _frozen(np.eye(degree, k=-1))
+
+
+def companion_eigenvalues(companion: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(real, imag)`` parts of the eigenvalues of a small real matrix.
+
+    LAPACK's ``dgeev`` (balancing, Hessenberg QR; no eigenvectors) called directly: the
+    routine behind :func:`numpy.linalg.eigvals`, without its per-call wrapping, which costs
+    twice the solve itself for a 5 x 5 companion matrix.
+    """
+    from scipy.linalg import lapack
+
+    if np.all(np.isfinite(companion)):
+        wr, wi, _, _, info = lapack.dgeev(companion, compute_vl=0, compute_vr=0)
+        if info == 0:
+            return wr, wi
+    # Non-finite entries (numpy raises, as it always did) or no convergence.
+    r = np.linalg.eigvals(companion)
+    return r.real, r.imag
+
+
 def _unit_roots(coefficients: Sequence[float]) -> np.ndarray:
     """Real roots in ``[0, 1]`` (any order) of the polynomial with these ascending
     coefficients, as eigenvalues of its companion matrix."""
@@ -303,11 +385,14 @@ def _unit_roots(coefficients: Sequence[float]) -> np.ndarray:
         degree -= 1
     if degree == 0:
         return np.empty(0)
-    companion = np.diag(np.ones(degree - 1), -1)
     lead = coefficients[degree]
-    companion[0, :] = [-coefficients[degree - 1 - k] / lead for k in range(degree)]
-    r = np.linalg.eigvals(companion)
-    real = r.real[np.abs(r.imag) <= ROOT_IMAG_TOL]
+    if degree == 1:
+        real = np.array([-coefficients[0] / lead])
+    else:
+        companion = _subdiagonal(degree).copy()
+        companion[0, :] = [-coefficients[degree - 1 - k] / lead for k in range(degree)]
+        wr, wi = companion_eigenvalues(companion)
+        real = wr[np.abs(wi) <= ROOT_IMAG_TOL]
     real = real[(real > -1e-9) & (real < 1.0 + 1e-9)]
     return np.clip(real, 0.0, 1.0)
 
@@ -868,23 +953,32 @@ def _starts(scan: _Scan) -> list[_Start]:
     from scipy import ndimage
 
     n = SCAN_GRID
-    found: set[tuple[int, int]] = set()  # (branch, flat index)
-    for k in range(len(_BRANCHES)):
-        ratio, length = scan.ratio[k], scan.length[k]
-        near = ratio <= NEAR_RATIO
-        for mask in (ratio <= 1.0, near):
-            masked = np.where(mask, length, np.inf)
-            low = ndimage.minimum_filter(masked, size=3, mode="nearest")
-            found.update((k, int(f)) for f in np.flatnonzero(mask & (masked <= low)))
-        low = ndimage.minimum_filter(ratio, size=3, mode="nearest")
-        found.update((k, int(f)) for f in np.flatnonzero(near & (ratio <= low)))
+    ratio, length = scan.ratio, scan.length
+    near = ratio <= NEAR_RATIO
+    found = np.zeros(ratio.shape, dtype=bool)
+    for mask in (ratio <= 1.0, near):
+        masked = np.where(mask, length, np.inf)
+        low = ndimage.minimum_filter(masked, size=(1, 3, 3), mode="nearest")
+        found |= mask & (masked <= low)
+    found |= near & (ratio <= ndimage.minimum_filter(ratio, size=(1, 3, 3), mode="nearest"))
+    # Shortest first, ties by (branch, flat index); a start blocks its basin's cells.
+    cells = np.flatnonzero(found)
+    cells = cells[np.lexsort((cells, length.reshape(-1)[cells]))]
+    blocked = np.zeros(ratio.shape, dtype=bool)
     starts: list[_Start] = []
-    for k, f in sorted(found, key=lambda c: (float(scan.length[c[0]].flat[c[1]]), c)):
+    for c in cells.tolist():
+        k, f = divmod(c, n * n)
         i, j = divmod(f, n)
-        if not any(
-            s.branch == k and max(abs(s.i - i), abs(s.j - j)) <= BASIN_CELLS for s in starts
-        ):
-            starts.append(_Start(float(scan.length[k, i, j]), k, i, j))
+        if blocked[k, i, j]:
+            continue
+        starts.append(_Start(float(length[k, i, j]), k, i, j))
+        if len(starts) == MAX_REFINEMENTS:
+            break
+        blocked[
+            k,
+            max(0, i - BASIN_CELLS) : i + BASIN_CELLS + 1,
+            max(0, j - BASIN_CELLS) : j + BASIN_CELLS + 1,
+        ] = True
     return starts
 
 

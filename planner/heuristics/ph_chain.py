@@ -333,8 +333,8 @@ def _unit_roots(coefficients: Sequence[float]) -> list[float]:
     else:
         companion = np.eye(degree, k=-1)
         companion[0, :] = [-c[degree - 1 - k] / lead for k in range(degree)]
-        r = np.linalg.eigvals(companion)
-        roots = r.real[np.abs(r.imag) <= ROOT_IMAG_TOL].tolist()
+        wr, wi = ph.companion_eigenvalues(companion)
+        roots = wr[np.abs(wi) <= ROOT_IMAG_TOL].tolist()
     return [min(max(t, 0.0), 1.0) for t in roots if -ROOT_EDGE_TOL <= t <= 1.0 + ROOT_EDGE_TOL]
 
 
