@@ -8,7 +8,6 @@ obstacle clearance by the verifier's building block.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import numpy as np
@@ -163,56 +162,76 @@ def test_legs_with_larger_radii_are_stretched_from_their_own_radii() -> None:
         assert_flyable(st, "dubins")
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("planner.heuristics.ph_chain") is None, reason="ph_chain absent"
-)
-def test_ph_delegates_to_stretch_by_speeds() -> None:
+def assert_ph_flyable(st: Stretch, kappa_max: float) -> None:
+    """Exact length, ends at the poses, every leg a PH quintic within kappa_max (dense
+    parametric check) and tangent-continuous at the joints."""
     from planner.curves import ph
-    from planner.heuristics import ph_chain
 
-    rng = np.random.default_rng(11)
-    kappa_max = 0.5
-    exact = 0
+    assert st.exact
+    assert abs(st.path.length - st.target_length) <= LENGTH_RTOL * st.target_length
+    assert len(st.legs) == len(st.poses) - 1
+    dense = np.linspace(0.0, 1.0, 2001)
+    for leg, a, b in zip(st.legs, st.poses[:-1], st.poses[1:], strict=True):
+        assert isinstance(leg, ph.PHQuintic)
+        assert_pose(leg.start, a)
+        assert_pose(leg.end, b)
+        assert np.abs(leg.curvature_at(dense)).max() <= kappa_max * (1 + BOUND_RTOL)
+
+
+def ph_cases(seed: int) -> list[tuple[Pose, Pose, float]]:
+    from planner.curves import ph
+
+    rng = np.random.default_rng(seed)
+    out = []
     for _ in range(10):
         a = Pose(0.0, 0.0, 0.0)
         d, angle = rng.uniform(20, 40), rng.uniform(-0.5, 0.5)
         b = Pose(d * math.cos(angle), d * math.sin(angle), rng.uniform(-0.5, 0.5))
+        out.append((a, b, rng.uniform(1.01, 1.1) * ph.quintic_hermite(a, b).length))
+    return out
+
+
+def test_ph_stretch_by_speeds_first_then_by_a_dubins_guide() -> None:
+    from planner.curves import ph
+    from planner.heuristics import ph_chain
+
+    kappa_max = 0.5
+    speeds = 0
+    for a, b, target in ph_cases(11):
         leg = ph.quintic_hermite(a, b)
-        target = rng.uniform(1.01, 1.1) * leg.length
         st = stretch_to_length("U1", [a, b], [leg], "ph", target, kappa_max)
         direct = ph_chain.stretch_by_speeds(
             ph_chain.initial_chain([a, b], kappa_max), target, kappa_max
         )
-        assert st.how == "speeds"
-        assert st.path.length == pytest.approx(direct.length, rel=1e-12)
-        assert st.exact == (abs(st.path.length - target) <= LENGTH_RTOL * target)
-        assert_pose(st.path.start, a)
-        assert_pose(st.path.end, b)
-        exact += st.exact
-    assert exact >= 1
+        if direct.ok and abs(direct.length - target) <= LENGTH_RTOL * target:
+            assert st.how == "speeds"
+            assert st.path.length == pytest.approx(direct.length, rel=1e-12)
+            speeds += 1
+        else:
+            assert st.how == "guide", st.reason
+        assert_ph_flyable(st, kappa_max)
+    assert speeds >= 1
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("planner.heuristics.ph_chain") is None, reason="ph_chain absent"
-)
-@pytest.mark.xfail(
-    reason="ph_chain.stretch_by_speeds misses some reachable targets (reported to its owner)",
-    strict=False,
-)
 def test_ph_random_cases_exact() -> None:
     from planner.curves import ph
 
-    rng = np.random.default_rng(12)
     kappa_max = 0.5
-    for _ in range(10):
-        a = Pose(0.0, 0.0, 0.0)
-        d, angle = rng.uniform(20, 40), rng.uniform(-0.5, 0.5)
-        b = Pose(d * math.cos(angle), d * math.sin(angle), rng.uniform(-0.5, 0.5))
-        leg = ph.quintic_hermite(a, b)
-        target = rng.uniform(1.01, 1.1) * leg.length
-        st = stretch_to_length("U1", [a, b], [leg], "ph", target, kappa_max)
-        assert st.exact
-        assert abs(st.path.length - target) <= LENGTH_RTOL * target
+    for a, b, target in ph_cases(12):
+        st = stretch_to_length("U1", [a, b], [ph.quintic_hermite(a, b)], "ph", target, kappa_max)
+        assert_ph_flyable(st, kappa_max)
+
+
+@pytest.mark.parametrize("factor", [1.05, 2.0, 3.5])
+def test_ph_guide_stretch_of_a_straight_leg(factor) -> None:
+    # A straight leg: the guide is the chord, stretched by a detour or a loop, then followed
+    # by PH quintics whose length is corrected to the target exactly.
+    from planner.heuristics.stretch import _stretch_ph_by_guide
+
+    a, b = Pose(0.0, 0.0, 0.0), Pose(30.0, 0.0, 0.0)
+    st = _stretch_ph_by_guide("U1", (a, b), factor * 30.0, 0.5, (), 0.0, 1)
+    assert st.how == "guide", st.reason
+    assert_ph_flyable(st, 0.5)
 
 
 # --------------------------------------------------------------------------------------

@@ -194,25 +194,58 @@ def ph_following_dubins(start: Pose, end: Pose, kappa_max: float) -> LegPieces:
         Flyable pieces (exact :attr:`~planner.curves.ph.PHQuintic.max_curvature` checked);
         ``flyable=False`` only if no ratio of :data:`PH_FOLLOW_RATIOS` gives flyable pieces.
     """
-    from planner.curves import dubins, ph
-    from planner.curves.path import Arc
+    from planner.curves import dubins
 
     for ratio in PH_FOLLOW_RATIOS:
         guide = dubins.shortest(start, end, 1.0 / (ratio * kappa_max))
-        cuts = [0.0]
-        offset = 0.0
-        for e in guide.elements:
-            if e.length <= 0.0:
-                continue
-            n = math.ceil(abs(e.sweep) / PH_FOLLOW_TURN) if isinstance(e, Arc) else 1
-            cuts += [offset + e.length * (j + 1) / n for j in range(max(n, 1))]
-            offset += e.length
-        inner = guide.poses(np.array(cuts[1:-1])) if len(cuts) > 2 else np.empty((0, 3))
-        poses = (start, *(Pose(float(p[0]), float(p[1]), float(p[2])) for p in inner), end)
-        paths = tuple(ph.quintic_hermite(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True))
-        if all(c.max_curvature <= kappa_max for c in paths):
-            return LegPieces(paths, poses, True)
-    return LegPieces(paths, poses, False)
+        pieces = ph_following(guide, kappa_max, start, end)
+        if pieces.flyable:
+            return pieces
+    return pieces
+
+
+def ph_following(
+    guide: Any, kappa_max: float, start: Pose | None = None, end: Pose | None = None
+) -> LegPieces:
+    """PH quintics (default end-derivative magnitudes) between poses of a path of lines and
+    circular arcs: one per line and per at most :data:`PH_FOLLOW_TURN` of arc.
+
+    Parameters
+    ----------
+    guide : Path
+        Its :func:`~planner.curves.path.flatten` pieces must be ``Line`` and ``Arc``
+        (Dubins paths, their loops and chains of them).
+    kappa_max : float
+        The bound the pieces are checked against (exact maximum curvature).
+    start, end : Pose, optional
+        The poses to start and end at (default the guide's, which may differ from the poses
+        it was built between by rounding and heading wrap).
+
+    Returns
+    -------
+    LegPieces
+        From ``guide.start`` to ``guide.end``; ``flyable`` says whether every piece is
+        within ``kappa_max``.
+    """
+    from planner.curves import ph
+    from planner.curves.path import Arc, Line, flatten
+
+    cuts = [0.0]
+    offset = 0.0
+    for e in flatten(guide):
+        if not isinstance(e, Line | Arc):
+            raise ValueError(f"guide must be lines and arcs, got a {type(e).__name__}")
+        if e.length <= 0.0:
+            continue
+        n = max(math.ceil(abs(e.sweep) / PH_FOLLOW_TURN), 1) if isinstance(e, Arc) else 1
+        cuts += [offset + e.length * (j + 1) / n for j in range(n)]
+        offset += e.length
+    inner = guide.poses(np.array(cuts[1:-1])) if len(cuts) > 2 else np.empty((0, 3))
+    start = guide.start if start is None else start
+    end = guide.end if end is None else end
+    poses = (start, *(Pose(float(p[0]), float(p[1]), float(p[2])) for p in inner), end)
+    paths = tuple(ph.quintic_hermite(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True))
+    return LegPieces(paths, poses, all(c.max_curvature <= kappa_max for c in paths))
 
 
 @dataclass(frozen=True)

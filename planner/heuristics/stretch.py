@@ -60,7 +60,10 @@ of bounded curvature between such poses can have no length in a gap above the le
 (the S-turn on touching minimum circles cannot be lengthened at all without a loop).
 
 PH paths are stretched by their end-derivative magnitudes, delegated to
-:func:`planner.heuristics.ph_chain.stretch_by_speeds` (``how="speeds"``).
+:func:`planner.heuristics.ph_chain.stretch_by_speeds` (``how="speeds"``); where those cannot
+reach the target (a leg at its curvature bound, a straight leg), by :data:`PH_GUIDE_RULE`
+(``how="guide"``): a Dubins guide through the same poses is stretched by everything above
+and followed by PH quintics, exact by secant steps on the guide's target.
 
 Obstacles: a candidate is *clear* when none of the legs it changed meets an obstacle's safety
 circle inflated by the UAV's ``safety_radius``: decided on dense samples where that is
@@ -74,7 +77,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import islice
 from typing import Any
 
@@ -129,13 +132,24 @@ STAGE_LIMIT = 12
 REFINE_SAMPLES = 8
 #: Detour offsets are scanned from this fraction of the leg's length.
 DETOUR_FIRST_OFFSET = 1e-3
+#: Secant steps on the guide's target in :data:`PH_GUIDE_RULE`: the PH pieces' length is
+#: the guide's times a ratio within ~1e-3 of 1 that barely moves, so each step gains about
+#: three digits and four reach :data:`SOLVE_TOLERANCE`; more means a jump (a word change).
+GUIDE_ITERATIONS = 6
+#: How a PH path is stretched when its end-derivative magnitudes cannot reach the target.
+PH_GUIDE_RULE = (
+    "when the speeds cannot reach the target, the UAV's poses are joined by Dubins paths of "
+    "radius 1 / (0.9 kappa_max), stretched as a Dubins path (radii, loops, detours), and "
+    "followed by PH quintics (one per straight and per 45 degrees of arc, tangent-continuous "
+    "joints); the guide's target is corrected by secant steps until the PH length is exact"
+)
 
 _TWO_PI = 2.0 * math.pi
 #: brentq's smallest allowed relative tolerance: roots to the last few ulps.
 _RTOL = 4.0 * float(np.finfo(float).eps)
 #: Knobs that may change the leg's word.
 _ANY_WORD = ("shortest", "kappa, any word")
-_HOWS = ("radii", "curvature", "speeds", "loop", "detour", "none")
+_HOWS = ("radii", "curvature", "speeds", "guide", "loop", "detour", "none")
 
 
 @dataclass(frozen=True)
@@ -149,11 +163,12 @@ class Stretch:
     legs : tuple of Path
         One per consecutive pair of :attr:`poses` (a leg with a loop is a ``Chain``).
     poses : tuple of Pose
-        The poses, unchanged unless a detour waypoint was added.
+        The poses, unchanged unless a detour waypoint was added (``how="guide"``: also the
+        joints of the PH quintics that follow the guide).
     target_length : float
     exact : bool
         ``|path.length - target_length| <= STRETCH_TOLERANCE * target_length``.
-    how : {"radii", "curvature", "speeds", "loop", "detour", "none"}
+    how : {"radii", "curvature", "speeds", "guide", "loop", "detour", "none"}
     added : tuple of AddedWaypoint
         The detour waypoint, if any (kind ``"length"``).
     reason : str
@@ -1145,7 +1160,9 @@ def stretch_to_length(
             "already at the target length",
         )
     if family == "ph":
-        return _stretch_ph(poses_t, legs_t, target, kappa_max, obstacles_t, safety_radius)
+        return _stretch_ph(
+            uav_id, poses_t, legs_t, target, kappa_max, obstacles_t, safety_radius, round_number
+        )
 
     _check_bounds(legs_t, family, kappa_max, sigma)
     cap = MAX_RADIUS_FACTOR * target
@@ -1261,12 +1278,14 @@ def _result(
 
 
 def _stretch_ph(
+    uav_id: str,
     poses: tuple[Pose, ...],
     legs: tuple[Any, ...],
     target: float,
     kappa_max: float,
     obstacles: tuple[Any, ...],
     safety_radius: float,
+    round_number: int,
 ) -> Stretch:
     from planner.curves import ph
     from planner.heuristics import ph_chain
@@ -1293,4 +1312,74 @@ def _stretch_ph(
     out = ph_chain.stretch_by_speeds(chain, target, kappa_max, obstacles, safety_radius)
     new_legs = tuple(out.path.segments)
     exact = abs(out.path.length - target) <= STRETCH_TOLERANCE * target
-    return Stretch(out.path, new_legs, tuple(out.poses), target, exact, "speeds", (), out.reason)
+    by_speeds = Stretch(
+        out.path, new_legs, tuple(out.poses), target, exact, "speeds", (), out.reason
+    )
+    if exact and out.ok:
+        return by_speeds
+    guided = _stretch_ph_by_guide(
+        uav_id, poses, target, kappa_max, obstacles, safety_radius, round_number
+    )
+    if guided.exact:
+        return guided
+    return replace(by_speeds, reason=f"{by_speeds.reason}; {guided.reason}")
+
+
+def _stretch_ph_by_guide(
+    uav_id: str,
+    poses: tuple[Pose, ...],
+    target: float,
+    kappa_max: float,
+    obstacles: tuple[Any, ...],
+    safety_radius: float,
+    round_number: int,
+) -> Stretch:
+    """:data:`PH_GUIDE_RULE`: the Dubins guide stretched, then followed by PH quintics."""
+    from planner.heuristics import conflicts
+    from planner.heuristics.legs import PH_FOLLOW_RATIOS, ph_following
+
+    ratio = PH_FOLLOW_RATIOS[0]
+    r_guide = 1.0 / (ratio * kappa_max)
+    guide_legs = tuple(
+        dubins.shortest(a, b, r_guide) for a, b in zip(poses[:-1], poses[1:], strict=True)
+    )
+    guide_target = target
+    why = "no Dubins guide stretch"
+    for _ in range(GUIDE_ITERATIONS):
+        guide = stretch_to_length(
+            uav_id,
+            poses,
+            guide_legs,
+            "dubins",
+            max(guide_target, math.fsum(leg.length for leg in guide_legs)),
+            ratio * kappa_max,
+            obstacles=obstacles,
+            safety_radius=safety_radius,
+            round_number=round_number,
+        )
+        if not guide.exact:
+            return replace(guide, how="guide", exact=False, reason=f"guide: {guide.reason}")
+        pieces = [
+            ph_following(leg, kappa_max, a, b)
+            for leg, a, b in zip(guide.legs, guide.poses[:-1], guide.poses[1:], strict=True)
+        ]
+        if not all(p.flyable for p in pieces):
+            return replace(
+                guide, how="guide", exact=False, reason="guide: a PH piece exceeds kappa_max"
+            )
+        legs = tuple(c for p in pieces for c in p.paths)
+        new_poses = (poses[0], *(q for p in pieces for q in p.poses[1:]))
+        path = Chain(legs)
+        length = float(path.length)
+        if abs(length - target) <= SOLVE_TOLERANCE * target:
+            hits = conflicts.obstacle_hits(path, obstacles, safety_radius) if obstacles else ()
+            added = tuple(replace(w, index=new_poses.index(w.pose)) for w in guide.added)
+            note = f"PH quintics along a Dubins guide stretched by {guide.how} ({guide.reason})"
+            if hits:
+                note += f"; meets obstacles {sorted({h.obstacle_index for h in hits})}"
+            return Stretch(path, legs, new_poses, target, True, "guide", added, note)
+        # The PH pieces follow the guide to within a fraction of a percent, with a ratio of
+        # lengths nearly constant in the guide's target: a secant step in the target.
+        why = f"the guide's PH length {length:.12g} missed {target:.12g}"
+        guide_target += target - length
+    return Stretch(Chain(list(guide_legs)), guide_legs, poses, target, False, "guide", (), why)
