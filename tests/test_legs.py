@@ -61,10 +61,17 @@ def test_builder_pieces_take_the_shorter_flyable_option(a, b):
     follow = ph_following_dubins(a, b, 0.08)
     pieces = builder.pieces(a, b)
     assert pieces.flyable
-    options = [follow.length] + ([single.curve.length] if single.feasible else [])
-    assert pieces.length == pytest.approx(min(options), rel=1e-12)
+    # Never longer than the follower; a single quintic only when it is shorter, and then the
+    # same optimum the unbounded search finds (SLSQP from other starts: to its tolerance).
+    assert pieces.length <= follow.length * (1.0 + 1e-12)
     if len(pieces.paths) == 1:
-        assert pieces.paths == (single.curve,) and pieces.poses == (a, b)
+        assert pieces.poses == (a, b) and single.feasible
+        assert pieces.length == pytest.approx(single.curve.length, rel=1e-7)
+    elif single.feasible:
+        assert pieces.paths == follow.paths
+        # The bounded search skipped starts longer than the follower: the single quintic it
+        # missed, if any, is not much shorter (within the scan's pruning slack).
+        assert single.curve.length >= follow.length / (1.0 + 0.1)
 
 
 def test_close_poses_with_a_large_turn_follow_a_dubins_path():

@@ -849,3 +849,24 @@ def test_scan_starts_follow_the_documented_rule(start, end, kappa_max) -> None:
     got = [(s.length, s.branch, s.i, s.j) for s in ph._starts(scan)]
     assert got == starts_reference(scan)
     assert len(got) > 1
+
+
+def test_shortest_flyable_bounded_by_a_known_length():
+    rng = np.random.default_rng(21)
+    for _ in range(8):
+        a = Pose(0.0, 0.0, rng.uniform(-math.pi, math.pi))
+        b = Pose(*rng.uniform(-30, 30, 2), rng.uniform(-math.pi, math.pi))
+        free = ph.shortest_flyable(a, b, 0.1)
+        same = ph.shortest_flyable(a, b, 0.1, longest=math.inf)
+        assert same.curve.control_points.tolist() == free.curve.control_points.tolist()
+        # Nothing is worth refining below the chord: only the default-speed solutions are
+        # looked at, and a feasible answer is one of them.
+        chord = math.hypot(b.x, b.y)
+        tight = ph.shortest_flyable(a, b, 0.1, longest=0.5 * chord)
+        defaults = ph.quintic_hermite_solutions(a, b, (chord, chord))
+        if tight.feasible:
+            assert any(np.allclose(tight.curve.control_points, c.control_points) for c in defaults)
+        assert tight.curve.max_curvature / 0.1 == pytest.approx(tight.max_curvature_ratio)
+    for bad in (0.0, -1.0, True, "1"):
+        with pytest.raises(ValueError, match="longest"):
+            ph.shortest_flyable(Pose(0, 0, 0), Pose(10, 0, 0), 0.1, longest=bad)

@@ -1244,7 +1244,9 @@ class _Candidates:
         return PHFlyableFit(curve=curve, max_curvature_ratio=r, feasible=bool(r <= 1.0))
 
 
-def shortest_flyable(start: Pose, end: Pose, kappa_max: float) -> PHFlyableFit:
+def shortest_flyable(
+    start: Pose, end: Pose, kappa_max: float, *, longest: float = math.inf
+) -> PHFlyableFit:
     """The shortest PH quintic Hermite interpolant with ``max |kappa| <= kappa_max``.
 
     The decision variables are the speeds ``(|d0|, |d1|)``, searched in log scale within
@@ -1277,12 +1279,19 @@ def shortest_flyable(start: Pose, end: Pose, kappa_max: float) -> PHFlyableFit:
     start, end : Pose
     kappa_max : float
         Curvature bound, > 0.
+    longest : float, optional
+        The caller has a flyable path this long already: starts whose scanned length
+        exceeds ``(1 + BASIN_PRUNE) * longest`` are not refined and step 4 is skipped, so
+        the answer may be infeasible (the least-curved curve seen) where a longer flyable
+        quintic exists.  Default: no bound.
 
     Returns
     -------
     PHFlyableFit
         ``feasible`` says whether the bound is met.
     """
+    if isinstance(longest, bool) or not isinstance(longest, int | float) or not longest > 0.0:
+        raise ValueError(f"longest must be a number > 0 (or inf), got {longest!r}")
     if not isinstance(start, Pose) or not isinstance(end, Pose):
         raise ValueError(f"start and end must be Pose, got {type(start)!r}, {type(end)!r}")
     kappa_max = float(kappa_max)
@@ -1307,7 +1316,7 @@ def shortest_flyable(start: Pose, end: Pose, kappa_max: float) -> PHFlyableFit:
         return _BranchModel(family, _BRANCHES[k][0], complex(scan.root[k, i, j]), kappa_max)
 
     for s in _starts(scan)[:MAX_REFINEMENTS]:
-        if found.optimal() or s.length > (1.0 + BASIN_PRUNE) * found.best_length:
+        if found.optimal() or s.length > min((1.0 + BASIN_PRUNE) * found.best_length, longest):
             break
         model = model_at(s.branch, s.i, s.j)
         x0 = scan.grid[[s.i, s.j]]
@@ -1318,7 +1327,7 @@ def shortest_flyable(start: Pose, end: Pose, kappa_max: float) -> PHFlyableFit:
             curve = _shortest_on_branch(model, x0, elastic=True)
         found.consider(curve)
 
-    if found.best is None:
+    if found.best is None and longest == math.inf:
         chosen: list[tuple[int, int, int]] = []
         for index in np.argsort(scan.ratio, axis=None, kind="stable"):
             k, i, j = (int(v) for v in np.unravel_index(index, scan.ratio.shape))

@@ -37,9 +37,14 @@ COINCIDENT_TOLERANCE = 1e-12
 #: path instead: its radius is ``1 / (ratio * kappa_max)`` for the first ratio here whose
 #: pieces are all flyable.  A Hermite quintic (default speeds) between two poses of an arc
 #: turning at most :data:`PH_FOLLOW_TURN` overshoots the arc's curvature by under 8%
-#: (measured on random pose pairs: max ratio 0.862 at ratio 0.8), so 0.9 flies almost
-#: always and the rest are fallbacks.
-PH_FOLLOW_RATIOS = (0.9, 0.8, 0.7, 0.6)
+#: (measured on random pose pairs: max ratio 0.862 at ratio 0.8), so 0.95 mostly flies,
+#: 0.9 almost always, and the rest are fallbacks.
+PH_FOLLOW_RATIOS = (0.95, 0.9, 0.8, 0.7, 0.6)
+
+#: A follower within this fraction of the Dubins lower bound (the shortest Dubins path at
+#: ``1 / kappa_max``, which no flyable path undercuts) is taken without searching for a single
+#: quintic: that could be at most this much shorter.
+PH_FOLLOW_SLACK = 0.02
 
 #: Largest turn (radians) of one PH piece along a Dubins arc.
 PH_FOLLOW_TURN = math.pi / 4
@@ -49,8 +54,8 @@ PH_FOLLOW_TURN = math.pi / 4
 PH_FOLLOW_RULE = (
     "a PH leg is the shortest flyable PH quintic, or, where that is not flyable or is longer, "
     "PH quintics (default end-derivative magnitudes) between poses of the shortest Dubins "
-    "path of radius 1 / (0.9 kappa_max) (0.8, 0.7, 0.6 if a piece is not flyable), one per "
-    "straight and per at most 45 degrees of arc: tangent-continuous at their joints"
+    "path of radius 1 / (0.95 kappa_max) (0.9, 0.8, 0.7, 0.6 if a piece is not flyable), one "
+    "per straight and per at most 45 degrees of arc: tangent-continuous at their joints"
 )
 
 
@@ -288,13 +293,26 @@ class LegBuilder:
         """The shortest flyable leg as pieces of the family: one piece, except for PH where
         :func:`ph_following_dubins` is used when it is flyable and no single quintic within
         ``kappa_max`` is shorter (:data:`PH_FOLLOW_RULE`)."""
-        leg = self.build(start, end)
         if self.family != "ph":
+            leg = self.build(start, end)
             return LegPieces((leg.path,), (start, end), leg.flyable)
+        from planner.curves import dubins, ph
+
         follow = ph_following_dubins(start, end, self.kappa_max)
-        if follow.flyable and (not leg.flyable or follow.length < leg.path.length):
+        if follow.flyable:
+            # No flyable path is shorter than the Dubins path at the bound: a follower this
+            # close to it leaves a single quintic nothing worth searching for.
+            bound = dubins.lengths(
+                start.to_array()[None], end.to_array()[None], 1.0 / self.kappa_max
+            )
+            if follow.length <= (1.0 + PH_FOLLOW_SLACK) * float(bound[0]):
+                return follow
+        # The follower bounds the search: single quintics longer than it are not refined.
+        longest = follow.length if follow.flyable else math.inf
+        fit = ph.shortest_flyable(start, end, self.kappa_max, longest=longest)
+        if follow.flyable and (not fit.feasible or follow.length < fit.curve.length):
             return follow
-        return LegPieces((leg.path,), (start, end), leg.flyable)
+        return LegPieces((fit.curve,), (start, end), bool(fit.feasible))
 
 
 def waypoint_poses(uav: Any) -> tuple[list[Pose], dict[str, float]]:

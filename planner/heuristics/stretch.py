@@ -136,10 +136,15 @@ DETOUR_FIRST_OFFSET = 1e-3
 #: the guide's times a ratio within ~1e-3 of 1 that barely moves, so each step gains about
 #: three digits and four reach :data:`SOLVE_TOLERANCE`; more means a jump (a word change).
 GUIDE_ITERATIONS = 6
+#: Guides tried, at the first of these many ratios of
+#: :data:`~planner.heuristics.legs.PH_FOLLOW_RATIOS`: a tighter guide when a PH piece along
+#: a looser one exceeds ``kappa_max``.
+GUIDE_RATIOS = 3
 #: How a PH path is stretched when its end-derivative magnitudes cannot reach the target.
 PH_GUIDE_RULE = (
     "when the speeds cannot reach the target, the UAV's poses are joined by Dubins paths of "
-    "radius 1 / (0.9 kappa_max), stretched as a Dubins path (radii, loops, detours), and "
+    "radius 1 / (0.95 kappa_max) (0.9, 0.8 if a PH piece along it is not flyable), "
+    "stretched as a Dubins path (radii, loops, detours), and "
     "followed by PH quintics (one per straight and per 45 degrees of arc, tangent-continuous "
     "joints); the guide's target is corrected by secant steps until the PH length is exact"
 )
@@ -1335,10 +1340,33 @@ def _stretch_ph_by_guide(
     round_number: int,
 ) -> Stretch:
     """:data:`PH_GUIDE_RULE`: the Dubins guide stretched, then followed by PH quintics."""
-    from planner.heuristics import conflicts
-    from planner.heuristics.legs import PH_FOLLOW_RATIOS, ph_following
+    from planner.heuristics.legs import PH_FOLLOW_RATIOS
 
-    ratio = PH_FOLLOW_RATIOS[0]
+    reasons = []
+    for ratio in PH_FOLLOW_RATIOS[:GUIDE_RATIOS]:
+        st = _guided(
+            uav_id, poses, target, kappa_max, obstacles, safety_radius, round_number, ratio
+        )
+        if st.exact:
+            return st
+        reasons.append(f"at {ratio:g} kappa_max: {st.reason}")
+    return replace(st, reason="; ".join(reasons))
+
+
+def _guided(
+    uav_id: str,
+    poses: tuple[Pose, ...],
+    target: float,
+    kappa_max: float,
+    obstacles: tuple[Any, ...],
+    safety_radius: float,
+    round_number: int,
+    ratio: float,
+) -> Stretch:
+    """One attempt of :data:`PH_GUIDE_RULE` with the guide at ``ratio * kappa_max``."""
+    from planner.heuristics import conflicts
+    from planner.heuristics.legs import ph_following
+
     r_guide = 1.0 / (ratio * kappa_max)
     guide_legs = tuple(
         dubins.shortest(a, b, r_guide) for a, b in zip(poses[:-1], poses[1:], strict=True)
