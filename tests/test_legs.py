@@ -90,3 +90,23 @@ def test_builder_pieces_of_other_families_are_the_single_leg(family):
     pieces = builder.pieces(a, b)
     assert pieces.poses == (a, b) and len(pieces.paths) == 1
     assert pieces.paths[0].length == pytest.approx(builder.build(a, b).path.length, rel=1e-12)
+
+
+def test_following_merges_degenerate_guide_pieces():
+    # A guide with a straight of 1e-12 between two arcs, and a full loop: no piece joins
+    # coincident poses, and the pieces still run from the guide's start to its end.
+    from planner.curves.path import Arc, Chain, Line
+    from planner.heuristics.legs import ph_following
+
+    first = Arc(Pose(0.0, 0.0, 0.0), 0.1, 5.0)
+    tiny = Line(first.end, 1e-12)
+    loop = Arc(tiny.end, -0.1, 2.0 * math.pi * 10.0)
+    guide = Chain([first, tiny, loop])
+    legs = ph_following(guide, 0.12)
+    assert legs.flyable
+    chords = [
+        math.hypot(q.x - p.x, q.y - p.y)
+        for p, q in zip(legs.poses[:-1], legs.poses[1:], strict=True)
+    ]
+    assert min(chords) > 1.0
+    assert legs.length == pytest.approx(guide.length, rel=2e-3)

@@ -46,6 +46,10 @@ PH_FOLLOW_RATIOS = (0.95, 0.9, 0.8, 0.7, 0.6)
 #: quintic: that could be at most this much shorter.
 PH_FOLLOW_SLACK = 0.02
 
+#: Pieces along a guide shorter than this (relative to ``max(1, guide length)``) are merged
+#: into the next: far below any flyable feature, far above rounding of the cut positions.
+PH_FOLLOW_MIN_PIECE = 1e-6
+
 #: Largest turn (radians) of one PH piece along a Dubins arc.
 PH_FOLLOW_TURN = math.pi / 4
 
@@ -245,6 +249,15 @@ def ph_following(
         n = max(math.ceil(abs(e.sweep) / PH_FOLLOW_TURN), 1) if isinstance(e, Arc) else 1
         cuts += [offset + e.length * (j + 1) / n for j in range(n)]
         offset += e.length
+    # Pieces of (nearly) zero length (a guide's degenerate arc or straight) would be
+    # quintics between coincident poses: their cuts are merged into the next.
+    shortest = PH_FOLLOW_MIN_PIECE * max(1.0, offset)
+    kept = [0.0]
+    for c in cuts[1:]:
+        if c - kept[-1] > shortest:
+            kept.append(c)
+    kept[-1] = offset
+    cuts = kept if len(kept) > 1 else [0.0, offset]
     inner = guide.poses(np.array(cuts[1:-1])) if len(cuts) > 2 else np.empty((0, 3))
     start = guide.start if start is None else start
     end = guide.end if end is None else end
