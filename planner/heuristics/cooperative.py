@@ -645,12 +645,17 @@ def _split_leg(uav_id: str, track: _Track, leg: int, added: _Added, cfg: _Config
     of them is not flyable."""
     builder = cfg.builders[uav_id]
     a, b = track.poses[leg], track.poses[leg + 1]
+    r = cfg.radius[uav_id]
     try:
         first, second = builder.pieces(a, added.pose), builder.pieces(added.pose, b)
     except ValueError as exc:
         return f"{uav_id}: no flyable leg through the new waypoint ({exc})"
     if not (first.flyable and second.flyable):
         return f"{uav_id}: no flyable leg of the family through the new waypoint"
+    joints = (*first.poses[1:-1], *second.poses[1:-1])
+    if any(_inside_any(np.array([p.x, p.y]), r, cfg.obstacles) for p in joints):
+        # A joint inside an obstacle's circle would be a pose no later repair can clear.
+        return f"{uav_id}: a joint of the PH legs through the new waypoint is inside an obstacle"
     legs = (*track.legs[:leg], *first.paths, *second.paths, *track.legs[leg + 1 :])
     poses = (*track.poses[:leg], *first.poses, *second.poses[1:], *track.poses[leg + 2 :])
     return _Track(poses, legs, _chain(legs), track.added + (added,))
