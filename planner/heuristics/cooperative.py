@@ -1137,7 +1137,8 @@ def cooperative_plan(
         )
         tracks.update(adjusted)
 
-    # Stages of the last round.
+    # Stages of the last round, with the plan's own one-leg-per-waypoint-pair paths.
+    final = {u: _grouped(t, own_poses[u]) for u, t in final.items()}
     free_note = "" if equalise else "arrival free: no length equalisation (stage omitted)"
     history.append(
         Stage.of(
@@ -1154,7 +1155,6 @@ def cooperative_plan(
                 (f"reference {ref}; " if ref else "") + "; ".join(stretch_notes),
             )
         )
-    final = {u: _grouped(t, own_poses[u]) for u, t in final.items()}
     added = [w for u, t in final.items() for w in _final_added(t, u)]
     return Plan.for_scenario(
         scenario,
