@@ -226,10 +226,12 @@ def test_ph_random_cases_exact() -> None:
 def test_ph_guide_stretch_of_a_straight_leg(factor) -> None:
     # A straight leg: the guide is the chord, stretched by a detour or a loop, then followed
     # by PH quintics whose length is corrected to the target exactly.
+    from planner.curves import ph
     from planner.heuristics.stretch import _stretch_ph_by_guide
 
     a, b = Pose(0.0, 0.0, 0.0), Pose(30.0, 0.0, 0.0)
-    st = _stretch_ph_by_guide("U1", (a, b), factor * 30.0, 0.5, (), 0.0, 1)
+    leg = ph.quintic_hermite(a, b)
+    st = _stretch_ph_by_guide("U1", (a, b), (leg,), factor * 30.0, 0.5, (), 0.0, 1)
     assert st.how == "guide", st.reason
     assert_ph_flyable(st, 0.5)
 

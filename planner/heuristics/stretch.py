@@ -1323,7 +1323,7 @@ def _stretch_ph(
     if exact and out.ok:
         return by_speeds
     guided = _stretch_ph_by_guide(
-        uav_id, poses, target, kappa_max, obstacles, safety_radius, round_number
+        uav_id, poses, legs, target, kappa_max, obstacles, safety_radius, round_number
     )
     if guided.exact:
         return guided
@@ -1333,6 +1333,7 @@ def _stretch_ph(
 def _stretch_ph_by_guide(
     uav_id: str,
     poses: tuple[Pose, ...],
+    legs: tuple[Any, ...],
     target: float,
     kappa_max: float,
     obstacles: tuple[Any, ...],
@@ -1345,7 +1346,7 @@ def _stretch_ph_by_guide(
     reasons = []
     for ratio in PH_FOLLOW_RATIOS[:GUIDE_RATIOS]:
         st = _guided(
-            uav_id, poses, target, kappa_max, obstacles, safety_radius, round_number, ratio
+            uav_id, poses, legs, target, kappa_max, obstacles, safety_radius, round_number, ratio
         )
         if st.exact:
             return st
@@ -1356,6 +1357,7 @@ def _stretch_ph_by_guide(
 def _guided(
     uav_id: str,
     poses: tuple[Pose, ...],
+    legs: tuple[Any, ...],
     target: float,
     kappa_max: float,
     obstacles: tuple[Any, ...],
@@ -1363,7 +1365,8 @@ def _guided(
     round_number: int,
     ratio: float,
 ) -> Stretch:
-    """One attempt of :data:`PH_GUIDE_RULE` with the guide at ``ratio * kappa_max``."""
+    """One attempt of :data:`PH_GUIDE_RULE` with the guide at ``ratio * kappa_max``: legs the
+    guide's stretch leaves as they are keep their PH quintic (``legs``)."""
     from planner.heuristics import conflicts
     from planner.heuristics.legs import ph_following
 
@@ -1371,7 +1374,12 @@ def _guided(
     guide_legs = tuple(
         dubins.shortest(a, b, r_guide) for a, b in zip(poses[:-1], poses[1:], strict=True)
     )
-    guide_target = target
+    # The guide stands in for the PH legs: its target carries their length difference.
+    guide_target = (
+        target
+        + math.fsum(g.length for g in guide_legs)
+        - math.fsum(float(leg.length) for leg in legs)
+    )
     why = "no Dubins guide stretch"
     for _ in range(GUIDE_ITERATIONS):
         guide = stretch_to_length(
@@ -1387,17 +1395,22 @@ def _guided(
         )
         if not guide.exact:
             return replace(guide, how="guide", exact=False, reason=f"guide: {guide.reason}")
-        pieces = [
-            ph_following(leg, kappa_max, a, b)
-            for leg, a, b in zip(guide.legs, guide.poses[:-1], guide.poses[1:], strict=True)
-        ]
-        if not all(p.flyable for p in pieces):
-            return replace(
-                guide, how="guide", exact=False, reason="guide: a PH piece exceeds kappa_max"
-            )
-        legs = tuple(c for p in pieces for c in p.paths)
-        new_poses = (poses[0], *(q for p in pieces for q in p.poses[1:]))
-        path = Chain(legs)
+        new_legs: list[Any] = []
+        new_poses: list[Pose] = [poses[0]]
+        for leg, a, b in zip(guide.legs, guide.poses[:-1], guide.poses[1:], strict=True):
+            kept = next((i for i, g in enumerate(guide_legs) if g is leg), None)
+            if kept is not None:
+                # Untouched by the stretch: the UAV's own PH leg, not the guide's shape.
+                new_legs.append(legs[kept])
+                new_poses.append(b)
+                continue
+            follow = ph_following(leg, kappa_max, a, b)
+            if not follow.flyable:
+                why = "a PH piece along the guide exceeds kappa_max"
+                return replace(guide, how="guide", exact=False, reason=f"guide: {why}")
+            new_legs.extend(follow.paths)
+            new_poses.extend(follow.poses[1:])
+        path = Chain(new_legs)
         length = float(path.length)
         if abs(length - target) <= SOLVE_TOLERANCE * target:
             hits = conflicts.obstacle_hits(path, obstacles, safety_radius) if obstacles else ()
@@ -1405,9 +1418,11 @@ def _guided(
             note = f"PH quintics along a Dubins guide stretched by {guide.how} ({guide.reason})"
             if hits:
                 note += f"; meets obstacles {sorted({h.obstacle_index for h in hits})}"
-            return Stretch(path, legs, new_poses, target, True, "guide", added, note)
+            return Stretch(
+                path, tuple(new_legs), tuple(new_poses), target, True, "guide", added, note
+            )
         # The PH pieces follow the guide to within a fraction of a percent, with a ratio of
         # lengths nearly constant in the guide's target: a secant step in the target.
         why = f"the guide's PH length {length:.12g} missed {target:.12g}"
         guide_target += target - length
-    return Stretch(Chain(list(guide_legs)), guide_legs, poses, target, False, "guide", (), why)
+    return Stretch(Chain(list(legs)), legs, poses, target, False, "guide", (), why)
