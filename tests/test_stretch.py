@@ -477,3 +477,25 @@ def test_every_candidate_hitting_returns_the_best_with_a_reason() -> None:
 
 def test_module_tolerance_is_the_promise() -> None:
     assert STRETCH_TOLERANCE == LENGTH_RTOL
+
+
+@pytest.mark.parametrize(
+    ("b", "factor"),
+    [
+        (Pose(4.020203036294188, -1.082058119419509, 0.9033414989706925), 1.224808499591671),
+        (Pose(3.1902229066743413, -3.7297828946626823, -0.23097726157163034), 1.9161064905657557),
+    ],
+)
+def test_close_poses_are_stretched_by_a_turned_detour(b, factor) -> None:
+    # Poses a few turn radii apart: a detour waypoint parallel to the leg jumps from an
+    # S-bend straight to a loop, so the target lies in a gap only a turned waypoint reaches.
+    a = Pose(0.0, 0.0, 0.0)
+    leg = dubins.shortest(a, b, 1.0)
+    st = stretch_to_length("U1", [a, b], [leg], "dubins", factor * leg.length, 1.0)
+    assert st.how == "detour" and "heading turned" in st.reason, st.reason
+    (added,) = st.added
+    mid = leg.poses([0.5 * leg.length])[0]
+    assert abs(math.remainder(added.pose.heading - mid[2], math.tau)) > 0.1
+    for leg_ in st.legs:
+        assert isinstance(leg_, dubins.DubinsPath) and min(leg_.radii) >= 1.0 - 1e-12
+    assert abs(st.path.length - factor * leg.length) <= LENGTH_RTOL * factor * leg.length

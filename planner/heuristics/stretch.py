@@ -132,6 +132,11 @@ STAGE_LIMIT = 12
 REFINE_SAMPLES = 8
 #: Detour offsets are scanned from this fraction of the leg's length.
 DETOUR_FIRST_OFFSET = 1e-3
+#: Headings of a detour waypoint relative to its anchor's, toward the detour's side, in the
+#: order tried: parallel first (the chapter's waypoint), then turned.  Between poses close
+#: compared with the turn radius, a parallel waypoint's legs jump from S-bends to loops as
+#: the offset grows, leaving lengths in between unreachable; turned waypoints fill the gap.
+DETOUR_TURNS = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 4, math.pi / 4)
 #: Secant steps on the guide's target in :data:`PH_GUIDE_RULE`: the PH pieces' length is
 #: the guide's times a ratio within ~1e-3 of 1 that barely moves, so each step gains about
 #: three digits and four reach :data:`SOLVE_TOLERANCE`; more means a jump (a word change).
@@ -871,6 +876,7 @@ class _DetourScan:
     side: int
     measure: Callable[[float], tuple[float, float]]
     waypoint: Callable[[float], Pose]
+    turn_at: float  # the waypoint's heading minus the anchor's, toward the side (radians)
     d: np.ndarray
     y: np.ndarray
     turn: np.ndarray
@@ -921,19 +927,20 @@ class _Detours:
             return dubins.shortest(a, b, 1.0 / self.kappa_max)
         return _cc_build(a, b, None, self.kappa_max, self.sigma)
 
-    def scan(self, i: int, side: int) -> _DetourScan:
-        key = (i, side)
+    def scan(self, i: int, side: int, turn_at: float = 0.0) -> _DetourScan:
+        key = (i, side, turn_at)
         if key not in self._scans:
-            self._scans[key] = self._scan(i, side)
+            self._scans[key] = self._scan(i, side, turn_at)
         return self._scans[key]
 
-    def _scan(self, i: int, side: int) -> _DetourScan:
+    def _scan(self, i: int, side: int, turn_at: float) -> _DetourScan:
         a, b = self.poses[i], self.poses[i + 1]
         mid = _detour_anchor(self.legs[i], self.family)
         nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
+        heading = mid.heading + side * turn_at
 
         def waypoint(d: float) -> Pose:
-            return Pose(mid.x + d * nx, mid.y + d * ny, mid.heading)
+            return Pose(mid.x + d * nx, mid.y + d * ny, heading)
 
         def both(d: float) -> tuple[float, float]:
             w = waypoint(d)
@@ -953,7 +960,7 @@ class _Detours:
         ds = np.array(offsets)
         if self.family == "dubins":
             # The whole scan in two vectorised calls instead of two scalar ones per offset.
-            w = np.column_stack([mid.x + ds * nx, mid.y + ds * ny, np.full(len(ds), mid.heading)])
+            w = np.column_stack([mid.x + ds * nx, mid.y + ds * ny, np.full(len(ds), heading)])
             r = 1.0 / self.kappa_max
             first = dubins.lengths_and_turning(np.tile(a.to_array(), (len(ds), 1)), w, r)
             second = dubins.lengths_and_turning(w, np.tile(b.to_array(), (len(ds), 1)), r)
@@ -962,7 +969,7 @@ class _Detours:
         else:
             rows = np.array([both(float(v)) for v in ds])
             y, turn = rows[:, 0], rows[:, 1]
-        return _DetourScan(i, side, both, waypoint, ds, y, turn)
+        return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn)
 
     def candidate(self, parts: list[tuple[_DetourScan, float]]) -> _Candidate:
         """The candidate of detours ``(scan, offset)`` on distinct legs."""
@@ -974,9 +981,10 @@ class _Detours:
             a, b = self.poses[sc.leg], self.poses[sc.leg + 1]
             legs[sc.leg] = (self.build_leg(a, w), self.build_leg(w, b))
             added.append((sc.leg, w))
+            turned = f", heading turned {math.degrees(sc.turn_at):+.0f} deg" if sc.turn_at else ""
             notes.append(
                 f"leg {sc.leg}: detour waypoint {d:.6g} to the {sc.side_name} of its midpoint, "
-                f"at ({w.x:.6g}, {w.y:.6g})"
+                f"at ({w.x:.6g}, {w.y:.6g}){turned}"
             )
         return _Candidate("detour", legs, tuple(added), "; ".join(notes))
 
@@ -984,12 +992,15 @@ class _Detours:
 def _detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candidate]:
     """One detour waypoint taking the whole deficit: legs longest first, left then right."""
     current, deficit = detours.current, detours.deficit
-    for i in sorted(range(len(current)), key=lambda j: -current[j]):
-        for side in (1, -1):
-            sc = detours.scan(i, side)
-            for d in sc.roots(current[i] + deficit, tol):
-                yield detours.candidate([(sc, d)])
-                break
+    # Clothoid legs are measured one by one (no batch CC lengths): the quarter turns only.
+    turns = DETOUR_TURNS if detours.family == "dubins" else DETOUR_TURNS[:3]
+    for turn_at in turns:
+        for i in sorted(range(len(current)), key=lambda j: -current[j]):
+            for side in (1, -1):
+                sc = detours.scan(i, side, turn_at)
+                for d in sc.roots(current[i] + deficit, tol):
+                    yield detours.candidate([(sc, d)])
+                    break
 
 
 def _multi_detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candidate]:
