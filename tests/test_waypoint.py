@@ -15,11 +15,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from planner.curves import clothoid
 from planner.curves.path import Arc, Chain, Line
 from planner.geometry import Circle, Pose
 from planner.heuristics.conflicts import ObstacleHit, obstacle_hits
 from planner.heuristics.legs import LegBuilder, waypoint_poses
 from planner.heuristics.waypoint import (
+    CURVATURE_LADDER,
     IntermediateWaypoint,
     WaypointRepair,
     intermediate_waypoint,
@@ -303,7 +305,10 @@ def test_cluster_of_three_overlapping_circles_needs_rounds(family, push):
 
 
 def test_a_pushed_waypoint_is_recorded_and_the_path_clears():
-    obstacles = _pushing_scene()
+    # The pushing scene below the path, and a circle above it that overlaps A's (centres 5.5
+    # apart, inflated radii 4 + 2): whichever side the repair takes (it weighs the other
+    # candidate too), its waypoint is pushed past a cluster.
+    obstacles = [*_pushing_scene(), Circle((20.0, 6.5), 1.0)]
     poses = _straight_poses()
     rep = repair_with_waypoints("U", poses, LegBuilder("dubins", 0.5), obstacles, RS)
     _check_clear_and_flyable(rep, obstacles, RS, 0.5)
@@ -382,3 +387,164 @@ def test_bad_repair_arguments():
         repair_with_waypoints("U", _straight_poses(), b, obstacles, RS, max_rounds=-1)
     with pytest.raises(ValueError, match="push"):
         repair_with_waypoints("U", _straight_poses(), b, obstacles, RS, push="x")
+
+
+# ------------------------------------------------------------- clothoid legs and rounds
+
+#: The outward search stops within OUTWARD_TOLERANCE * rho (1e-6) of the smallest clearing
+#: offset; a thousand times that short of it, the legs still cut the circle measurably.
+SHORT_OF_MINIMAL = 1e-3
+#: The screen resolves clothoid clearances to a quarter of the verifier's tolerance; dense
+#: samples of a leg that touches the circle can only be farther, never nearer.
+TOUCH_TOL = CLEARANCE_TOLERANCE
+
+
+def _candidate_gaps(a: Pose, b: Pose, kappa: float, rho_w: float, centre, rho) -> list[float]:
+    """Dense-sample clearances of every clothoid leg the repair may choose from a to b: at
+    kappa_max and at the documented ladder of bounds f / rho_w below it."""
+    bounds = [kappa] + [f / rho_w for f in CURVATURE_LADDER if f / rho_w < kappa]
+    return [_sampled_min_gap(clothoid.cc_path(a, b, k, kappa * kappa), centre, rho) for k in bounds]
+
+
+def test_clothoid_legs_that_cut_the_circle_move_the_waypoint_outward():
+    # A path along +x that must bend down to its end pose: the S-curve of every clothoid
+    # leg into the chapter's waypoint M (above the circle) cuts the circle before M, so M
+    # is moved outward along the line through the centre until the legs clear.
+    kappa, r = 0.25, 0.5
+    centre, radius = np.array([10.7, -1.9]), 4.8
+    rho = radius + r
+    obstacles = [Circle(tuple(centre), radius)]
+    poses = [Pose(0.0, 0.0, 0.0), Pose(30.0, -2.0, 0.48)]
+    builder = LegBuilder("clothoid", kappa)
+    hit = _hit(builder.build(*poses).path, obstacles, r)
+    m = intermediate_waypoint(hit, obstacles, r)
+    assert m.moved_outward == 0.0
+    # The premise: through M itself, every candidate into it enters the circle.
+    assert max(_candidate_gaps(poses[0], m.pose, kappa, rho, centre, rho)) < -0.1
+
+    rep = repair_with_waypoints("U", poses, builder, obstacles, r)
+    _check_clear_and_flyable(rep, obstacles, r, kappa)
+    _check_poses(rep, poses)
+    assert rep.rounds == 1
+    (wp,) = rep.waypoints
+    assert wp.moved_outward > 0.0 and "smallest offset that clears" in wp.note
+    assert "moved" in rep.added[0].reason
+    # On the same line as M, at the recorded distance, with M's heading.
+    u = (m.pose.position - centre) / rho
+    np.testing.assert_allclose(
+        wp.pose.position, centre + (rho + wp.moved_outward) * u, atol=PLACE_TOL
+    )
+    assert wp.pose.heading == m.pose.heading
+    # Clear by >= 0 (to the screen's resolution), by dense sampling of every leg.
+    for leg in rep.legs:
+        assert _sampled_min_gap(leg, centre, rho) >= -TOUCH_TOL * rho
+    # Minimal: a little closer in, every candidate into the waypoint still cuts the circle.
+    s = rho + wp.moved_outward * (1.0 - SHORT_OF_MINIMAL)
+    p = centre + s * u
+    closer = Pose(float(p[0]), float(p[1]), wp.pose.heading)
+    assert max(_candidate_gaps(poses[0], closer, kappa, s, centre, rho)) < 0.0
+
+
+def test_screen_agrees_with_dense_sampling_of_clothoid_paths():
+    """The repair's clearance screen on continuous-curvature paths against dense samples:
+    where it reports a clearance it is attained (never above the sampled minimum by more
+    than its precision), and a circle it calls clear is not entered."""
+    from planner.heuristics.waypoint import SCREEN_PRECISION, _clearances
+
+    rng = np.random.default_rng(20110)
+    for _ in range(40):
+        a = Pose(*rng.uniform(-20.0, 20.0, 2), rng.uniform(-math.pi, math.pi))
+        b = Pose(*rng.uniform(-20.0, 20.0, 2), rng.uniform(-math.pi, math.pi))
+        kappa = rng.uniform(0.05, 0.5)
+        path = clothoid.cc_path(a, b, kappa, kappa * kappa * rng.uniform(0.5, 3.0))
+        q = path.poses(np.linspace(0.0, path.length, 20001))[:, :2]
+        centres = rng.uniform(-30.0, 30.0, (10, 2))
+        dist = np.min(np.hypot(q[:, None, 0] - centres[:, 0], q[:, None, 1] - centres[:, 1]), 0)
+        # Half the circles nearly tangent to the path, where the screen must resolve it.
+        radii = np.where(np.arange(10) < 5, dist * rng.uniform(0.99, 1.01, 10), 5.0)
+        sampled = dist - radii
+        gaps = _clearances(path, centres, radii, exact=range(5))
+        tol = CLEARANCE_TOLERANCE * np.maximum(1.0, radii)
+        # Exact circles: the true minimum lies in [gap - precision, gap] and below sampled.
+        assert np.all(gaps[:5] <= sampled[:5] + SCREEN_PRECISION * np.maximum(1.0, radii[:5]))
+        # Every circle: called clear (beyond half the tolerance) means not entered.
+        clear = gaps >= -0.5 * tol
+        assert np.all(sampled[clear] >= -0.5 * tol[clear])
+
+
+def test_a_waypoint_given_again_is_flown_around_not_doubled():
+    # The cooperative loop re-plans through the poses of an earlier repair: the shortest
+    # legs into that waypoint (radius 2) dip into the circle (radius 4) next to it.  The
+    # repair re-plans the legs hugging the circle instead of adding a second waypoint.
+    obstacles = [Circle((20.0, 0.0), R)]
+    kappa = 0.5
+    builder = LegBuilder("dubins", kappa)
+    first = repair_with_waypoints("U", _straight_poses(), builder, obstacles, RS)
+    assert first.cleared and len(first.added) == 1
+    given = list(first.poses)
+    pairs = zip(given[:-1], given[1:], strict=True)
+    shortest = Chain([builder.build(a, b).path for a, b in pairs])
+    assert obstacle_hits(shortest, obstacles, RS)
+    again = repair_with_waypoints("U", given, builder, obstacles, RS)
+    _check_clear_and_flyable(again, obstacles, RS, kappa)
+    assert again.added == () and again.poses == tuple(given)
+    assert again.path.length == pytest.approx(first.path.length, rel=1e-12)
+    assert "re-planned" in again.reason
+
+
+def test_two_uav_polygons_uav1_clothoid_takes_the_shorter_side():
+    # Obstacle 0 lies inside UAV1's first continuous-curvature turn.  The chapter's side
+    # (inside the turn) can only be reached by a loop; the other candidate passes outside.
+    sc = load_builtin("two_uav_polygons")
+    uav = sc.uav("UAV1")
+    poses, _ = waypoint_poses(uav)
+    builder = LegBuilder("clothoid", uav.kappa_max)
+    hit = _hit(builder.build(*poses).path, sc.obstacles, uav.safety_radius)
+    chapter = intermediate_waypoint(hit, sc.obstacles, uav.safety_radius).pose
+    through_chapter = (
+        builder.build(poses[0], chapter).path.length + builder.build(chapter, poses[1]).path.length
+    )
+    rep = repair_with_waypoints(uav.id, poses, builder, sc.obstacles, uav.safety_radius)
+    _check_clear_and_flyable(rep, sc.obstacles, uav.safety_radius, uav.kappa_max)
+    _check_poses(rep, poses, "UAV1")
+    assert "other candidate taken" in rep.added[0].reason
+    assert rep.waypoints[0].side != intermediate_waypoint(hit, sc.obstacles, 0.5).side
+    assert rep.path.length < through_chapter - 10.0
+
+
+def test_a_pose_too_close_to_an_obstacle_is_reported():
+    # Clothoid legs (kappa_max 0.08, sharpness kappa_max^2): the goal (16.08, 35) heads north
+    # 2.5 above an obstacle's inflated circle, within its width; every continuous-curvature
+    # path into it descends through the circle.  The repair fails and says so.
+    from planner.geometry import Circle
+
+    kappa, r = 0.08, 1.0
+    obstacles = (Circle((13.5, 29.5), 2.0),)
+    poses = [Pose(34.0, 5.0, math.pi / 2), Pose(16.08, 35.0, math.pi / 2)]
+    builder = LegBuilder("clothoid", kappa)
+    rep = repair_with_waypoints("UAV2", poses, builder, obstacles, r)
+    assert not rep.cleared and rep.hits
+    assert "sharpest turns into pose 1" in rep.reason
+    # Independently: the sharpest turns into the goal, flown backward, enter the circle.
+    sc1 = obstacles[0].safety_circle
+    rho = sc1.radius + r
+    goal = poses[1]
+    back = Pose(goal.x, goal.y, goal.heading + math.pi)
+    for d in (1, -1):
+        turn = clothoid.cc_turn(back, math.pi, d, kappa, builder.sharpness_max)
+        assert _sampled_min_gap(turn, sc1.center, rho) < -0.1
+
+
+@pytest.mark.parametrize("uav_id", ["UAV1", "UAV2", "UAV3", "UAV4"])
+def test_five_uav_ellipses_clothoid_repairs(uav_id):
+    # UAV3 crosses the cluster of obstacles 0-2; the others single ellipses, UAV1 three.
+    sc = load_builtin("five_uav_ellipses")
+    uav = sc.uav(uav_id)
+    poses, _ = waypoint_poses(uav)
+    builder = LegBuilder("clothoid", uav.kappa_max)
+    rep = repair_with_waypoints(uav.id, poses, builder, sc.obstacles, uav.safety_radius)
+    _check_clear_and_flyable(rep, sc.obstacles, uav.safety_radius, uav.kappa_max)
+    _check_poses(rep, poses, uav_id)
+    assert rep.rounds >= 1
+    if uav_id == "UAV3":
+        assert {a.reason.split(" ")[1] for a in rep.added} & {"0", "1", "2"}

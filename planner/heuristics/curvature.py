@@ -51,10 +51,11 @@ Detection and speed
     ``R + r`` of an obstacle's safety-circle centre, deeper than a tolerance), but in closed
     form, and only for the leg being changed against the obstacles near it: lines and arcs
     by their exact distance to a point; clothoids by branch and bound on a rigorous
-    Taylor bound (``|p(s) - p(m) - (s - m) t(m)| <= kappa (s - m)^2 / 2``) to
-    :data:`CLOTHOID_DISTANCE_TOLERANCE`; obstacles that no leg of the curvature range can
+    Taylor bound (``|p(s) - p(m) - (s - m) t(m)| <= kappa (s - m)^2 / 2``), all pieces and
+    circles of a leg at once (:func:`planner.heuristics.waypoint._clearances`), to a
+    quarter of the verifier's tolerance; obstacles that no leg of the curvature range can
     reach are culled once per leg (every Dubins leg with radii ``<= r0`` lies within
-    ``4 r0`` of the segment between its poses), elements of a clothoid leg by the ellipse
+    ``4 r0`` of the segment between its poses), a clothoid leg by the ellipse
     bound ``(|c - p| + |c - q| - length) / 2``.  The closed forms agree with
     :func:`planner.heuristics.conflicts.obstacle_hits` (the tests check it) at a fraction
     of its cost.  The final judgement is always the workbench's ``verify``.
@@ -97,17 +98,6 @@ ROOT_TOLERANCE = 1e-9
 #: converges superlinearly (about five evaluations on the tests' legs); a clearance that
 #: jumps (the shortest word switching) slows it to about bisection, ~30 for a 1e-9 bracket.
 MAX_ROOT_EVALUATIONS = 80
-#: Clothoid distances are resolved to this times ``max(1, R + r)`` where the clearance is
-#: near zero (far from zero, to :data:`CLOTHOID_RELATIVE_PRECISION` of the clearance): far
-#: below :data:`HIT_TOLERANCE`, so the clothoid decisions match the exact ones.
-CLOTHOID_DISTANCE_TOLERANCE = 1e-11
-#: Far from zero a clearance only needs its sign and rough size (for the root-finder).
-CLOTHOID_RELATIVE_PRECISION = 1e-3
-#: Heading change (radians) of a first branch-and-bound interval on a clothoid.
-CLOTHOID_INITIAL_TURN = 0.1
-#: Branch-and-bound halvings at most (each halves the interval, quarters the bound's slack;
-#: 60 reach below 1e-30 of the clothoid's length).
-CLOTHOID_MAX_LEVELS = 60
 #: Grid points per curvature axis of the ``"shortest"`` strategy (CSC, CCC words), and of
 #: each of its refinement rounds around the best point.
 SEARCH_GRID_CSC = 9
@@ -358,118 +348,6 @@ def _dubins_pieces(p: Any) -> tuple[list[tuple], float, float]:
     return out, x, y
 
 
-def _clothoid_distance(
-    elem: Any, qx: float, qy: float, rho: float, tol: float, cutoff: float = _INF
-) -> float:
-    """Distance from ``(qx, qy)`` to a clothoid, by branch and bound, then Newton.
-
-    Around an interval's midpoint ``m`` (half-width ``w``) the clothoid stays within
-    ``kappa w^2 / 2`` of its tangent segment ``p(m) +- w t(m)`` (``kappa`` the largest
-    ``|curvature|`` on it), so the distance to that segment minus the slack bounds the
-    interval's distance from below, and the midpoint's distance bounds it from above.
-    Intervals that cannot beat the best midpoint by more than the precision are dropped, the
-    others halved.  Once every interval left is one where the squared distance is strictly
-    convex (``kappa * max |p - q| < 1``: its second derivative is
-    ``2 (1 + kappa(s) (p - q) . n) > 0``), each one's minimum is found exactly by
-    safeguarded Newton iteration (:func:`_convex_minima`).  The precision is ``tol`` near
-    ``|distance - rho| = 0`` and :data:`CLOTHOID_RELATIVE_PRECISION` of
-    ``|distance - rho|`` elsewhere.  Only a distance below ``cutoff`` (one already known
-    for another piece of the path) is sought: ``cutoff`` is returned when none is.
-    """
-    length = float(elem.length)
-    if length == 0.0:
-        return math.hypot(elem.start.x - qx, elem.start.y - qy)
-    kb = max(abs(elem.kappa0), abs(elem.kappa1))
-    n = max(2, math.ceil(length * kb / CLOTHOID_INITIAL_TURN))
-    w = 0.5 * length / n
-    mids = (np.arange(n) + 0.5) * (2.0 * w)
-    best = cutoff
-    for _ in range(CLOTHOID_MAX_LEVELS):
-        p = elem.poses(mids)
-        ex, ey = p[:, 0] - qx, p[:, 1] - qy
-        dist = np.hypot(ex, ey)
-        best = min(best, float(np.min(dist)))
-        c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
-        t = np.clip(-(ex * c + ey * s), -w, w)
-        lower = np.hypot(ex + t * c, ey + t * s) - 0.5 * kb * w * w
-        eps = max(tol, CLOTHOID_RELATIVE_PRECISION * abs(best - rho))
-        keep = lower < best - eps
-        if not keep.any():
-            break
-        if np.all(kb * (dist[keep] + w) < 1.0):
-            m = mids[keep]
-            found = _convex_minima(elem, qx, qy, np.maximum(m - w, 0.0), np.minimum(m + w, length))
-            return min(best, found)
-        w *= 0.5
-        m = mids[keep]
-        mids = np.concatenate([m - w, m + w])
-    return best
-
-
-def _convex_minima(elem: Any, qx: float, qy: float, lo: np.ndarray, hi: np.ndarray) -> float:
-    """Smallest distance from ``(qx, qy)`` over the intervals ``[lo, hi]`` of a clothoid on
-    each of which the squared distance is strictly convex: its derivative
-    ``2 (p - q) . t`` is increasing, so the minimum is at its root (bracketed, Newton with
-    bisection safeguard, to rounding) or at an end."""
-    lo, hi = lo.copy(), hi.copy()
-    k = lo.size
-    ends = elem.poses(np.concatenate([lo, hi]))
-    slope = (ends[:, 0] - qx) * np.cos(ends[:, 2]) + (ends[:, 1] - qy) * np.sin(ends[:, 2])
-    s = np.where(slope[:k] >= 0.0, lo, np.where(slope[k:] <= 0.0, hi, 0.5 * (lo + hi)))
-    active = (slope[:k] < 0.0) & (slope[k:] > 0.0)
-    scale = max(1.0, float(elem.length))
-    for _ in range(CLOTHOID_MAX_LEVELS):
-        if not active.any():
-            break
-        idx = np.flatnonzero(active)
-        x = s[idx]
-        p = elem.poses(x)
-        ex, ey = p[:, 0] - qx, p[:, 1] - qy
-        c, sn = np.cos(p[:, 2]), np.sin(p[:, 2])
-        f1 = ex * c + ey * sn
-        f2 = 1.0 + (elem.kappa0 + elem.sharpness * x) * (ey * c - ex * sn)
-        lo[idx] = np.where(f1 < 0.0, x, lo[idx])
-        hi[idx] = np.where(f1 < 0.0, hi[idx], x)
-        step = x - f1 / f2
-        inside = (step > lo[idx]) & (step < hi[idx])
-        new = np.where(inside, step, 0.5 * (lo[idx] + hi[idx]))
-        s[idx] = new
-        done = (np.abs(new - x) <= 4.0 * np.finfo(float).eps * scale) | (f1 == 0.0)
-        active[idx[done]] = False
-    p = elem.poses(s)
-    return float(np.min(np.hypot(p[:, 0] - qx, p[:, 1] - qy)))
-
-
-def _elements_distance(
-    elements: Sequence[Any], ends: Sequence[Pose], qx: float, qy: float, rho: float, tol: float
-) -> float:
-    """Distance from a point to a chain of Line / Arc (exact) and Clothoid (branch and bound)
-    elements, or a lower bound above ``rho`` when the ellipse bound shows that no element
-    reaches the circle.  Lines and arcs go first; a clothoid is searched only if its ellipse
-    bound is below the distance known so far, and only for a smaller one."""
-    from planner.curves.path import Arc, Line
-
-    best = _INF
-    clothoids = []
-    for elem, end in zip(elements, ends, strict=True):
-        a = elem.start
-        length = float(elem.length)
-        ellipse = _ellipse_bound(a.x, a.y, end.x, end.y, length, qx, qy)
-        if ellipse > rho:
-            best = min(best, ellipse)
-        elif isinstance(elem, Line):
-            best = min(best, _piece_distance(_line_piece(a.x, a.y, a.heading, length), qx, qy))
-        elif isinstance(elem, Arc):
-            piece = _arc_piece(a.x, a.y, a.heading, elem.direction, elem.radius, length)
-            best = min(best, _piece_distance(piece, qx, qy))
-        else:
-            clothoids.append((ellipse, elem))
-    for ellipse, elem in sorted(clothoids, key=lambda item: item[0]):
-        if ellipse < best:
-            best = _clothoid_distance(elem, qx, qy, rho, tol, best)
-    return best
-
-
 # --------------------------------------------------------------------------------------
 # Evaluations of a candidate leg
 # --------------------------------------------------------------------------------------
@@ -550,22 +428,33 @@ def _evaluate_dubins(path: Any, circles: _Circles) -> _Eval:
 
 def _evaluate_elements(path: Any, circles: _Circles) -> _Eval:
     """:class:`_Eval` of a clothoid-family leg (its ``pieces`` are left empty: the leg has
-    one curvature, so no piece needs to be singled out)."""
+    one curvature, so no piece needs to be singled out).
+
+    Circles that the ellipse bound keeps out of reach get that bound; the others their
+    clearance, exact on lines and arcs and by the batched branch and bound of
+    :func:`planner.heuristics.waypoint._clearances` on the clothoids (all circles and
+    clothoid pieces at once, resolved to a quarter of the verifier's tolerance: far below
+    :data:`HIT_TOLERANCE`, so the decisions match the exact ones, and fine enough for the
+    cut-back's root-finder)."""
     if path is None:
         return _no_path(circles)
-    elements = None
+    from planner.heuristics.waypoint import _clearances
+
     a, b, length = path.start, path.end, float(path.length)
-    clearance = []
+    clearance = [0.0] * len(circles.index)
+    near = []
     for k in range(len(circles.index)):
-        qx, qy, rho, tol = circles.cx[k], circles.cy[k], circles.rho[k], circles.tol[k]
-        bound = _ellipse_bound(a.x, a.y, b.x, b.y, length, qx, qy)
-        if bound > rho:
-            clearance.append(bound - rho)
-            continue
-        if elements is None:
-            elements = tuple(path.elements)
-            ends = (*(e.start for e in elements[1:]), path.end)
-        clearance.append(_elements_distance(elements, ends, qx, qy, rho, tol) - rho)
+        bound = _ellipse_bound(a.x, a.y, b.x, b.y, length, circles.cx[k], circles.cy[k])
+        if bound > circles.rho[k]:
+            clearance[k] = bound - circles.rho[k]
+        else:
+            near.append(k)
+    if near:
+        centres = np.array([[circles.cx[k], circles.cy[k]] for k in near])
+        radii = np.array([circles.rho[k] for k in near])
+        gaps = _clearances(path, centres, radii, exact=range(len(near)))
+        for k, g in zip(near, gaps, strict=True):
+            clearance[k] = float(g)
     return _make_eval(path, clearance, [_EMPTY] * len(clearance), circles)
 
 

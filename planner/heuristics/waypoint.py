@@ -103,21 +103,33 @@ CHORD_TOLERANCE = 1e-12
 #: Two positions closer than this, times ``max(1, |p|)``, are one point: a waypoint there
 #: would make an empty leg and no progress.  The tolerance of chain joints.
 COINCIDENT_TOLERANCE = 1e-9
-#: Clothoid and PH pieces are screened at this many samples per (smallest) inflated radius;
-#: near misses are refined, so this only sets how much of the piece is certain at once.
-SCREEN_SAMPLES_PER_RADIUS = 32
-#: ... and at least this many samples per sampled piece.
+#: Sampled pieces (clothoids, PH quintics) are screened at this many samples (clothoids:
+#: intervals) per (smallest) inflated radius; near misses are refined, so this only sets how
+#: much of the piece is certain at once.
+SCREEN_SAMPLES_PER_RADIUS = 8
+#: ... and at least this many samples per sampled piece other than a clothoid ...
 SCREEN_MIN_SAMPLES = 16
-#: Near misses on sampled pieces are refined by this many rounds of a grid of this many
-#: points on the bracket around the nearest sample, each shrinking it by a factor of 8:
+#: ... and at least this many intervals per clothoid (a clothoid's distance bound is tight
+#: from the start: its slack is quadratic in the interval).
+SCREEN_MIN_CLOTHOID_INTERVALS = 2
+#: Near misses on sampled pieces are refined by at most this many rounds of this many points
+#: per bracket, each shrinking it by a factor of 8 (on clothoids the bound's slack by 64):
 #: after 8 rounds the bracket is ~1e-7 of a sample spacing, and since the distance is
 #: stationary at an interior minimum its value is then exact to rounding.
 SCREEN_ZOOM_ROUNDS = 8
-SCREEN_ZOOM_POINTS = 17
+SCREEN_ZOOM_POINTS = 9
+#: Clothoid intervals are cut into this many per round of their branch and bound (the
+#: bound's slack shrinks by its square, ~1e-3: three rounds from a first slack of ~1e-2 reach
+#: the precision; the points of a round cost one Fresnel evaluation together).
+SCREEN_CLOTHOID_PARTS = 32
 #: A path whose screened clearance to every inflated circle is at least this fraction of the
 #: verifier's tolerance below zero is clear without asking the verifier; anything closer to
 #: the threshold is decided by the verifier's own arithmetic.
 SCREEN_MARGIN = 0.5
+#: Clothoid distances are resolved by branch and bound to this times ``max(1, rho)`` where
+#: it matters (a quarter of the verifier's tolerance: the screen then never contradicts it
+#: by more than rounding).
+SCREEN_PRECISION = 0.25 * CLEARANCE_TOLERANCE
 
 #: The repair stops when this many rounds in a row found no attempt better than the best
 #: so far (fewer hits, then shallower): the rounds are then only adding detours.
@@ -127,6 +139,28 @@ NO_PROGRESS_ROUNDS = 4
 #: ``f = 1`` keeps the turn next to the waypoint outside the inflated circle, the gentler
 #: ones change which word is shortest.
 CURVATURE_LADDER = (1.0, 0.75, 0.5)
+#: The outward search (:func:`_outward_search`): a waypoint whose legs still enter the
+#: obstacle is moved outward along its line, first by the depth of the cut (at least
+#: OUTWARD_FIRST_STEP * rho), each next step twice as long, at most OUTWARD_LIMIT * rho
+#: beyond where it was, then the smallest clearing offset is found to OUTWARD_TOLERANCE * rho
+#: (a millionth of the circle: the legs change by far less than any tolerance that matters
+#: to their length); OUTWARD_MAX_EVALUATIONS pairs of legs at most per search.
+OUTWARD_FIRST_STEP = 0.05
+OUTWARD_LIMIT = 4.0
+OUTWARD_TOLERANCE = 1e-6
+OUTWARD_MAX_EVALUATIONS = 40
+#: The bracketing gives up after this many steps in a row that raised the legs' clearance by
+#: less than OUTWARD_GAIN * rho: the cut does not come from where the waypoint is (a pose of
+#: the leg too close to the obstacle, or a leg that must loop through it).
+OUTWARD_STALL_STEPS = 2
+OUTWARD_GAIN = 1e-3
+#: A pose's heading is tangent to a circle about a centre when the cosine between the heading
+#: and the direction to the centre is below this: the waypoints this module places are
+#: tangent to rounding (their heading is parallel to X1X2, orthogonal to their line).
+TANGENT_TOLERANCE = 1e-9
+#: Two answers to a hit whose paths' lengths agree to this, relative, are equally long (two
+#: constructions of one path differ by rounding): the one without a new waypoint is taken.
+LENGTH_TIE_TOLERANCE = 1e-9
 #: How far :func:`intermediate_waypoint` moves a waypoint outward (see its ``push``).
 PUSH_RULES = ("cluster", "inside")
 
@@ -468,9 +502,9 @@ def _arc_distances(
 
 
 def _pieces(path: Any) -> list[tuple]:
-    """The path as ``("S", x, y, h, length)``, ``("C", x, y, h, k, length)`` and
-    ``("P", piece)`` (sampled) tuples.  Dubins paths are walked with :mod:`math`, without
-    building element objects (this screens every candidate word)."""
+    """The path as ``("S", x, y, h, length)``, ``("C", x, y, h, k, length)``,
+    ``("K", clothoid)`` and ``("P", piece)`` (sampled) tuples.  Dubins paths are walked with
+    :mod:`math`, without building element objects (this screens every candidate word)."""
     if hasattr(path, "word") and hasattr(path, "arc_radii"):
         out: list[tuple] = []
         x, y, h = path.start.x, path.start.y, path.start.heading
@@ -487,6 +521,8 @@ def _pieces(path: Any) -> list[tuple]:
         return out
     if isinstance(path, Chain):
         return [p for seg in path.segments for p in _pieces(seg)]
+    from planner.curves.clothoid import Clothoid
+
     out = []
     for piece in flatten(path):
         st = piece.start
@@ -494,13 +530,16 @@ def _pieces(path: Any) -> list[tuple]:
             out.append(("S", st.x, st.y, st.heading, piece.length))
         elif isinstance(piece, Arc):
             out.append(("C", st.x, st.y, st.heading, piece.curvature_value, piece.length))
+        elif isinstance(piece, Clothoid):
+            if piece.length > 0.0:
+                out.append(("K", piece))
         else:
             out.append(("P", piece))
     return out
 
 
 def _sampled_distances(seg: Any, px: np.ndarray, py: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Distances ``(K,)`` from points to a sampled piece (clothoid, PH quintic, ...).
+    """Distances ``(K,)`` from points to a sampled piece (a PH quintic, ...).
 
     Samples at spacing ``h <= min rho / SCREEN_SAMPLES_PER_RADIUS``.  The distance is
     1-Lipschitz in arc length, so between samples it cannot fall more than ``h / 2`` below
@@ -535,35 +574,175 @@ def _sampled_distances(seg: Any, px: np.ndarray, py: np.ndarray, radii: np.ndarr
     return d
 
 
-def _clearances(path: Any, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+def _clothoid_poses(par: np.ndarray, eid: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Positions and headings at local arc lengths ``u`` of the clothoids ``par[eid]`` (rows
+    ``x0, y0, theta0, kappa0, sharpness``), all in one generalised Fresnel evaluation."""
+    from planner.curves.clothoid import generalized_fresnel
+
+    x0, y0, h0, k0, sg = par[eid].T
+    z = generalized_fresnel(sg * u * u, k0 * u, h0)
+    return x0 + u * z.real, y0 + u * z.imag, h0 + u * (k0 + 0.5 * sg * u)
+
+
+def _clothoid_distances(
+    elems: list[Any],
+    px: np.ndarray,
+    py: np.ndarray,
+    radii: np.ndarray,
+    exact: np.ndarray,
+    known: np.ndarray,
+) -> np.ndarray:
+    """Distances ``(K,)`` from the centres to a set of clothoids and the other pieces of
+    the path, whose distances ``known`` ``(K,)`` are given, by branch and bound.
+
+    Each clothoid is cut into intervals of length ``<= min rho / SCREEN_SAMPLES_PER_RADIUS``
+    (at least :data:`SCREEN_MIN_CLOTHOID_INTERVALS`).  About an interval's midpoint ``m``
+    (half-width ``w``) the clothoid stays within ``kappa_b w^2 / 2`` of its tangent segment
+    ``p(m) +- w t(m)`` (``kappa_b`` the largest ``|curvature|`` on the clothoid, since
+    ``|p(m + t) - p(m) - t t(m)| <= kappa_b t^2 / 2``), so the distance to that segment
+    minus the slack bounds the interval from below and the midpoint's distance bounds the
+    minimum from above.  An interval is cut into :data:`SCREEN_CLOTHOID_PARTS` (the slack
+    shrinks by their square), at most :data:`SCREEN_ZOOM_ROUNDS` times, while it could hold
+    a distance below the best midpoint by more than :data:`SCREEN_PRECISION`
+    ``* max(1, rho)`` and, unless the circle is in ``exact``, while it also decides
+    something: it could lie inside the circle by more than ``SCREEN_MARGIN`` times the
+    verifier's tolerance, and no midpoint is yet inside by more than the tolerance (a
+    certain hit).  All intervals of all clothoids and circles are evaluated together, one
+    Fresnel evaluation per round.
+
+    The result ``d_k`` is attained by a point of the clothoids, so the true minimum is at
+    most ``d_k``; it is at least ``d_k -`` the precision, or, for a circle not in
+    ``exact``, it is certainly below ``rho_k -`` the tolerance (``d_k`` is then too) or at
+    least ``rho_k -`` the margin.
+    """
+    e_count = len(elems)
+    par = np.array([[e.start.x, e.start.y, e.start.heading, e.kappa0, e.sharpness] for e in elems])
+    lengths = np.array([float(e.length) for e in elems])
+    kb = np.maximum(np.abs(par[:, 3]), np.abs(par[:, 3] + par[:, 4] * lengths))
+    spacing = float(np.min(radii)) / SCREEN_SAMPLES_PER_RADIUS
+    n = np.maximum(SCREEN_MIN_CLOTHOID_INTERVALS, np.ceil(lengths / spacing)).astype(int)
+    eid = np.repeat(np.arange(e_count), n)
+    first = np.cumsum(n) - n
+    w = 0.5 * lengths / n
+    u = (np.arange(eid.size) - first[eid] + 0.5) * (2.0 * w[eid])
+    x, y, h = _clothoid_poses(par, eid, u)
+    ex, ey = x[:, None] - px, y[:, None] - py  # (N, K)
+    dist = np.hypot(ex, ey)
+    c, s = np.cos(h)[:, None], np.sin(h)[:, None]
+    wi = w[eid][:, None]
+    t = np.clip(-(ex * c + ey * s), -wi, wi)
+    lower = np.hypot(ex + t * c, ey + t * s) - 0.5 * (kb[eid][:, None] * wi * wi)
+    best = np.minimum(known, dist.min(axis=0))  # (K,)
+    scale = np.maximum(1.0, radii)
+    prec = SCREEN_PRECISION * scale
+    inside = radii - SCREEN_MARGIN * CLEARANCE_TOLERANCE * scale
+    certain = radii - CLEARANCE_TOLERANCE * scale
+
+    def wanted(lb: np.ndarray, k: np.ndarray) -> np.ndarray:
+        keep = lb < best[k] - prec[k]
+        return keep & (exact[k] | ((lb < inside[k]) & (best[k] >= certain[k])))
+
+    rows, k = np.nonzero(wanted(lower, np.broadcast_to(np.arange(len(radii)), lower.shape)))
+    e = eid[rows]
+    lo = np.maximum(u[rows] - w[e], 0.0)
+    hi = np.minimum(u[rows] + w[e], lengths[e])
+    parts = SCREEN_CLOTHOID_PARTS
+    frac = (np.arange(parts) + 0.5) / parts
+    for _ in range(SCREEN_ZOOM_ROUNDS):
+        if e.size == 0:
+            break
+        half = 0.5 * (hi - lo) / parts
+        uu = (lo[:, None] + (hi - lo)[:, None] * frac).ravel()
+        ee, kk, ww = np.repeat(e, parts), np.repeat(k, parts), np.repeat(half, parts)
+        x, y, h = _clothoid_poses(par, ee, uu)
+        ex, ey = x - px[kk], y - py[kk]
+        dist = np.hypot(ex, ey)
+        np.minimum.at(best, kk, dist)
+        c, s = np.cos(h), np.sin(h)
+        t = np.clip(-(ex * c + ey * s), -ww, ww)
+        lb = np.hypot(ex + t * c, ey + t * s) - 0.5 * kb[ee] * ww * ww
+        keep = wanted(lb, kk)
+        e, k = ee[keep], kk[keep]
+        lo, hi = uu[keep] - ww[keep], uu[keep] + ww[keep]
+    return best
+
+
+def _clearances(
+    path: Any, centres: np.ndarray, radii: np.ndarray, exact: Sequence[int] = ()
+) -> np.ndarray:
     """``min |p - c_k| - rho_k`` ``(K,)`` along ``path`` for every circle: exact on lines and
-    arcs, sampled and refined (:func:`_sampled_distances`) on other pieces."""
+    arcs, by branch and bound on clothoids (:func:`_clothoid_distances`; to
+    :data:`SCREEN_PRECISION` for the circles ``exact``, elsewhere to what decides a hit),
+    sampled and refined (:func:`_sampled_distances`) on other pieces."""
     px, py = centres[:, 0], centres[:, 1]
     best = np.full(len(radii), np.inf)
+    clothoids = []
     for piece in _pieces(path):
         if piece[0] == "S":
             d = _line_distances(px, py, *piece[1:])
         elif piece[0] == "C":
             d = _arc_distances(px, py, *piece[1:])
+        elif piece[0] == "K":
+            clothoids.append(piece[1])
+            continue
         else:
             d = _sampled_distances(piece[1], px, py, radii)
         best = np.minimum(best, d)
+    if clothoids:
+        mask = np.zeros(len(radii), dtype=bool)
+        mask[list(exact)] = True
+        best = _clothoid_distances(clothoids, px, py, radii, mask, best)
     return best - radii
 
 
+class _Screen:
+    """The clearances of every leg a repair meets, each computed once (legs are values: a
+    leg kept from round to round is the same object)."""
+
+    def __init__(self, centres: np.ndarray, radii: np.ndarray) -> None:
+        self.centres, self.radii = centres, radii
+        self.tol = CLEARANCE_TOLERANCE * np.maximum(1.0, radii)
+        self._cache: dict[int, tuple[Any, np.ndarray]] = {}
+
+    def gaps(self, leg: Any) -> np.ndarray:
+        got = self._cache.get(id(leg))
+        if got is not None and got[0] is leg:
+            return got[1]
+        g = _clearances(leg, self.centres, self.radii)
+        self._cache[id(leg)] = (leg, g)
+        return g
+
+
 def _current_hits(
-    path: Any, obstacles: Sequence[Any], r: float, centres: np.ndarray, radii: np.ndarray
+    legs: Sequence[Any], obstacles: Sequence[Any], r: float, screen: _Screen
 ) -> tuple[ObstacleHit, ...]:
-    """The path's obstacle hits, by the verifier's arithmetic (:func:`obstacle_hits`).  A
-    path that the screen (:func:`_clearances`) finds clear of every circle, by a margin
-    below the verifier's tolerance, skips the verifier: exact on lines and arcs, certain by
-    the Lipschitz bound or refined to the minimum on sampled pieces."""
+    """The chain's obstacle hits, by the verifier's arithmetic (:func:`obstacle_hits`), in
+    chain arc length.  Only the legs and obstacles that the screen (:func:`_clearances`)
+    does not find clear, by a margin below the verifier's tolerance, are asked: exact on
+    lines and arcs, certain by the bounds of the screen elsewhere.  No hit spans two legs:
+    every pose of the chain is outside the inflated circles (given poses are checked first,
+    added ones are placed outside)."""
     if len(obstacles) == 0:
         return ()
-    gaps = _clearances(path, centres, radii)
-    if np.all(gaps >= -SCREEN_MARGIN * CLEARANCE_TOLERANCE * np.maximum(1.0, radii)):
-        return ()
-    return obstacle_hits(path, obstacles, r)
+    hits: list[ObstacleHit] = []
+    offset = 0.0
+    for leg in legs:
+        g = screen.gaps(leg)
+        near = np.flatnonzero(g < -SCREEN_MARGIN * screen.tol)
+        if near.size:
+            for h in obstacle_hits(leg, [obstacles[j] for j in near], r):
+                hits.append(
+                    replace(
+                        h,
+                        obstacle_index=int(near[h.obstacle_index]),
+                        entry_s=h.entry_s + offset,
+                        exit_s=h.exit_s + offset,
+                        deepest_s=h.deepest_s + offset,
+                    )
+                )
+        offset += float(leg.length)
+    hits.sort(key=lambda h: (h.entry_s, h.obstacle_index))
+    return tuple(hits)
 
 
 # --------------------------------------------------------------------------------------
@@ -575,8 +754,9 @@ def _current_hits(
 class _Choice:
     leg: Leg
     how: str
-    clear_own: bool  # clear of the obstacle being repaired
+    clear_own: bool  # clear of the obstacle(s) being repaired
     others: int  # how many other inflated circles it enters
+    own_gap: float  # its smallest clearance to the obstacle(s) being repaired
 
     @property
     def key(self) -> tuple:
@@ -634,20 +814,23 @@ def _choose_leg(
     builder: LegBuilder,
     a: Pose,
     b: Pose,
-    own: int,
-    centres: np.ndarray,
-    radii: np.ndarray,
+    own: Sequence[int],
+    screen: _Screen,
     wrap: str,
     rho_w: float,
     at_end: bool,
 ) -> _Choice:
-    """The best candidate leg ``a -> b``: flyable first, then clear of obstacle ``own``,
-    then entering the fewest other inflated circles, then the shortest."""
-    tol = CLEARANCE_TOLERANCE * np.maximum(1.0, radii)
+    """The best candidate leg ``a -> b``: flyable first, then clear of the obstacles
+    ``own``, then entering the fewest other inflated circles, then the shortest."""
+    own = list(own)
 
     def judge(leg: Leg, how: str) -> _Choice:
-        hit = _clearances(leg.path, centres, radii) < -tol
-        return _Choice(leg, how, not bool(hit[own]), int(np.count_nonzero(hit)) - int(hit[own]))
+        g = _clearances(leg.path, screen.centres, screen.radii, own)
+        hit = g < -screen.tol
+        mine = int(np.count_nonzero(hit[own]))
+        return _Choice(
+            leg, how, mine == 0, int(np.count_nonzero(hit)) - mine, float(np.min(g[own]))
+        )
 
     if builder.family == "dubins":
         cands = _dubins_candidates(builder, a, b, wrap, rho_w, at_end)
@@ -686,6 +869,138 @@ def _choose_leg(
     return best
 
 
+@dataclass(frozen=True)
+class _Through:
+    """A waypoint on the line ``centre + s * direction`` (asked for at ``asked``; ``s`` is
+    beyond it when the point had to leave another inflated circle) and the legs through it."""
+
+    asked: float
+    s: float
+    pose: Pose
+    into: _Choice
+    out: _Choice
+    pushed: tuple[int, ...]
+
+    @property
+    def flyable(self) -> bool:
+        return self.into.leg.flyable and self.out.leg.flyable
+
+    @property
+    def clear(self) -> bool:
+        return self.flyable and self.into.clear_own and self.out.clear_own
+
+    @property
+    def margin(self) -> float:
+        """The legs' smallest clearance to the obstacles being repaired (``-inf`` when a leg
+        is not flyable: no clearance makes it an answer)."""
+        return min(self.into.own_gap, self.out.own_gap) if self.flyable else -math.inf
+
+    @property
+    def length(self) -> float:
+        return float(self.into.leg.path.length + self.out.leg.path.length)
+
+
+@dataclass(frozen=True)
+class _Line:
+    """The line of a waypoint: ``centre + s * direction`` with the waypoint's heading, the
+    legs' end poses ``a`` and ``b``, the obstacles ``own`` its legs must clear, and the side
+    ``wrap`` (``"L"`` or ``"R"``) on which its legs turn around the centre."""
+
+    centre: np.ndarray
+    direction: np.ndarray
+    heading: float
+    a: Pose
+    b: Pose
+    own: tuple[int, ...]
+    wrap: str
+
+
+def _through(builder: LegBuilder, line: _Line, s: float, screen: _Screen) -> _Through | None:
+    """The waypoint at ``s`` on ``line`` (moved on out of any inflated circle it lands in) and
+    the best legs through it; None when it coincides with an end pose or no leg builds."""
+    others = [(q, screen.centres[q], float(screen.radii[q])) for q in range(len(screen.radii))]
+    s_w, pushed = _push_outward(line.centre, line.direction, s, others)
+    p = line.centre + s_w * line.direction
+    w = Pose(float(p[0]), float(p[1]), line.heading)
+    scale = COINCIDENT_TOLERANCE * max(1.0, math.hypot(w.x, w.y))
+    if any(math.hypot(q.x - w.x, q.y - w.y) <= scale for q in (line.a, line.b)):
+        return None
+    try:
+        into = _choose_leg(builder, line.a, w, line.own, screen, line.wrap, s_w, True)
+        out = _choose_leg(builder, w, line.b, line.own, screen, line.wrap, s_w, False)
+    except ValueError:
+        return None
+    return _Through(s, s_w, w, into, out, tuple(pushed))
+
+
+def _outward_search(
+    builder: LegBuilder,
+    line: _Line,
+    s0: float,
+    margin0: float,
+    rho: float,
+    screen: _Screen,
+) -> tuple[_Through | None, int]:
+    """The smallest distance ``s > s0`` along ``line`` at which the legs through the waypoint
+    clear the obstacles ``line.own`` (clearance ``>= 0``), and the legs there.
+
+    The legs at ``s0`` enter them by ``-margin0 > 0``.  Bracketing: steps outward from
+    ``s0``, the first one ``max(-margin0, OUTWARD_FIRST_STEP * rho)`` (moving by the depth
+    of the cut), each next one twice as long, up to ``s0 + OUTWARD_LIMIT * rho``; the search
+    gives up when :data:`OUTWARD_STALL_STEPS` steps in a row did not raise the legs'
+    clearance (the cut does not come from the waypoint's place: a pose of the leg too close
+    to the obstacle).  Then false position with the Illinois rule on the clearance, keeping
+    the upper end clear, to :data:`OUTWARD_TOLERANCE` ``* rho`` or
+    :data:`OUTWARD_MAX_EVALUATIONS` evaluations (bisection where the secant point is
+    undefined or falls outside the bracket).  Returns ``(None, evaluations)`` when nothing
+    clears within the limit.
+    """
+    lo_s, flo = s0, margin0
+    step = max(-margin0 if math.isfinite(margin0) else 0.0, OUTWARD_FIRST_STEP * rho)
+    limit = s0 + OUTWARD_LIMIT * rho
+    hi: _Through | None = None
+    evaluations = stall = 0
+    best_margin = margin0
+    while lo_s + step <= limit and evaluations < OUTWARD_MAX_EVALUATIONS:
+        t = _through(builder, line, lo_s + step, screen)
+        evaluations += 1
+        if t is not None and t.margin >= 0.0:
+            hi = t
+            break
+        m = -math.inf if t is None else t.margin
+        if m > best_margin + OUTWARD_GAIN * rho:
+            best_margin, stall = m, 0
+        else:
+            stall += 1
+            if stall >= OUTWARD_STALL_STEPS:
+                break
+        lo_s, flo = lo_s + step, m
+        step *= 2.0
+    if hi is None:
+        return None, evaluations
+    fhi = hi.margin
+    side = 0
+    while hi.asked - lo_s > OUTWARD_TOLERANCE * rho and evaluations < OUTWARD_MAX_EVALUATIONS:
+        x = 0.5 * (lo_s + hi.asked)
+        if math.isfinite(flo) and fhi != flo:
+            secant = hi.asked - fhi * (hi.asked - lo_s) / (fhi - flo)
+            if lo_s < secant < hi.asked:
+                x = secant
+        t = _through(builder, line, x, screen)
+        evaluations += 1
+        if t is not None and t.margin >= 0.0:
+            hi, fhi = t, t.margin
+            if side == 1 and math.isfinite(flo):
+                flo *= 0.5
+            side = 1
+        else:
+            lo_s, flo = x, (-math.inf if t is None else t.margin)
+            if side == -1:
+                fhi *= 0.5
+            side = -1
+    return hi, evaluations
+
+
 # --------------------------------------------------------------------------------------
 # The repair
 # --------------------------------------------------------------------------------------
@@ -716,6 +1031,11 @@ class WaypointRepair:
         not make flyable).
     hits : tuple of ObstacleHit
         The hits that remain (empty when cleared).
+    waypoints : tuple of IntermediateWaypoint
+        The construction of every added waypoint, aligned with ``added``, as it finally
+        stands: ``moved_outward`` is its distance beyond the inflated circle along its line
+        (cluster push, the outward search of the module docstring and later adjustments
+        together) and ``note`` says what moved it.
     """
 
     poses: tuple[Pose, ...]
@@ -726,6 +1046,7 @@ class WaypointRepair:
     reason: str
     flyable: bool = True
     hits: tuple[ObstacleHit, ...] = ()
+    waypoints: tuple[IntermediateWaypoint, ...] = ()
 
     @property
     def legs(self) -> tuple[Any, ...]:
@@ -739,9 +1060,10 @@ def _obstacle_name(obstacles: Sequence[Any], j: int) -> str:
 
 @dataclass(frozen=True)
 class _Added:
-    """What the repair knows of a waypoint it added: the round, the reason so far, and the
-    line it lies on (``centre + s * direction``, ``centre`` the inflated circle's centre of
-    ``obstacle``) along which a later round may move it further outward."""
+    """What the repair knows of a waypoint it added: the round, the reason so far, its
+    construction ``wp`` (``moved_outward`` and ``note`` kept current), and the line it lies
+    on (``centre + s * direction``, ``centre`` the inflated circle's centre of ``obstacle``)
+    along which a later round may move it further outward."""
 
     round: int
     reason: str
@@ -750,6 +1072,7 @@ class _Added:
     direction: np.ndarray
     s: float
     side: str
+    wp: IntermediateWaypoint
 
 
 @dataclass(frozen=True)
@@ -760,15 +1083,13 @@ class _Option:
 
     kind: str
     index: int
-    pose: Pose
-    into: _Choice
-    out: _Choice
+    through: _Through
     meta: _Added
     length: float  # total path length with this option
 
     @property
     def key(self) -> tuple:
-        a, b = self.into, self.out
+        a, b = self.through.into, self.through.out
         return (
             not (a.leg.flyable and b.leg.flyable),
             not (a.clear_own and b.clear_own),
@@ -776,19 +1097,83 @@ class _Option:
             self.length,
         )
 
+    @property
+    def clean(self) -> bool:
+        return self.key[:3] == (False, False, 0)
+
     def legs_note(self) -> str:
+        a, b = self.through.into, self.through.out
         return (
-            f"legs: {self.into.how}{'' if self.into.clear_own else ' (still hits it)'}, then "
-            f"{self.out.how}{'' if self.out.clear_own else ' (still hits it)'}"
+            f"legs: {a.how}{'' if a.clear_own else ' (still hits it)'}, then "
+            f"{b.how}{'' if b.clear_own else ' (still hits it)'}"
         )
+
+
+@dataclass(frozen=True)
+class _Replan:
+    """Another way to answer a hit: leg ``index`` re-planned alone, hugging the circle about
+    the hit obstacle's centre through its end pose ``poses[pose]`` (a waypoint placed by an
+    earlier repair, given again), with ``choice`` the new leg."""
+
+    index: int
+    pose: int
+    choice: _Choice
+    length: float  # total path length with this option
+
+    @property
+    def key(self) -> tuple:
+        c = self.choice
+        return (not c.leg.flyable, not c.clear_own, c.others, self.length)
+
+
+def _replan_options(
+    builder: LegBuilder,
+    hit: ObstacleHit,
+    screen: _Screen,
+    i: int,
+    poses: list[Pose],
+    legs: list[Any],
+    total: float,
+) -> list[_Replan]:
+    """Leg ``i`` re-planned as next to an intermediate waypoint (:func:`_choose_leg`), for each
+    of its end poses whose heading is tangent (to :data:`TANGENT_TOLERANCE`) to the circle
+    about the hit obstacle's centre through it: a waypoint of an earlier repair, given again
+    as a pose (the cooperative loop re-plans through them), whose shortest leg turns into
+    the circle next to it where the hugging one stays outside."""
+    j = hit.obstacle_index
+    cx, cy = screen.centres[j]
+    out = []
+    for k, at_end in ((i, False), (i + 1, True)):
+        p = poses[k]
+        dx, dy = cx - p.x, cy - p.y
+        d = math.hypot(dx, dy)
+        if d < screen.radii[j] - screen.tol[j]:
+            continue
+        c, s = math.cos(p.heading), math.sin(p.heading)
+        if abs(c * dx + s * dy) > TANGENT_TOLERANCE * d:
+            continue
+        wrap = "L" if c * dy - s * dx > 0.0 else "R"
+        try:
+            choice = _choose_leg(builder, poses[i], poses[i + 1], (j,), screen, wrap, d, at_end)
+        except ValueError:
+            continue
+        out.append(_Replan(i, k, choice, total - float(legs[i].length) + choice.leg.path.length))
+    return out
+
+
+def _moved_note(moved: float, margin0: float, evaluations: int) -> str:
+    return (
+        f"moved {moved:.6g} further outward along the line (the legs through it entered the "
+        f"inflated circle by {-margin0:.6g}): the smallest offset that clears, found in "
+        f"{evaluations} evaluations"
+    )
 
 
 def _insert_options(
     builder: LegBuilder,
     hit: ObstacleHit,
     push: str,
-    centres: np.ndarray,
-    radii: np.ndarray,
+    screen: _Screen,
     i: int,
     poses: list[Pose],
     legs: list[Any],
@@ -796,51 +1181,76 @@ def _insert_options(
     rounds: int,
     name: str,
 ) -> tuple[list[_Option], str]:
-    """The chapter's waypoint for ``hit`` in leg ``i``, and the other candidate when the
-    chapter's side gives no flyable legs clear of the obstacle.  The string says why no
-    waypoint could be placed, when none could."""
+    """The chapter's waypoint for ``hit`` in leg ``i``, and the other candidate unless the
+    chapter's legs are clean and no longer than the other's straight-line bound; each moved
+    further outward along its line by :func:`_outward_search` when its legs still enter the
+    obstacle.  The string says why no waypoint could be placed, when none could."""
     a, b = poses[i], poses[i + 1]
     centre = np.array(hit.circle.center)
+    rho = float(hit.circle.radius)
     j = hit.obstacle_index
     out: list[_Option] = []
     why = ""
     chapter_side = ""
-    for side in ("auto", "other"):
-        if side == "other":
-            if out and out[0].key[:2] == (False, False):
+    for attempt in ("auto", "other"):
+        side = attempt
+        if attempt == "other":
+            if not chapter_side:
                 break
             side = "left" if chapter_side == "right" else "right"
         try:
-            wp = _construct(hit, centres, radii, push, side)
+            wp = _construct(hit, screen.centres, screen.radii, push, side)
         except ValueError as exc:
             return out, str(exc)
-        chapter_side = chapter_side or wp.side
         w = wp.pose
-        scale = COINCIDENT_TOLERANCE * max(1.0, math.hypot(w.x, w.y))
-        if any(math.hypot(q.x - w.x, q.y - w.y) <= scale for q in (a, b)):
-            why = f"the waypoint {_fmt(w.position)} coincides with a pose of leg {i}"
-            continue
+        if attempt == "other" and out and out[0].clean:
+            # No legs through the other candidate are shorter than the straight lines.
+            bound = math.hypot(w.x - a.x, w.y - a.y) + math.hypot(b.x - w.x, b.y - w.y)
+            if out[0].through.length <= bound:
+                break
+        chapter_side = chapter_side or wp.side
         s_w = math.hypot(w.x - centre[0], w.y - centre[1])
         direction = (w.position - centre) / s_w
         wrap = "L" if wp.side == "right" else "R"
-        try:
-            into = _choose_leg(builder, a, w, j, centres, radii, wrap, s_w, True)
-            after = _choose_leg(builder, w, b, j, centres, radii, wrap, s_w, False)
-        except ValueError as exc:
-            why = str(exc)
+        line = _Line(centre, direction, w.heading, a, b, (j,), wrap)
+        t = _through(builder, line, s_w, screen)
+        if t is None:
+            why = f"no legs join the waypoint {_fmt(w.position)} to the poses of leg {i}"
             continue
-        length = total - float(legs[i].length) + into.leg.path.length + after.leg.path.length
-        reason = f"{name}: X1 {_fmt(hit.entry_point)}, X2 {_fmt(hit.exit_point)}; {wp.note}"
-        meta = _Added(rounds + 1, reason, j, centre, direction, s_w, wp.side)
-        out.append(_Option("insert", i, w, into, after, meta, length))
+        note = wp.note
+        if not t.clear:
+            found, evaluations = _outward_search(builder, line, s_w, t.margin, rho, screen)
+            if found is not None:
+                note += "; " + _moved_note(found.s - s_w, t.margin, evaluations)
+                t = found
+        if t.s != s_w:
+            wp = replace(
+                wp,
+                pose=t.pose,
+                moved_outward=float(t.s - rho),
+                note=note,
+                pushed_by=wp.pushed_by + t.pushed,
+            )
+        length = total - float(legs[i].length) + t.length
+        reason = f"{name}: X1 {_fmt(hit.entry_point)}, X2 {_fmt(hit.exit_point)}; {note}"
+        meta = _Added(rounds + 1, reason, j, centre, direction, t.s, wp.side, wp)
+        out.append(_Option("insert", i, t, meta, length))
+    if len(out) == 2 and out[1].key < out[0].key:
+        first, second = out
+        extra = (
+            f"; the other candidate taken: its legs ({second.through.length:.6g}) beat the "
+            f"chapter's side's ({first.through.length:.6g}"
+            f"{'' if first.clean else ', which still hit'})"
+        )
+        meta = replace(second.meta, reason=second.meta.reason + extra)
+        out = [replace(second, meta=meta), first]
     return out, why
 
 
 def _adjust_options(
     builder: LegBuilder,
     hit: ObstacleHit,
-    centres: np.ndarray,
-    radii: np.ndarray,
+    screen: _Screen,
     labels: np.ndarray,
     i: int,
     poses: list[Pose],
@@ -852,9 +1262,10 @@ def _adjust_options(
 ) -> list[_Option]:
     """Step (vii) of the chapter's loop, "adjust the waypoint": an added waypoint at an end
     of leg ``i`` that goes around the hit obstacle's cluster is moved further outward along
-    its own line, by the hit's depth (then out of any circle it lands in), and its two legs
-    are re-planned.  This answers a leg that still dips into the cluster next to its
-    waypoint without a second waypoint crowding the first."""
+    its own line, to the smallest offset at which its two legs clear both its own obstacle
+    and the hit one (:func:`_outward_search`, from the hit's depth).  This answers a leg that
+    still dips into the cluster next to its waypoint without a second waypoint crowding the
+    first."""
     out = []
     j = hit.obstacle_index
     for k in (i, i + 1):
@@ -863,40 +1274,80 @@ def _adjust_options(
             continue
         if labels[meta.obstacle] != labels[j]:
             continue
-        others = [(q, centres[q], float(radii[q])) for q in range(len(radii))]
-        s_new, pushed = _push_outward(meta.centre, meta.direction, meta.s + hit.depth, others)
-        p = meta.centre + s_new * meta.direction
-        w = Pose(float(p[0]), float(p[1]), poses[k].heading)
         wrap = "L" if meta.side == "right" else "R"
-        try:
-            into = _choose_leg(builder, poses[k - 1], w, j, centres, radii, wrap, s_new, True)
-            after = _choose_leg(builder, w, poses[k + 1], j, centres, radii, wrap, s_new, False)
-        except ValueError:
-            continue  # no legs through the moved waypoint: not an option
-        length = (
-            total
-            - float(legs[k - 1].length)
-            - float(legs[k].length)
-            + into.leg.path.length
-            + after.leg.path.length
+        own = tuple(sorted({j, meta.obstacle}))
+        line = _Line(
+            meta.centre, meta.direction, poses[k].heading, poses[k - 1], poses[k + 1], own, wrap
         )
-        extra = (
-            f"; round {rounds + 1}: moved {s_new - meta.s:.6g} further outward for {name}"
-            f" (depth {hit.depth:.6g})"
+        rho = float(hit.circle.radius)
+        found, evaluations = _outward_search(builder, line, meta.s, -hit.depth, rho, screen)
+        if found is None:
+            continue  # no place further out clears it: not an option
+        length = total - float(legs[k - 1].length) - float(legs[k].length) + found.length
+        extra = f"; round {rounds + 1}, for {name}: " + _moved_note(
+            found.s - meta.s, -hit.depth, evaluations
         )
-        if pushed:
-            extra += f", out of the inflated circle(s) of obstacle(s) {', '.join(map(str, pushed))}"
-        new_meta = _Added(
-            meta.round,
-            meta.reason + extra,
-            meta.obstacle,
-            meta.centre,
-            meta.direction,
-            s_new,
-            meta.side,
+        if found.pushed:
+            circles = ", ".join(map(str, found.pushed))
+            extra += f", out of the inflated circle(s) of obstacle(s) {circles}"
+        base = float(screen.radii[meta.obstacle])
+        wp = replace(
+            meta.wp,
+            pose=found.pose,
+            moved_outward=float(found.s - base),
+            note=meta.wp.note + extra,
+            pushed_by=meta.wp.pushed_by + found.pushed,
         )
-        out.append(_Option("adjust", k, w, into, after, new_meta, length))
+        new_meta = replace(meta, reason=meta.reason + extra, s=found.s, wp=wp)
+        out.append(_Option("adjust", k, found, new_meta, length))
     return out
+
+
+def _sharpest_turns(builder: LegBuilder, pose: Pose, forward: bool) -> list[Any]:
+    """The family's two sharpest half turns (left, right) out of ``pose`` (``forward``) or,
+    flown backward, into it: arcs of radius ``1 / kappa_max`` (Dubins), continuous-curvature
+    turns at ``kappa_max`` and the sharpness bound (clothoid).  Empty for PH, whose legs
+    may end with any curvature."""
+    start = pose if forward else Pose(pose.x, pose.y, pose.heading + math.pi)
+    k = builder.kappa_max
+    if builder.family == "dubins":
+        return [Arc(start, d * k, math.pi / k) for d in (1.0, -1.0)]
+    if builder.family == "clothoid":
+        from planner.curves import clothoid
+
+        return [clothoid.cc_turn(start, math.pi, d, k, builder.sharpness_max) for d in (1, -1)]
+    return []
+
+
+def _trap_note(
+    builder: LegBuilder,
+    poses: list[Pose],
+    origin: list[Any],
+    i: int,
+    j: int,
+    screen: _Screen,
+    obstacles: Sequence[Any],
+) -> str:
+    """Why a hit on leg ``i`` of obstacle ``j`` may be beyond any waypoint: a given pose at an
+    end of the leg from (into) which even the family's sharpest turns to both sides enter the
+    obstacle's inflated circle."""
+    notes = []
+    for k, forward in ((i, True), (i + 1, False)):
+        if origin[k] is not None:
+            continue
+        turns = _sharpest_turns(builder, poses[k], forward)
+        if not turns:
+            continue
+        gaps = [float(_clearances(t, screen.centres, screen.radii, [j])[j]) for t in turns]
+        if all(g < -screen.tol[j] for g in gaps):
+            limits = "kappa_max" + (" and sharpness_max" if builder.family == "clothoid" else "")
+            notes.append(
+                f"even the sharpest turns {'out of' if forward else 'into'} pose {k} "
+                f"{_fmt(poses[k].position)}, left and right, enter the inflated circle of "
+                f"{_obstacle_name(obstacles, j)} (by {-gaps[0]:.6g} and {-gaps[1]:.6g}): "
+                f"the pose is too close to it for {limits}"
+            )
+    return "".join(f"; {n}" for n in notes)
 
 
 def repair_with_waypoints(
@@ -917,8 +1368,10 @@ def repair_with_waypoints(
     that waypoint further outward (the chapter's "adjust the waypoint"), whichever gives the
     better pair of legs (flyable, then clear of the hit obstacle, then entering the fewest
     other circles, then the shortest path).  The legs through the waypoint are re-planned
-    as the module docstring says.  Rounds repeat until no hit remains, ``max_rounds``
-    rounds have run, or :data:`NO_PROGRESS_ROUNDS` rounds in a row found nothing better.
+    as the module docstring says; a waypoint whose legs still enter the obstacle is moved
+    outward along its line to the smallest offset that clears.  Rounds repeat until no hit
+    remains, ``max_rounds`` rounds have run, or :data:`NO_PROGRESS_ROUNDS` rounds in a row
+    found nothing better (less total depth of the hits, then fewer hits).
 
     Parameters
     ----------
@@ -942,7 +1395,9 @@ def repair_with_waypoints(
     WaypointRepair
         ``cleared=False`` with a reason when a given pose lies inside an inflated circle,
         when no waypoint can be constructed, at the round limit or without progress; the
-        path is then the best attempt (fewest hits, then the shallowest).
+        path is then the best attempt (least total depth, then fewest hits), and the reason
+        says when even the sharpest turns at a given pose of the first remaining hit's leg
+        enter the obstacle.
     """
     if not isinstance(uav_id, str) or not uav_id:
         raise ValueError(f"uav_id must be a non-empty string, got {uav_id!r}")
@@ -958,30 +1413,41 @@ def repair_with_waypoints(
         raise ValueError(f"push must be one of {list(PUSH_RULES)}, got {push!r}")
     centres, radii = _inflated(obstacles, r)
     labels = _cluster_labels(centres, radii) if len(radii) else np.zeros(0, dtype=int)
+    screen = _Screen(centres, radii)
 
     built = [builder.build(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)]
     legs = [leg.path for leg in built]
     flyable = [leg.flyable for leg in built]
     origin: list[_Added | None] = [None] * len(poses)  # None for a given pose
+    replanned: list[str] = []  # what _Replan options did, for the reason
 
     def result(rounds: int, cleared: bool, reason: str, hits=()) -> WaypointRepair:
+        kept = [(i, p, o) for i, (p, o) in enumerate(zip(poses, origin, strict=True)) if o]
         added = tuple(
-            AddedWaypoint(uav_id, p, i, "obstacle", o.round, o.reason)
-            for i, (p, o) in enumerate(zip(poses, origin, strict=True))
-            if o is not None
+            AddedWaypoint(uav_id, p, i, "obstacle", o.round, o.reason) for i, p, o in kept
         )
+        if replanned:
+            reason += "; " + "; ".join(replanned)
         if not all(flyable):
             bad = [i for i, f in enumerate(flyable) if not f]
             reason += f"; leg(s) {bad} exceed kappa_max (no flyable leg of the family found)"
         return WaypointRepair(
-            tuple(poses), Chain(legs), added, rounds, cleared, reason, all(flyable), tuple(hits)
+            tuple(poses),
+            Chain(legs),
+            added,
+            rounds,
+            cleared,
+            reason,
+            all(flyable),
+            tuple(hits),
+            tuple(o.wp for _, _, o in kept),
         )
 
     # A given pose inside an inflated circle cannot be cleared by any path through it.
     if len(obstacles):
         pts = np.array([[p.x, p.y] for p in poses])
         gaps = np.hypot(pts[:, None, 0] - centres[:, 0], pts[:, None, 1] - centres[:, 1]) - radii
-        bad = np.argwhere(gaps < -CLEARANCE_TOLERANCE * np.maximum(1.0, radii)[None, :])
+        bad = np.argwhere(gaps < -screen.tol[None, :])
         if bad.size:
             k, j = (int(v) for v in bad[0])
             return result(
@@ -990,18 +1456,17 @@ def repair_with_waypoints(
                 f"pose {k} {_fmt(pts[k])} lies inside the inflated circle of "
                 f"{_obstacle_name(obstacles, j)} (by {-gaps[k, j]:.6g}): no path through it "
                 "clears the obstacle",
-                _current_hits(Chain(legs), obstacles, r, centres, radii),
+                _current_hits(legs, obstacles, r, screen),
             )
 
     def state_key(hits: tuple[ObstacleHit, ...]) -> tuple:
-        return (not all(flyable), len(hits), sum(h.depth for h in hits))
+        return (not all(flyable), sum(h.depth for h in hits), len(hits))
 
     best: tuple | None = None  # (key, rounds, poses, legs, flyable, origin, hits)
     rounds = 0
     stale = 0
     while True:
-        path = Chain(legs)
-        hits = _current_hits(path, obstacles, r, centres, radii)
+        hits = _current_hits(legs, obstacles, r, screen)
         if not hits:
             what = "clear from the start" if rounds == 0 else f"cleared in {rounds} round(s)"
             return result(rounds, True, what)
@@ -1016,54 +1481,64 @@ def repair_with_waypoints(
             why = f"round limit {max_rounds} reached"
         elif stale >= NO_PROGRESS_ROUNDS:
             why = f"no progress in {stale} rounds"
+        ends = np.cumsum([float(leg.length) for leg in legs])
         if why:
             _, kept, poses[:], legs[:], flyable[:], origin[:], hits = best
             first = hits[0]
+            ends = np.cumsum([float(leg.length) for leg in legs])
+            i = min(int(np.searchsorted(ends, first.deepest_s)), len(legs) - 1)
             return result(
                 rounds,
                 False,
                 f"{why} with {len(hits)} hit(s) left (the best attempt, after round {kept}, is "
                 f"kept); the first enters {_obstacle_name(obstacles, first.obstacle_index)} "
-                f"at s = {first.entry_s:.6g} (depth {first.depth:.6g})",
+                f"at s = {first.entry_s:.6g} (depth {first.depth:.6g})"
+                + _trap_note(builder, poses, origin, i, first.obstacle_index, screen, obstacles),
                 hits,
             )
         hit = hits[0]
         name = _obstacle_name(obstacles, hit.obstacle_index)
-        i = int(path.locate([hit.deepest_s])[0][0])
-        total = path.length
+        i = min(int(np.searchsorted(ends, hit.deepest_s)), len(legs) - 1)
+        total = float(ends[-1])
         options, why = _insert_options(
-            builder, hit, push, centres, radii, i, poses, legs, total, rounds, name
+            builder, hit, push, screen, i, poses, legs, total, rounds, name
         )
         options += _adjust_options(
-            builder,
-            hit,
-            centres,
-            radii,
-            labels,
-            i,
-            poses,
-            legs,
-            origin,
-            total,
-            rounds,
-            name,
+            builder, hit, screen, labels, i, poses, legs, origin, total, rounds, name
         )
-        if not options:
+        replans = _replan_options(builder, hit, screen, i, poses, legs, total)
+        if not options and not replans:
             return result(rounds, False, f"no intermediate waypoint for {name}: {why}", hits)
-        choice = min(options, key=lambda o: o.key)
+        choice = min([*options, *replans], key=lambda o: o.key)
+        rep = min(replans, key=lambda o: o.key, default=None)
+        if (
+            rep is not None
+            and rep.key[:3] == (False, False, 0)
+            and choice.key[:3] == (False, False, 0)
+            and rep.length <= choice.length * (1.0 + LENGTH_TIE_TOLERANCE)
+        ):
+            choice = rep  # the same path without another waypoint
         rounds += 1
+        if isinstance(choice, _Replan):
+            legs[i] = choice.choice.leg.path
+            flyable[i] = choice.choice.leg.flyable
+            replanned.append(
+                f"round {rounds}: leg {i} re-planned around {name} next to pose {choice.pose} "
+                f"({choice.choice.how})"
+            )
+            continue
         meta = replace(choice.meta, reason=f"{choice.meta.reason}; {choice.legs_note()}")
-        new_legs = [choice.into.leg.path, choice.out.leg.path]
-        new_flyable = [choice.into.leg.flyable, choice.out.leg.flyable]
+        t = choice.through
+        new_legs = [t.into.leg.path, t.out.leg.path]
+        new_flyable = [t.into.leg.flyable, t.out.leg.flyable]
+        k = choice.index
         if choice.kind == "insert":
-            k = choice.index
             legs[k : k + 1] = new_legs
             flyable[k : k + 1] = new_flyable
-            poses.insert(k + 1, choice.pose)
+            poses.insert(k + 1, t.pose)
             origin.insert(k + 1, meta)
         else:
-            k = choice.index
             legs[k - 1 : k + 1] = new_legs
             flyable[k - 1 : k + 1] = new_flyable
-            poses[k] = choice.pose
+            poses[k] = t.pose
             origin[k] = meta
