@@ -153,9 +153,11 @@ CURVATURE_FALLBACK_RULE = (
 
 #: What happens when a stretched path hits an obstacle its safe path cleared.
 STRETCH_HIT_RULE = (
-    "an obstacle hit by a stretched path gets the intermediate waypoint of the waypoint "
-    "algorithm for that hit (on the stretched path), inserted into the UAV's poses, and the "
-    "UAV's safe path is re-planned through them; the next round re-stretches"
+    "an obstacle hit by a stretched path first keeps the safe leg it lies in as it is in the "
+    "next round's stretch (Dubins, clothoid: the stretch goes to other legs); a hit in a leg "
+    "already kept, and any PH hit, gets the intermediate waypoint of the waypoint algorithm "
+    "for that hit (on the stretched path), inserted into the UAV's poses, and the UAV's safe "
+    "path is re-planned through them; the next round re-stretches"
 )
 
 
@@ -441,13 +443,24 @@ def _targets(safe: Mapping[str, _Track], cfg: _Config) -> tuple[str, dict[str, f
 
 
 def _stretch_one(
-    uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
+    uav_id: str,
+    track: _Track,
+    target: float,
+    cfg: _Config,
+    rnd: int,
+    frozen: frozenset[tuple[Pose, Pose]] = frozenset(),
 ) -> tuple[_Track, str, str]:
-    """Step (v) for one UAV: (stretched track, note, failure reason or "")."""
+    """Step (v) for one UAV: (stretched track, note, failure reason or "").  Legs between
+    a pair of poses in ``frozen`` are not changed (:data:`STRETCH_HIT_RULE`)."""
     from planner.heuristics import stretch
 
     if abs(float(track.path.length) - target) <= LENGTH_TOLERANCE * target:
         return track, "", ""
+    fixed = [
+        i
+        for i, pair in enumerate(zip(track.poses[:-1], track.poses[1:], strict=True))
+        if pair in frozen
+    ]
     st = stretch.stretch_to_length(
         uav_id,
         track.poses,
@@ -459,7 +472,11 @@ def _stretch_one(
         obstacles=cfg.obstacles,
         safety_radius=cfg.radius[uav_id],
         round_number=rnd,
+        fixed_legs=fixed,
     )
+    if fixed and not st.exact:
+        # Keeping those legs leaves no stretch: the hit is handled by a waypoint instead.
+        return _stretch_one(uav_id, track, target, cfg, rnd)
     added = _added_from(st.added, rnd)
     out = _Track(tuple(st.poses), tuple(st.legs), st.path, track.added + added)
     note = f"{uav_id}: {st.how}" + (f" ({st.reason})" if st.reason else "")
@@ -593,7 +610,12 @@ def _detour_to_length(
 
 
 def _stretch_all(
-    safe: Mapping[str, _Track], targets: Mapping[str, float], ref: str, cfg: _Config, rnd: int
+    safe: Mapping[str, _Track],
+    targets: Mapping[str, float],
+    ref: str,
+    cfg: _Config,
+    rnd: int,
+    frozen: Mapping[str, set[tuple[Pose, Pose]]],
 ) -> tuple[dict[str, _Track], list[str], list[str]]:
     """Step (v): every non-reference path stretched to its target; (tracks, notes, failures)."""
     out: dict[str, _Track] = {}
@@ -603,7 +625,9 @@ def _stretch_all(
         if u == ref:
             out[u] = track
             continue
-        out[u], note, failure = _stretch_one(u, track, targets[u], cfg, rnd)
+        out[u], note, failure = _stretch_one(
+            u, track, targets[u], cfg, rnd, frozenset(frozen.get(u, ()))
+        )
         notes += [note] if note else []
         failures += [failure] if failure else []
     return out, notes, failures
@@ -1061,12 +1085,15 @@ def cooperative_plan(
     final = dict(tracks)
     stretch_notes: list[str] = []
     pair_count: dict[tuple[str, str], int] = {}
+    frozen: dict[str, set[tuple[Pose, Pose]]] = {u.id: set() for u in uavs}
     while True:
         rounds += 1
         # (iii)-(v) lengths, reference, stretch.
         if equalise:
             ref, targets = _targets(tracks, cfg)
-            final, stretch_notes, stretch_fail = _stretch_all(tracks, targets, ref, cfg, rounds)
+            final, stretch_notes, stretch_fail = _stretch_all(
+                tracks, targets, ref, cfg, rounds, frozen
+            )
         else:
             ref, targets = "", {u: float(t.path.length) for u, t in tracks.items()}
             final, stretch_fail = dict(tracks), []
@@ -1106,7 +1133,15 @@ def cooperative_plan(
         adjusted: dict[str, _Track] = {}
         actions: list[str] = []
         for u, hits in obstacle.items():
-            res = _resolve_obstacle(u, hits[0], tracks[u], final[u], cfg, rounds + 1)
+            hit = hits[0]
+            j = _safe_leg(tracks[u], final[u], 0.5 * (hit.entry_s + hit.exit_s))
+            pair = (tracks[u].poses[j], tracks[u].poses[j + 1])
+            if family != "ph" and pair not in frozen[u]:
+                frozen[u].add(pair)
+                adjusted[u] = tracks[u]
+                actions.append(f"{u}: leg {j} kept as it is in the next stretch")
+                continue
+            res = _resolve_obstacle(u, hit, tracks[u], final[u], cfg, rounds + 1)
             if not res.cleared:
                 failures.append(res.reason)
             adjusted[u] = res.track

@@ -1004,10 +1004,16 @@ def _detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candidate]:
 
 
 def _multi_detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candidate]:
-    """Detours on several legs, for short legs each too short to take the deficit: each
-    leg's continuous detour branch with the largest gain first, set to its longest sample,
-    until the rest fits the next leg's branch, which is solved."""
+    """Detours on several legs, for short legs each too short to take the deficit.
+
+    First, each leg's continuous detour branch with the largest gain first, set to its
+    longest sample, until the rest fits the next leg's branch, which is solved.  Then the
+    deficit spread over the legs in proportion to their branches' gains (all legs, then all
+    but one, for each leg left out in turn): other shapes for the obstacle check to choose
+    from when the first meets an obstacle."""
     current, deficit = detours.current, detours.deficit
+    # Parallel waypoints only: at offset 0 they reproduce the leg, so every share of a
+    # branch's gain is reached on it (a turned waypoint's branch starts above the leg).
     best: list[tuple[float, _DetourScan, int]] = []  # (gain, scan, its best sample)
     for i in range(len(current)):
         options = []
@@ -1027,9 +1033,24 @@ def _multi_detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candida
             for d in sc.roots(current[sc.leg] + rest, tol, sc.prefix):
                 yield detours.candidate([*parts, (sc, d)])
                 break
-            return
+            break
         parts.append((sc, float(sc.d[j])))
         rest -= gain
+    useful = [t for t in best if t[0] > tol]
+    for left_out in [None, *range(len(useful))]:
+        group = [t for k, t in enumerate(useful) if k != left_out]
+        total = sum(g for g, _, _ in group)
+        if len(group) < 2 or total < deficit + tol:
+            continue
+        spread = []
+        for gain, sc, _ in group:
+            share = deficit * gain / total
+            d = next(iter(sc.roots(current[sc.leg] + share, tol, sc.prefix)), None)
+            if d is None:
+                break
+            spread.append((sc, d))
+        else:
+            yield detours.candidate(spread)
 
 
 def _detour_anchor(leg: Any, family: str) -> Pose:
@@ -1093,6 +1114,7 @@ def stretch_to_length(
     obstacles: Sequence[Any] = (),
     safety_radius: float = 0.0,
     round_number: int = 1,
+    fixed_legs: Sequence[int] = (),
 ) -> Stretch:
     """Make one UAV's path exactly ``target_length`` long (see the module docstring).
 
@@ -1121,6 +1143,9 @@ def stretch_to_length(
         The UAV's safety radius, ``> 0`` when ``obstacles`` are given.
     round_number : int
         The cooperative loop's round, recorded in an added waypoint.
+    fixed_legs : sequence of int
+        Dubins and clothoid: legs no candidate may change (e.g. legs whose stretch met an
+        obstacle in an earlier round).  Ignored for PH, whose speeds are changed together.
 
     Returns
     -------
@@ -1183,7 +1208,16 @@ def stretch_to_length(
     _check_bounds(legs_t, family, kappa_max, sigma)
     cap = MAX_RADIUS_FACTOR * target
     knobs: list[_Knob] = []
+    fixed = frozenset(fixed_legs)
+    if any(
+        isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < len(legs_t) for i in fixed
+    ):
+        raise ValueError(
+            f"fixed_legs must be leg indices in [0, {len(legs_t)}), got {sorted(fixed_legs)!r}"
+        )
     for i, leg in enumerate(legs_t):
+        if i in fixed:
+            continue
         if family == "dubins":
             knobs += _dubins_knobs(i, leg, 1.0 / kappa_max, cap)
         else:
@@ -1191,6 +1225,9 @@ def stretch_to_length(
     deficit = target - total
     maker = _LoopMaker(family, kappa_max, sigma)
     obs = _Obstacles.of(obstacles_t, safety_radius)
+
+    def free(stage: Iterator[_Candidate]) -> Iterator[_Candidate]:
+        return islice((c for c in stage if not (c.legs.keys() & fixed)), STAGE_LIMIT)
 
     def candidates() -> Iterator[_Candidate]:
         # Knobs keeping the word first: an any-word knob coincides with its leg's word knob
@@ -1203,15 +1240,15 @@ def stretch_to_length(
                 for kn in knobs
                 if (kn.name in _ANY_WORD) == tier
             ]
-            yield from islice(_knob_candidates(tier_scans, current, deficit, tol), STAGE_LIMIT)
+            yield from free(_knob_candidates(tier_scans, current, deficit, tol))
             scans += tier_scans
-        yield from islice(_joint_candidates(knobs, current, deficit, tol), STAGE_LIMIT)
-        yield from islice(_greedy_candidates(scans, deficit, tol), STAGE_LIMIT)
+        yield from free(_joint_candidates(knobs, current, deficit, tol))
+        yield from free(_greedy_candidates(scans, deficit, tol))
         loops = _loop_candidates(legs_t, poses_t, maker, knobs, current, deficit, tol)
-        yield from islice(loops, STAGE_LIMIT)
+        yield from free(loops)
         detours = _Detours(legs_t, poses_t, family, kappa_max, sigma, current, deficit)
-        yield from islice(_detour_candidates(detours, tol), STAGE_LIMIT)
-        yield from islice(_multi_detour_candidates(detours, tol), STAGE_LIMIT)
+        yield from free(_detour_candidates(detours, tol))
+        yield from free(_multi_detour_candidates(detours, tol))
 
     best: tuple[float, Any] | None = None
     tried = 0
