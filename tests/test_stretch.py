@@ -499,3 +499,18 @@ def test_close_poses_are_stretched_by_a_turned_detour(b, factor) -> None:
     for leg_ in st.legs:
         assert isinstance(leg_, dubins.DubinsPath) and min(leg_.radii) >= 1.0 - 1e-12
     assert abs(st.path.length - factor * leg.length) <= LENGTH_RTOL * factor * leg.length
+
+
+def test_fixed_legs_are_left_as_they_are() -> None:
+    poses = [Pose(0.0, 0.0, 0.0), Pose(40.0, 10.0, 0.5), Pose(80.0, 0.0, -0.3)]
+    legs = [dubins.shortest(a, b, R_MIN) for a, b in zip(poses[:-1], poses[1:], strict=True)]
+    target = 1.1 * sum(leg.length for leg in legs)
+    for keep in (0, 1):
+        st = stretch_to_length("U1", poses, legs, "dubins", target, KAPPA_MAX, fixed_legs=[keep])
+        assert_flyable(st, "dubins")
+        # A detour elsewhere may add a pose: the kept leg is the one between its two poses.
+        k = st.poses.index(poses[keep])
+        assert st.poses[k + 1] == poses[keep + 1]
+        assert st.legs[k] is legs[keep]
+    with pytest.raises(ValueError, match="fixed_legs"):
+        stretch_to_length("U1", poses, legs, "dubins", target, KAPPA_MAX, fixed_legs=[2])
