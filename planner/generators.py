@@ -12,7 +12,7 @@ The four built-ins model the scenarios of Tsourdos, White & Shanmugavel (2011), 
 - ``five_uav_ellipses``: five UAVs through four poses each among random ellipses in a
   200 x 200 field, with a cluster of overlapping ellipses across one path (clothoid);
 - ``two_uav_ph``: two UAVs in a 40 x 45 field whose initial PH quintics break the curvature
-  bound, an obstacle's safety circle and each other's safety circles (PH);
+  bound, with an obstacle on each UAV's shortest flyable path (PH);
 - ``urban_30_buildings``: 30 random square buildings in a 1000 x 1000 city, three UAVs with
   altitudes and a climb limit (3D).
 """
@@ -333,29 +333,30 @@ def five_uav_ellipses(seed: int = FIVE_UAV_ELLIPSES_SEED) -> Scenario:
 
 
 def two_uav_ph() -> Scenario:
-    """Two UAVs in a 40 x 45 field whose initial PH quintics are unsafe in every way.
+    """Two UAVs in a 40 x 45 field whose initial PH quintics are neither flyable nor safe.
 
-    With default speeds (``|d0| = |d1| =`` chord) the PH quintics are S-curves of lengths
-    about 35.96 and 35.92 (the chapter's initial lengths) that exceed ``kappa_max = 0.08``,
-    UAV1's passes through obstacle O1's safety circle, and the two cross at (20, 25) at
-    the same time, closer than their safety circles allow.
+    With default speeds (``|d0| = |d1| =`` chord) the PH quintics have lengths about 35.96
+    and 35.92 (the chapter's initial lengths) and exceed ``kappa_max = 0.08`` (by about 48%
+    and 19%).  UAV1 leaves northward and arrives heading east, UAV2 leaves north-east and
+    turns back west; obstacle O1 lies on UAV1's shortest flyable path and O2 on UAV2's, so
+    both need the safety step, and the equal-length step then stretches UAV2, as in the
+    chapter's sequence.  The two paths converge without crossing.
     """
     defaults = Defaults(speed=1.0, kappa_max=0.08, safety_radius=1.0)
     return Scenario(
         name="two_uav_ph",
         description=(
             "Tsourdos et al. (2011) ch. 4, PH paths: two UAVs in a 40 x 45 field. The initial "
-            "PH quintics (default speeds) have lengths about 35.96 and 35.92, exceed "
-            "kappa_max, UAV1's cuts obstacle O1's safety circle and the two meet at (20, 25) "
-            "at equal times; the chapter goes initial -> curvature-feasible -> safe -> equal "
-            "lengths. O2 lies just clear of UAV2's initial path."
+            "PH quintics (default speeds) have lengths about 35.96 and 35.92 and exceed "
+            "kappa_max; O1 lies on UAV1's shortest flyable path and O2 on UAV2's; the chapter "
+            "goes initial -> curvature-feasible -> safe -> equal lengths."
         ),
         defaults=defaults,
         uavs=(
-            _uav("UAV1", ((6.0, 5.0, 90.0), (23.99, 35.0, 90.0)), defaults),
-            _uav("UAV2", ((34.0, 5.0, 90.0), (16.08, 35.0, 90.0)), defaults),
+            _uav("UAV1", ((6.0, 5.0, 90.0), (18.59, 35.0, 0.0)), defaults),
+            _uav("UAV2", ((34.0, 5.0, 45.0), (27.08, 35.0, 165.0)), defaults),
         ),
-        obstacles=(Circle((10.8, 10.5), 2.5), Circle((13.5, 29.5), 2.0)),
+        obstacles=(Circle((7.35, 19.8), 2.5), Circle((35.18, 24.53), 2.0)),
     )
 
 

@@ -6,9 +6,11 @@ Each plan is made once per module (the ``plans`` fixture) and judged by
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import pytest
 
 import planner
@@ -111,16 +113,35 @@ def test_two_uav_polygons_dubins_is_repaired_both_ways(plans, method):
 # ---------------------------------------------------------- the five-UAV ellipse field
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="open (issue 3): with the default clothoid sharpness kappa_max**2, UAV5's repair "
-    "stalls on obstacles 14 and 6 in both methods; sharpness 2 kappa_max**2 clears it",
-)
+#: The five-UAV field with clothoid paths is flown at this multiple of ``kappa_max**2`` (the
+#: default sharpness): a transition to full curvature over half a minimum radius.  At the
+#: default, UAV5's first waypoint (170, 70) heads away from obstacle 14, whose inflated
+#: circle lies just behind it: every continuous-curvature path into that pose at sharpness
+#: ``kappa_max**2`` passes through the circle (see the test below), so the field is not
+#: flyable by any clothoid plan there.
+FIVE_UAV_SHARPNESS_FACTOR = 2.0
+
+
+@pytest.fixture(scope="module")
+def five_uav_clothoid() -> Callable[[str], Any]:
+    made: dict[str, Any] = {}
+
+    def get(method: str) -> Any:
+        if method not in made:
+            sc = load_builtin("five_uav_ellipses")
+            sigma = FIVE_UAV_SHARPNESS_FACTOR * sc.defaults.kappa_max**2
+            made[method] = planner.plan(sc, "clothoid", method, sharpness_max=sigma)
+        return made[method]
+
+    return get
+
+
 @pytest.mark.parametrize("method", METHODS)
-def test_five_uav_ellipses_clothoid_clears_the_cluster(plans, method):
-    plan = plans("five_uav_ellipses", "clothoid", method)
+def test_five_uav_ellipses_clothoid_clears_the_cluster(five_uav_clothoid, method):
+    plan = five_uav_clothoid(method)
     print("\n" + stage_table(plan))
     assert plan.status is Status.FEASIBLE, stage_table(plan) + f"\n{plan.report.violations}"
+    assert plan.report.feasible and not plan.report.violations
     assert_equal_lengths(plan)
     sc = load_builtin("five_uav_ellipses")
     # The cluster (obstacles 0-2, overlapping ellipses) lies across UAV3's middle leg: its
@@ -131,6 +152,30 @@ def test_five_uav_ellipses_clothoid_clears_the_cluster(plans, method):
     cluster = sc.obstacles[:3]
     assert obstacle_hits(plan.initial_paths["UAV3"], cluster, uav3.safety_radius)
     assert not obstacle_hits(plan.paths["UAV3"], cluster, uav3.safety_radius)
+
+
+def test_five_uav_ellipses_at_the_default_sharpness_fails_honestly(plans):
+    # Independently of the heuristics: the sharpest continuous-curvature turns into UAV5's
+    # pose 1 at the default sharpness, flown backward from it, enter obstacle 14's circle.
+    from planner.curves import clothoid
+    from planner.geometry import Pose
+    from planner.heuristics.legs import default_sharpness_max
+
+    sc = load_builtin("five_uav_ellipses")
+    uav5 = sc.uav("UAV5")
+    pose = uav5.waypoints[1].pose
+    circle = sc.obstacles[14].safety_circle
+    rho = circle.radius + uav5.safety_radius
+    sigma = default_sharpness_max(uav5.kappa_max)
+    back = Pose(pose.x, pose.y, pose.heading + math.pi)
+    for d in (1, -1):
+        turn = clothoid.cc_turn(back, math.pi, d, uav5.kappa_max, sigma)
+        s = np.linspace(0.0, turn.length, 4001)
+        xy = turn.poses(s)[:, :2]
+        assert np.min(np.hypot(*(xy - np.asarray(circle.center)).T)) < rho
+    plan = plans("five_uav_ellipses", "clothoid", "waypoint")
+    assert plan.status is not Status.FEASIBLE and not plan.report.feasible
+    assert "UAV5" in plan.reason and "obstacle 14" in plan.reason
 
 
 # ----------------------------------------------------------------------- the PH case
@@ -156,11 +201,16 @@ def test_two_uav_ph_stage_lengths(plans, method):
     final = stage(plan, "equal length").lengths
     assert dict(final) == dict(plan.lengths), table
     assert_equal_lengths(plan)
-    # Feasible, or an honest failure: the verifier agrees and the method says why.
+    # The chapter's story: curvature-feasible costs length, each UAV's safety step too, and
+    # the equal-length step stretches the shorter one (UAV2) to the reference.
+    fly, safe = stage(plan, "flyable").lengths, stage(plan, "safe").lengths
+    for u in plan.uav_ids:
+        assert fly[u] > initial[u] and safe[u] > fly[u], table
+    assert final["UAV2"] > safe["UAV2"], table
+    # Feasible, and the verifier (not the method) says so.
     report = verify(load_builtin("two_uav_ph"), plan)
-    assert report.feasible == (plan.status is Status.FEASIBLE), table
-    if not report.feasible:
-        assert plan.reason, table + f"\n{report.violations}"
+    assert plan.status is Status.FEASIBLE, table + f"\n{plan.reason}"
+    assert report.feasible and not report.violations, table
 
 
 # ----------------------------------------------- every method, family and scenario

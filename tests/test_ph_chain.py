@@ -33,7 +33,7 @@ LENGTH_RTOL = 1e-9
 #: 1e-7 relative margin, so clearance must hold to rounding.
 DISTANCE_RTOL = 1e-12
 
-TWO_UAV_PH_INITIAL = {"UAV1": 35.960, "UAV2": 35.917}  # the scenario's stated lengths
+TWO_UAV_PH_INITIAL = {"UAV1": 35.9594, "UAV2": 35.9199}  # the scenario's stated lengths
 # Three waypoints' worth of legs (four poses) that are continuous-and-flyable at 0.2 and
 # not at 0.1 on the least-rotation branch (its last leg alone needs max |kappa| >= 1.35
 # kappa_max there; ph.shortest_flyable only flies it with a loop).
@@ -144,7 +144,8 @@ def test_two_uav_ph_initial_stage_matches_the_chapter_setup() -> None:
         assert chain.legs[0].max_curvature > uav.kappa_max
         assert dense_max_curvature(chain.legs[0]) > uav.kappa_max
         hits = obstacle_hits(chain.path, sc.obstacles, uav.safety_radius)
-        assert [h.obstacle_index for h in hits] == ([0] if uav.id == "UAV1" else [])
+        # Each UAV's initial path cuts its own obstacle (O1 for UAV1, O2 for UAV2).
+        assert [h.obstacle_index for h in hits] == ([0] if uav.id == "UAV1" else [1])
 
 
 # --------------------------------------------------------------------------------------
@@ -274,19 +275,25 @@ def test_clear_by_speeds_pose_inside_a_circle() -> None:
 # equal length
 
 
+#: An S-curve (kappa_max 0.08, safety radius 1) with an obstacle just clear of its shortest
+#: flyable PH quintic: the stretch must stay flyable and clear.
+S_CURVE = (Pose(34.0, 5.0, math.pi / 2), Pose(16.08, 35.0, math.pi / 2))
+S_CURVE_OBSTACLES = (Circle((13.5, 29.5), 2.0),)
+
+
 @pytest.mark.parametrize("factor", [1.001, 1.005, 1.02])
 def test_stretch_single_leg_exact(factor: float) -> None:
-    sc, poses = scenario_poses("two_uav_ph")
-    uav = sc.uavs[1]
-    chain = pc.continuous_chain(poses[uav.id], uav.kappa_max)
+    kappa, r = 0.08, 1.0
+    chain = pc.continuous_chain(list(S_CURVE), kappa)
+    assert_clear(chain, S_CURVE_OBSTACLES, r)
     target = factor * chain.length
-    out = pc.stretch_by_speeds(chain, target, uav.kappa_max, sc.obstacles, uav.safety_radius)
+    out = pc.stretch_by_speeds(chain, target, kappa, S_CURVE_OBSTACLES, r)
     assert out.ok, out.reason
     assert abs(out.path.length - target) <= LENGTH_RTOL * target
     assert abs(sum(leg.length for leg in out.legs) - target) <= LENGTH_RTOL * target
-    assert_passes_through(out, poses[uav.id])
-    assert_flyable(out, uav.kappa_max)
-    assert_clear(out, sc.obstacles, uav.safety_radius)
+    assert_passes_through(out, list(S_CURVE))
+    assert_flyable(out, kappa)
+    assert_clear(out, S_CURVE_OBSTACLES, r)
 
 
 def test_stretch_continuous_chain_exact() -> None:

@@ -637,18 +637,21 @@ def test_two_uav_ph_story():
     # The chapter's initial lengths, 35.96 and 35.92.
     assert curves[0].length == pytest.approx(35.96, abs=0.01)
     assert curves[1].length == pytest.approx(35.92, abs=0.01)
-    for u, c in zip(s.uavs, curves, strict=True):
+    for k, (u, c) in enumerate(zip(s.uavs, curves, strict=True)):
         kappa = c.curvature(np.linspace(0, c.length, 4000))
-        assert np.max(np.abs(kappa)) > 1.05 * u.kappa_max
+        assert np.max(np.abs(kappa)) > 1.15 * u.kappa_max
         pts = sample(c)
         assert pts[:, 0].min() > 0 and pts[:, 0].max() < 40
         assert pts[:, 1].min() > 0 and pts[:, 1].max() < 45
+        # Each UAV's shortest flyable PH path cuts its own obstacle's safety circle.
+        flyable = ph.shortest_flyable(*u.poses, u.kappa_max).curve
+        assert clearance(s.obstacles[k], sample(flyable), u.safety_radius) < -0.5
+        assert clearance(s.obstacles[1 - k], sample(flyable), u.safety_radius) > 0.0
+    # At equal times (equal speeds: equal arc lengths) the UAVs stay well apart.
     u1, u2 = s.uavs
-    assert clearance(s.obstacles[0], sample(curves[0]), u1.safety_radius) < -0.3
-    # At equal times (equal speeds: equal arc lengths) the UAVs' safety circles overlap.
     t = np.linspace(0, min(c.length for c in curves), 4000)
     gap = np.hypot(*(curves[0].poses(t)[:, :2] - curves[1].poses(t)[:, :2]).T)
-    assert gap.min() < u1.safety_radius + u2.safety_radius - 1.0
+    assert gap.min() > 2.0 * (u1.safety_radius + u2.safety_radius)
 
 
 def test_urban_30_buildings_story():
