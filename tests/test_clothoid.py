@@ -12,11 +12,13 @@ from scipy.integrate import IntegrationWarning, quad
 from planner.curves import dubins
 from planner.curves.clothoid import (
     ELEMENTARY_DEFLECTION_LIMIT,
+    GAUSS_RATE_LIMIT,
     SERIES_A_THRESHOLD_SCALAR,
     CCPath,
     CCTurnGeometry,
     Clothoid,
     _candidates,
+    _fresnel_far,
     _fresnel_moments_scalar,
     cc_candidates,
     cc_path,
@@ -132,6 +134,91 @@ def test_generalized_fresnel_vectorised_matches_scalar_calls():
     z = generalized_fresnel(a, b, c)
     one = np.array([generalized_fresnel(*args)[0] for args in FRESNEL_CASES])
     assert np.max(np.abs(z - one)) < 1e-15
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    rate=st.floats(0.0, GAUSS_RATE_LIMIT),
+    split=st.floats(-1.0, 1.0),
+    c=st.floats(-math.pi, math.pi),
+)
+def test_gauss_rule_matches_quadrature_within_its_rate_limit(rate, split, c):
+    """The Gauss rule serves every ``(a, b)`` with ``max(|b|, |a + b|) <= GAUSS_RATE_LIMIT``:
+    ``b = rate * split``, ``a + b = +-rate``, so the phase rate reaches the limit."""
+    b = rate * split
+    for a in (rate - b, -rate - b):
+        z = generalized_fresnel(a, b, c)[0]
+        assert abs(z - quad_fresnel(a, b, c)) < QUADRATURE_TOLERANCE
+
+
+@pytest.mark.parametrize("rate", [0.5, GAUSS_RATE_LIMIT])
+def test_gauss_rule_agrees_with_series_and_fresnel_form(rate):
+    """Either side of the rule's limit the two independent evaluations agree to rounding."""
+    grid = np.linspace(-1.0, 1.0, 41)
+    b = rate * grid
+    a = np.concatenate([rate - b, -rate - b])
+    b = np.concatenate([b, b])
+    # eps * (1 + |b| / |a|) is the far path's own accuracy (module notes); 1e-13 covers it.
+    assert np.max(np.abs(generalized_fresnel(a, b) - _fresnel_far(a, b))) < 1e-13
+
+
+def test_poses_do_not_depend_on_the_other_points_requested():
+    """A pose is computed on its own: one point, or the same point among others, gives the
+    same bits (so ``end`` is the last sample of any sampling, and Newton steps on one point
+    agree with the dense samples they refine)."""
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        c = Clothoid(
+            Pose(*rng.uniform(-5.0, 5.0, 3)),
+            rng.uniform(-0.5, 0.5),
+            rng.uniform(-0.1, 0.1),
+            rng.uniform(0.1, 8.0),
+        )
+        p = cc_path(
+            Pose(*rng.uniform(0.0, 50.0, 2), rng.uniform(-3.0, 3.0)),
+            Pose(*rng.uniform(0.0, 50.0, 2), rng.uniform(-3.0, 3.0)),
+            0.2,
+            0.04,
+        )
+        for path in (c, p):
+            s = np.sort(rng.uniform(0.0, path.length, 23))
+            full = path.poses(s)
+            for i in range(s.size):
+                assert np.array_equal(path.poses(s[i : i + 1])[0], full[i])
+                assert np.array_equal(path.poses(float(s[i]))[0], full[i])
+
+
+#: CCPath evaluates its lines and arcs by the clothoids' Gauss rule, the elements by their
+#: closed forms: the same positions to rounding (a few ulps of the coordinates).
+ELEMENT_AGREEMENT = 1e-13
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    x1=st.floats(-50.0, 50.0),
+    y1=st.floats(-50.0, 50.0),
+    h0=st.floats(-math.pi, math.pi),
+    h1=st.floats(-math.pi, math.pi),
+    kappa=st.floats(0.05, 2.0),
+    ratio=st.floats(0.01, 4.5),
+)
+def test_cc_path_poses_agree_with_its_elements(x1, y1, h0, h1, kappa, ratio):
+    p = cc_path(Pose(0.0, 0.0, h0), Pose(x1, y1, h1), kappa, kappa**2 / ratio)
+    s = np.linspace(0.0, p.length, 301)
+    got = p.poses(s)
+    offsets = np.concatenate([[0.0], np.cumsum([e.length for e in p.elements])])
+    scale = max(1.0, abs(x1), abs(y1), 1.0 / kappa)
+    for e, lo, hi in zip(p.elements, offsets[:-1], offsets[1:], strict=True):
+        inside = (s > lo) & (s < hi)
+        want = e.poses(np.clip(s[inside] - lo, 0.0, e.length))
+        assert np.all(np.abs(got[inside, :2] - want[:, :2]) < ELEMENT_AGREEMENT * scale)
+        assert np.all(np.abs(wrap_angle(got[inside, 2] - want[:, 2])) < ELEMENT_AGREEMENT)
+        assert np.array_equal(
+            p.curvature(s[inside]), e.curvature(np.clip(s[inside] - lo, 0.0, e.length))
+        )
+    end = p.end
+    assert abs(got[-1, 0] - end.x) < ELEMENT_AGREEMENT * scale
+    assert abs(got[-1, 1] - end.y) < ELEMENT_AGREEMENT * scale
 
 
 CLOTHOID_CASES = [
@@ -832,3 +919,54 @@ def test_cc_words_and_cc_word_path_agree_with_the_built_paths(x1, y1, h1, kappa,
     assert cc_word_path(start, end, None, kappa, sigma).word == best.word
     with pytest.raises(ValueError, match="word must be one of"):
         cc_word_path(start, end, "SLS", kappa, sigma)
+
+
+#: "Far apart": chord at least this many times the larger of the turn radius ``1 / kappa``
+#: and the clothoid length ``kappa / sigma`` (the two scales of a CC turn).
+DISTANT_FACTOR = 6.0
+#: Turns a far-apart pair's shortest path has: Dubins' shortest is then a CSC word.
+DISTANT_TURNS = 2
+
+
+def distant_excess_bound(kappa: float, sigma: float) -> float:
+    """How much longer than Dubins' shortest (radius ``1 / kappa``) the CC path of a
+    far-apart pair may be: ``DISTANT_TURNS * (kappa / sigma + |Omega - C|)``.
+
+    Take Dubins' CSC word and build it from CC turns of peak ``kappa`` (a competitor of
+    cc_path's minimum).  A full CC turn of deflection ``delta`` is ``kappa / sigma +
+    delta / kappa`` long against the arc's ``delta / kappa``; its centre ``Omega`` lies
+    ``|Omega - C|`` from the Dubins circle's centre ``C = (0, 1 / kappa)`` (pose frame), so
+    the straight between the turns' tangent circles is at most ``|Omega - C|`` longer per
+    turn; far apart, the turns' deflections differ from Dubins' by ``O(|Omega - C| /
+    chord)`` only.  Small deflections are elementary turns, no longer than the full turn
+    they continue.  In random trials the excess stays below 1.35 of ``kappa / sigma +
+    |Omega - C|`` for ratios ``kappa^2 / sigma`` from 0.1 to 10: the bound has margin.
+    """
+    cx, cy = reference_center(kappa, sigma)
+    return DISTANT_TURNS * (kappa / sigma + math.hypot(cx, cy - 1.0 / kappa))
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    h0=angle,
+    h1=angle,
+    bearing=angle,
+    distance=st.floats(DISTANT_FACTOR, 40.0),
+    log_kappa=st.floats(-1.5, 0.5),
+    ratio=st.floats(0.05, 10.0),
+)
+def test_cc_path_of_distant_poses_is_close_to_dubins(h0, h1, bearing, distance, log_kappa, ratio):
+    """Random far-apart pairs: a flyable CC path (continuous curvature, ``|kappa| <=
+    kappa_max``, ``|dkappa/ds| <= sigma_max`` by sampling the elements, the end pose to
+    1e-9), no shorter than Dubins' shortest (a lower bound: its curvature is bounded) and no
+    longer than Dubins' plus :func:`distant_excess_bound`."""
+    kappa = 10.0**log_kappa
+    sigma = kappa**2 / ratio
+    chord = distance * max(1.0 / kappa, kappa / sigma)
+    start = Pose(1.0, -2.0, h0)
+    end = Pose(1.0 + chord * math.cos(bearing), -2.0 + chord * math.sin(bearing), h1)
+    p = cc_path(start, end, kappa, sigma)
+    check_cc_path(p, start, end, kappa, sigma)
+    d = dubins.shortest(start, end, 1.0 / kappa).length
+    assert p.length >= d * (1.0 - BOUND_SLACK)
+    assert p.length <= (d + distant_excess_bound(kappa, sigma)) * (1.0 + BOUND_SLACK)

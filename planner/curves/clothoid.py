@@ -95,6 +95,21 @@ SERIES_A_THRESHOLD_SCALAR = 0.1
 #: Series are summed until the next term is below this (absolute; the sums are <= 1).
 _SERIES_CUTOFF = 1e-18
 
+#: Gauss-Legendre rule for ``X_0 + i Y_0`` where the phase ``phi(tau) = a tau^2 / 2 + b tau``
+#: turns slowly: used when ``max(|b|, |a + b|)`` (the largest ``|phi'|`` on ``[0, 1]``) is at
+#: most :data:`GAUSS_RATE_LIMIT`.  The integrand is entire, so Gauss' error is at most
+#: ``(64 / 15) M rho^(-2 n) / (rho^2 - 1) / 2`` for every Bernstein ellipse ``rho`` of
+#: ``[0, 1]``, ``M`` the largest ``|exp(i phi)| = exp(-Im phi)`` on it (Trefethen, "Is Gauss
+#: quadrature better than Clenshaw-Curtis?", 2008).  Maximised over every ``(a, b)`` within
+#: the rate limit and minimised over ``rho``, the bound is ~5e-19 for 16 nodes at rate 8
+#: (and below 1e-17 up to rate 9.5): far below the rounding of the sum (a few ulps; the
+#: weights sum to 1).  Every CC turn's clothoid has rate ``<= kappa^2 / sigma`` (about 1 by
+#: default), so the rule serves nearly every call with a few vectorised operations; beyond
+#: the limit the moment series and the Fresnel form take over.  One rule for every rate
+#: keeps a path's poses bit-identical to its elements' own.
+GAUSS_NODES = 16
+GAUSS_RATE_LIMIT = 8.0
+
 #: Newton on ``g(A)`` stops when ``|g| <=`` this times ``X_0 = r / L``.  ``L g`` is the end's
 #: offset from the chord, so the end position is then right to ``1e-12 * r``, well inside
 #: the 1e-9 promised for every family's end pose.
@@ -240,6 +255,45 @@ def _series_terms(amax: float) -> int:
         n += 1
 
 
+def _gauss_rule(nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nodes ``tau`` and ``tau^2 / 2`` and weights of the ``nodes``-point rule on [0, 1],
+    with ``tau = 1`` appended at weight 0 (its phase is the end heading, for free)."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    tau = np.append(0.5 * (x + 1.0), 1.0)
+    out = (tau, 0.5 * tau * tau, np.append(0.5 * w, 0.0))
+    for arr in out:
+        arr.setflags(write=False)
+    return out
+
+
+_TAU, _HALF_TAU_SQ, _WEIGHTS = _gauss_rule(GAUSS_NODES)
+#: Points per vectorised Gauss evaluation (its phases take ~0.3 kB per point).
+_GAUSS_CHUNK = 4096
+#: Shifts ``(0, pi / 2)`` that make one cosine call give cosines and sines.
+_QUARTER_TURN = (0.0, 0.5 * math.pi)
+
+
+def _fresnel0(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``X_0 + i Y_0`` at ``c = 0`` for 1-D float arrays of equal size: ``(N,)`` complex."""
+    out = np.empty(a.size, dtype=complex)
+    if a.size == 0:
+        return out
+    quick = np.maximum(np.abs(b), np.abs(a + b)) <= GAUSS_RATE_LIMIT
+    if quick.all():
+        return _gauss(a, b)
+    if quick.any():
+        out[quick] = _gauss(a[quick], b[quick])
+    slow = ~quick
+    out[slow] = _fresnel_far(a[slow], b[slow])
+    return out
+
+
+def _gauss(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Gauss-Legendre ``X_0 + i Y_0`` (:data:`GAUSS_NODES`), rates within the limit."""
+    phase = a[:, None] * _HALF_TAU_SQ + b[:, None] * _TAU
+    return np.dot(np.cos(phase), _WEIGHTS) + 1j * np.dot(np.sin(phase), _WEIGHTS)
+
+
 def generalized_fresnel(a: ArrayLike, b: ArrayLike, c: ArrayLike = 0.0) -> np.ndarray:
     """``X_0 + i Y_0 = int_0^1 exp(i (a tau^2 / 2 + b tau + c)) d tau``, vectorised.
 
@@ -255,7 +309,12 @@ def generalized_fresnel(a: ArrayLike, b: ArrayLike, c: ArrayLike = 0.0) -> np.nd
     """
     a, b, c = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (a, b, c))
     a, b, c = np.broadcast_arrays(a, b, c)
-    a, b = a.ravel(), b.ravel()
+    return _fresnel0(a.ravel(), b.ravel()) * np.exp(1j * c.ravel())
+
+
+def _fresnel_far(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``X_0 + i Y_0`` at ``c = 0`` beyond the Gauss rules: the moment series for small
+    ``|a|``, the Fresnel form otherwise (see the module notes)."""
     out = np.empty(a.size, dtype=complex)
     small = np.abs(a) < SERIES_A_THRESHOLD
     if small.any():
@@ -278,7 +337,7 @@ def generalized_fresnel(a: ArrayLike, b: ArrayLike, c: ArrayLike = 0.0) -> np.nd
         s1, c1 = fresnel(w0 + root)
         eta = -(bb * bb) / (2.0 * ab)
         out[big] = np.exp(1j * eta) * ((c1 - c0) + 1j * sgn * (s1 - s0)) / root
-    return out * np.exp(1j * c.ravel())
+    return out
 
 
 def _moments_scalar(b: float, mmax: int) -> list[complex]:
@@ -351,6 +410,126 @@ def _fresnel_moments_scalar(a: float, b: float, c: float) -> tuple[complex, comp
 # Clothoid
 # --------------------------------------------------------------------------------------
 
+#: Arc-length requests up to this size are checked in Python (numpy's reductions cost more
+#: than the work on a few points); larger ones by :func:`planner.curves.path.as_arc_lengths`.
+_SMALL_REQUEST = 32
+
+
+def _arc_lengths(s: ArrayLike, length: float) -> np.ndarray:
+    """:func:`~planner.curves.path.as_arc_lengths` (same checks, errors and clipping) with a
+    cheap path for the few points a Newton step asks for."""
+    arr = np.asarray(s, dtype=float)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1 or arr.size > _SMALL_REQUEST:
+        return as_arc_lengths(arr, length)
+    if arr.size == 0:
+        return arr
+    vals = arr.tolist()
+    lo, hi = min(vals), max(vals)
+    slack = 1e-9 * max(1.0, length)
+    # The sum is finite iff every value is (a NaN or inf poisons it).
+    if not math.isfinite(sum(vals)) or lo < -slack or hi > length + slack:
+        return as_arc_lengths(arr, length)  # raises its error
+    if lo < 0.0 or hi > length:
+        return np.clip(arr, 0.0, length)
+    return arr
+
+
+def _phase_rate(kappa0: float, sharpness: float, length: float) -> float:
+    """Bound on ``max(|b|, |a + b|)`` over every ``s`` in ``[0, length]`` for the clothoid's
+    ``a = sharpness s^2``, ``b = kappa0 s``: ``|kappa0 + sharpness t| s`` is largest at an end
+    of ``t`` in ``[0, s]``, and grows with ``s``."""
+    return length * max(abs(kappa0), abs(kappa0 + sharpness * length))
+
+
+@dataclass(frozen=True)
+class _GaussTable:
+    """Rows of :func:`_gauss_poses` for ``M`` elements (clothoids, arcs, lines)."""
+
+    along: np.ndarray  # (M, n + 1): kappa0 tau
+    bend: np.ndarray  # (M, n + 1): sharpness tau^2 / 2
+    shift: np.ndarray  # (2, M, 1): theta0 and theta0 - pi / 2
+    origin: np.ndarray  # (2, M): x0, y0
+
+    @classmethod
+    def of(cls, params: list[tuple[float, float, float, float, float]]) -> _GaussTable:
+        """From ``(x0, y0, theta0, kappa0, sharpness)`` per element."""
+        arr = np.array(params, dtype=float).reshape(-1, 5)
+        along = arr[:, 3:4] * _TAU
+        bend = arr[:, 4:5] * _HALF_TAU_SQ
+        shift = np.stack([arr[:, 2] - q for q in _QUARTER_TURN])[:, :, None]
+        return cls(along, bend, shift, np.ascontiguousarray(arr[:, :2].T))
+
+
+def _gauss_poses(s: np.ndarray, table: _GaussTable, idx: Any) -> np.ndarray:
+    """Poses ``(N, 3)`` at local arc lengths ``s`` on the elements ``idx`` of ``table`` (a
+    slice for a single element), all with phase rates within :data:`GAUSS_RATE_LIMIT`.
+
+    ``theta(s tau)`` at the nodes, its cosine and sine (a cosine a quarter turn back) in one
+    call: ``x = x0 + s int_0^1 cos theta(s tau) d tau`` and ``y`` likewise; the appended node
+    ``tau = 1`` carries the heading at ``s``.  Every row is computed on its own (``np.dot``
+    reduces each row alone, and one point is done in the same operations), so a pose does
+    not depend on the other points requested.
+    """
+    if s.size == 1 and type(idx) is slice:
+        # One point on one element: the same floating-point operations, in Python where
+        # numpy's overhead would dominate.
+        si = float(s[0])
+        along, bend = table.along[idx], table.bend[idx]
+        phase = table.shift[:, idx] + si * (along + si * bend)
+        x, y = np.dot(np.cos(phase), _WEIGHTS).ravel().tolist()
+        x0, y0 = table.origin[:, 0].tolist()
+        h = float(table.shift[0, 0, 0]) + si * (float(along[0, -1]) + si * float(bend[0, -1]))
+        return np.array([[x0 + si * x, y0 + si * y, math.pi - (math.pi - h) % _TWO_PI]])
+    if s.size > _GAUSS_CHUNK:
+        # Bounded memory: the phases are (2, N, n + 1) doubles.
+        return np.concatenate(
+            [
+                _gauss_poses(
+                    s[i : i + _GAUSS_CHUNK],
+                    table,
+                    idx if type(idx) is slice else idx[i : i + _GAUSS_CHUNK],
+                )
+                for i in range(0, s.size, _GAUSS_CHUNK)
+            ]
+        )
+    col = s[:, None]
+    phase = table.shift[:, idx] + col * (table.along[idx] + col * table.bend[idx])
+    pos = np.dot(np.cos(phase), _WEIGHTS)
+    pos *= s
+    pos += table.origin[:, idx]
+    out = np.empty((s.size, 3))
+    out[:, :2] = pos.T
+    heading = out[:, 2]
+    np.subtract(math.pi, phase[0, :, -1], out=heading)
+    np.mod(heading, _TWO_PI, out=heading)
+    np.subtract(math.pi, heading, out=heading)  # geometry.wrap_angle
+    return out
+
+
+def _clothoid_poses(
+    s: np.ndarray, x0: float, y0: float, theta0: float, kappa0: float, sharpness: float
+) -> np.ndarray:
+    """Poses ``(N, 3)`` of any clothoid (the general :func:`_fresnel0` path)."""
+    z = _fresnel0(sharpness * s * s, kappa0 * s) * (s * cmath.exp(1j * theta0))
+    out = np.empty((s.size, 3))
+    out[:, 0] = x0 + z.real
+    out[:, 1] = y0 + z.imag
+    heading = theta0 + s * (kappa0 + 0.5 * sharpness * s)
+    out[:, 2] = math.pi - np.mod(math.pi - heading, _TWO_PI)  # geometry.wrap_angle
+    return out
+
+
+def _phase_rate(kappa0: float, sharpness: float, length: float) -> float:
+    """Bound on ``max(|b|, |a + b|)`` over every ``s`` in ``[0, length]`` for the clothoid's
+    ``a = sharpness s^2``, ``b = kappa0 s``: ``|kappa0 + sharpness t| s`` is largest at an end
+    of ``t`` in ``[0, s]``, and grows with ``s``."""
+    return length * max(abs(kappa0), abs(kappa0 + sharpness * length))
+
+
+_ONE = slice(0, 1)
+
 
 @dataclass(frozen=True)
 class Clothoid:
@@ -381,6 +560,8 @@ class Clothoid:
         if length < 0.0:
             raise ValueError(f"Clothoid.length must be finite and >= 0, got {self.length!r}")
         object.__setattr__(self, "length", length)
+        # Not a field: derived, so equality and serialisation ignore it.
+        object.__setattr__(self, "_rate", _phase_rate(self.kappa0, self.sharpness, length))
 
     @property
     def kappa1(self) -> float:
@@ -403,16 +584,27 @@ class Clothoid:
         return self.start.heading + s * (self.kappa0 + 0.5 * self.sharpness * s)
 
     def poses(self, s: ArrayLike) -> np.ndarray:
-        s = as_arc_lengths(s, self.length)
-        z = generalized_fresnel(self.sharpness * s * s, self.kappa0 * s, self.start.heading)
-        out = np.empty((s.size, 3))
-        out[:, 0] = self.start.x + s * z.real
-        out[:, 1] = self.start.y + s * z.imag
-        out[:, 2] = wrap_angle(self.start.heading + s * (self.kappa0 + 0.5 * self.sharpness * s))
-        return out
+        s = _arc_lengths(s, self.length)
+        if self._rate <= GAUSS_RATE_LIMIT:
+            return _gauss_poses(s, self._table, _ONE)
+        start = self.start
+        return _clothoid_poses(s, start.x, start.y, start.heading, self.kappa0, self.sharpness)
+
+    @cached_property
+    def _table(self) -> _GaussTable:
+        # _GaussTable.of for one element, without its stacking (a clothoid's end is one).
+        st = self.start
+        return _GaussTable(
+            (self.kappa0 * _TAU)[None],
+            (self.sharpness * _HALF_TAU_SQ)[None],
+            np.array([st.heading - _QUARTER_TURN[0], st.heading - _QUARTER_TURN[1]]).reshape(
+                2, 1, 1
+            ),
+            np.array([[st.x], [st.y]]),
+        )
 
     def curvature(self, s: ArrayLike) -> np.ndarray:
-        s = as_arc_lengths(s, self.length)
+        s = _arc_lengths(s, self.length)
         return self.kappa0 + self.sharpness * s
 
     def to_dict(self) -> dict[str, Any]:
@@ -861,10 +1053,27 @@ class CCPath:
         return self.elements[-1].end
 
     def poses(self, s: ArrayLike) -> np.ndarray:
-        return self._chain.poses(s)
+        lay = self._layout
+        idx, local = lay.locate(_arc_lengths(s, self.length))
+        if lay.gauss_all:
+            return _gauss_poses(local, lay.table, idx)
+        out = np.empty((local.size, 3))
+        quick = lay.gauss_ok[idx]
+        if quick.any():
+            out[quick] = _gauss_poses(local[quick], lay.table, idx[quick])
+        for i in np.unique(idx[~quick]):
+            mask = idx == i
+            out[mask] = self.elements[i].poses(local[mask])
+        return out
 
     def curvature(self, s: ArrayLike) -> np.ndarray:
-        return self._chain.curvature(s)
+        lay = self._layout
+        idx, local = lay.locate(_arc_lengths(s, self.length))
+        return lay.kappa0[idx] + lay.sharpness[idx] * local
+
+    @cached_property
+    def _layout(self) -> _Layout:
+        return _Layout.of(self.elements, self._chain.offsets)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -890,6 +1099,70 @@ class CCPath:
 
 
 register_segment("cc_path", CCPath.from_dict)
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """A CC path's elements as arrays, so that poses at many arc lengths are one evaluation.
+
+    Lines and arcs are clothoids of zero sharpness (and zero curvature), evaluated by the
+    same Gauss rule; elements whose phase rate exceeds it (an arc of more than
+    :data:`GAUSS_RATE_LIMIT` radians, a long tight clothoid) are left to their own
+    ``poses`` (``gauss_ok`` false).
+    """
+
+    offsets: np.ndarray  # (M + 1,) start of each element along the path
+    lengths: np.ndarray  # (M,) what a local arc length is clipped to
+    owners: np.ndarray  # elements that own arc length (positive length)
+    owner_offsets: np.ndarray
+    kappa0: np.ndarray  # (M,)
+    sharpness: np.ndarray  # (M,)
+    gauss_ok: np.ndarray  # (M,) bool
+    gauss_all: bool
+    table: _GaussTable
+
+    @classmethod
+    def of(cls, elements: tuple[Clothoid | Arc | Line, ...], offsets: np.ndarray) -> _Layout:
+        params, rates = [], []
+        for e in elements:
+            st = e.start
+            if isinstance(e, Clothoid):
+                params.append((st.x, st.y, st.heading, e.kappa0, e.sharpness))
+                rates.append(e._rate)
+            elif isinstance(e, Arc):
+                params.append((st.x, st.y, st.heading, e.curvature_value, 0.0))
+                rates.append(abs(e.curvature_value) * e.length)
+            else:
+                params.append((st.x, st.y, st.heading, 0.0, 0.0))
+                rates.append(0.0)
+        # Chain.locate clips to the offsets' differences, then each element to its length.
+        lengths = np.minimum(np.diff(offsets), [e.length for e in elements])
+        # Chain.locate's rule: a point on a joint belongs to the next element with length.
+        owners = np.flatnonzero(np.diff(offsets) > 0.0)
+        if owners.size == 0:
+            owners = np.array([0])
+        ok = np.array(rates) <= GAUSS_RATE_LIMIT
+        arr = np.array(params)
+        return cls(
+            offsets,
+            lengths,
+            owners,
+            offsets[owners],
+            arr[:, 3].copy(),
+            arr[:, 4].copy(),
+            ok,
+            bool(ok.all()),
+            _GaussTable.of(params),
+        )
+
+    def locate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Element index and local arc length of each ``s`` in ``[0, length]``
+        (:meth:`planner.curves.path.Chain.locate`)."""
+        k = np.searchsorted(self.owner_offsets, s, side="right") - 1
+        idx = self.owners[np.maximum(k, 0)]
+        local = s - self.offsets[idx]
+        np.clip(local, 0.0, self.lengths[idx], out=local)
+        return idx, local
 
 
 def _merge(pieces: list[Clothoid | Arc | Line]) -> tuple[Clothoid | Arc | Line, ...]:
