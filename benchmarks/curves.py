@@ -172,6 +172,125 @@ def build_cases(rng: np.random.Generator, quick: bool) -> list[Case]:
             3 // scale + 1,
             7,
         ),
+        *conflict_cases(scenario, ph_plan, scale),
+        # The cooperative heuristics' PH legs: the brief's floor is 1 ms per fit.  Sixteen
+        # pose pairs keep the run short (a fit searches all four branches).
+        Case(
+            "ph.shortest_flyable (kappa_max 1/10)",
+            "fit",
+            lambda: [ph.shortest_flyable(a, b, 1.0 / radius) for a, b in pairs[:16]],
+            16,
+            1e-3,
+            1,
+            3,
+        ),
+        *cc_cases(pairs, scale),
+    ]
+
+
+def cc_cases(pairs: list, scale: int) -> list[Case]:
+    """CC paths at the scenarios' scale (kappa_max 0.1, the default sharpness kappa_max^2):
+    construction, the word table of one turn geometry, and poses at few points (the size of
+    a Newton step's request) and many (sampling)."""
+    from planner.curves import clothoid
+
+    kappa, sigma = 0.1, 0.01
+    geometry = clothoid.CCTurnGeometry.from_limits(kappa, sigma)
+    legs = [clothoid.cc_path(a, b, kappa, sigma) for a, b in pairs]
+    pieces = [e for p in legs for e in p.elements if isinstance(e, clothoid.Clothoid)]
+
+    def each_pair(fn: Callable) -> Callable[[], object]:
+        def run() -> None:
+            for a, b in pairs:
+                fn(a, b)
+
+        return run
+
+    def sample_each(paths: list, n: int) -> Callable[[], object]:
+        grids = [np.linspace(0.0, p.length, n) if n > 1 else [0.5 * p.length] for p in paths]
+
+        def run() -> None:
+            for p, s in zip(paths, grids, strict=True):
+                p.poses(s)
+
+        return run
+
+    def case(name: str, run: Callable, units: int, floor: float, number: int) -> Case:
+        return Case(name, "call", run, units, floor, number, 7)
+
+    return [
+        case(
+            "clothoid.cc_path",
+            each_pair(lambda a, b: clothoid.cc_path(a, b, kappa, sigma)),
+            len(pairs),
+            50e-6,
+            2 // scale + 1,
+        ),
+        case(
+            "clothoid.cc_words (one geometry)",
+            each_pair(lambda a, b: clothoid.cc_words(a, b, geometry)),
+            len(pairs),
+            50e-6,
+            2 // scale + 1,
+        ),
+        case(
+            "Clothoid.poses (1 point)", sample_each(pieces, 1), len(pieces), 15e-6, 2 // scale + 1
+        ),
+        case(
+            "Clothoid.poses (10 points)",
+            sample_each(pieces, 10),
+            len(pieces),
+            15e-6,
+            2 // scale + 1,
+        ),
+        case("CCPath.poses (10 points)", sample_each(legs, 10), len(legs), 15e-6, 2 // scale + 1),
+        case("CCPath.poses (1000 points)", sample_each(legs, 1000), len(legs), 200e-6, 1),
+    ]
+
+
+def conflict_cases(scenario: object, ph_plan: object, scale: int) -> list[Case]:
+    """The heuristics' inner loop: obstacle conflicts of each UAV's four-leg PH or clothoid
+    chain among the twenty circles, and the conflict intervals of a pair of PH chains."""
+    from planner.heuristics.shortest import shortest_paths
+    from planner.safety import conflict_intervals, obstacle_conflicts
+
+    cc_plan = shortest_paths(scenario, "clothoid")
+    uavs = scenario.uavs
+    obstacles = list(scenario.obstacles)
+
+    def conflicts(plan: object) -> Callable[[], object]:
+        def run() -> None:
+            for u in uavs:
+                obstacle_conflicts(plan.paths[u.id], obstacles, u.safety_radius)
+
+        return run
+
+    a, b = uavs[0], uavs[1]
+
+    def pair() -> object:
+        pa, pb = ph_plan.paths[a.id], ph_plan.paths[b.id]
+        return conflict_intervals(pa, a.speed, a.safety_radius, pb, b.speed, b.safety_radius)
+
+    return [
+        Case(
+            "obstacle_conflicts, PH chain",
+            "call",
+            conflicts(ph_plan),
+            len(uavs),
+            0.5e-3,
+            3 // scale + 1,
+            7,
+        ),
+        Case(
+            "obstacle_conflicts, clothoid chain",
+            "call",
+            conflicts(cc_plan),
+            len(uavs),
+            0.5e-3,
+            3 // scale + 1,
+            7,
+        ),
+        Case("conflict_intervals, two PH chains", "pair", pair, 1, 2e-3, 3 // scale + 1, 7),
     ]
 
 

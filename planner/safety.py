@@ -38,6 +38,17 @@ Every path is split into its primitive segments (:func:`planner.curves.path.flat
   ``|kappa|`` (exact on lines, arcs and clothoids, sampled and refined elsewhere); where
   the distance stays stationary over whole intervals (formation flight, a path along a
   safety circle) the subdivision stops after :data:`MAX_HIDDEN_ROUNDS` rounds.
+* **Own parameters.**  PH quintics are sampled, and their clearance minima and conflict
+  boundaries refined, over their own parameter ``t`` (uniform in ``t``, spaced by the
+  largest parametric speed): positions and derivatives come from the control points,
+  the bounds from the derivatives' Bernstein coefficients and samples, and only reported
+  positions are mapped to arc length by the closed-form ``S(t)``.  Clothoids are
+  evaluated by one batched call of the generalised Fresnel integrals for all pieces.
+  Where arc length is given (the common time grid of the separation check) ``t(s)`` is
+  Newton's method on ``S(t) - s`` in the bracket of two samples.
+* **Pruning.**  Sampled pieces are cut into chunks of :data:`CHUNK_INTERVALS` samples, each
+  with a disc that contains it; an obstacle is measured against a chunk only when that
+  disc could reach the level of interest.
 
 A segment may offer ``poses_and_curvature(s) -> (poses (N, 3), curvature (N,))`` to share
 the work of both queries (one inverse arc-length map instead of two); the verifier then
@@ -58,7 +69,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -166,6 +177,22 @@ END_PEAK_POINTS = 17
 END_PEAK_ROUNDS = 6
 #: The search runs only when ``|kappa|`` rises this fraction of the interval in from the end.
 END_PEAK_STEP = 1e-7
+#: The inverse arc length ``t(s)`` of a PH piece (Newton on the closed-form polynomial
+#: ``S(t) - s``, bracketed by the piece's samples) stops at steps below this in ``t``: a
+#: few ulps, so positions at given arc lengths are exact to rounding.
+INVERSE_XTOL = 4e-16
+#: A disc that must contain a sampled piece (to prune far obstacles) is widened by this
+#: fraction of ``max(1, |centre| + radius)``: the computed positions carry rounding, and a
+#: wider disc only prunes less.
+BOUND_SLACK = 1e-9
+#: Sample intervals per chunk: obstacles are pruned chunk by chunk by the chunk's bounding
+#: disc before any sample is measured (speed only).
+CHUNK_INTERVALS = 16
+
+# Parametrisations of sampled pieces: PH quintics over their own parameter ``t`` (closed
+# forms, no inverse arc length), clothoids over arc length (batched Fresnel integrals), and
+# any other segment over arc length through its own ``poses`` / ``curvature``.
+_PH, _CLOTHOID, _GENERIC = 0, 1, 2
 
 
 # --------------------------------------------------------------------------------------
@@ -367,10 +394,15 @@ class _Piece:
 
     ``kind`` is ``"line"``, ``"arc"`` or ``"sampled"`` (everything else, clothoids
     included); ``start`` and ``end`` are the segment's end poses.  Sampled pieces carry
-    samples (local arc lengths ``s``, positions ``xy`` ``(N, 2)``, ``heading``, signed
-    ``kappa``) and refined curvature peaks ``peak_s`` / ``peak_k``.  ``kappa_max`` is the
-    largest ``|kappa|`` found, ``kappa_bound >= kappa_max`` a bound used by the distance
-    error bounds.
+    samples over their own parameter ``u`` (``t`` in ``[0, 1]`` for PH quintics, arc length
+    otherwise): local arc lengths ``s``, positions ``xy`` ``(N, 2)``, derivatives
+    ``d1 = dp/du`` ``(N, 2)``, ``heading``, signed ``kappa``, and refined curvature peaks
+    ``peak_s`` / ``peak_k``.  ``kappa_max`` is the largest ``|kappa|`` found,
+    ``kappa_bound >= kappa_max`` a bound used by the separation error bounds (``inf`` when
+    the curvature was not analysed).  The clearance error bounds rest on the
+    parametrisation: ``speed = |dp/du|`` and ``acc >= |d2p/du2|`` at the samples, global
+    caps ``speed_max >= |dp/du|``, ``speed_min <= |dp/du|``, ``accel_max >= |d2p/du2|``, and
+    ``jerk_max >= |d3p/du3|`` (0 where ``acc`` already bounds every interval from its ends).
     """
 
     segment: Any
@@ -379,14 +411,22 @@ class _Piece:
     kind: str
     start: Any
     end: Any
+    u: np.ndarray
     s: np.ndarray
     xy: np.ndarray
+    d1: np.ndarray
     heading: np.ndarray
     kappa: np.ndarray
     peak_s: np.ndarray
     peak_k: np.ndarray
     kappa_max: float
     kappa_bound: float
+    speed: np.ndarray
+    acc: np.ndarray
+    speed_max: float = 1.0
+    speed_min: float = 1.0
+    accel_max: float = 0.0
+    jerk_max: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -416,12 +456,94 @@ class _ArcTable:
 
 
 @dataclass(frozen=True)
+class _Sampler:
+    """Batched evaluation of the sampled pieces of a path over their own parameters.
+
+    ``code[i]`` is :data:`_PH`, :data:`_CLOTHOID`, :data:`_GENERIC` (or -1 for lines and
+    arcs).  PH rows hold the Bézier control points ``cp`` ``(P, 6, 2)``, the hodograph's
+    ``hodo`` ``(P, 5, 2)`` and second derivative's ``accel`` ``(P, 4, 2)`` control points
+    and the Bernstein coefficients ``s_coef`` ``(P, 6)`` of the arc length ``S(t)``;
+    clothoid rows hold ``clo`` ``(P, 5)``: start ``x, y, heading``, ``kappa0``, sharpness.
+    """
+
+    segments: tuple[Any, ...]
+    code: np.ndarray
+    cp: np.ndarray
+    hodo: np.ndarray
+    accel: np.ndarray
+    s_coef: np.ndarray
+    clo: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Chunks:
+    """Runs of at most :data:`CHUNK_INTERVALS` sample intervals of the sampled pieces.
+
+    Chunk ``k`` covers samples ``lo[k] .. hi[k]`` (local indices) of piece ``piece[k]``;
+    ``take[k]`` ``(CHUNK_INTERVALS + 1,)`` indexes them in the model's concatenated samples
+    (the last repeated to fill).  ``first[m]`` is the first chunk of the ``m``-th sampled
+    piece.  The disc ``center``, ``radius`` contains the curve between the chunk's first and
+    last samples: every point between two samples ``h`` apart in arc length is within
+    ``h / 2`` of their midpoint.
+    """
+
+    piece: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    take: np.ndarray
+    first: np.ndarray
+    center: np.ndarray
+    radius: np.ndarray
+
+
+def _make_chunks(
+    sampled: np.ndarray, counts: Sequence[int], xy: np.ndarray, s: np.ndarray
+) -> _Chunks:
+    piece, lo, hi, base, first = [], [], [], [], []
+    offset = 0
+    for i, n in zip(sampled, counts, strict=True):
+        first.append(len(piece))
+        starts = np.arange(0, max(n - 1, 1), CHUNK_INTERVALS)
+        piece += [int(i)] * starts.size
+        lo.append(starts)
+        hi.append(np.minimum(starts + CHUNK_INTERVALS, n - 1))
+        base.append(np.full(starts.size, offset))
+        offset += n
+    if not piece:
+        z = np.zeros(0, dtype=int)
+        return _Chunks(z, z, z, np.zeros((0, CHUNK_INTERVALS + 1), dtype=int), z, _EMPTY2, _EMPTY)
+    lo_a, hi_a = np.concatenate(lo), np.concatenate(hi)
+    start = np.concatenate(base) + lo_a
+    take = start[:, None] + np.minimum(np.arange(CHUNK_INTERVALS + 1), (hi_a - lo_a)[:, None])
+    pts = xy[take]
+    center = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
+    spread = np.hypot(pts[..., 0] - center[:, None, 0], pts[..., 1] - center[:, None, 1])
+    gap = np.diff(s[take], axis=1).max(axis=1, initial=0.0)
+    radius = spread.max(axis=1) + 0.5 * gap
+    scale = np.maximum(1.0, np.hypot(center[:, 0], center[:, 1]) + radius)
+    return _Chunks(
+        np.array(piece, dtype=int),
+        lo_a,
+        hi_a,
+        take,
+        np.array(first, dtype=int),
+        center,
+        radius + BOUND_SLACK * scale,
+    )
+
+
+@dataclass(frozen=True)
 class _Model:
     """A path split into pieces, sampled on ``grid_s`` and with its curvature analysed.
 
     ``grid_poses[k]`` is the pose at ``grid_s[k]``; for :func:`verify` the grid is the
     UAV's positions at the common sample times.  ``kind_code`` (0 line, 1 arc, 2 sampled),
     start poses and curvatures ``(P,)`` evaluate lines and arcs without a call per piece.
+    ``bound_c`` ``(P, 2)`` and ``bound_r`` ``(P,)`` are discs that contain each sampled
+    piece (pruning of far obstacles); ``sampler`` evaluates the sampled pieces.  The
+    samples of the sampled pieces (``sampled``, in order) are also concatenated in
+    ``sample_xy`` ``(N, 2)`` and ``sample_s`` ``(N,)``, piece ``k`` from ``sample_start[k]``,
+    and cut into ``chunks`` with their bounding discs.
     """
 
     path: Any
@@ -439,10 +561,14 @@ class _Model:
     start_h: np.ndarray
     curv: np.ndarray
     kappa_bounds: np.ndarray
-
-    @property
-    def kappa_bound(self) -> float:
-        return float(self.kappa_bounds.max(initial=0.0))
+    sampler: _Sampler
+    sampled: np.ndarray
+    bound_c: np.ndarray
+    bound_r: np.ndarray
+    sample_xy: np.ndarray
+    sample_s: np.ndarray
+    sample_start: np.ndarray
+    chunks: _Chunks
 
 
 _EMPTY = np.zeros(0)
@@ -521,6 +647,7 @@ def _newton(
     va: np.ndarray,
     vb: np.ndarray,
     xtol: float = ROOT_XTOL,
+    x0: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Roots of ``v`` in brackets ``[a, b]`` (``v(a)``, ``v(b)`` of opposite signs or zero).
 
@@ -528,7 +655,8 @@ def _newton(
     ``f`` (shape ``(K,)`` or ``(K, c)``) is a companion value reported at the roots.
     Newton steps that leave the bracket (or meet a zero slope) become bisections, so every
     bracket shrinks and the iteration converges; it stops when a step is below ``xtol``
-    times the scale ``max(1, |x|)``.
+    times the scale ``max(1, |x|)``.  It starts at ``x0`` when given (inside the brackets),
+    else at the secant point of each bracket.
 
     Returns
     -------
@@ -539,6 +667,8 @@ def _newton(
     tol = xtol * np.maximum(1.0, np.maximum(np.abs(a), np.abs(b)))
     with np.errstate(divide="ignore", invalid="ignore"):
         x = np.where(vb != va, a - va * (b - a) / (vb - va), 0.5 * (a + b))
+    if x0 is not None:
+        x = np.asarray(x0, dtype=float)
     x = np.where(np.isfinite(x) & (x >= a) & (x <= b), x, 0.5 * (a + b))
     x_out = x.copy()
     f_out: np.ndarray | None = None
@@ -609,7 +739,7 @@ def _illinois(
 
 
 def _parabolic_maxima(
-    fun: Callable[[np.ndarray], np.ndarray],
+    fun: Callable[[np.ndarray, np.ndarray], np.ndarray],
     a: np.ndarray,
     m: np.ndarray,
     b: np.ndarray,
@@ -619,8 +749,9 @@ def _parabolic_maxima(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Local maxima of ``fun`` in brackets ``a <= m <= b`` with ``fm >= fa, fb``.
 
-    Successive parabolic interpolation with a golden-section step whenever the vertex is
-    unusable, vectorised over brackets; stops when a step is below :data:`PEAK_XTOL` of the
+    ``fun(x, idx)`` is vectorised over the brackets ``idx`` still iterating.  Successive
+    parabolic interpolation with a golden-section step whenever the vertex is unusable,
+    vectorised over brackets; stops when a step is below :data:`PEAK_XTOL` of the
     initial bracket.
 
     Returns
@@ -645,7 +776,7 @@ def _parabolic_maxima(
         bad = ~(np.isfinite(xv) & (xv > ai) & (xv < bi)) | (np.abs(xv - mi) < 0.5 * xtol[idx])
         step_small = np.abs(xv - mi) <= xtol[idx]
         xv = np.where(bad, gold, xv)
-        fv = fun(xv)
+        fv = fun(xv, idx)
         right = xv > mi
         better = fv >= fmi
         # Keep a bracket around the best point.
@@ -748,7 +879,7 @@ def _end_peak(fun: Callable[[np.ndarray], np.ndarray], end: float, inner: float)
             best_x, best_f = float(x[i]), float(f[i])
         if 0 < i < END_PEAK_POINTS - 1:
             xs, fs = _parabolic_maxima(
-                fun,
+                lambda v, _idx: fun(v),
                 x[i - 1 : i],
                 x[i : i + 1],
                 x[i + 1 : i + 2],
@@ -820,7 +951,7 @@ def _refine_peaks(segment: Any, s: np.ndarray, kabs: np.ndarray, level: float):
         peak_k = peak_k.copy()
         if ok.any():
             xs, fs = _parabolic_maxima(
-                fun, lo_u[ok], mid_u[ok], hi_u[ok], flo[ok], fmid[ok], fhi[ok]
+                lambda v, _idx: fun(v), lo_u[ok], mid_u[ok], hi_u[ok], flo[ok], fmid[ok], fhi[ok]
             )
             better = fs > peak_k[ok]
             peak_s[np.flatnonzero(ok)[better]] = from_u(xs[better])
@@ -885,12 +1016,365 @@ def _straighten(segment: Any) -> Any:
     return segment
 
 
-def _build_model(path: Any, grid_s: np.ndarray, kappa_level: float) -> _Model:
+def _sampled_code(segment: Any) -> int:
+    """How a segment that is neither a line nor an arc is sampled.  Exact types only: a
+    subclass may override ``poses``, and then only its own ``poses`` can be trusted."""
+    from planner.curves.clothoid import Clothoid
+    from planner.curves.ph import PHQuintic
+
+    if type(segment) is PHQuintic:
+        return _PH
+    if type(segment) is Clothoid:
+        return _CLOTHOID
+    return _GENERIC
+
+
+def _bernstein(t: np.ndarray, degree: int) -> np.ndarray:
+    """Bernstein basis ``(N, degree + 1)`` of degree 3, 4 or 5 at ``t`` ``(N,)`` (explicit
+    products: exact to rounding on ``[0, 1]`` and cheaper than powers)."""
+    u = 1.0 - t
+    t2, u2 = t * t, u * u
+    out = np.empty((t.size, degree + 1))
+    if degree == 5:
+        u4, t4 = u2 * u2, t2 * t2
+        out[:, 0] = u4 * u
+        out[:, 1] = 5.0 * u4 * t
+        out[:, 2] = 10.0 * u2 * u * t2
+        out[:, 3] = 10.0 * u2 * t2 * t
+        out[:, 4] = 5.0 * u * t4
+        out[:, 5] = t4 * t
+    elif degree == 4:
+        out[:, 0] = u2 * u2
+        out[:, 1] = 4.0 * u2 * u * t
+        out[:, 2] = 6.0 * u2 * t2
+        out[:, 3] = 4.0 * u * t2 * t
+        out[:, 4] = t2 * t2
+    elif degree == 3:
+        out[:, 0] = u2 * u
+        out[:, 1] = 3.0 * u2 * t
+        out[:, 2] = 3.0 * u * t2
+        out[:, 3] = t2 * t
+    else:
+        raise ValueError(f"degree must be 3, 4 or 5, got {degree!r}")
+    return out
+
+
+def _make_sampler(segments: Sequence[Any], code: np.ndarray) -> _Sampler:
+    n = len(segments)
+    cp = np.zeros((n, 6, 2))
+    s_coef = np.zeros((n, 6))
+    clo = np.zeros((n, 5))
+    for i in np.flatnonzero(code == _PH):
+        seg = segments[i]
+        cp[i] = seg.control_points
+        s_coef[i] = seg.arc_length_coefficients
+    for i in np.flatnonzero(code == _CLOTHOID):
+        seg = segments[i]
+        clo[i] = (seg.start.x, seg.start.y, seg.start.heading, seg.kappa0, seg.sharpness)
+    hodo = 5.0 * np.diff(cp, axis=1)
+    accel = 4.0 * np.diff(hodo, axis=1)
+    return _Sampler(tuple(segments), code, cp, hodo, accel, s_coef, clo)
+
+
+@dataclass(frozen=True)
+class _PieceEval:
+    """Positions ``xy`` ``(N, 2)``, derivatives ``d1``, ``d2`` ``(N, 2)`` over the pieces' own
+    parameters, headings and signed curvatures ``(N,)`` (``d2`` and ``kappa`` only when the
+    second derivative was asked for)."""
+
+    xy: np.ndarray
+    d1: np.ndarray
+    d2: np.ndarray
+    heading: np.ndarray
+    kappa: np.ndarray
+
+
+def _evaluate_pieces(sp: _Sampler, pid: np.ndarray, u: np.ndarray, second: bool) -> _PieceEval:
+    """Sampled pieces ``pid`` ``(N,)`` at their own parameters ``u`` ``(N,)``, all at once:
+    PH quintics from their control points (the arithmetic of a Bézier curve, vectorised over
+    pieces), clothoids by one batched call of the generalised Fresnel integrals (the
+    arithmetic of :meth:`Clothoid.poses`), anything else by its own ``poses`` and
+    ``curvature``."""
+    n = u.size
+    xy, d1, heading = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    d2 = np.empty((n, 2)) if second else _EMPTY2
+    kappa = np.empty(n) if second else _EMPTY
+    code = sp.code[pid]
+    m = code == _PH
+    if m.any():
+        i, t = pid[m], u[m]
+        xy[m] = np.einsum("nk,nkd->nd", _bernstein(t, 5), sp.cp[i])
+        d = np.einsum("nk,nkd->nd", _bernstein(t, 4), sp.hodo[i])
+        d1[m] = d
+        heading[m] = np.arctan2(d[:, 1], d[:, 0])
+        if second:
+            a = np.einsum("nk,nkd->nd", _bernstein(t, 3), sp.accel[i])
+            d2[m] = a
+            sig2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+            kappa[m] = (d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
+    m = code == _CLOTHOID
+    if m.any():
+        from planner.curves.clothoid import generalized_fresnel
+
+        c, s = sp.clo[pid[m]], u[m]
+        z = generalized_fresnel(c[:, 4] * s * s, c[:, 3] * s, c[:, 2])
+        xy[m, 0] = c[:, 0] + s * z.real
+        xy[m, 1] = c[:, 1] + s * z.imag
+        theta = c[:, 2] + s * (c[:, 3] + 0.5 * c[:, 4] * s)
+        ct, st = np.cos(theta), np.sin(theta)
+        d1[m, 0], d1[m, 1] = ct, st
+        heading[m] = wrap_angle(theta)
+        if second:
+            k = c[:, 3] + c[:, 4] * s
+            kappa[m] = k
+            d2[m, 0], d2[m, 1] = -k * st, k * ct
+    m = code == _GENERIC
+    if m.any():
+        for i in np.unique(pid[m]):
+            where = np.flatnonzero(pid == i)
+            seg = sp.segments[i]
+            if second:
+                poses, k = _poses_and_curvature(seg, u[where])
+            else:
+                poses = _finite_poses(seg, u[where])
+            ct, st = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+            xy[where] = poses[:, :2]
+            heading[where] = poses[:, 2]
+            d1[where, 0], d1[where, 1] = ct, st
+            if second:
+                kappa[where] = k
+                d2[where, 0], d2[where, 1] = -k * st, k * ct
+    return _PieceEval(xy, d1, d2, heading, kappa)
+
+
+def _arc_lengths(sp: _Sampler, pid: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Local arc lengths at own parameters: ``S(t)`` in closed form on PH pieces, ``u``
+    itself elsewhere."""
+    out = np.array(u, dtype=float)
+    m = sp.code[pid] == _PH
+    if m.any():
+        out[m] = np.einsum("nk,nk->n", _bernstein(u[m], 5), sp.s_coef[pid[m]])
+    return out
+
+
+def _parameters(pieces: Sequence[_Piece], sp: _Sampler, pid: np.ndarray, s: np.ndarray):
+    """Own parameters at local arc lengths ``s``: on PH pieces the root of ``S(t) = s``
+    (Newton in the bracket of two samples, to :data:`INVERSE_XTOL`), elsewhere ``s``."""
+    out = np.array(s, dtype=float)
+    m = np.flatnonzero(sp.code[pid] == _PH)
+    if m.size == 0:
+        return out
+    a, b, va, vb, target, guess = (np.empty(m.size) for _ in range(6))
+    ids = pid[m]
+    for i in np.unique(ids):
+        w = np.flatnonzero(ids == i)
+        pc = pieces[i]
+        ss = np.clip(s[m[w]], pc.s[0], pc.s[-1])
+        k = np.clip(np.searchsorted(pc.s, ss, side="right") - 1, 0, pc.s.size - 2)
+        a[w], b[w] = pc.u[k], pc.u[k + 1]
+        va[w], vb[w] = pc.s[k] - ss, pc.s[k + 1] - ss
+        target[w] = ss
+        # Cubic Hermite interpolation of t(s) (slopes 1 / sigma at the samples) starts
+        # Newton within ~h^4 of the root: one step then reaches rounding.
+        hs = pc.s[k + 1] - pc.s[k]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.where(hs > 0.0, (ss - pc.s[k]) / hs, 0.0)
+        h00, h10 = (1.0 + 2.0 * x) * (1.0 - x) ** 2, x * (1.0 - x) ** 2
+        h01, h11 = x * x * (3.0 - 2.0 * x), x * x * (x - 1.0)
+        guess[w] = (
+            h00 * pc.u[k] + h01 * pc.u[k + 1] + hs * (h10 / pc.speed[k] + h11 / pc.speed[k + 1])
+        )
+    t = np.where(va == 0.0, a, b)
+    solve = np.flatnonzero((va != 0.0) & (vb != 0.0))
+    if solve.size:
+        sid = ids[solve]
+
+        def fun(x: np.ndarray, idx: np.ndarray):
+            j = sid[idx]
+            d = np.einsum("nk,nkd->nd", _bernstein(x, 4), sp.hodo[j])
+            value = np.einsum("nk,nk->n", _bernstein(x, 5), sp.s_coef[j]) - target[solve[idx]]
+            return value, np.hypot(d[:, 0], d[:, 1]), value
+
+        t[solve] = _newton(
+            fun, a[solve], b[solve], va[solve], vb[solve], INVERSE_XTOL, guess[solve]
+        )[0]
+    out[m] = t
+    return out
+
+
+def _uniform(extent: float, span: float, spacing: float) -> np.ndarray:
+    """Own parameters ``(n + 1,)`` on ``[0, span]``: ``n >= MIN_SAMPLES_PER_SEGMENT`` equal
+    steps, each at most ``spacing`` long in arc length when the whole ``[0, span]`` is at
+    most ``extent`` long (the arc length, or a bound of it)."""
+    if span <= 0.0:
+        return np.zeros(1)
+    steps = extent / spacing if spacing > 0.0 else math.inf
+    n = (
+        MIN_SAMPLES_PER_SEGMENT
+        if not math.isfinite(steps)
+        else max(MIN_SAMPLES_PER_SEGMENT, math.ceil(steps))
+    )
+    return np.linspace(0.0, span, n + 1)
+
+
+def _consistent(sp: _Sampler, i: int, u, s, ev: _PieceEval):
+    """Subdivide a PH piece's samples until the heading change of every interval agrees
+    with the trapezoidal integral of the curvature (:data:`HEADING_CONSISTENCY_TOLERANCE`)."""
+    xy, d1, d2, heading, kappa = ev.xy, ev.d1, ev.d2, ev.heading, ev.kappa
+    min_width = 1e-9 * max(float(u[-1] - u[0]), 1e-300)
+    for _ in range(MAX_CONSISTENCY_ROUNDS):
+        if u.size < 2:
+            break
+        turn = wrap_angle(np.diff(heading))
+        trapezoid = 0.5 * (kappa[:-1] + kappa[1:]) * np.diff(s)
+        bad = (np.abs(turn - trapezoid) > HEADING_CONSISTENCY_TOLERANCE) & (np.diff(u) > min_width)
+        if not bad.any():
+            break
+        new_u = _insert(u, bad)
+        pid = np.full(new_u.size, i)
+        new = _evaluate_pieces(sp, pid, new_u, True)
+        order = np.argsort(np.concatenate([u, new_u]), kind="stable")
+        u = np.concatenate([u, new_u])[order]
+        s = np.concatenate([s, _arc_lengths(sp, pid, new_u)])[order]
+        xy = np.concatenate([xy, new.xy])[order]
+        d1 = np.concatenate([d1, new.d1])[order]
+        d2 = np.concatenate([d2, new.d2])[order]
+        heading = np.concatenate([heading, new.heading])[order]
+        kappa = np.concatenate([kappa, new.kappa])[order]
+    return u, s, _PieceEval(xy, d1, d2, heading, kappa)
+
+
+def _ph_peaks(
+    sp: _Sampler, items: Sequence[tuple[int, np.ndarray, np.ndarray, np.ndarray]], level: float
+) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """:func:`_refine_peaks` for PH pieces ``(i, u, s, |kappa|)``, all refined at once over
+    their own parameter ``t`` (the maximum of ``|kappa|`` does not depend on the
+    parametrisation)."""
+
+    def kabs(pid: np.ndarray, t: np.ndarray) -> np.ndarray:
+        d = np.einsum("nk,nkd->nd", _bernstein(t, 4), sp.hodo[pid])
+        a = np.einsum("nk,nkd->nd", _bernstein(t, 3), sp.accel[pid])
+        sig2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+        return np.abs(d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
+
+    rows = []
+    for _i, u, _s, ka in items:
+        idx, bound = _peak_candidates(ka)
+        refine = idx[bound >= level]
+        n = u.size
+        lo, hi = np.clip(refine - 1, 0, n - 1), np.clip(refine + 1, 0, n - 1)
+        # An end sample brackets with itself on one side; the maximum lies in [lo, hi].
+        mid = np.where(refine == 0, 0.5 * (u[0] + u[np.minimum(1, n - 1)]), u[refine])
+        mid = np.where(refine == n - 1, 0.5 * (u[n - 1] + u[max(n - 2, 0)]), mid)
+        rows.append((refine, lo, hi, mid, bound[bound < level]))
+    pid = np.concatenate(
+        [np.full(r[0].size, it[0]) for r, it in zip(rows, items, strict=True)]
+    ).astype(int)
+    mid = np.concatenate([r[3] for r in rows])
+    fmid = kabs(pid, mid) if mid.size else _EMPTY
+    lo_u = np.concatenate([it[1][r[1]] for r, it in zip(rows, items, strict=True)])
+    hi_u = np.concatenate([it[1][r[2]] for r, it in zip(rows, items, strict=True)])
+    flo = np.concatenate([it[3][r[1]] for r, it in zip(rows, items, strict=True)])
+    fhi = np.concatenate([it[3][r[2]] for r, it in zip(rows, items, strict=True)])
+    peak_u = np.concatenate([it[1][r[0]] for r, it in zip(rows, items, strict=True)])
+    peak_k = np.concatenate([it[3][r[0]] for r, it in zip(rows, items, strict=True)])
+    # A bracket needs its middle value on top; otherwise the end sample is the maximum.
+    ok = (fmid >= flo) & (fmid >= fhi) & (hi_u > lo_u)
+    if ok.any():
+        pok = pid[ok]
+        xs, fs = _parabolic_maxima(
+            lambda v, idx: kabs(pok[idx], v),
+            lo_u[ok],
+            mid[ok],
+            hi_u[ok],
+            flo[ok],
+            fmid[ok],
+            fhi[ok],
+        )
+        better = fs > peak_k[ok]
+        j = np.flatnonzero(ok)[better]
+        peak_u[j], peak_k[j] = xs[better], fs[better]
+    refine_all = np.concatenate([r[0] for r in rows]).astype(int)
+    own_u = {int(it[0]): it[1] for it in items}
+    sizes = np.concatenate(
+        [np.full(r[0].size, it[1].size) for r, it in zip(rows, items, strict=True)]
+    )
+    for j in np.flatnonzero(~ok & ((refine_all == 0) | (refine_all == sizes - 1))):
+        # The end sample tops its interval's midpoint, yet a peak may sit between them,
+        # right next to the end: look there before taking the end as the maximum.
+        u = own_u[int(pid[j])]
+        inner = u[1] if refine_all[j] == 0 else u[-2]
+        x, f = _end_peak(
+            lambda v, p=pid[j]: kabs(np.full(v.size, p), v), float(u[refine_all[j]]), float(inner)
+        )
+        if f > peak_k[j]:
+            peak_u[j], peak_k[j] = x, f
+    peak_s = _arc_lengths(sp, pid, peak_u)
+    out = []
+    start = 0
+    for (refine, _lo, _hi, _mid, unrefined), (_i, _u, _s, ka) in zip(rows, items, strict=True):
+        stop = start + refine.size
+        ps, pk = peak_s[start:stop], peak_k[start:stop]
+        bound = max(float(ka.max()), float(pk.max(initial=0.0)), float(unrefined.max(initial=0.0)))
+        out.append((ps, pk, bound))
+        start = stop
+    return out
+
+
+def _speed_acc(code: int, kappa_bound: float, d1, d2, kappa) -> dict[str, np.ndarray]:
+    """``speed = |dp/du|`` and ``acc``, a bound of ``|d2p/du2|`` at samples: measured on PH
+    pieces, ``|kappa|`` on clothoids (linear curvature: its ends bound every interval), the
+    piece's curvature bound on segments known only through ``poses``."""
+    if code == _PH:
+        return {"speed": np.hypot(d1[:, 0], d1[:, 1]), "acc": np.hypot(d2[:, 0], d2[:, 1])}
+    ones = np.ones(d1.shape[0])
+    if code == _CLOTHOID:
+        return {"speed": ones, "acc": np.abs(kappa)}
+    return {"speed": ones, "acc": np.full(d1.shape[0], kappa_bound)}
+
+
+def _bounding_discs(segments: Sequence[Any], code: np.ndarray, sp: _Sampler):
+    """Discs ``(P, 2)``, ``(P,)`` containing each sampled piece: the chord's midpoint with
+    radius half the length (``|p - p0| <= s`` and ``|p - p1| <= L - s``), for PH pieces the
+    smaller of that and the disc around the control points' box (the convex hull property)."""
+    n = len(segments)
+    center = np.zeros((n, 2))
+    radius = np.full(n, np.inf)
+    for i in np.flatnonzero(code >= 0):
+        seg = segments[i]
+        a, b = seg.start, seg.end
+        center[i] = (0.5 * (a.x + b.x), 0.5 * (a.y + b.y))
+        radius[i] = 0.5 * float(seg.length)
+        if code[i] == _PH:
+            cp = sp.cp[i]
+            box = 0.5 * (cp.min(axis=0) + cp.max(axis=0))
+            r = float(np.hypot(*(cp - box).T).max())
+            if r < radius[i]:
+                center[i], radius[i] = box, r
+    scale = np.maximum(
+        1.0, np.hypot(center[:, 0], center[:, 1]) + np.where(np.isfinite(radius), radius, 0.0)
+    )
+    return center, radius + BOUND_SLACK * scale
+
+
+def _build_model(
+    path: Any,
+    grid_s: np.ndarray,
+    kappa_level: float,
+    spacing: float = math.inf,
+    need_kappa: bool = True,
+) -> _Model:
     """Split ``path`` into pieces, evaluate it at the sorted global arc lengths ``grid_s``
-    (which start at 0 and end at its length), sample the non-closed-form pieces (at the grid
-    points inside them and at least :data:`MIN_SAMPLES_PER_SEGMENT` intervals) and refine
-    their curvature peaks that could reach ``kappa_level`` or the path's largest sampled
-    ``|kappa|``."""
+    (which start at 0 and end at its length) and sample the non-closed-form pieces over
+    their own parameters (at least :data:`MIN_SAMPLES_PER_SEGMENT` intervals, at most
+    ``spacing`` apart in arc length).
+
+    With ``need_kappa`` the curvature is analysed as well: the samples are made consistent
+    with it and the peaks that could reach ``kappa_level`` or the path's largest sampled
+    ``|kappa|`` are refined.  Without, only what the clearance bounds need is computed
+    (their bounds rest on the parametrisation's derivatives; segments sampled through their
+    own ``poses`` still need a curvature bound and are always analysed).
+    """
     segments = [_straighten(seg) for seg in flatten(path)]
     lengths = [float(seg.length) for seg in segments]
     for i, (seg, length) in enumerate(zip(segments, lengths, strict=True)):
@@ -901,86 +1385,160 @@ def _build_model(path: Any, grid_s: np.ndarray, kappa_level: float) -> _Model:
     offsets = np.concatenate([[0.0], np.cumsum(lengths)])
     total = float(offsets[-1])
     grid_s = np.minimum(np.asarray(grid_s, dtype=float), total)
-    owner = np.clip(np.searchsorted(offsets, grid_s, side="right") - 1, 0, len(segments) - 1)
-    grid_poses = np.empty((grid_s.size, 3))
-    staged = []
+    code = np.array(
+        [-1 if isinstance(seg, Line | Arc) else _sampled_code(seg) for seg in segments], dtype=int
+    )
+    sp = _make_sampler(segments, code)
+
+    # PH quintics and clothoids: every sample of every such piece in one batched evaluation.
+    fast = np.flatnonzero((code == _PH) | (code == _CLOTHOID))
+    speed_max = np.ones(len(segments))
+    speed_min = np.ones(len(segments))
+    accel_max = np.zeros(len(segments))
+    jerk_max = np.zeros(len(segments))
+    own: dict[int, np.ndarray] = {}
+    for i in fast:
+        seg = segments[i]
+        if code[i] == _PH:
+            sig = np.asarray(seg.speed_coefficients, dtype=float)
+            # Convex hull property of the Bernstein forms of sigma = |r'| and of r''.
+            speed_max[i] = min(float(sig.max()), float(np.hypot(*sp.hodo[i].T).max()))
+            speed_min[i] = max(0.0, float(sig.min()))
+            accel_max[i] = float(np.hypot(*sp.accel[i].T).max())
+            # The third derivative is quadratic, control points 60 x third differences.
+            jerk_max[i] = float(np.hypot(*(60.0 * np.diff(sp.cp[i], 3, axis=0)).T).max())
+            own[i] = _uniform(speed_max[i], 1.0, spacing)
+        else:
+            accel_max[i] = max(abs(seg.kappa0), abs(seg.kappa1))
+            own[i] = _uniform(lengths[i], lengths[i], spacing)
+    samples: dict[int, tuple[np.ndarray, np.ndarray, _PieceEval]] = {}
+    if fast.size:
+        pid = np.concatenate([np.full(own[i].size, i) for i in fast])
+        u_all = np.concatenate([own[i] for i in fast])
+        ev = _evaluate_pieces(sp, pid, u_all, True)
+        s_all = _arc_lengths(sp, pid, u_all)
+        start = 0
+        for i in fast:
+            stop = start + own[i].size
+            part = slice(start, stop)
+            samples[i] = (
+                u_all[part],
+                s_all[part],
+                _PieceEval(ev.xy[part], ev.d1[part], ev.d2[part], ev.heading[part], ev.kappa[part]),
+            )
+            start = stop
+    generic: dict[int, tuple] = {}
     best = 0.0
-    for i, (seg, length) in enumerate(zip(segments, lengths, strict=True)):
-        off = float(offsets[i])
-        mine = np.flatnonzero(owner == i)
-        local = np.clip(grid_s[mine] - off, 0.0, length)
-        if isinstance(seg, Line | Arc):
-            kind = "line" if isinstance(seg, Line) else "arc"
-            if kind == "arc":
-                best = max(best, abs(seg.curvature_value))
-            staged.append((seg, off, length, kind, None))
-            continue
-        base = np.linspace(0.0, length, MIN_SAMPLES_PER_SEGMENT + 1) if length > 0 else np.zeros(1)
-        s0 = np.unique(np.concatenate([base, local]))
-        s, poses, kappa = _sample_segment(seg, s0)
-        if mine.size:
-            grid_poses[mine] = poses[np.searchsorted(s, local)]
-        staged.append((seg, off, length, "sampled", (s, poses, kappa)))
-        best = max(best, float(np.abs(kappa).max()))
+    for i, seg in enumerate(segments):
+        if isinstance(seg, Arc):
+            best = max(best, abs(seg.curvature_value))
+        elif code[i] == _GENERIC:
+            s0 = _uniform(lengths[i], lengths[i], spacing)
+            s, poses, kappa = _sample_segment(seg, s0)
+            generic[i] = (s, poses, kappa)
+            best = max(best, float(np.abs(kappa).max()))
+        elif code[i] >= 0:
+            best = max(best, float(np.abs(samples[i][2].kappa).max()))
+    if need_kappa:
+        for i in np.flatnonzero(code == _PH):
+            u, s, ev = _consistent(sp, i, *samples[i])
+            samples[i] = (u, s, ev)
     level = min(best, kappa_level)
+    ph_peaks: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+    ph_ids = np.flatnonzero(code == _PH)
+    if need_kappa and ph_ids.size:
+        items = [
+            (int(i), samples[i][0], samples[i][1], np.abs(samples[i][2].kappa)) for i in ph_ids
+        ]
+        for i, res in zip(ph_ids, _ph_peaks(sp, items, level), strict=True):
+            ph_peaks[int(i)] = res
     pieces = []
-    for seg, off, length, kind, sample in staged:
+    for i, (seg, length) in enumerate(zip(segments, lengths, strict=True)):
         ends = {
             "segment": seg,
-            "offset": off,
+            "offset": float(offsets[i]),
             "length": length,
-            "kind": kind,
             "start": seg.start,
             "end": seg.end,
         }
-        if kind != "sampled":
-            k = abs(seg.curvature_value) if kind == "arc" else 0.0
+        if code[i] < 0:
+            k = abs(seg.curvature_value) if isinstance(seg, Arc) else 0.0
             pieces.append(
                 _Piece(
                     **ends,
+                    kind="arc" if isinstance(seg, Arc) else "line",
+                    u=_EMPTY,
                     s=_EMPTY,
                     xy=_EMPTY2,
+                    d1=_EMPTY2,
                     heading=_EMPTY,
                     kappa=_EMPTY,
                     peak_s=_EMPTY,
                     peak_k=_EMPTY,
                     kappa_max=k,
                     kappa_bound=k,
+                    speed=_EMPTY,
+                    acc=_EMPTY,
+                    accel_max=k,
                 )
             )
             continue
-        s, poses, kappa = sample
+        if code[i] == _GENERIC:
+            s, poses, kappa = generic[i]
+            u, xy, heading = s, poses[:, :2], poses[:, 2]
+            d1 = np.column_stack([np.cos(heading), np.sin(heading)])
+            d2 = _EMPTY2
+        else:
+            u, s, ev = samples[i]
+            xy, d1, d2, heading, kappa = ev.xy, ev.d1, ev.d2, ev.heading, ev.kappa
         kabs = np.abs(kappa)
-        if _is_clothoid(seg):
+        if code[i] == _CLOTHOID or (code[i] == _GENERIC and _is_clothoid(seg)):
             # Linear curvature: the maximum is at an end, exactly.
             end_k = np.abs(np.array([seg.kappa0, seg.kappa0 + seg.sharpness * seg.length]))
             j = int(np.argmax(end_k))
             peak_s, peak_k, bound = np.array([(0.0, length)[j]]), end_k[j : j + 1], end_k[j]
+        elif code[i] == _PH:
+            if need_kappa:
+                peak_s, peak_k, bound = ph_peaks[i]
+            else:
+                peak_s, peak_k, bound = _EMPTY, _EMPTY, math.inf
         else:
             peak_s, peak_k, bound = _refine_peaks(seg, s, kabs, level)
         kmax = max(float(kabs.max()), float(peak_k.max(initial=0.0)))
+        kbound = max(float(bound), kmax)
         pieces.append(
             _Piece(
                 **ends,
+                kind="sampled",
+                u=u,
                 s=s,
-                xy=poses[:, :2],
-                heading=poses[:, 2],
+                xy=xy,
+                d1=d1,
+                heading=heading,
                 kappa=kappa,
                 peak_s=peak_s,
                 peak_k=peak_k,
                 kappa_max=kmax,
-                kappa_bound=max(float(bound), kmax),
+                kappa_bound=kbound,
+                **_speed_acc(code[i], kbound, d1, d2, kappa),
+                speed_max=float(speed_max[i]),
+                speed_min=float(speed_min[i]),
+                accel_max=float(accel_max[i]) if code[i] != _GENERIC else kbound,
+                jerk_max=float(jerk_max[i]),
             )
         )
     lines, arcs = _tables(pieces)
     codes = {"line": 0, "arc": 1, "sampled": 2}
+    bound_c, bound_r = _bounding_discs(segments, code, sp)
+    sampled = np.flatnonzero(code >= 0)
+    counts = [pieces[i].s.size for i in sampled]
     model = _Model(
         path,
         tuple(pieces),
         offsets,
         total,
         grid_s,
-        grid_poses,
+        np.empty((0, 3)),
         lines,
         arcs,
         np.array([codes[p.kind] for p in pieces], dtype=int),
@@ -990,11 +1548,21 @@ def _build_model(path: Any, grid_s: np.ndarray, kappa_level: float) -> _Model:
         np.array([p.start.heading for p in pieces]),
         np.array([p.segment.curvature_value if p.kind == "arc" else 0.0 for p in pieces]),
         np.array([p.kappa_bound for p in pieces], dtype=float),
+        sp,
+        sampled,
+        bound_c,
+        bound_r,
+        np.concatenate([pieces[i].xy for i in sampled]) if counts else _EMPTY2,
+        np.concatenate([pieces[i].s for i in sampled]) if counts else _EMPTY,
+        np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int) if counts else np.zeros(0, int),
+        _make_chunks(
+            sampled,
+            counts,
+            np.concatenate([pieces[i].xy for i in sampled]) if counts else _EMPTY2,
+            np.concatenate([pieces[i].s for i in sampled]) if counts else _EMPTY,
+        ),
     )
-    closed = model.kind_code[owner] < 2
-    if closed.any():
-        grid_poses[closed] = _model_poses(model, grid_s[closed])
-    return model
+    return replace(model, grid_poses=_model_poses(model, grid_s))
 
 
 def _locate(model: _Model, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1009,12 +1577,18 @@ def _locate(model: _Model, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return idx, np.where(near_end, lengths, local)
 
 
+def _local_eval(model: _Model, pid: np.ndarray, local: np.ndarray, second: bool) -> _PieceEval:
+    """Sampled pieces ``pid`` at local arc lengths (mapped to their own parameters)."""
+    u = _parameters(model.pieces, model.sampler, pid, local)
+    return _evaluate_pieces(model.sampler, pid, u, second)
+
+
 def _model_eval(
     model: _Model, s: np.ndarray, with_curvature: bool
 ) -> tuple[np.ndarray, np.ndarray]:
     """Poses ``(N, 3)`` (and signed curvature ``(N,)``, else empty) at global arc lengths
-    ``s``, each evaluated on its piece: lines and arcs by their closed forms all at once,
-    samples of sampled pieces from the model, the rest by the segment."""
+    ``s``, each evaluated on its piece: lines and arcs by their closed forms, sampled pieces
+    by one batched evaluation."""
     idx, local = _locate(model, np.asarray(s, dtype=float))
     out = np.empty((idx.size, 3))
     kappa = np.empty(idx.size if with_curvature else 0)
@@ -1034,24 +1608,13 @@ def _model_eval(
         out[closed, 2] = np.where(line, h0, wrap_angle(h))
         if with_curvature:
             kappa[closed] = k
-    for i in np.unique(idx[~closed]):
-        where = np.flatnonzero(idx == i)
-        piece = model.pieces[i]
-        loc = local[where]
-        # Points that are samples (segment ends, waypoints at joints) are already known.
-        j = np.clip(np.searchsorted(piece.s, loc), 0, piece.s.size - 1)
-        hit = piece.s[j] == loc
-        out[where[hit], :2] = piece.xy[j[hit]]
-        out[where[hit], 2] = piece.heading[j[hit]]
+    if not closed.all():
+        where = np.flatnonzero(~closed)
+        ev = _local_eval(model, idx[where], local[where], with_curvature)
+        out[where, :2] = ev.xy
+        out[where, 2] = ev.heading
         if with_curvature:
-            kappa[where[hit]] = piece.kappa[j[hit]]
-        if hit.all():
-            continue
-        miss = where[~hit]
-        if with_curvature:
-            out[miss], kappa[miss] = _poses_and_curvature(piece.segment, loc[~hit])
-        else:
-            out[miss] = _finite_poses(piece.segment, loc[~hit])
+            kappa[where] = ev.kappa
     return out, kappa
 
 
@@ -1356,150 +1919,344 @@ def _arc_distances(t: _ArcTable, pts: np.ndarray) -> tuple[np.ndarray, np.ndarra
 @dataclass(frozen=True)
 class _Nearest:
     """Distance of every piece ``(P, M)`` to ``M`` points: ``value`` (attained, exact for
-    lines and arcs, sampled elsewhere), its local arc length, and a lower bound."""
+    lines and arcs, sampled elsewhere; ``inf`` where a sampled piece was not sampled), its
+    local arc length, a lower bound, ``upper`` ``(M,)``, an upper bound of each point's
+    distance to the path (attained or from the bounding discs), and ``chunk_lower``
+    ``(C, M)``, a lower bound per chunk of samples."""
 
     value: np.ndarray
     s: np.ndarray
     lower: np.ndarray
+    upper: np.ndarray
+    chunk_lower: np.ndarray
 
 
-def _nearest(model: _Model, pts: np.ndarray) -> _Nearest:
+def _nearest_closed(model: _Model, pts: np.ndarray) -> _Nearest:
+    """Lines and arcs in closed form; sampled pieces only bounded by their discs."""
     n_p, n_m = len(model.pieces), pts.shape[0]
     value = np.full((n_p, n_m), np.inf)
     s = np.zeros((n_p, n_m))
     lower = np.full((n_p, n_m), np.inf)
+    upper = np.full(n_m, np.inf)
     if model.lines.index.size:
         d, u = _line_distances(model.lines, pts)
         value[model.lines.index], s[model.lines.index], lower[model.lines.index] = d, u, d
     if model.arcs.index.size:
         d, u = _arc_distances(model.arcs, pts)
         value[model.arcs.index], s[model.arcs.index], lower[model.arcs.index] = d, u, d
-    for i, piece in enumerate(model.pieces):
-        if piece.kind != "sampled":
-            continue
-        q = piece.xy[:, None, :] - pts[None, :, :]
-        n = np.hypot(q[..., 0], q[..., 1])
-        k = np.argmin(n, axis=0)
-        value[i], s[i] = n[k, np.arange(n_m)], piece.s[k]
-        h = np.diff(piece.s)
-        # |p - c| is 1-Lipschitz in arc length.
-        lower[i] = (0.5 * (n[:-1] + n[1:] - h[:, None])).min(axis=0) if h.size else n[0]
-    return _Nearest(value, s, lower)
+    if n_p:
+        upper = value.min(axis=0)
+    idx = model.sampled
+    ch = model.chunks
+    chunk_lower = np.zeros((0, n_m))
+    if idx.size:
+        c, r = ch.center, ch.radius
+        dc = np.hypot(pts[None, :, 0] - c[:, None, 0], pts[None, :, 1] - c[:, None, 1])
+        chunk_lower = dc - r[:, None]
+        lower[idx] = np.minimum.reduceat(chunk_lower, ch.first, axis=0)
+        upper = np.minimum(upper, (dc + r[:, None]).min(axis=0))
+    return _Nearest(value, s, lower, upper, chunk_lower)
 
 
-def _clearance_eval(
-    poses: np.ndarray, curv: np.ndarray | None, center: np.ndarray, rho: np.ndarray | float
-) -> _Eval:
-    """``f = |p - c| - rho`` and its arc-length derivatives from poses (and curvature);
-    ``center`` is ``(2,)`` or one centre per pose ``(N, 2)``."""
-    q = poses[:, :2] - center
-    n = np.hypot(q[:, 0], q[:, 1])
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    along = q[:, 0] * c + q[:, 1] * s
-    with np.errstate(divide="ignore", invalid="ignore"):
-        df = np.where(n > 0.0, along / n, 0.0)
-    if curv is None:
-        d2q = np.full(n.size, np.nan)
+def _nearest_sampled(
+    model: _Model, pts: np.ndarray, near: _Nearest, cut: np.ndarray | None
+) -> _Nearest:
+    """``near`` with the samples of every chunk measured whose disc comes within ``cut``
+    ``(M,)`` of a point (every chunk when None), all at once."""
+    idx, ch = model.sampled, model.chunks
+    if idx.size == 0:
+        return near
+    if cut is None:
+        measure = np.ones(near.chunk_lower.shape, dtype=bool)
     else:
-        # Q''/2 = t.t + q.(kappa n) with n the left normal.
-        d2q = 1.0 + curv * (-q[:, 0] * s + q[:, 1] * c)
-    return _Eval(n - rho, df, along, d2q, n, poses[:, :2])
+        measure = near.chunk_lower <= cut[None, :]
+    rows, cols = np.flatnonzero(measure.any(axis=1)), np.flatnonzero(measure.any(axis=0))
+    if cols.size == 0:
+        return near
+    take = ch.take[rows]
+    xy, s = model.sample_xy[take], model.sample_s[take]
+    n = np.hypot(xy[..., None, 0] - pts[cols, 0], xy[..., None, 1] - pts[cols, 1])
+    k = np.argmin(n, axis=1)
+    rr = np.arange(rows.size)[:, None]
+    cmin = np.take_along_axis(n, k[:, None, :], axis=1)[:, 0, :]
+    # |p - c| is 1-Lipschitz in arc length (padding repeats a sample: h = 0, exact).
+    h = np.diff(s, axis=1)[..., None]
+    lip = (0.5 * (n[:, :-1] + n[:, 1:] - h)).min(axis=1) if h.shape[1] else cmin
+    chunk_lower = near.chunk_lower.copy()
+    grid = np.ix_(rows, cols)
+    chunk_lower[grid] = np.maximum(chunk_lower[grid], lip)
+    n_c = ch.piece.size
+    cvalue = np.full((n_c, cols.size), np.inf)
+    cs = np.zeros((n_c, cols.size))
+    cvalue[rows] = cmin
+    cs[rows] = s[rr, k]
+    vmin = np.minimum.reduceat(cvalue, ch.first, axis=0)
+    owner = np.repeat(np.arange(ch.first.size), np.diff(np.append(ch.first, n_c)))
+    hit = cvalue == vmin[owner]
+    best = np.minimum.reduceat(np.where(hit, np.arange(n_c)[:, None], n_c), ch.first, axis=0)
+    best = np.minimum(best, n_c - 1)
+    value, sv, lower = near.value.copy(), near.s.copy(), near.lower.copy()
+    pgrid = np.ix_(idx, cols)
+    finite = np.isfinite(vmin)
+    value[pgrid] = np.where(finite, vmin, value[pgrid])
+    sv[pgrid] = np.where(finite, np.take_along_axis(cs, best, axis=0), sv[pgrid])
+    lower[idx] = np.minimum.reduceat(chunk_lower, ch.first, axis=0)
+    upper = near.upper.copy()
+    upper[cols] = np.minimum(upper[cols], vmin.min(axis=0))
+    return _Nearest(value, sv, lower, upper, chunk_lower)
 
 
-def _clearance_problem(piece: _Piece, center: np.ndarray, rho: float):
-    """``f = |p(s) - c| - rho`` on a sampled piece: samples, evaluation and error bounds."""
-    segment = piece.segment
-    kappa = piece.kappa_bound
-
-    def evaluate(s: np.ndarray, second: bool) -> _Eval:
-        if second:
-            poses, curv = _poses_and_curvature(segment, s)
-        else:
-            poses, curv = _finite_poses(segment, s), None
-        return _clearance_eval(poses, curv, center, rho)
-
-    def bounds(x: np.ndarray, e: _Eval) -> tuple[np.ndarray, np.ndarray]:
-        h = np.diff(x)
-        n = e.aux
-        q_up = 0.5 * (n[:-1] + n[1:] + h)
-        # Q = |q|^2 has Q'' = 2 (1 + kappa q.n), so |Q''| <= 2 (1 + kappa |q|).
-        mq = 2.0 * (1.0 + kappa * q_up)
-        q_sq = n * n
-        q_low = np.minimum(q_sq[:-1], q_sq[1:]) - mq * h * h / 8.0
-        lip = 0.5 * (e.f[:-1] + e.f[1:] - h)
-        lower = np.maximum(lip, np.sqrt(np.maximum(q_low, 0.0)) - rho)
-        dq = 2.0 * n * e.df
-        # Where kappa |q| < 1, Q is convex: equal end slope signs leave no critical point.
-        convex = kappa * q_up < 1.0
-        hidden = ~convex & (dq[:-1] * dq[1:] > 0.0) & (np.abs(dq[:-1]) + np.abs(dq[1:]) <= mq * h)
-        return lower, hidden
-
-    pose0 = np.column_stack([piece.xy, piece.heading])
-    return _clearance_eval(pose0, None, center, rho), evaluate, bounds
+def _nearest(model: _Model, pts: np.ndarray, cut: np.ndarray | None = None) -> _Nearest:
+    """:func:`_nearest_closed` then :func:`_nearest_sampled`: sampled pieces whose disc
+    stays farther than ``cut`` from a point are only bounded, not measured."""
+    return _nearest_sampled(model, pts, _nearest_closed(model, pts), cut)
 
 
-def _sampled_clearance(
-    piece: _Piece,
+@dataclass(frozen=True)
+class _ClearanceStage:
+    """One sampled piece against circles ``js``: samples over its own parameter, distances
+    ``f`` ``(N, J)`` and halved slopes ``along = q . dp/du`` of the squared distance, and
+    the brackets ``(interval, column)`` of the critical points to refine."""
+
+    piece: int
+    js: np.ndarray
+    u: np.ndarray
+    s: np.ndarray
+    xy: np.ndarray
+    f: np.ndarray
+    along: np.ndarray
+    br_k: np.ndarray
+    br_j: np.ndarray
+
+
+def _clearance_columns(xy, d1, centers, rho):
+    q = xy[:, None, :] - centers[None, :, :]
+    n = np.hypot(q[..., 0], q[..., 1])
+    along = q[..., 0] * d1[:, None, 0] + q[..., 1] * d1[:, None, 1]
+    return n, n - rho[None, :], along
+
+
+def _clearance_stage(
+    model: _Model,
+    i: int,
+    lo: int,
+    hi: int,
+    js: np.ndarray,
     centers: np.ndarray,
     rho: np.ndarray,
-    thresholds: np.ndarray,
+    thr: np.ndarray,
     exact_runs: bool,
-) -> list[tuple[float, float, list[_Run]]]:
-    """Minimum ``(s, value)`` and runs below zero (local arc lengths) of one sampled piece
-    against ``J`` circles, with the Newton refinements of all circles batched."""
-    segment = piece.segment
-    stages = []
-    for c, r, thr in zip(centers, rho, thresholds, strict=True):
-        e, evaluate, bounds = _clearance_problem(piece, c, float(r))
-        stages.append(_prepare(piece.s, e, evaluate, bounds, float(thr), exact_runs))
-    owner = np.concatenate([np.full(st.brackets.size, k) for k, st in enumerate(stages)])
-    owner = owner.astype(int)
+) -> _ClearanceStage:
+    """Samples ``lo .. hi`` of piece ``i`` against circles ``js``, subdivided where critical points
+    could hide, and the brackets of the critical points wherever ``f`` could fall below
+    ``thr``.
 
-    def at(t: np.ndarray, idx: np.ndarray, who: np.ndarray, second: bool) -> _Eval:
-        o = who[idx]
-        if second:
-            poses, curv = _poses_and_curvature(segment, t)
-        else:
-            poses, curv = _finite_poses(segment, t), None
-        return _clearance_eval(poses, curv, centers[o], rho[o])
+    The bounds rest on the parametrisation: ``|dp/du| <= V`` (so ``f`` is ``V``-Lipschitz)
+    and ``|d2p/du2| <= A``, so ``Q = |q|^2`` has ``|Q''| = 2 ||p'|^2 + q.p''| <=
+    2 (V^2 + A |q|)``, and ``Q'' > 0`` (no critical point between equal slope signs) where
+    ``A |q| < min |p'|^2``.  On arc length ``V = 1`` and ``A = max |kappa|``.
+    """
+    piece = model.pieces[i]
+    code = int(model.sampler.code[i])
+    c, r, level = centers[js], rho[js], thr[js]
+    part = slice(lo, hi + 1)
+    u, s, xy = piece.u[part], piece.s[part], piece.xy[part]
+    speed, acc = piece.speed[part], piece.acc[part]
+    n, f, along = _clearance_columns(xy, piece.d1[part], c, r)
+    min_width = 1e-9 * max(float(piece.u[-1] - piece.u[0]), 1e-300)
+    rounds = 0
+    while True:
+        h1 = np.diff(u)
+        # Bounds of the parametrisation on each interval, from its ends: |p''| grows by at
+        # most jerk h / 2 towards the middle, |p'| by at most |p''| h / 2.
+        a_k = np.minimum(np.maximum(acc[:-1], acc[1:]) + 0.5 * piece.jerk_max * h1, piece.accel_max)
+        v_k = np.minimum(np.maximum(speed[:-1], speed[1:]) + 0.5 * a_k * h1, piece.speed_max)
+        v_lo = np.maximum(np.minimum(speed[:-1], speed[1:]) - 0.5 * a_k * h1, piece.speed_min)
+        h, a_k, v_k, v_lo = h1[:, None], a_k[:, None], v_k[:, None], v_lo[:, None]
+        q_up = 0.5 * (n[:-1] + n[1:] + v_k * h)
+        mq = 2.0 * (v_k * v_k + a_k * q_up)
+        q_sq = n * n
+        q_low = np.minimum(q_sq[:-1], q_sq[1:]) - mq * h * h / 8.0
+        lip = 0.5 * (f[:-1] + f[1:] - v_k * h)
+        lower = np.maximum(lip, np.sqrt(np.maximum(q_low, 0.0)) - r[None, :])
+        active = lower < level[None, :]
+        dq = 2.0 * along
+        # At a critical point Q''/2 = |p'|^2 (1 + kappa q.n) with |kappa| <= |p''| / |p'|^2,
+        # so where |p''| |q| < |p'|^2 every critical point is a strict minimum, and two of
+        # them would need a maximum between: equal end slope signs leave none.
+        convex = a_k * q_up < v_lo * v_lo
+        hidden = (
+            active
+            & ~convex
+            & (dq[:-1] * dq[1:] > 0.0)
+            & (np.abs(dq[:-1]) + np.abs(dq[1:]) <= mq * h)
+            & (h > min_width)
+        )
+        cut = hidden.any(axis=1)
+        if not cut.any() or rounds == MAX_HIDDEN_ROUNDS:
+            break
+        # One grid for all circles of the piece: more samples never hurt another circle.
+        new_u = _insert(u, cut)
+        pid = np.full(new_u.size, i)
+        ev = _evaluate_pieces(model.sampler, pid, new_u, code != _GENERIC)
+        extra = _speed_acc(code, piece.kappa_bound, ev.d1, ev.d2, ev.kappa)
+        nn, nf, na = _clearance_columns(ev.xy, ev.d1, c, r)
+        order = np.argsort(np.concatenate([u, new_u]), kind="stable")
+        u = np.concatenate([u, new_u])[order]
+        s = np.concatenate([s, _arc_lengths(model.sampler, pid, new_u)])[order]
+        xy = np.concatenate([xy, ev.xy])[order]
+        speed = np.concatenate([speed, extra["speed"]])[order]
+        acc = np.concatenate([acc, extra["acc"]])[order]
+        n = np.concatenate([n, nn])[order]
+        f = np.concatenate([f, nf])[order]
+        along = np.concatenate([along, na])[order]
+        rounds += 1
+    change = active & (along[:-1] * along[1:] < 0.0)
+    if not exact_runs:
+        change &= (f[:-1] >= 0.0) & (f[1:] >= 0.0)
+    br_k, br_j = np.nonzero(change)
+    return _ClearanceStage(i, js, u, s, xy, f, along, br_k, br_j)
 
-    if owner.size == 0:
-        knots = [_finish(st, _EMPTY, _EMPTY) for st in stages]
-    else:
-        a = np.concatenate([st.x[st.brackets] for st in stages])
-        b = np.concatenate([st.x[st.brackets + 1] for st in stages])
-        va = np.concatenate([st.e.dq[st.brackets] for st in stages])
-        vb = np.concatenate([st.e.dq[st.brackets + 1] for st in stages])
+
+def _own_scale(model: _Model, pid: np.ndarray) -> np.ndarray:
+    """Factor from a tolerance relative to arc length to one over the pieces' own
+    parameters: ``t`` in ``[0, 1]`` of a PH piece moves the point by up to ``speed_max`` per
+    unit, so a step ``xtol max(1, L) / speed_max`` in ``t`` is at most ``xtol max(1, L)`` in
+    arc length (1 on pieces over arc length)."""
+    out = np.ones(pid.size)
+    m = model.sampler.code[pid] == _PH
+    if m.any():
+        lengths = model.piece_lengths[pid[m]]
+        speed = np.array([model.pieces[i].speed_max for i in pid[m]])
+        out[m] = np.maximum(1.0, lengths) / speed
+    return out
+
+
+def _sampled_clearances(
+    model: _Model,
+    items: Sequence[tuple[int, int, int, np.ndarray]],
+    centers: np.ndarray,
+    rho: np.ndarray,
+    thr: np.ndarray,
+    exact_runs: bool,
+) -> list[tuple[int, int, float, float, list[_Run]]]:
+    """Minimum ``(s, value)`` and runs below zero (local arc lengths) of sampled pieces
+    against circles: ``items`` are ``(piece, lo, hi, circles)``, the samples ``lo .. hi`` of
+    a piece and the circle indices to analyse there.
+    Every Newton refinement of every piece and circle runs in one batch, over the pieces'
+    own parameters; only the reported positions along the path are mapped to arc length.
+
+    Returns ``(piece, circle, s, value, runs)`` per analysed pair.
+    """
+    sp = model.sampler
+    stages = [
+        _clearance_stage(model, i, lo, hi, js, centers, rho, thr, exact_runs)
+        for i, lo, hi, js in items
+    ]
+    b_pid = np.concatenate([np.full(st.br_k.size, st.piece) for st in stages]).astype(int)
+    b_cid = np.concatenate([st.js[st.br_j] for st in stages]).astype(int)
+    roots, comp = _EMPTY, np.zeros((0, 3))
+    if b_pid.size:
+        a = np.concatenate([st.u[st.br_k] for st in stages])
+        b = np.concatenate([st.u[st.br_k + 1] for st in stages])
+        va = np.concatenate([st.along[st.br_k, st.br_j] for st in stages])
+        vb = np.concatenate([st.along[st.br_k + 1, st.br_j] for st in stages])
 
         def slope(t: np.ndarray, idx: np.ndarray):
-            r = at(t, idx, owner, True)
-            return r.dq, r.d2q, _companion(r)
+            ev = _evaluate_pieces(sp, b_pid[idx], t, True)
+            cid = b_cid[idx]
+            q = ev.xy - centers[cid]
+            dq = q[:, 0] * ev.d1[:, 0] + q[:, 1] * ev.d1[:, 1]
+            d2q = (
+                ev.d1[:, 0] ** 2 + ev.d1[:, 1] ** 2 + q[:, 0] * ev.d2[:, 0] + q[:, 1] * ev.d2[:, 1]
+            )
+            f = np.hypot(q[:, 0], q[:, 1]) - rho[cid]
+            return dq, d2q, np.column_stack([f, ev.xy])
 
-        roots, comp = _newton(slope, a, b, va, vb)
-        knots = [_finish(st, roots[owner == k], comp[owner == k]) for k, st in enumerate(stages)]
-    spans = [_spans(kn.x, kn.f) for kn in knots]
-    roots_of: list[np.ndarray | None] = [None] * len(stages)
+        roots, comp = _newton(slope, a, b, va, vb, ROOT_XTOL * _own_scale(model, b_pid))
+    # Knots per pair: the samples plus the pair's critical points.
+    pairs = []
+    start = 0
+    for st in stages:
+        stop = start + st.br_k.size
+        col_of_root = st.br_j
+        r_u, r_c = roots[start:stop], comp[start:stop]
+        start = stop
+        for col, j in enumerate(st.js):
+            mine = col_of_root == col
+            fc = st.f[:, col]
+            if not mine.any() and not (fc < 0.0).any():
+                k = int(np.argmin(fc))
+                pairs.append(
+                    (st.piece, int(j), st.u[k : k + 1], fc[k : k + 1], st.xy[k : k + 1], True)
+                )
+                continue
+            x = np.concatenate([st.u, r_u[mine]])
+            order = np.argsort(x, kind="stable")
+            pairs.append(
+                (
+                    st.piece,
+                    int(j),
+                    x[order],
+                    np.concatenate([fc, r_c[mine, 0]])[order],
+                    np.concatenate([st.xy, r_c[mine, 1:]])[order],
+                    False,
+                )
+            )
+    spans = [None if done else _spans(x, f) for _i, _j, x, f, _p, done in pairs]
+    bounds: list[np.ndarray | None] = [None] * len(pairs)
     if exact_runs:
-        who = np.concatenate([np.full(sp.a.size, k) for k, sp in enumerate(spans)]).astype(int)
-        if who.size:
+        who = [k for k, sp_k in enumerate(spans) if sp_k is not None and sp_k.a.size]
+        if who:
+            w_pid = np.concatenate([np.full(spans[k].a.size, pairs[k][0]) for k in who])
+            w_cid = np.concatenate([np.full(spans[k].a.size, pairs[k][1]) for k in who])
 
             def value(t: np.ndarray, idx: np.ndarray):
-                r = at(t, idx, who, False)
-                return r.f, r.df, r.f
+                ev = _evaluate_pieces(sp, w_pid[idx], t, False)
+                cid = w_cid[idx]
+                q = ev.xy - centers[cid]
+                n = np.hypot(q[:, 0], q[:, 1])
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    df = np.where(n > 0.0, (q[:, 0] * ev.d1[:, 0] + q[:, 1] * ev.d1[:, 1]) / n, 0.0)
+                return n - rho[cid], df, n
 
-            roots, _ = _newton(
+            found, _ = _newton(
                 value,
-                np.concatenate([sp.a for sp in spans]),
-                np.concatenate([sp.b for sp in spans]),
-                np.concatenate([sp.fa for sp in spans]),
-                np.concatenate([sp.fb for sp in spans]),
-                BOUNDARY_XTOL,
+                np.concatenate([spans[k].a for k in who]),
+                np.concatenate([spans[k].b for k in who]),
+                np.concatenate([spans[k].fa for k in who]),
+                np.concatenate([spans[k].fb for k in who]),
+                BOUNDARY_XTOL * _own_scale(model, w_pid),
             )
-            roots_of = [roots[who == k] for k in range(len(stages))]
+            start = 0
+            for k in who:
+                stop = start + spans[k].a.size
+                bounds[k] = found[start:stop]
+                start = stop
+    # Map every reported own parameter to arc length in one batch.
+    runs_u: list[list[_Run]] = []
+    to_map_pid, to_map_u = [], []
+    for (i, _j, x, f, pts, done), sp_k, rts in zip(pairs, spans, bounds, strict=True):
+        k = int(np.argmin(f))
+        to_map_pid.append(i)
+        to_map_u.append(float(x[k]))
+        runs = [] if done or not sp_k.first.size else _assemble(x, f, sp_k, rts, pts)
+        runs_u.append(runs)
+        for run in runs:
+            to_map_pid += [i, i, i]
+            to_map_u += [run.start, run.end, run.x]
+    mapped = _arc_lengths(sp, np.array(to_map_pid, dtype=int), np.array(to_map_u, dtype=float))
     out = []
-    for kn, sp, rts in zip(knots, spans, roots_of, strict=True):
-        x, value_min = _knots_min(kn)
-        out.append((x, value_min, _assemble(kn.x, kn.f, sp, rts, kn.pts) if sp.first.size else []))
+    pos = 0
+    for (i, j, _x, f, _pts, _done), runs in zip(pairs, runs_u, strict=True):
+        s_min = float(mapped[pos])
+        pos += 1
+        local = []
+        for run in runs:
+            a, b, x = (float(v) for v in mapped[pos : pos + 3])
+            pos += 3
+            local.append(_Run(a, b, x, run.value, run.point))
+        out.append((i, j, s_min, float(f.min()), local))
     return out
 
 
@@ -1526,10 +2283,13 @@ def _closed_form_runs(piece: _Piece, center: np.ndarray, rho: float) -> list[_Ru
         # The distance to the centre is convex along a line: its nearest point is in the chord.
         near = min_distance_to_segment(center[None, :], p0, p1)
         u, value = float(near.parameter[0]), float(near.distance[0]) - rho
-        return [
-            _Run(off + lo, off + hi, off + min(max(u, lo), hi), value)
-            for lo, hi in crossing.inside_intervals
-        ]
+        runs = []
+        for lo, hi in crossing.inside_intervals:
+            x = min(max(u, lo), hi)
+            point = p0 + x * np.asarray(piece.start.direction, dtype=float)
+            where = (float(point[0]), float(point[1]))
+            runs.append(_Run(off + lo, off + hi, off + x, value, where))
+        return runs
     o, r = seg.center, seg.radius
     phi0 = math.atan2(seg.start.y - o[1], seg.start.x - o[0])
     sign = float(seg.direction)
@@ -1573,25 +2333,40 @@ def _circle_profiles(
     best_v = clear[k, np.arange(m)].astype(float)
     best_s = (model.offsets[k] + near.s[k, np.arange(m)]).astype(float)
     runs: list[list[_Run]] = [[] for _ in range(m)]
-    for i, piece in enumerate(model.pieces):
-        if piece.kind == "sampled":
-            continue
-        for j in np.flatnonzero(clear[i] < 0.0):
-            if exact_runs:
-                runs[j].extend(_closed_form_runs(piece, centers[j], float(rho[j])))
-            else:
-                # The nearest point of a line or an arc is its one closest approach.
-                x = piece.offset + float(near.s[i, j])
-                runs[j].append(_Run(x, x, x, float(clear[i, j])))
-    for i, piece in enumerate(model.pieces):
-        if piece.kind != "sampled":
-            continue
-        thr = np.maximum(0.0, best_v) if threshold is None else np.full(m, max(0.0, threshold))
-        js = np.flatnonzero(lower[i] < thr)
-        if js.size == 0:
-            continue
-        results = _sampled_clearance(piece, centers[js], rho[js], thr[js], exact_runs)
-        for j, (x, value, piece_runs) in zip(js, results, strict=True):
+    closed = model.kind_code < 2
+    for i, j in zip(*np.nonzero(closed[:, None] & (clear < 0.0)), strict=True):
+        piece = model.pieces[i]
+        if exact_runs:
+            runs[j].extend(_closed_form_runs(piece, centers[j], float(rho[j])))
+        else:
+            # The nearest point of a line or an arc is its one closest approach.
+            x = piece.offset + float(near.s[i, j])
+            runs[j].append(_Run(x, x, x, float(clear[i, j])))
+    thr = np.maximum(0.0, best_v) if threshold is None else np.full(m, max(0.0, threshold))
+    items = []
+    if model.sampled.size:
+        ch = model.chunks
+        want = (near.chunk_lower - rho[None, :] < thr[None, :]) & (lower[ch.piece] < thr[None, :])
+        busy = np.flatnonzero(want.any(axis=1))
+        # Consecutive chunks of a piece are analysed together, against all their circles.
+        k = 0
+        while k < busy.size:
+            e = k
+            while (
+                e + 1 < busy.size
+                and busy[e + 1] == busy[e] + 1
+                and ch.piece[busy[e + 1]] == ch.piece[busy[k]]
+            ):
+                e += 1
+            span = busy[k : e + 1]
+            js = np.flatnonzero(want[span].any(axis=0))
+            items.append((int(ch.piece[busy[k]]), int(ch.lo[busy[k]]), int(ch.hi[busy[e]]), js))
+            k = e + 1
+    if items:
+        for i, j, x, value, piece_runs in _sampled_clearances(
+            model, items, centers, rho, thr, exact_runs
+        ):
+            piece = model.pieces[i]
             if value < best_v[j]:
                 best_v[j], best_s[j] = value, piece.offset + x
             runs[j].extend(
@@ -1667,7 +2442,8 @@ def _fleet(specs: Sequence[tuple[Any, float, float, float]]) -> tuple[np.ndarray
         total = sum(float(g.length) for g in flatten(path))
         arrival = total / v
         grid = np.minimum(v * times[times <= arrival], total)
-        flights.append(_Flight(_build_model(path, grid, level), v, r, arrival))
+        model = _build_model(path, grid, level, SAMPLE_SPACING_FRACTION * r, need_kappa=True)
+        flights.append(_Flight(model, v, r, arrival))
     return times, flights
 
 
@@ -1787,7 +2563,7 @@ def _curvature_max(model: _Model, kappa_max: float) -> CurvatureMax:
 def _curvature_runs(model: _Model, limit: float) -> list[_Run]:
     """Contiguous stretches with ``|kappa| > limit`` (``value``: the largest ``|kappa|``)."""
     runs: list[_Run] = []
-    for piece in model.pieces:
+    for i, piece in enumerate(model.pieces):
         if piece.kind == "line":
             continue
         if piece.kind == "arc":
@@ -1799,11 +2575,11 @@ def _curvature_runs(model: _Model, limit: float) -> list[_Run]:
         a = np.concatenate([np.abs(piece.kappa), piece.peak_k])
         order = np.argsort(x, kind="stable")
         x, a = x[order], a[order]
-        segment = piece.segment
 
-        def solve(lo, hi, flo, fhi, segment=segment):
+        def solve(lo, hi, flo, fhi, i=i):
             def fun(s: np.ndarray) -> np.ndarray:
-                return limit - np.abs(_finite_curvature(segment, s))
+                pid = np.full(s.size, i)
+                return limit - np.abs(_local_eval(model, pid, s, True).kappa)
 
             return _illinois(fun, lo, hi, flo, fhi)
 
@@ -1824,10 +2600,17 @@ def _curvature_runs(model: _Model, limit: float) -> list[_Run]:
 # --------------------------------------------------------------------------------------
 
 
-def _single_model(path: Any, spacing: float, kappa_level: float) -> _Model:
+def _single_model(path: Any, spacing: float, kappa_level: float, need_kappa: bool) -> _Model:
+    """A model sampled ``spacing`` apart (no common time grid: just the path's ends)."""
     total = sum(float(g.length) for g in flatten(path))
-    n = max(MIN_TIME_SAMPLES, math.ceil(total / spacing)) if total > 0 else 0
-    return _build_model(path, np.linspace(0.0, total, n + 1), kappa_level)
+    return _build_model(path, np.array([0.0, total]), kappa_level, spacing, need_kappa)
+
+
+def _clearance_near(model: _Model, centers: np.ndarray) -> _Nearest:
+    """Nearest distances for exact per-circle minima: a sampled piece is measured unless its
+    disc stays farther from a centre than the path's upper bound for that centre."""
+    near = _nearest_closed(model, centers)
+    return _nearest_sampled(model, centers, near, near.upper)
 
 
 def curvature_profile_max(path: Path, kappa_max: float) -> CurvatureMax:
@@ -1844,7 +2627,9 @@ def curvature_profile_max(path: Path, kappa_max: float) -> CurvatureMax:
     """
     _check_path("path", path)
     kappa_max = positive_number("kappa_max", kappa_max)
-    model = _single_model(path, max(float(path.length), 1e-300) / MIN_TIME_SAMPLES, math.inf)
+    model = _single_model(
+        path, max(float(path.length), 1e-300) / MIN_TIME_SAMPLES, math.inf, need_kappa=True
+    )
     return _curvature_max(model, kappa_max)
 
 
@@ -1865,7 +2650,9 @@ def curvature_excess(
     if not (math.isfinite(tolerance) and tolerance >= 0.0):
         raise ValueError(f"tolerance must be finite and >= 0, got {tolerance!r}")
     limit = kappa_max * (1.0 + tolerance)
-    model = _single_model(path, max(float(path.length), 1e-300) / MIN_TIME_SAMPLES, limit)
+    model = _single_model(
+        path, max(float(path.length), 1e-300) / MIN_TIME_SAMPLES, limit, need_kappa=True
+    )
     return tuple(
         CurvatureExcess(r.start, r.end, r.x, r.value / kappa_max, _point_at(model, r.x))
         for r in _curvature_runs(model, limit)
@@ -1892,8 +2679,9 @@ def min_clearance(path: Path, obstacle: Any, safety_radius: float) -> ClearanceR
     _check_path("path", path)
     r = positive_number("safety_radius", safety_radius)
     centers, radii = _circles_of([obstacle], "obstacle")
-    model = _single_model(path, SAMPLE_SPACING_FRACTION * r, math.inf)
-    prof = _circle_profiles(model, centers, radii + r, None)[0]
+    model = _single_model(path, SAMPLE_SPACING_FRACTION * r, math.inf, need_kappa=False)
+    near = _clearance_near(model, centers)
+    prof = _circle_profiles(model, centers, radii + r, None, near=near)[0]
     return ClearanceResult(prof.value, prof.s, _point_at(model, prof.s))
 
 
@@ -1912,8 +2700,9 @@ def clearances(
     if len(obstacles) == 0:
         return ()
     centers, radii = _circles_of(obstacles)
-    model = _single_model(path, SAMPLE_SPACING_FRACTION * r, math.inf)
-    profiles = _circle_profiles(model, centers, radii + r, None)
+    model = _single_model(path, SAMPLE_SPACING_FRACTION * r, math.inf, need_kappa=False)
+    near = _clearance_near(model, centers)
+    profiles = _circle_profiles(model, centers, radii + r, None, near=near)
     points = _model_poses(model, np.array([p.s for p in profiles]))[:, :2]
     return tuple(ClearanceResult(p.value, p.s, pt) for p, pt in zip(profiles, points, strict=True))
 
@@ -1937,9 +2726,11 @@ def obstacle_conflicts(
     if len(obstacles) == 0:
         return ()
     centers, radii = _circles_of(obstacles)
-    model = _single_model(path, SAMPLE_SPACING_FRACTION * r, math.inf)
+    model = _single_model(path, SAMPLE_SPACING_FRACTION * r, math.inf, need_kappa=False)
+    # Only pieces whose disc reaches into an inflated circle can overlap it.
+    near = _nearest(model, centers, radii + r)
     out = []
-    for j, prof in enumerate(_circle_profiles(model, centers, radii + r, 0.0)):
+    for j, prof in enumerate(_circle_profiles(model, centers, radii + r, 0.0, near=near)):
         tol = CLEARANCE_TOLERANCE * max(1.0, radii[j] + r)
         for run in prof.runs:
             if run.value < -tol:
@@ -1951,7 +2742,7 @@ def obstacle_conflicts(
                         run.end,
                         run.x,
                         -run.value,
-                        _point_at(model, run.x),
+                        np.array(run.point) if run.point else _point_at(model, run.x),
                     )
                 )
     return tuple(out)
@@ -2134,7 +2925,7 @@ def _waypoint_violations(model: _Model, uav: Any) -> list[Violation]:
     if inner:
         pts = np.array([[w.x, w.y] for w in inner])
         tols = WAYPOINT_POSITION_TOLERANCE * np.maximum(1.0, np.hypot(pts[:, 0], pts[:, 1]))
-        near = _nearest(model, pts)
+        near = _nearest(model, pts, tols)
         profiles = _circle_profiles(model, pts, tols, 0.0, near=near, exact_runs=False)
         s_prev = 0.0
         for k, (wp, prof, tol) in enumerate(zip(inner, profiles, tols, strict=True), start=1):
@@ -2145,9 +2936,7 @@ def _waypoint_violations(model: _Model, uav: Any) -> list[Violation]:
                     pts[k - 1 : k],
                     np.array([tol]),
                     None,
-                    near=_Nearest(
-                        near.value[:, k - 1 : k], near.s[:, k - 1 : k], near.lower[:, k - 1 : k]
-                    ),
+                    near=_clearance_near(model, pts[k - 1 : k]),
                 )[0]
                 where = _point_at(model, closest.s)
                 order = (
@@ -2323,7 +3112,16 @@ def verify(scenario: Any, plan: Any, *, include_unmapped: bool = True) -> Report
     # what could fall below the smallest of them (or zero) is refined.
     min_clear = math.inf
     if obstacles and flying:
-        nearest = {u.id: _nearest(models[u.id], centers) for u in flying}
+        pre = {u.id: _nearest_closed(models[u.id], centers) for u in flying}
+        bound = min(float((pre[u.id].upper - radii - u.safety_radius).min()) for u in flying)
+        # Sampled pieces farther than that bound from every circle cannot hold the minimum
+        # nor an overlap: they are bounded by their discs, not measured.
+        nearest = {
+            u.id: _nearest_sampled(
+                models[u.id], centers, pre[u.id], radii + u.safety_radius + max(0.0, bound)
+            )
+            for u in flying
+        }
         upper = min(
             float((nearest[u.id].value - radii[None, :] - u.safety_radius).min()) for u in flying
         )

@@ -862,3 +862,255 @@ def test_nearly_flat_arc_is_judged_like_its_chord():
     half_chord = math.sqrt(4.0**2 - 1.0**2)
     assert conflict.start == pytest.approx(20.0 - half_chord, abs=1e-9)
     assert conflict.end == pytest.approx(20.0 + half_chord, abs=1e-9)
+
+
+# --------------------------------------------------------------------------------------
+# sampled chains (PH quintics over their own parameter, batched clothoids) against brute
+# force: dense samples refined by Brent / brentq, independent of the verifier's arithmetic
+# --------------------------------------------------------------------------------------
+
+#: Dense samples per segment of the brute-force references (a spacing far below any
+#: feature the random cases have; every local minimum is then refined by Brent).
+DENSE = 100_000
+#: Offsets of the test circles from the path, beyond the inflated radius (negative: inside).
+#: 1e-6 is a thousand times the verifier's tolerance, so "just inside" must be a conflict
+#: and "just outside" must not.
+GRAZE = 1e-6
+
+
+def _reference_profile(pieces, centre, rho):
+    """Minimum of ``|p - c| - rho`` and the runs below zero along a chain, by brute force.
+
+    ``pieces`` is a list of ``(points(x) -> (N, 2), x_end, to_s(x) -> global s)``.
+    Returns ``(value, s, runs)`` with runs ``[(s_start, s_end, depth), ...]``.
+    """
+    from scipy.optimize import brentq
+
+    best_v, best_s = math.inf, math.nan
+    runs = []
+    for points, x_end, to_s in pieces:
+
+        def g(v, points=points):
+            q = points(np.array([v]))[0] - centre
+            return math.hypot(q[0], q[1]) - rho
+
+        def g2(v, points=points):
+            # Smooth where the path runs through the centre (the distance has a kink).
+            q = points(np.array([v]))[0] - centre
+            return float(q @ q)
+
+        x = np.linspace(0.0, x_end, DENSE + 1)
+        f = np.hypot(*(points(x) - centre).T) - rho
+        i_min = np.flatnonzero(
+            np.concatenate([[True], f[1:] <= f[:-1]]) & np.concatenate([f[:-1] <= f[1:], [True]])
+        )
+        extra_x, extra_f = [], []
+        for i in i_min:
+            lo, hi = x[max(i - 1, 0)], x[min(i + 1, DENSE)]
+            res = minimize_scalar(g2, bounds=(lo, hi), method="bounded", options={"xatol": 1e-14})
+            extra_x.append(float(res.x))
+            extra_f.append(math.sqrt(res.fun) - rho)
+        kx = np.concatenate([x, extra_x])
+        order = np.argsort(kx, kind="stable")
+        kx, kf = kx[order], np.concatenate([f, extra_f])[order]
+        k = int(np.argmin(kf))
+        if kf[k] < best_v:
+            best_v, best_s = float(kf[k]), float(to_s(np.array([kx[k]]))[0])
+        below = kf < 0.0
+        edges = np.diff(np.concatenate([[0], below.astype(int), [0]]))
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True):
+            x0 = kx[a] if a == 0 else brentq(g, kx[a - 1], kx[a], xtol=1e-15)
+            x1 = kx[b] if b == kx.size - 1 else brentq(g, kx[b], kx[b + 1], xtol=1e-15)
+            s0, s1 = (float(v) for v in to_s(np.array([x0, x1])))
+            depth = -float(kf[a : b + 1].min())
+            if runs and abs(runs[-1][1] - s0) <= 1e-9:
+                # The run goes on across a joint.
+                runs[-1] = (runs[-1][0], s1, max(runs[-1][2], depth))
+            else:
+                runs.append((s0, s1, depth))
+    return best_v, best_s, runs
+
+
+def _ph_pieces(chain):
+    pieces, off = [], 0.0
+    for seg in chain.segments:
+        pieces.append((seg.point, 1.0, lambda t, seg=seg, off=off: off + seg.arc_length(t)))
+        off += seg.length
+    return pieces
+
+
+def _path_pieces(path):
+    return [(lambda s: path.poses(s)[:, :2], path.length, lambda s: s)]
+
+
+def _random_poses(rng, n):
+    """Poses along a loose random walk (legs 15-40 long, heading changes up to 1.5 rad)."""
+    poses = [Pose(0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))]
+    for _ in range(n - 1):
+        p = poses[-1]
+        d = float(rng.uniform(15.0, 40.0))
+        a = p.heading + float(rng.uniform(-0.8, 0.8))
+        poses.append(
+            Pose(p.x + d * math.cos(a), p.y + d * math.sin(a), a + float(rng.uniform(-0.7, 0.7)))
+        )
+    return poses
+
+
+def _test_circles(rng, pieces, r_uav, count):
+    """Circles around points of the path at offsets inside, grazing and just outside."""
+    circles = []
+    offsets = [-0.4, -GRAZE, GRAZE, 0.15, 3.0]
+    for k in range(count):
+        points, x_end, _ = pieces[int(rng.integers(len(pieces)))]
+        x = float(rng.uniform(0.05, 0.95)) * x_end
+        p, p2 = points(np.array([x, x + 1e-6 * x_end]))
+        tangent = (p2 - p) / np.hypot(*(p2 - p))
+        normal = np.array([-tangent[1], tangent[0]]) * (1.0 if rng.random() < 0.5 else -1.0)
+        big_r = float(rng.uniform(0.5, 4.0))
+        centre = p + normal * (big_r + r_uav + offsets[k % len(offsets)])
+        circles.append(Circle((float(centre[0]), float(centre[1])), big_r))
+    return circles
+
+
+def _check_against_reference(path, pieces, circles, r_uav):
+    conflicts = safety.obstacle_conflicts(path, circles, r_uav)
+    got = safety.clearances(path, circles, r_uav)
+    for j, circle in enumerate(circles):
+        rho = circle.radius + r_uav
+        value, s_min, runs = _reference_profile(pieces, np.array(circle.center), rho)
+        assert got[j].distance == pytest.approx(value, abs=REFINED)
+        # Never above an attained value: the minimum is bracketed, not sampled.
+        assert got[j].distance <= value + 1e-12
+        one = safety.min_clearance(path, circle, r_uav)
+        # One circle or many: the same minimum to rounding (batches share sample grids).
+        assert one.distance == pytest.approx(got[j].distance, abs=EXACT)
+        tol = safety.CLEARANCE_TOLERANCE * max(1.0, rho)
+        expected = [r for r in runs if r[2] > tol]
+        mine = [c for c in conflicts if c.obstacle_index == j]
+        assert len(mine) == len(expected), (j, mine, expected)
+        for c, (s0, s1, depth) in zip(mine, expected, strict=True):
+            # Entry and exit are promised to 1e-10 of the scale max(1, s).
+            assert c.start == pytest.approx(s0, abs=BOUNDARY * max(1.0, s0))
+            assert c.end == pytest.approx(s1, abs=BOUNDARY * max(1.0, s1))
+            assert c.depth == pytest.approx(depth, abs=REFINED)
+            assert c.start <= c.s <= c.end
+            assert np.hypot(*(c.point - circle.center)) == pytest.approx(rho - c.depth, abs=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_ph_chain_clearances_and_conflicts_match_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    poses = _random_poses(rng, 2 + seed % 4)
+    chain = Chain([ph.quintic_hermite(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)])
+    pieces = _ph_pieces(chain)
+    circles = _test_circles(rng, pieces, 1.0, 10)
+    # Far obstacles (pruned by the bounding discs) and one around the start pose.
+    circles += [Circle((500.0, -400.0), 3.0), Circle((poses[0].x, poses[0].y), 1.5)]
+    _check_against_reference(chain, pieces, circles, 1.0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_clothoid_path_clearances_and_conflicts_match_brute_force(seed):
+    rng = np.random.default_rng(100 + seed)
+    a, b = _random_poses(rng, 2)
+    path = clothoid.cc_path(a, b, 0.15, 0.02)
+    assert any(isinstance(e, clothoid.Clothoid) for e in path.elements)
+    pieces = _path_pieces(path)
+    circles = _test_circles(rng, pieces, 0.7, 10)
+    circles.append(Circle((-300.0, 200.0), 2.0))
+    _check_against_reference(path, pieces, circles, 0.7)
+
+
+def test_grazing_circle_inside_is_a_conflict_outside_is_not():
+    curve = ph.quintic_hermite(Pose(0.0, 0.0, 0.3), Pose(30.0, 5.0, -0.4))
+    # The nearest point of a circle whose centre lies on the normal of the curve at t0.
+    t0 = 0.37
+    p = curve.point(np.array([t0]))[0]
+    h = curve.hodograph(np.array([t0]))[0]
+    normal = np.array([-h[1], h[0]]) / np.hypot(*h)
+    # Centre on the convex side: the foot of the normal is the nearest point.
+    side = -np.sign(float(curve.curvature_at(np.array([t0]))[0]))
+    for delta, conflict in ((-GRAZE, True), (GRAZE, False)):
+        centre = p + side * normal * (2.0 + 1.0 + delta)
+        got = safety.obstacle_conflicts(curve, [Circle(tuple(centre), 2.0)], 1.0)
+        assert bool(got) is conflict
+        res = safety.min_clearance(curve, Circle(tuple(centre), 2.0), 1.0)
+        assert res.distance == pytest.approx(delta, abs=REFINED)
+        assert res.s == pytest.approx(float(curve.arc_length(np.array([t0]))[0]), abs=1e-6)
+        if conflict:
+            (c,) = got
+            assert c.depth == pytest.approx(GRAZE, abs=REFINED)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_ph_chain_separation_and_conflicts_match_brute_force(seed):
+    from scipy.optimize import brentq
+
+    rng = np.random.default_rng(200 + seed)
+    pa = Chain(
+        [
+            ph.quintic_hermite(a, b)
+            for a, b in zip(*(lambda p: (p[:-1], p[1:]))(_random_poses(rng, 3)), strict=True)
+        ]
+    )
+    # The second UAV crosses the first one's path near its middle, about when it is there.
+    mid = pa.poses(np.array([0.5 * pa.length]))[0]
+    hb = mid[2] + 1.4
+    start = Pose(
+        mid[0] - 0.5 * pa.length * math.cos(hb), mid[1] - 0.5 * pa.length * math.sin(hb), hb
+    )
+    end = Pose(mid[0] + 25.0 * math.cos(hb), mid[1] + 25.0 * math.sin(hb), hb + 0.3)
+    pb = Chain(
+        [
+            ph.quintic_hermite(start, Pose(mid[0], mid[1], hb)),
+            ph.quintic_hermite(Pose(mid[0], mid[1], hb), end),
+        ]
+    )
+    # Both reach the crossing point at the same time: a conflict by construction.
+    vb = pb.segments[0].length / (0.5 * pa.length)
+    ra, rb = 1.0, 0.8
+    t_end = min(pa.length, pb.length / vb)
+
+    def dist(t):
+        p = pa.poses(np.minimum(np.atleast_1d(t), pa.length))[:, :2]
+        q = pb.poses(np.minimum(vb * np.atleast_1d(t), pb.length))[:, :2]
+        return np.hypot(*(p - q).T) - ra - rb
+
+    tt = np.linspace(0.0, t_end, DENSE + 1)
+    f = dist(tt)
+    i_min = np.flatnonzero(
+        np.concatenate([[True], f[1:] <= f[:-1]]) & np.concatenate([f[:-1] <= f[1:], [True]])
+    )
+
+    def dist2(t):
+        # The squared distance is smooth where the UAVs meet; the distance has a kink.
+        return float((dist(t)[0] + ra + rb) ** 2)
+
+    refined = [
+        minimize_scalar(
+            dist2,
+            bounds=(tt[max(i - 1, 0)], tt[min(i + 1, DENSE)]),
+            method="bounded",
+            options={"xatol": 1e-14},
+        ).fun
+        for i in i_min
+    ]
+    best = math.sqrt(min(refined)) - ra - rb
+    best = min(best, float(f.min()))
+    res = safety.separation(pa, 1.0, ra, pb, vb, rb)
+    assert res.distance == pytest.approx(best, abs=REFINED)
+    assert res.distance <= best + 1e-12
+    conflicts = safety.conflict_intervals(pa, 1.0, ra, pb, vb, rb)
+    below = f < 0.0
+    edges = np.diff(np.concatenate([[0], below.astype(int), [0]]))
+    expected = []
+    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True):
+        g = lambda t: float(dist(t)[0])  # noqa: E731
+        t0 = tt[a] if a == 0 else brentq(g, tt[a - 1], tt[a], xtol=1e-15)
+        t1 = tt[b] if b == DENSE else brentq(g, tt[b], tt[b + 1], xtol=1e-15)
+        expected.append((t0, t1))
+    assert best < 0.0 and expected  # the case is built to conflict
+    assert len(conflicts) == len(expected)
+    for c, (t0, t1) in zip(conflicts, expected, strict=True):
+        assert c.t_start == pytest.approx(t0, abs=BOUNDARY * max(1.0, t0))
+        assert c.t_end == pytest.approx(t1, abs=BOUNDARY * max(1.0, t1))
