@@ -137,10 +137,14 @@ DETOUR_FIRST_OFFSET = 1e-3
 #: compared with the turn radius, a parallel waypoint's legs jump from S-bends to loops as
 #: the offset grows, leaving lengths in between unreachable; turned waypoints fill the gap.
 DETOUR_TURNS = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 4, math.pi / 4)
-#: Secant steps on the guide's target in :data:`PH_GUIDE_RULE`: the PH pieces' length is
-#: the guide's times a ratio within ~1e-3 of 1 that barely moves, so each step gains about
-#: three digits and four reach :data:`SOLVE_TOLERANCE`; more means a jump (a word change).
-GUIDE_ITERATIONS = 6
+#: Steps on the guide's target in :data:`PH_GUIDE_RULE`: the PH pieces' length follows the
+#: guide's with a slope near 1, so each step gains about two digits (measured: 1e-2 to
+#: 1e-3 per step on the built-in scenarios) and ten reach :data:`GUIDE_TOLERANCE`; failing
+#: to converge means a jump (a word change).
+GUIDE_ITERATIONS = 12
+#: The guided PH length counts as exact to this (relative): half the promise
+#: :data:`STRETCH_TOLERANCE`, so summing the pieces again cannot exceed it.
+GUIDE_TOLERANCE = 0.5 * STRETCH_TOLERANCE
 #: Guides tried, at the first of these many ratios of
 #: :data:`~planner.heuristics.legs.PH_FOLLOW_RATIOS`: a tighter guide when a PH piece along
 #: a looser one exceeds ``kappa_max``.
@@ -1422,6 +1426,14 @@ def _guided(
     guide_legs = tuple(
         dubins.shortest(a, b, r_guide) for a, b in zip(poses[:-1], poses[1:], strict=True)
     )
+    # A guide leg that loops where the PH leg does not (poses close on a tighter arc, e.g.
+    # the joints of PH pieces that follow an earlier guide) would be stretched by its loop:
+    # such legs keep their PH quintic and their guide is not changed.
+    looped = [
+        i
+        for i, (g, leg) in enumerate(zip(guide_legs, legs, strict=True))
+        if g.length > float(leg.length) + math.pi * r_guide
+    ]
     # The guide stands in for the PH legs: its target carries their length difference.
     guide_target = (
         target
@@ -1440,6 +1452,7 @@ def _guided(
             obstacles=obstacles,
             safety_radius=safety_radius,
             round_number=round_number,
+            fixed_legs=looped,
         )
         if not guide.exact:
             return replace(guide, how="guide", exact=False, reason=f"guide: {guide.reason}")
@@ -1460,7 +1473,7 @@ def _guided(
             new_poses.extend(follow.poses[1:])
         path = Chain(new_legs)
         length = float(path.length)
-        if abs(length - target) <= SOLVE_TOLERANCE * target:
+        if abs(length - target) <= GUIDE_TOLERANCE * target:
             hits = conflicts.obstacle_hits(path, obstacles, safety_radius) if obstacles else ()
             added = tuple(replace(w, index=new_poses.index(w.pose)) for w in guide.added)
             note = f"PH quintics along a Dubins guide stretched by {guide.how} ({guide.reason})"
