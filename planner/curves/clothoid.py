@@ -521,13 +521,6 @@ def _clothoid_poses(
     return out
 
 
-def _phase_rate(kappa0: float, sharpness: float, length: float) -> float:
-    """Bound on ``max(|b|, |a + b|)`` over every ``s`` in ``[0, length]`` for the clothoid's
-    ``a = sharpness s^2``, ``b = kappa0 s``: ``|kappa0 + sharpness t| s`` is largest at an end
-    of ``t`` in ``[0, s]``, and grows with ``s``."""
-    return length * max(abs(kappa0), abs(kappa0 + sharpness * length))
-
-
 _ONE = slice(0, 1)
 
 

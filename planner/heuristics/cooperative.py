@@ -442,26 +442,13 @@ def _targets(safe: Mapping[str, _Track], cfg: _Config) -> tuple[str, dict[str, f
     return ref, {u: cfg.speed[u] * arrival[ref] for u in safe}
 
 
-def _stretch_one(
-    uav_id: str,
-    track: _Track,
-    target: float,
-    cfg: _Config,
-    rnd: int,
-    frozen: frozenset[tuple[Pose, Pose]] = frozenset(),
-) -> tuple[_Track, str, str]:
-    """Step (v) for one UAV: (stretched track, note, failure reason or "").  Legs between
-    a pair of poses in ``frozen`` are not changed (:data:`STRETCH_HIT_RULE`)."""
+def _stretch(
+    uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int, fixed: Sequence[int] = ()
+) -> Any:
+    """:func:`planner.heuristics.stretch.stretch_to_length` of a track with the UAV's limits."""
     from planner.heuristics import stretch
 
-    if abs(float(track.path.length) - target) <= LENGTH_TOLERANCE * target:
-        return track, "", ""
-    fixed = [
-        i
-        for i, pair in enumerate(zip(track.poses[:-1], track.poses[1:], strict=True))
-        if pair in frozen
-    ]
-    st = stretch.stretch_to_length(
+    return stretch.stretch_to_length(
         uav_id,
         track.poses,
         track.legs,
@@ -474,6 +461,27 @@ def _stretch_one(
         round_number=rnd,
         fixed_legs=fixed,
     )
+
+
+def _stretch_one(
+    uav_id: str,
+    track: _Track,
+    target: float,
+    cfg: _Config,
+    rnd: int,
+    frozen: frozenset[tuple[Pose, Pose]] = frozenset(),
+) -> tuple[_Track, str, str]:
+    """Step (v) for one UAV: (stretched track, note, failure reason or "").  Legs between
+    a pair of poses in ``frozen`` are not changed (:data:`STRETCH_HIT_RULE`)."""
+
+    if abs(float(track.path.length) - target) <= LENGTH_TOLERANCE * target:
+        return track, "", ""
+    fixed = [
+        i
+        for i, pair in enumerate(zip(track.poses[:-1], track.poses[1:], strict=True))
+        if pair in frozen
+    ]
+    st = _stretch(uav_id, track, target, cfg, rnd, fixed)
     if fixed and not st.exact:
         # Keeping those legs leaves no stretch: the hit is handled by a waypoint instead.
         return _stretch_one(uav_id, track, target, cfg, rnd)
@@ -574,7 +582,7 @@ def _detour_to_length(
     uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
 ) -> tuple[_Track, str, str] | None:
     """:data:`DETOUR_RULE`: a length waypoint, then the stretch; None when none works."""
-    from planner.heuristics import conflicts, stretch
+    from planner.heuristics import conflicts
 
     legs = track.legs
     offsets = np.concatenate([[0.0], np.cumsum([float(leg.length) for leg in legs])])
@@ -590,18 +598,7 @@ def _detour_to_length(
                 for found in detour.search(chord, cfg):
                     if abs(float(found.path.length) - target) <= LENGTH_TOLERANCE * target:
                         return found, f"{uav_id}: detour waypoint (exact)", ""
-                    st = stretch.stretch_to_length(
-                        uav_id,
-                        found.poses,
-                        found.legs,
-                        cfg.family,
-                        target,
-                        cfg.kappa[uav_id],
-                        sharpness_max=cfg.sharpness.get(uav_id),
-                        obstacles=cfg.obstacles,
-                        safety_radius=r,
-                        round_number=rnd,
-                    )
+                    st = _stretch(uav_id, found, target, cfg, rnd)
                     if st.exact and not conflicts.obstacle_hits(st.path, cfg.obstacles, r):
                         added = found.added + _added_from(st.added, rnd)
                         out = _Track(tuple(st.poses), tuple(st.legs), st.path, added)
