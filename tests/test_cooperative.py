@@ -321,3 +321,16 @@ def test_registry_serves_both_methods_in_every_family():
         assert {"max_rounds", "sharpness_max"} <= set(info.options)
     assert "curvature_ratio" in DEFAULT_REGISTRY.get("curvature").options
     assert "curvature_ratio" not in DEFAULT_REGISTRY.get("waypoint").options
+
+
+def test_ph_plans_record_their_leg_and_stretch_rules():
+    from planner.heuristics.legs import PH_FOLLOW_RULE
+    from planner.heuristics.stretch import PH_GUIDE_RULE
+
+    plan = cooperative_plan(crossing_apart(), "ph", repair="waypoint")
+    assert plan.options["ph_leg_rule"] == PH_FOLLOW_RULE
+    assert plan.options["ph_stretch_rule"] == PH_GUIDE_RULE
+    dubins_plan = cooperative_plan(crossing_apart(), "dubins", repair="waypoint")
+    assert "ph_leg_rule" not in dubins_plan.options
+    # The rules survive the plan's JSON form.
+    assert load_plan(json.loads(plan.to_json())).options["ph_leg_rule"] == PH_FOLLOW_RULE

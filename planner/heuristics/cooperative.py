@@ -1018,6 +1018,12 @@ def cooperative_plan(
     }
     if family == "clothoid":
         options["sharpness_max"] = sharpness
+    if family == "ph":
+        from planner.heuristics.legs import PH_FOLLOW_RULE
+        from planner.heuristics.stretch import PH_GUIDE_RULE
+
+        options["ph_leg_rule"] = PH_FOLLOW_RULE
+        options["ph_stretch_rule"] = PH_GUIDE_RULE
     if repair == "curvature":
         options["curvature_fallback_rule"] = CURVATURE_FALLBACK_RULE
 

@@ -53,10 +53,12 @@ PH_FOLLOW_MIN_PIECE = 1e-6
 #: Largest turn (radians) of one PH piece along a Dubins arc.
 PH_FOLLOW_TURN = math.pi / 4
 
-#: What a PH leg is when no single quintic within ``kappa_max`` is shorter; recorded in the
-#: plans of the cooperative heuristic.
+#: What a PH leg through an added waypoint is (:meth:`LegBuilder.pieces`); recorded in the
+#: options of the cooperative heuristic's PH plans.
 PH_FOLLOW_RULE = (
-    "a PH leg is the shortest flyable PH quintic, or, where that is not flyable or is longer, "
+    "a PH leg through an added waypoint is the shortest flyable PH quintic (searched only "
+    "when the follower below is more than 2% above the Dubins length at kappa_max), or, "
+    "where that is not flyable or is longer, "
     "PH quintics (default end-derivative magnitudes) between poses of the shortest Dubins "
     "path of radius 1 / (0.95 kappa_max) (0.9, 0.8, 0.7, 0.6 if a piece is not flyable), one "
     "per straight and per at most 45 degrees of arc: tangent-continuous at their joints"
@@ -305,7 +307,8 @@ class LegBuilder:
     def pieces(self, start: Pose, end: Pose) -> LegPieces:
         """The shortest flyable leg as pieces of the family: one piece, except for PH where
         :func:`ph_following_dubins` is used when it is flyable and no single quintic within
-        ``kappa_max`` is shorter (:data:`PH_FOLLOW_RULE`)."""
+        ``kappa_max`` is shorter, or when it is within :data:`PH_FOLLOW_SLACK` of the Dubins
+        lower bound (:data:`PH_FOLLOW_RULE`)."""
         if self.family != "ph":
             leg = self.build(start, end)
             return LegPieces((leg.path,), (start, end), leg.flyable)
