@@ -110,3 +110,19 @@ def test_following_merges_degenerate_guide_pieces():
     ]
     assert min(chords) > 1.0
     assert legs.length == pytest.approx(guide.length, rel=2e-3)
+
+
+@pytest.mark.parametrize("ratio", [0.8, 0.95])
+def test_following_overshoots_the_guide_curvature_by_under_eight_percent(ratio):
+    # The claim behind PH_FOLLOW_RATIOS: a Hermite quintic between poses of the guide
+    # overshoots the guide's curvature ratio * kappa by less than 8%.
+    from planner.heuristics.legs import ph_following
+
+    kappa = 0.08
+    worst = 0.0
+    for a, b in random_pairs(200, 17):
+        guide = dubins.shortest(a, b, 1.0 / (ratio * kappa))
+        legs = ph_following(guide, math.inf, a, b)
+        peak = max(float(np.abs(c.curvature_at(DENSE)).max()) for c in legs.paths)
+        worst = max(worst, peak / (ratio * kappa))
+    assert worst < 1.08

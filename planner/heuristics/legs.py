@@ -37,7 +37,7 @@ COINCIDENT_TOLERANCE = 1e-12
 #: path instead: its radius is ``1 / (ratio * kappa_max)`` for the first ratio here whose
 #: pieces are all flyable.  A Hermite quintic (default speeds) between two poses of an arc
 #: turning at most :data:`PH_FOLLOW_TURN` overshoots the arc's curvature by under 8%
-#: (measured on random pose pairs: max ratio 0.862 at ratio 0.8), so 0.95 mostly flies,
+#: (tests/test_legs.py checks it on random pose pairs; 0.862 at ratio 0.8), so 0.95 mostly flies,
 #: 0.9 almost always, and the rest are fallbacks.
 PH_FOLLOW_RATIOS = (0.95, 0.9, 0.8, 0.7, 0.6)
 
