@@ -248,3 +248,29 @@ def test_status_matches_verify_and_failures_say_why(plans, name, family, method)
         assert_equal_lengths(plan)
     assert plan.rounds >= 1 and plan.history[0].name == "initial"
     assert set(plan.initial_paths) == set(sc.uav_ids)
+
+
+#: The cases every release must keep feasible at default options (a floor that only
+#: grows): each was feasible by verify when it was added here.  The PH team of five is
+#: slow (see :func:`matrix`).
+FEASIBLE_AT_DEFAULTS = (
+    ("two_uav_polygons", "dubins", "curvature"),
+    ("two_uav_polygons", "dubins", "waypoint"),
+    ("two_uav_polygons", "clothoid", "curvature"),
+    ("two_uav_ph", "dubins", "curvature"),
+    ("two_uav_ph", "dubins", "waypoint"),
+    ("two_uav_ph", "clothoid", "curvature"),
+    ("two_uav_ph", "clothoid", "waypoint"),
+    ("two_uav_ph", "ph", "curvature"),
+    ("two_uav_ph", "ph", "waypoint"),
+    ("five_uav_ellipses", "dubins", "curvature"),
+    ("five_uav_ellipses", "dubins", "waypoint"),
+    pytest.param("five_uav_ellipses", "ph", "waypoint", marks=pytest.mark.slow),
+)
+
+
+@pytest.mark.parametrize(("name", "family", "method"), FEASIBLE_AT_DEFAULTS)
+def test_cases_feasible_at_defaults_stay_feasible(plans, name, family, method):
+    plan = plans(name, family, method)
+    assert plan.status is Status.FEASIBLE, stage_table(plan) + f"\n{plan.reason}"
+    assert verify(load_builtin(name), plan).feasible

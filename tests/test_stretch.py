@@ -514,3 +514,28 @@ def test_fixed_legs_are_left_as_they_are() -> None:
         assert st.legs[k] is legs[keep]
     with pytest.raises(ValueError, match="fixed_legs"):
         stretch_to_length("U1", poses, legs, "dubins", target, KAPPA_MAX, fixed_legs=[2])
+
+
+def test_multi_leg_detours_leave_fixed_legs_out() -> None:
+    # Three equal straight legs, each of whose continuous detour branch gains less than the
+    # deficit (about 0.28 at radius 5): two legs must share it, never the fixed middle one.
+    from planner.heuristics.stretch import SOLVE_TOLERANCE, _Detours, _multi_detour_candidates
+
+    poses = [Pose(10.0 * k, 0.0, 0.0) for k in range(4)]
+    legs = [dubins.shortest(a, b, R_MIN) for a, b in zip(poses[:-1], poses[1:], strict=True)]
+    current = [float(leg.length) for leg in legs]
+    deficit = 0.4
+    detours = _Detours(
+        tuple(legs), tuple(poses), "dubins", KAPPA_MAX, math.nan, current, deficit, frozenset({1})
+    )
+    found = list(_multi_detour_candidates(detours, SOLVE_TOLERANCE * sum(current)))
+    assert found
+    for cand in found:
+        assert 1 not in cand.legs
+        assert {leg for leg, _ in cand.detour} <= {0, 2}
+    st = stretch_to_length(
+        "U1", poses, legs, "dubins", sum(current) + deficit, KAPPA_MAX, fixed_legs=[1]
+    )
+    assert st.exact
+    k = st.poses.index(poses[1])
+    assert st.poses[k + 1] == poses[2] and st.legs[k] is legs[1]

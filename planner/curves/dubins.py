@@ -669,24 +669,26 @@ def lengths(starts: ArrayLike, ends: ArrayLike, radius: float | ArrayLike) -> np
     p1 = _as_pose_array("ends", ends)
     if p0.shape != p1.shape:
         raise ValueError(f"starts and ends must have the same shape, got {p0.shape} and {p1.shape}")
-    r = _as_float_array("radius", radius)
-    if r.ndim == 0:
-        _check_radius("radius", radius if isinstance(radius, bool) else float(r))
-    else:
-        if r.shape != (p0.shape[0],):
-            raise ValueError(
-                f"radius must be a number or have shape ({p0.shape[0]},), got {r.shape}"
-            )
-        if not np.all(np.isfinite(r) & (r > 0.0)):
-            raise ValueError("radius must be finite and > 0 for every pair")
     n = p0.shape[0]
-    r = np.broadcast_to(r, (n,))
+    r = _radius_array(radius, n)
     out = np.empty(n)
     # Chunks keep the temporaries cache-resident; whole-batch temporaries are ~1.5x slower.
     for i in range(0, n, _CHUNK):
         j = min(n, i + _CHUNK)
         out[i:j] = _unit_lengths(p0[i:j], p1[i:j], r[i:j])
     return out
+
+
+def _radius_array(radius: float | ArrayLike, n: int) -> np.ndarray:
+    """``radius`` as ``(n,)``: one number for all pairs or one per pair, finite, ``> 0``."""
+    r = _as_float_array("radius", radius)
+    if r.ndim == 0:
+        return np.full(n, _check_radius("radius", radius if isinstance(radius, bool) else float(r)))
+    if r.shape != (n,):
+        raise ValueError(f"radius must be a number or have shape ({n},), got {r.shape}")
+    if not np.all(np.isfinite(r) & (r > 0.0)):
+        raise ValueError("radius must be finite and > 0 for every pair")
+    return r
 
 
 @dataclass(frozen=True)
@@ -697,28 +699,30 @@ class ShortestSummary:
     turning: np.ndarray  #: ``(N,)`` radians turned on the arcs (the arcs' lengths / radius)
 
 
-def lengths_and_turning(starts: ArrayLike, ends: ArrayLike, radius: float) -> ShortestSummary:
+def lengths_and_turning(
+    starts: ArrayLike, ends: ArrayLike, radius: float | ArrayLike
+) -> ShortestSummary:
     """:func:`lengths`, and how much each shortest path turns, vectorised.
 
     Parameters
     ----------
     starts, ends : array_like, shape (N, 3)
         Pose pairs as rows ``x, y, heading``.
-    radius : float
-        Turn radius of every arc, finite and ``> 0``.
+    radius : float or array_like, shape (N,)
+        Turn radius of every arc, one for all pairs or one per pair; finite and ``> 0``.
 
     Returns
     -------
     ShortestSummary
-        ``length[i]`` and ``turning[i]`` of ``shortest(starts[i], ends[i], radius)``
-        (turning: the sum of its arcs' lengths divided by ``radius``).
+        ``length[i]`` and ``turning[i]`` of ``shortest(starts[i], ends[i], radius[i])``
+        (turning: the sum of its arcs' lengths divided by the radius).
     """
     p0 = _as_pose_array("starts", starts)
     p1 = _as_pose_array("ends", ends)
     if p0.shape != p1.shape:
         raise ValueError(f"starts and ends must have the same shape, got {p0.shape} and {p1.shape}")
-    r = _check_radius("radius", radius)
-    length, turning = _unit_words(p0, p1, np.full(p0.shape[0], r))
+    r = _radius_array(radius, p0.shape[0])
+    length, turning = _unit_words(p0, p1, r)
     length.flags.writeable = False
     turning.flags.writeable = False
     return ShortestSummary(length, turning)

@@ -155,9 +155,9 @@ CURVATURE_FALLBACK_RULE = (
 STRETCH_HIT_RULE = (
     "an obstacle hit by a stretched path first keeps the safe leg it lies in as it is in the "
     "next round's stretch (Dubins, clothoid: the stretch goes to other legs); a hit in a leg "
-    "already kept, and any PH hit, gets the intermediate waypoint of the waypoint algorithm "
-    "for that hit (on the stretched path), inserted into the UAV's poses, and the UAV's safe "
-    "path is re-planned through them; the next round re-stretches"
+    "already kept or in the only leg not kept, and any PH hit, gets the intermediate waypoint "
+    "of the waypoint algorithm for that hit (on the stretched path), inserted into the UAV's "
+    "poses, and the UAV's safe path is re-planned through them; the next round re-stretches"
 )
 
 
@@ -613,18 +613,28 @@ def _stretch_all(
     cfg: _Config,
     rnd: int,
     frozen: Mapping[str, set[tuple[Pose, Pose]]],
+    done: dict[str, tuple[Any, ...]] | None = None,
 ) -> tuple[dict[str, _Track], list[str], list[str]]:
-    """Step (v): every non-reference path stretched to its target; (tracks, notes, failures)."""
+    """Step (v): every non-reference path stretched to its target; (tracks, notes, failures).
+
+    ``done`` keeps each UAV's last stretch by what it was made from (safe track, target,
+    kept legs): a UAV the last round did not adjust gets the same stretch again without
+    recomputing it (the stretch is deterministic)."""
     out: dict[str, _Track] = {}
     notes: list[str] = []
     failures: list[str] = []
+    done = {} if done is None else done
     for u, track in safe.items():
         if u == ref:
             out[u] = track
             continue
-        out[u], note, failure = _stretch_one(
-            u, track, targets[u], cfg, rnd, frozenset(frozen.get(u, ()))
-        )
+        key = (track, targets[u], frozenset(frozen.get(u, ())))
+        last = done.get(u)
+        if last is not None and last[0] is key[0] and last[1:3] == key[1:]:
+            out[u], note, failure = last[3]
+        else:
+            out[u], note, failure = _stretch_one(u, track, targets[u], cfg, rnd, key[2])
+            done[u] = (*key, (out[u], note, failure))
         notes += [note] if note else []
         failures += [failure] if failure else []
     return out, notes, failures
@@ -1089,13 +1099,14 @@ def cooperative_plan(
     stretch_notes: list[str] = []
     pair_count: dict[tuple[str, str], int] = {}
     frozen: dict[str, set[tuple[Pose, Pose]]] = {u.id: set() for u in uavs}
+    stretched: dict[str, tuple[Any, ...]] = {}
     while True:
         rounds += 1
         # (iii)-(v) lengths, reference, stretch.
         if equalise:
             ref, targets = _targets(tracks, cfg)
             final, stretch_notes, stretch_fail = _stretch_all(
-                tracks, targets, ref, cfg, rounds, frozen
+                tracks, targets, ref, cfg, rounds, frozen, stretched
             )
         else:
             ref, targets = "", {u: float(t.path.length) for u, t in tracks.items()}
@@ -1139,7 +1150,9 @@ def cooperative_plan(
             hit = hits[0]
             j = _safe_leg(tracks[u], final[u], 0.5 * (hit.entry_s + hit.exit_s))
             pair = (tracks[u].poses[j], tracks[u].poses[j + 1])
-            if family != "ph" and pair not in frozen[u]:
+            pairs = set(zip(tracks[u].poses[:-1], tracks[u].poses[1:], strict=True))
+            others = pairs - frozen[u] - {pair}
+            if family != "ph" and pair not in frozen[u] and others:
                 frozen[u].add(pair)
                 adjusted[u] = tracks[u]
                 actions.append(f"{u}: leg {j} kept as it is in the next stretch")

@@ -88,7 +88,7 @@ from scipy.special import fresnel
 from planner.curves import clothoid, dubins
 from planner.curves.path import Arc, Chain, Line, flatten
 from planner.families import check_family
-from planner.geometry import Pose, positive_number
+from planner.geometry import Pose, min_distance_to_arc, min_distance_to_segment, positive_number
 from planner.plan import AddedWaypoint
 
 #: The project's equal-length promise: ``|length - target| <= STRETCH_TOLERANCE * target``.
@@ -273,6 +273,9 @@ class _Knob:
     measure: Callable[[float], tuple[float, float]]
     build: Callable[[float], Any]
     describe: Callable[[float, Any], str]  # (x, the built leg) -> what was done
+    #: ``measure`` of many parameters at once, ``(n,) -> ((n,), (n,))``, where one
+    #: vectorised call is cheaper than a loop (the Dubins shortest word).
+    measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
 
 
 @dataclass(frozen=True)
@@ -299,12 +302,23 @@ class _Scan:
         return float(self.x[int(np.argmax(self.y))])
 
     def roots(self, value: float, tol: float) -> Iterator[float]:
-        return _roots(self.knob.measure, self.x, self.y, self.turn, value, self.origin, tol)
+        return _roots(
+            self.knob.measure,
+            self.x,
+            self.y,
+            self.turn,
+            value,
+            self.origin,
+            tol,
+            self.knob.measure_many,
+        )
 
 
 def _scan(knob: _Knob, above: float, below: float) -> _Scan:
     """Scan up from ``x = 1`` until the length reaches ``above`` (or the range or the word
     ends), and down until it reaches ``below``."""
+    if knob.measure_many is not None:
+        return _scan_many(knob, knob.measure_many, above, below)
     first = knob.measure(1.0)
     if not math.isfinite(first[0]):
         # The word does not exist at x = 1 by this evaluation (a leg on a feasibility
@@ -330,6 +344,45 @@ def _scan(knob: _Knob, above: float, below: float) -> _Scan:
     return _Scan(knob, rows[:, 0], rows[:, 1], rows[:, 2], len(down))
 
 
+def _scan_grid(lo: float, hi: float) -> tuple[list[float], list[float]]:
+    """The parameters :func:`_scan` visits: up from 1 by :data:`SCAN_RATIO` to ``hi``, and
+    down to ``lo`` (nearest first)."""
+    up = [1.0]
+    while up[-1] < hi:
+        up.append(min(up[-1] * SCAN_RATIO, hi))
+    down: list[float] = []
+    x = 1.0
+    while x > lo:
+        x = max(x / SCAN_RATIO, lo)
+        down.append(x)
+    return up, down
+
+
+def _scan_many(
+    knob: _Knob,
+    measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    above: float,
+    below: float,
+) -> _Scan:
+    """:func:`_scan` by one vectorised call over the whole grid, cut where the sequential
+    scan stops: the samples are the same, only the unused ones beyond are computed too."""
+    up, down = _scan_grid(knob.lo, knob.hi)
+    xs = np.array(up + down)
+    ys, ts = measure_many(xs)
+    if not math.isfinite(ys[0]):
+        return _Scan(knob, np.array([1.0]), np.array([-math.inf]), np.array([0.0]), 0)
+    n_up = 1
+    while n_up < len(up) and ys[n_up - 1] < above and math.isfinite(ys[n_up]):
+        n_up += 1
+    n_down = 0
+    while n_down < len(down) and (ys[0] if n_down == 0 else ys[len(up) + n_down - 1]) > below:
+        if not math.isfinite(ys[len(up) + n_down]):
+            break
+        n_down += 1
+    order = [len(up) + k for k in range(n_down - 1, -1, -1)] + list(range(n_up))
+    return _Scan(knob, xs[order], ys[order], ts[order], n_down)
+
+
 def _roots(
     measure: Callable[[float], tuple[float, float]],
     x: np.ndarray,
@@ -338,6 +391,7 @@ def _roots(
     value: float,
     origin: int,
     tol: float,
+    measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> Iterator[float]:
     """Parameters where the length is ``value`` (to ``tol``), from the samples ``(x, y)`` of
     ``measure``, brackets nearest to sample ``origin`` first.
@@ -364,7 +418,11 @@ def _roots(
             continue
         sub = np.linspace(lo, hi, REFINE_SAMPLES + 2)
         rows = [(lo, y[i], turn[i])]
-        rows += [(t, *measure(float(t))) for t in sub[1:-1]]
+        if measure_many is None:
+            rows += [(t, *measure(float(t))) for t in sub[1:-1]]
+        else:
+            ys, ts = measure_many(sub[1:-1])
+            rows += list(zip(sub[1:-1].tolist(), ys.tolist(), ts.tolist(), strict=True))
         rows.append((hi, y[i + 1], turn[i + 1]))
         pairs = list(zip(rows[:-1], rows[1:], strict=True))
         if i < origin:
@@ -454,12 +512,31 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
         p = shortest_build(x)
         return p.length, _dubins_turning(p)
 
+    def shortest_many(xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = len(xs)
+        s = dubins.lengths_and_turning(
+            np.tile(start.to_array(), (n, 1)),
+            np.tile(end.to_array(), (n, 1)),
+            np.maximum(r_min, xs * r_ref),
+        )
+        return s.length, s.turning
+
     def shortest_describe(x: float, p: Any) -> str:
         return f"leg {i}: shortest word ({p.word}) at radius {p.radii[0]:.6g}"
 
     lo, hi = min(1.0, r_min / r_ref), cap / r_ref
     knobs.append(
-        _Knob(i, "shortest", "radii", lo, hi, shortest_measure, shortest_build, shortest_describe)
+        _Knob(
+            i,
+            "shortest",
+            "radii",
+            lo,
+            hi,
+            shortest_measure,
+            shortest_build,
+            shortest_describe,
+            shortest_many,
+        )
     )
     return knobs
 
@@ -664,7 +741,9 @@ class _Obstacles:
     def depth(self, legs: Sequence[Any]) -> float:
         """Total penetration depth of ``legs`` into the inflated circles (0 when clear).
 
-        Decided on dense samples where that is rigorous -- every point of a leg is within
+        A leg of lines and arcs (Dubins legs and their loops) is judged in closed form: its
+        distance to each centre, the depth being the circle's radius minus it.  Other legs
+        are decided on dense samples where that is rigorous -- every point of a leg is within
         half a sample spacing ``h`` of a sample, so a leg whose samples all keep ``h / 2``
         clear is clear, and one with a sample inside a circle hits it (its depth then the
         deepest sample's, for ranking only) -- and by the exact detector for the obstacles
@@ -677,6 +756,11 @@ class _Obstacles:
         tol = CLEARANCE_TOLERANCE * np.maximum(1.0, self.radii)
         total = 0.0
         for leg in legs:
+            exact = self._line_arc_distances(leg)
+            if exact is not None:
+                margin = exact - self.radii
+                total += float(np.sum(-margin[margin < -tol]))
+                continue
             length = float(leg.length)
             n = int(min(MAX_SAMPLES, max(CULL_SAMPLES, math.ceil(length / self._spacing) + 1)))
             pts = leg.poses(np.linspace(0.0, length, n))[:, :2]
@@ -698,6 +782,23 @@ class _Obstacles:
     @property
     def _spacing(self) -> float:
         return SAMPLE_SPACING_FRACTION * self.safety_radius
+
+    def _line_arc_distances(self, leg: Any) -> np.ndarray | None:
+        """Distance ``(M,)`` from each centre to ``leg`` when it is made of lines and arcs
+        only (None otherwise)."""
+        pieces = flatten(leg)
+        if not all(isinstance(e, Line | Arc) for e in pieces):
+            return None
+        dist = np.full(len(self.items), math.inf)
+        for e in pieces:
+            if isinstance(e, Line):
+                end = e.end
+                d = min_distance_to_segment(self.centers, (e.start.x, e.start.y), (end.x, end.y))
+            else:
+                phi0 = e.start.heading - e.direction * 0.5 * math.pi
+                d = min_distance_to_arc(self.centers, e.center, e.radius, phi0, e.sweep)
+            np.minimum(dist, d.distance, out=dist)
+        return dist
 
 
 def _detect(path: Any, obstacles: list[Any], safety_radius: float) -> tuple[Any, ...]:
@@ -884,6 +985,7 @@ class _DetourScan:
     d: np.ndarray
     y: np.ndarray
     turn: np.ndarray
+    measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
 
     @property
     def prefix(self) -> int:
@@ -895,7 +997,9 @@ class _DetourScan:
 
     def roots(self, value: float, tol: float, stop: int | None = None) -> Iterator[float]:
         n = len(self.d) if stop is None else stop
-        return _roots(self.measure, self.d[:n], self.y[:n], self.turn[:n], value, 0, tol)
+        return _roots(
+            self.measure, self.d[:n], self.y[:n], self.turn[:n], value, 0, tol, self.measure_many
+        )
 
     @property
     def side_name(self) -> str:
@@ -914,11 +1018,14 @@ class _Detours:
         sigma: float,
         current: list[float],
         deficit: float,
+        fixed: frozenset[int] = frozenset(),
     ) -> None:
         self.legs, self.poses, self.family = legs, poses, family
+        self.fixed = fixed
         self.kappa_max, self.sigma = kappa_max, sigma
         self.current, self.deficit = current, deficit
-        self._scans: dict[tuple[int, int], _DetourScan] = {}
+        self._scans: dict[tuple[int, int, float], _DetourScan] = {}
+        self._anchors: dict[int, Pose] = {}
 
     def measure_leg(self, a: Pose, b: Pose) -> tuple[float, float]:
         if self.family == "dubins":
@@ -934,12 +1041,41 @@ class _Detours:
     def scan(self, i: int, side: int, turn_at: float = 0.0) -> _DetourScan:
         key = (i, side, turn_at)
         if key not in self._scans:
-            self._scans[key] = self._scan(i, side, turn_at)
+            if self.family == "dubins":
+                self._scan_dubins_batch(turn_at)
+            else:
+                self._scans[key] = self._scan(i, side, turn_at)
         return self._scans[key]
 
-    def _scan(self, i: int, side: int, turn_at: float) -> _DetourScan:
+    def _anchor(self, i: int) -> Pose:
+        if i not in self._anchors:
+            self._anchors[i] = _detour_anchor(self.legs[i], self.family)
+        return self._anchors[i]
+
+    def _offsets(self, i: int) -> np.ndarray:
+        need = self.current[i] + self.deficit
+        # Beyond this offset both legs are longer than the triangle inequality allows.
+        limit = 0.5 * (need + self.current[i])
+        # The whole range is scanned: the shortest legs' length jumps where a word stops
+        # existing, so the first sample above ``need`` need not bracket the nearest root.
+        offsets = [0.0]
+        d = DETOUR_FIRST_OFFSET * max(self.current[i], 1.0 / self.kappa_max)
+        while d <= limit:
+            offsets.append(d)
+            d *= SCAN_RATIO
+        return np.array(offsets)
+
+    def _scan(
+        self,
+        i: int,
+        side: int,
+        turn_at: float,
+        measured: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> _DetourScan:
+        """The scan of leg ``i`` on ``side``; ``measured``: its lengths and turnings, when
+        computed in a batch."""
         a, b = self.poses[i], self.poses[i + 1]
-        mid = _detour_anchor(self.legs[i], self.family)
+        mid = self._anchor(i)
         nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
         heading = mid.heading + side * turn_at
 
@@ -951,29 +1087,60 @@ class _Detours:
             first, second = self.measure_leg(a, w), self.measure_leg(w, b)
             return first[0] + second[0], first[1] + second[1]
 
-        need = self.current[i] + self.deficit
-        # Beyond this offset both legs are longer than the triangle inequality allows.
-        limit = 0.5 * (need + self.current[i])
-        # The whole range is scanned: the shortest legs' length jumps where a word stops
-        # existing, so the first sample above ``need`` need not bracket the nearest root.
-        offsets = [0.0]
-        d = DETOUR_FIRST_OFFSET * max(self.current[i], 1.0 / self.kappa_max)
-        while d <= limit:
-            offsets.append(d)
-            d *= SCAN_RATIO
-        ds = np.array(offsets)
+        ds = self._offsets(i)
         if self.family == "dubins":
-            # The whole scan in two vectorised calls instead of two scalar ones per offset.
-            w = np.column_stack([mid.x + ds * nx, mid.y + ds * ny, np.full(len(ds), heading)])
             r = 1.0 / self.kappa_max
-            first = dubins.lengths_and_turning(np.tile(a.to_array(), (len(ds), 1)), w, r)
-            second = dubins.lengths_and_turning(w, np.tile(b.to_array(), (len(ds), 1)), r)
-            y = first.length + second.length
-            turn = first.turning + second.turning
-        else:
-            rows = np.array([both(float(v)) for v in ds])
-            y, turn = rows[:, 0], rows[:, 1]
-        return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn)
+
+            def both_many(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                # Two vectorised calls instead of two scalar ones per offset.
+                n = len(dv)
+                w = np.column_stack([mid.x + dv * nx, mid.y + dv * ny, np.full(n, heading)])
+                first = dubins.lengths_and_turning(np.tile(a.to_array(), (n, 1)), w, r)
+                second = dubins.lengths_and_turning(w, np.tile(b.to_array(), (n, 1)), r)
+                return first.length + second.length, first.turning + second.turning
+
+            y, turn = both_many(ds) if measured is None else measured
+            return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, both_many)
+        rows = np.array([both(float(v)) for v in ds])
+        return _DetourScan(i, side, both, waypoint, turn_at, ds, rows[:, 0], rows[:, 1])
+
+    def _scan_dubins_batch(self, turn_at: float) -> None:
+        """Every free leg's scans on both sides at ``turn_at`` in two vectorised calls: one
+        call's overhead is that of ~30 rows, and a stretch usually needs several scans."""
+        keys = [
+            (i, side)
+            for i in range(len(self.current))
+            if i not in self.fixed
+            for side in (1, -1)
+            if (i, side, turn_at) not in self._scans
+        ]
+        starts, ways, ends, sizes = [], [], [], []
+        for i, side in keys:
+            mid = self._anchor(i)
+            nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
+            ds = self._offsets(i)
+            n = len(ds)
+            ways.append(
+                np.column_stack(
+                    [mid.x + ds * nx, mid.y + ds * ny, np.full(n, mid.heading + side * turn_at)]
+                )
+            )
+            starts.append(np.tile(self.poses[i].to_array(), (n, 1)))
+            ends.append(np.tile(self.poses[i + 1].to_array(), (n, 1)))
+            sizes.append(n)
+        if not keys:
+            return
+        w = np.concatenate(ways)
+        r = 1.0 / self.kappa_max
+        first = dubins.lengths_and_turning(np.concatenate(starts), w, r)
+        second = dubins.lengths_and_turning(w, np.concatenate(ends), r)
+        y = first.length + second.length
+        turn = first.turning + second.turning
+        at = 0
+        for (i, side), n in zip(keys, sizes, strict=True):
+            measured = (y[at : at + n], turn[at : at + n])
+            self._scans[(i, side, turn_at)] = self._scan(i, side, turn_at, measured)
+            at += n
 
     def candidate(self, parts: list[tuple[_DetourScan, float]]) -> _Candidate:
         """The candidate of detours ``(scan, offset)`` on distinct legs."""
@@ -998,8 +1165,9 @@ def _detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candidate]:
     current, deficit = detours.current, detours.deficit
     # Clothoid legs are measured one by one (no batch CC lengths): the quarter turns only.
     turns = DETOUR_TURNS if detours.family == "dubins" else DETOUR_TURNS[:3]
+    free = [i for i in range(len(current)) if i not in detours.fixed]
     for turn_at in turns:
-        for i in sorted(range(len(current)), key=lambda j: -current[j]):
+        for i in sorted(free, key=lambda j: -current[j]):
             for side in (1, -1):
                 sc = detours.scan(i, side, turn_at)
                 for d in sc.roots(current[i] + deficit, tol):
@@ -1020,6 +1188,8 @@ def _multi_detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candida
     # branch's gain is reached on it (a turned waypoint's branch starts above the leg).
     best: list[tuple[float, _DetourScan, int]] = []  # (gain, scan, its best sample)
     for i in range(len(current)):
+        if i in detours.fixed:
+            continue
         options = []
         for side in (1, -1):
             sc = detours.scan(i, side)
@@ -1250,7 +1420,7 @@ def stretch_to_length(
         yield from free(_greedy_candidates(scans, deficit, tol))
         loops = _loop_candidates(legs_t, poses_t, maker, knobs, current, deficit, tol)
         yield from free(loops)
-        detours = _Detours(legs_t, poses_t, family, kappa_max, sigma, current, deficit)
+        detours = _Detours(legs_t, poses_t, family, kappa_max, sigma, current, deficit, fixed)
         yield from free(_detour_candidates(detours, tol))
         yield from free(_multi_detour_candidates(detours, tol))
 
