@@ -20,6 +20,7 @@ from planner.curves.clothoid import (
     _candidates,
     _fresnel_far,
     _fresnel_moments_scalar,
+    _peak_family,
     cc_candidates,
     cc_path,
     cc_peak_curvatures,
@@ -970,3 +971,52 @@ def test_cc_path_of_distant_poses_is_close_to_dubins(h0, h1, bearing, distance, 
     d = dubins.shortest(start, end, 1.0 / kappa).length
     assert p.length >= d * (1.0 - BOUND_SLACK)
     assert p.length <= (d + distant_excess_bound(kappa, sigma)) * (1.0 + BOUND_SLACK)
+
+
+def test_cc_path_many_poses_match_one_point_poses_bitwise():
+    """Above the small-request size, samples on lines use the lines' constant Gauss sums:
+    each must equal the one-point evaluation (the general Gauss branch) bit for bit."""
+    rng = np.random.default_rng(11)
+    for _ in range(30):
+        p = cc_path(
+            Pose(*rng.uniform(0.0, 200.0, 2), rng.uniform(-3.0, 3.0)),
+            Pose(*rng.uniform(0.0, 200.0, 2), rng.uniform(-3.0, 3.0)),
+            0.1,
+            0.01,
+        )
+        s = np.linspace(0.0, p.length, 97)
+        many = p.poses(s)
+        one = np.array([p.poses(float(v))[0] for v in s])
+        assert np.array_equal(many, one)
+
+
+def test_cc_path_trusted_construction_passes_the_checked_constructor():
+    """cc_path builds its elements without re-validating them; the checked constructors
+    (CCPath, Chain joints, every element's own checks) must accept the same elements and
+    give the same path, and each element's cached end must be its own recomputed end."""
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        kappa = rng.uniform(0.05, 1.0)
+        p = cc_path(
+            Pose(*rng.uniform(0.0, 60.0, 2), rng.uniform(-3.0, 3.0)),
+            Pose(*rng.uniform(0.0, 60.0, 2), rng.uniform(-3.0, 3.0)),
+            kappa,
+            kappa**2 / rng.uniform(0.1, 5.0),
+        )
+        rebuilt = CCPath.from_dict(p.to_dict())
+        assert rebuilt == p
+        assert rebuilt.length == p.length
+        for e, f in zip(p.elements, rebuilt.elements, strict=True):
+            assert e.end == f.end
+            if isinstance(e, Clothoid):
+                assert e._rate == f._rate
+
+
+def test_turn_families_are_read_only():
+    geo = CCTurnGeometry.from_limits(0.1, 0.01)
+    with pytest.raises(ValueError):
+        geo._family.center_x[0] = 0.0
+    fam = _peak_family(0.1, 0.01)
+    assert fam is _peak_family(0.1, 0.01)
+    with pytest.raises(ValueError):
+        fam.kappa[0] = 0.0

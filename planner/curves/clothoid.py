@@ -72,8 +72,8 @@ from __future__ import annotations
 
 import cmath
 import math
-from dataclasses import dataclass, field
-from functools import cached_property
+from dataclasses import dataclass, field, fields
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
@@ -81,7 +81,7 @@ from numpy.typing import ArrayLike
 from scipy.special import fresnel
 
 from planner.curves.path import Arc, Chain, Line, as_arc_lengths, register_segment
-from planner.geometry import Pose, wrap_angle
+from planner.geometry import Pose
 
 _TWO_PI = 2.0 * math.pi
 
@@ -170,6 +170,8 @@ PEAK_FRACTIONS: tuple[float, ...] = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3)
 PEAK_RATIOS: tuple[float, ...] = (4.5, 3.2, 2.2, 1.5, 1.0, 0.6, 0.35)
 
 _INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
+#: Turn families kept by :func:`_peak_family` (one per pair of limits in use).
+_FAMILY_CACHE_SIZE = 64
 
 #: CC words in the order ties are broken (degenerate words first: they are exact).
 WORDS: tuple[str, ...] = ("S", "L", "R", "LSL", "LSR", "RSL", "RSR", "RLR", "LRL")
@@ -738,7 +740,11 @@ class ElementaryTurn:
 
 
 def _elementary_arrays(
-    deflection: np.ndarray, center_x: ArrayLike, center_y: ArrayLike, sharpness_max: float
+    deflection: np.ndarray,
+    center_x: ArrayLike,
+    center_y: ArrayLike,
+    sharpness_max: float,
+    bound: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Elementary paths of deflections ``> 0``, broadcast against the centre coordinates.
 
@@ -753,10 +759,14 @@ def _elementary_arrays(
     Returns
     -------
     sharpness, half_length : ndarray of float
-        ``inf`` where infeasible (and for a zero deflection, which is no elementary path).
+        Meaningful only where ``feasible`` (a zero deflection, which is no elementary path,
+        gives NaN).
     feasible : ndarray of bool
-        ``l > 0`` and ``sigma <= sharpness_max`` (to :data:`LIMIT_TOLERANCE`).
+        ``l > 0`` and ``sigma <= bound`` (default ``sharpness_max`` to
+        :data:`LIMIT_TOLERANCE`).
     """
+    if bound is None:
+        bound = sharpness_max * (1.0 + LIMIT_TOLERANCE)
     half = 0.5 * deflection
     t = np.sqrt(deflection) * _INV_SQRT_PI
     fs, fc = fresnel(t)
@@ -764,8 +774,8 @@ def _elementary_arrays(
     with np.errstate(divide="ignore", invalid="ignore"):
         half_length = (center_x * c + center_y * s) * t / (fc * c + fs * s)
         sigma = deflection / (half_length * half_length)
-    feasible = (half_length > 0.0) & (sigma <= sharpness_max * (1.0 + LIMIT_TOLERANCE))
-    return np.where(feasible, sigma, np.inf), np.where(feasible, half_length, np.inf), feasible
+    feasible = (half_length > 0.0) & (sigma <= bound)
+    return sigma, half_length, feasible
 
 
 @dataclass(frozen=True)
@@ -822,11 +832,18 @@ class CCTurnGeometry:
         sigma, half, ok = _elementary_arrays(
             np.array([float(deflection)]), self.center_x, self.center_y, self.sharpness_max
         )
-        return ElementaryTurn(float(sigma[0]), float(half[0]), bool(ok[0]))
+        if not ok[0]:
+            return ElementaryTurn(math.inf, math.inf, False)
+        return ElementaryTurn(float(sigma[0]), float(half[0]), True)
 
     def turn_length(self, deflection: float) -> float:
         """Length of the CC turn of ``deflection >= 0``; ``inf`` if it has no CC turn."""
-        return float(_TurnFamily.of(self).turns(np.array([[float(deflection)]]))[0][0, 0])
+        return float(self._family.turns(np.array([[float(deflection)]]))[0][0, 0])
+
+    @cached_property
+    def _family(self) -> _TurnFamily:
+        # Derived from the (frozen) fields, so computed once per geometry.
+        return _TurnFamily.of(self)
 
     def turn_elements(
         self,
@@ -887,7 +904,8 @@ class _TurnFamily:
     """The CC turn geometries of ``K`` peak curvatures under one sharpness (arrays ``(K,)``).
 
     The fields are those of :class:`CCTurnGeometry`, one entry per peak curvature, so that
-    every word is evaluated for all peaks at once.
+    every word is evaluated for all peaks at once.  The derived arrays (not fields) are the
+    word table's per-peak constants, computed once per family.
     """
 
     kappa: np.ndarray
@@ -897,6 +915,31 @@ class _TurnFamily:
     center_y: np.ndarray
     outer_radius: np.ndarray
     mu: np.ndarray
+
+    def __post_init__(self) -> None:
+        cx, cy, radius = self.center_x, self.center_y, self.outer_radius
+        scale = np.maximum(1.0, radius)
+        two_r = 2.0 * radius
+        derived = {
+            "min_deflection": self.kappa * self.clothoid_length,
+            "two_cx": 2.0 * cx,
+            # Centre offsets of left (row 0) and right (row 1) turns, normal to the heading.
+            "side_cy": _LEFT_RIGHT * cy,
+            "scale": scale,
+            "degenerate_reach": DEGENERATE_TOLERANCE * scale,
+            "tangent_floor": -FEASIBILITY_TOLERANCE * scale * scale,
+            "straight_floor": -FEASIBILITY_TOLERANCE * scale,
+            "two_r_sq": two_r * two_r,
+            "ccc_reach": 2.0 * two_r * (1.0 + FEASIBILITY_TOLERANCE),
+            "half_angle": (0.5 * math.pi - self.mu) * _CCC_D,
+            "sharpness_bound": self.sharpness * (1.0 + LIMIT_TOLERANCE),
+        }
+        for name, value in derived.items():
+            object.__setattr__(self, name, value)
+        # Families are shared (memoised, cached on geometries): nothing may change them.
+        for value in (*derived.values(), *(getattr(self, f.name) for f in fields(self))):
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
 
     @classmethod
     def from_peaks(cls, kappa: np.ndarray, sharpness: float) -> _TurnFamily:
@@ -914,18 +957,14 @@ class _TurnFamily:
     @classmethod
     def of(cls, geo: CCTurnGeometry) -> _TurnFamily:
         """The one-member family of ``geo`` (which may have been built by hand)."""
-
-        def one(v: float) -> np.ndarray:
-            return np.array([float(v)])
-
         return cls(
-            one(geo.kappa_max),
+            np.array([float(geo.kappa_max)]),
             float(geo.sharpness_max),
-            one(geo.clothoid_length),
-            one(geo.center_x),
-            one(geo.center_y),
-            one(geo.outer_radius),
-            one(geo.mu),
+            np.array([float(geo.clothoid_length)]),
+            np.array([float(geo.center_x)]),
+            np.array([float(geo.center_y)]),
+            np.array([float(geo.outer_radius)]),
+            np.array([float(geo.mu)]),
         )
 
     def geometry(self, j: int) -> CCTurnGeometry:
@@ -940,7 +979,7 @@ class _TurnFamily:
         )
 
     def turns(self, deflection: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """CC turns of ``deflection >= 0``, shape ``(..., K, T)`` (peak ``k`` on axis -2).
+        """CC turns of ``deflection >= 0``, shape ``(..., K)`` (peak ``k`` on the last axis).
 
         Returns
         -------
@@ -949,15 +988,18 @@ class _TurnFamily:
         sharpness, half_length : ndarray, same shape
             The elementary path's (``inf`` where the turn is a full turn or a straight).
         """
-        kappa, lc = self.kappa[:, None], self.clothoid_length[:, None]
-        cx, cy = self.center_x[:, None], self.center_y[:, None]
-        dmin = kappa * lc
+        dmin = self.min_deflection
         full = deflection >= dmin
-        sigma, half, _ = _elementary_arrays(deflection, cx, cy, self.sharpness)
-        sigma = np.where(full, np.inf, sigma)
-        half = np.where(full, np.inf, half)
-        length = np.where(full, 2.0 * lc + (deflection - dmin) / kappa, 2.0 * half)
-        length = np.where(deflection == 0.0, 2.0 * cx, length)
+        sigma, half, feasible = _elementary_arrays(
+            deflection, self.center_x, self.center_y, self.sharpness, self.sharpness_bound
+        )
+        elementary = feasible & ~full
+        sigma = np.where(elementary, sigma, np.inf)
+        half = np.where(elementary, half, np.inf)
+        length = np.where(
+            full, 2.0 * self.clothoid_length + (deflection - dmin) / self.kappa, 2.0 * half
+        )
+        length = np.where(deflection == 0.0, self.two_cx, length)
         return length, sigma, half
 
 
@@ -1033,6 +1075,29 @@ class CCPath:
         object.__setattr__(self, "elements", elements)
         object.__setattr__(self, "_chain", Chain(elements))
 
+    @classmethod
+    def _trusted(
+        cls,
+        elements: tuple[Clothoid | Arc | Line, ...],
+        word: str,
+        kappa_max: float,
+        sharpness_max: float,
+    ) -> CCPath:
+        """A path built by :func:`_build` (its invariants hold by construction), without
+        re-checking them."""
+        chain = object.__new__(Chain)
+        lengths = np.array([float(e.length) for e in elements])
+        offsets = np.concatenate([[0.0], np.cumsum(lengths)])
+        chain.__dict__.update(segments=elements, offsets=offsets)
+        return _new(
+            cls,
+            elements=elements,
+            word=word,
+            kappa_max=kappa_max,
+            sharpness_max=sharpness_max,
+            _chain=chain,
+        )
+
     @property
     def length(self) -> float:
         return self._chain.length
@@ -1048,6 +1113,25 @@ class CCPath:
     def poses(self, s: ArrayLike) -> np.ndarray:
         lay = self._layout
         idx, local = lay.locate(_arc_lengths(s, self.length))
+        if local.size > _SMALL_REQUEST and lay.any_line:
+            # Samples on lines: every Gauss node has the line's heading, so the rule's sums
+            # are the element's constants (the same bits as evaluating them per point).
+            line = lay.lines[idx]
+            if line.any():
+                out = np.empty((local.size, 3))
+                li = idx[line]
+                pos = lay.line_sums[:, li] * local[line]
+                pos += lay.table.origin[:, li]
+                out[line, :2] = pos.T
+                out[line, 2] = lay.line_headings[li]
+                rest = ~line
+                if rest.any():
+                    out[rest] = self._curved_poses(local[rest], idx[rest])
+                return out
+        return self._curved_poses(local, idx)
+
+    def _curved_poses(self, local: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        lay = self._layout
         if lay.gauss_all:
             return _gauss_poses(local, lay.table, idx)
         out = np.empty((local.size, 3))
@@ -1113,6 +1197,10 @@ class _Layout:
     gauss_ok: np.ndarray  # (M,) bool
     gauss_all: bool
     table: _GaussTable
+    lines: np.ndarray  # (M,) bool: the element is a line (zero curvature and sharpness)
+    any_line: bool
+    line_sums: np.ndarray  # (2, M): the Gauss rule's cosine and sine sums on each line
+    line_headings: np.ndarray  # (M,): each line's wrapped heading
 
     @classmethod
     def of(cls, elements: tuple[Clothoid | Arc | Line, ...], offsets: np.ndarray) -> _Layout:
@@ -1136,6 +1224,11 @@ class _Layout:
             owners = np.array([0])
         ok = np.array(rates) <= GAUSS_RATE_LIMIT
         arr = np.array(params)
+        table = _GaussTable.of(params)
+        lines = (arr[:, 3] == 0.0) & (arr[:, 4] == 0.0)
+        # _gauss_poses' phases on a line: theta0 + s (0 + s 0) = theta0 at every node.
+        phase = table.shift + np.zeros_like(table.along)
+        heading = np.subtract(math.pi, phase[0, :, -1])
         return cls(
             offsets,
             lengths,
@@ -1145,7 +1238,11 @@ class _Layout:
             arr[:, 4].copy(),
             ok,
             bool(ok.all()),
-            _GaussTable.of(params),
+            table,
+            lines,
+            bool(lines.any()),
+            np.dot(np.cos(phase), _WEIGHTS),
+            math.pi - np.mod(heading, _TWO_PI),
         )
 
     def locate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1198,14 +1295,33 @@ def _constant(values: Any) -> np.ndarray:
     return arr
 
 
-#: Number of turns of each word of :data:`WORDS`.
-_TURNS = _constant([word.count("L") + word.count("R") for word in WORDS])
-
-
 def _deflections(angle: np.ndarray) -> np.ndarray:
     """``angle`` taken in ``[0, 2 pi)``, a rounded full turn read as zero."""
     d = np.mod(angle, _TWO_PI)
     return np.where(d > _TWO_PI - ANGLE_TOLERANCE, 0.0, d)
+
+
+#: Sides of the CCC words' middle centre; turn signs of RLR and LRL; left / right.
+_SIDES = _constant([[[1.0]], [[-1.0]]])
+_CCC_D = _constant([[-1.0], [1.0]])
+_LEFT_RIGHT = _constant([[1.0], [-1.0]])
+#: Turn rows of :func:`_word_table`'s ``(22, K)`` turn arrays: 0, 1 the turns of L and R;
+#: 2-5 and 6-9 the first and second turns of LSL, LSR, RSL, RSR; then the three turns of
+#: RLR and LRL on either side of their centres' line, ``10 + 4 t + 2 side + (0 RLR, 1 LRL)``.
+_TURN_ROWS = 22
+_CCC_FIRST_ROW = 10
+#: Sign of each turn row: a right turn's deflection is the negated heading change; the CCC
+#: middle turn runs against the word's outer turns.
+_ROW_SIGNS = _constant(
+    [[1.0], [-1.0], [1.0], [1.0], [-1.0], [-1.0], [1.0], [-1.0], [1.0], [-1.0]]
+    + [[-1.0], [1.0]] * 2
+    + [[1.0], [-1.0]] * 2
+    + [[-1.0], [1.0]] * 2
+)
+#: ``d2 - d1`` of the CSC words LSL, LSR, RSL, RSR (the tangent's offset in units of y_Omega).
+_CSC_OFFSET = _constant([[0.0], [-2.0], [2.0], [0.0]])
+#: Turns ``(-uy, ux)``: the normal of a unit vector ``(ux, uy)`` from its reversed copy.
+_NORMAL_SIGNS = _constant([[[-1.0]], [[1.0]]])
 
 
 @dataclass(frozen=True)
@@ -1216,9 +1332,11 @@ class _WordTable:
     ----------
     lengths : ndarray, shape (W, K)
         ``inf`` where the word does not exist for the peak.
-    deflections, sharpness, half_length : ndarray, shape (W, K, 3)
-        Per turn (unused turns: deflection 0); the elementary paths' parameters.
+    deflections, sharpness, half_length : ndarray, shape (22, K)
+        Per turn row (see :data:`_TURN_ROWS`); the elementary paths' parameters.
     straights : ndarray, shape (W, K)
+    far_side : ndarray of bool, shape (2, K)
+        Whether RLR (row 0) and LRL (row 1) take their middle centre on the second side.
     """
 
     lengths: np.ndarray
@@ -1226,20 +1344,31 @@ class _WordTable:
     sharpness: np.ndarray
     half_length: np.ndarray
     straights: np.ndarray
+    far_side: np.ndarray
+
+    def rows(self, w: int, k: int) -> tuple[int, ...]:
+        """The turn rows of word ``w`` at peak ``k``, in order."""
+        if w == 0:
+            return ()
+        if w < 3:
+            return (w - 1,)
+        if w < 7:
+            return (w - 1, w + 3)
+        j = w - 7
+        first = _CCC_FIRST_ROW + j + 2 * int(self.far_side[j, k])
+        return (first, first + 4, first + 8)
 
     def plan(self, w: int, k: int) -> _Plan:
-        n = int(_TURNS[w])
+        rows = self.rows(w, k)
         elementary = tuple(
             None
-            if math.isinf(self.half_length[w, k, t])
-            else ElementaryTurn(
-                float(self.sharpness[w, k, t]), float(self.half_length[w, k, t]), True
-            )
-            for t in range(n)
+            if math.isinf(self.half_length[r, k])
+            else ElementaryTurn(float(self.sharpness[r, k]), float(self.half_length[r, k]), True)
+            for r in rows
         )
         return _Plan(
             WORDS[w],
-            tuple(float(v) for v in self.deflections[w, k, :n]),
+            tuple(float(self.deflections[r, k]) for r in rows),
             float(self.straights[w, k]),
             float(self.lengths[w, k]),
             elementary,
@@ -1249,7 +1378,21 @@ class _WordTable:
     def plans(self) -> list[_Plan]:
         """The existing words, in :data:`WORDS` order then peak order."""
         w_idx, k_idx = np.nonzero(np.isfinite(self.lengths))
-        return [self.plan(int(w), int(k)) for w, k in zip(w_idx, k_idx, strict=True)]
+        return [self.plan(w, k) for w, k in zip(w_idx.tolist(), k_idx.tolist(), strict=True)]
+
+    def words(self) -> tuple[CCWord, ...]:
+        """:meth:`plans` as :class:`CCWord` (word, length, deflections) only."""
+        w_idx, k_idx = np.nonzero(np.isfinite(self.lengths))
+        deflections = self.deflections.T.tolist()
+        lengths = self.lengths.tolist()
+        return tuple(
+            CCWord(
+                WORDS[w],
+                lengths[w][k],
+                tuple(deflections[k][r] for r in self.rows(w, k)),
+            )
+            for w, k in zip(w_idx.tolist(), k_idx.tolist(), strict=True)
+        )
 
     def best(self) -> _Plan | None:
         """The shortest word; ties (to :data:`TIE_TOLERANCE`) go to the earlier word, then
@@ -1262,117 +1405,222 @@ class _WordTable:
         return self.plan(*divmod(flat, self.lengths.shape[1]))
 
 
-#: Row indices into the (L, R) centre arrays of :func:`_word_table`, and turn signs, for the
-#: CSC words LSL, LSR, RSL, RSR and the CCC words RLR, LRL.
-_CSC_FIRST, _CSC_SECOND = _constant([0, 0, 1, 1]), _constant([0, 1, 0, 1])
-_CSC_D1 = _constant([[1.0], [1.0], [-1.0], [-1.0]])
-_CSC_D2 = _constant([[1.0], [-1.0], [1.0], [-1.0]])
-_CCC_ROW, _CCC_D = _constant([1, 0]), _constant([[-1.0], [1.0]])
-_SIDES = _constant([[[1.0]], [[-1.0]]])
-_LEFT_RIGHT = _constant([[1.0], [-1.0]])
-
-
 def _word_table(start: Pose, end: Pose, fam: _TurnFamily) -> _WordTable:
     """Lengths and deflections of every word from ``start`` to ``end`` for every peak.
 
-    All words and peaks are evaluated together (arrays ``(words, K)``); the formulas are
+    All words and peaks are evaluated together (arrays ``(rows, K)``); the formulas are
     those of the Dubins words on the centres ``Omega`` of the turns.
     """
     n_peaks = fam.kappa.size
-    cx, cy, radius = fam.center_x, fam.center_y, fam.outer_radius
-    scale = np.maximum(1.0, radius)
+    cx, cy = fam.center_x, fam.center_y
     th0, th1 = start.heading, end.heading
     c0, s0 = math.cos(th0), math.sin(th0)
     c1, s1 = math.cos(th1), math.sin(th1)
-    dx, dy = end.x - start.x, end.y - start.y
-    exists = np.zeros((len(WORDS), n_peaks), dtype=bool)
-    straights = np.zeros((len(WORDS), n_peaks))
-    angles = np.zeros((len(WORDS), n_peaks, 3))
-    # Centres of left (row 0) and right (row 1) turns leaving the start / entering the end.
-    dcy = _LEFT_RIGHT * cy
-    ax, ay = start.x + c0 * cx - s0 * dcy, start.y + s0 * cx + c0 * dcy
-    bx, by = end.x - c1 * cx - s1 * dcy, end.y - s1 * cx + c1 * dcy
-    # S: the goal straight ahead with the same heading.
-    ahead, lateral = c0 * dx + s0 * dy, -s0 * dx + c0 * dy
-    if ahead >= 0.0 and abs(float(wrap_angle(th1 - th0))) <= DEGENERATE_TOLERANCE:
-        exists[0] = abs(lateral) <= DEGENERATE_TOLERANCE * np.maximum(scale, abs(ahead))
-        straights[0] = ahead
-    # L / R: the goal is the end of a single turn from the start.
-    exists[1:3] = np.hypot(bx - ax, by - ay) <= DEGENERATE_TOLERANCE * scale
-    angles[1:3, :, 0] = _LEFT_RIGHT * (th1 - th0)
+    # Centres of left (axis 1: 0) and right (1) turns leaving the start (a) / entering the
+    # end (b): a = p0 + R(th0) (cx, +-cy), b = p1 + R(th1) (-cx, +-cy).
+    frame = np.array(
+        [[start.x, start.y, end.x, end.y], [c0, s0, -c1, -s1], [-s0, c0, -s1, c1]]
+    ).reshape(3, 4, 1, 1)
+    centres = frame[0] + frame[1] * cx + frame[2] * fam.side_cy
+    a, b = centres[:2], centres[2:]  # (x / y, side, K)
     # CSC: a common tangent of the circles of radius y_Omega about the two centres,
-    # c2 - c1 = l t + (d2 - d1) y_Omega n(t); the straight is l - 2 x_Omega.
-    vx, vy = bx[_CSC_SECOND] - ax[_CSC_FIRST], by[_CSC_SECOND] - ay[_CSC_FIRST]
-    dist = np.hypot(vx, vy)
-    k = (_CSC_D2 - _CSC_D1) * cy
+    # c2 - c1 = l t + (d2 - d1) y_Omega n(t); the straight is l - 2 x_Omega.  Words on
+    # axis 1: LSL, LSR, RSL, RSR (first side major).
+    v = (b[:, None] - a[:, :, None]).reshape(2, 4, n_peaks)
+    dist = np.hypot(v[0], v[1])
+    k = _CSC_OFFSET * cy
     sq = dist * dist - k * k
     tangent = np.sqrt(np.maximum(sq, 0.0))
-    straight = tangent - 2.0 * cx
-    # Coincident centres give no tangent direction (that goal is the word L / R).
-    exists[3:7] = (
-        (sq >= -FEASIBILITY_TOLERANCE * scale * scale)
-        & (straight >= -FEASIBILITY_TOLERANCE * scale)
-        & (dist != 0.0)
-    )
-    straights[3:7] = np.maximum(straight, 0.0)
-    heading = np.arctan2(vy, vx) - np.arctan2(k, tangent)
-    angles[3:7, :, 0] = _CSC_D1 * (heading - th0)
-    angles[3:7, :, 1] = _CSC_D2 * (th1 - heading)
+    straight = tangent - fam.two_cx
+    heading = np.arctan2(v[1], v[0]) - np.arctan2(k, tangent)
     # CCC: the middle centre is 2R from both end centres (either side of their line); the
     # joint of turns (d, -d) is the centres' midpoint, its heading turned by d (pi/2 - mu)
-    # from the direction c_i -> c_{i+1}.  Axis 0: side (+1, -1); axis 1: RLR, LRL.
-    two_r = 2.0 * radius
-    ax3, ay3 = ax[_CCC_ROW], ay[_CCC_ROW]
-    vx, vy = bx[_CCC_ROW] - ax3, by[_CCC_ROW] - ay3
-    dist = np.hypot(vx, vy)
-    exists[7:9] = dist <= 2.0 * two_r * (1.0 + FEASIBILITY_TOLERANCE)
-    h = np.sqrt(np.maximum(two_r * two_r - 0.25 * dist * dist, 0.0))
-    # Coincident end centres: every middle centre on the circle of radius 2R works; take
-    # the one along the start heading's normal.
-    apart = dist > 0.0
-    safe = np.where(apart, dist, 1.0)
-    ux, uy = np.where(apart, vx / safe, c0), np.where(apart, vy / safe, s0)
-    mx = ax3 + 0.5 * vx - _SIDES * h * uy
-    my = ay3 + 0.5 * vy + _SIDES * h * ux
-    half_angle = (0.5 * math.pi - fam.mu) * _CCC_D
-    h1 = np.arctan2(my - ay3, mx - ax3) + half_angle
-    h2 = np.arctan2(by[_CCC_ROW] - my, bx[_CCC_ROW] - mx) - half_angle
-    ccc = np.stack([_CCC_D * (h1 - th0), -_CCC_D * (h2 - h1), _CCC_D * (th1 - h2)], axis=-1)
-    # One evaluation of every turn: the first 9 rows are the words, the last 4 the CCC
-    # words' two sides.
-    deflections = _deflections(np.concatenate([angles, ccc.reshape(4, n_peaks, 3)]))
+    # from the direction c_i -> c_{i+1}.  RLR joins the right centres (LSL's and RSR's
+    # vectors are those of LRL and RLR); axis 0 of the middle centre: side (+1, -1).
+    vc, dc = v[:, 3::-3], dist[3::-3]
+    h = np.sqrt(np.maximum(fam.two_r_sq - 0.25 * dc * dc, 0.0))
+    if dc.all():
+        unit = vc / dc
+    else:
+        # Coincident end centres: every middle centre on the circle of radius 2R works;
+        # take the one along the start heading's normal.
+        apart = dc > 0.0
+        safe = np.where(apart, dc, 1.0)
+        unit = np.stack([np.where(apart, vc[0] / safe, c0), np.where(apart, vc[1] / safe, s0)])
+    a3, b3 = a[:, ::-1, None], b[:, ::-1, None]  # (x / y, word, 1, K)
+    mid = (a3[:, :, 0] + 0.5 * vc)[:, None] + (_SIDES * h) * (unit[::-1] * _NORMAL_SIGNS)[:, None]
+    rel = mid - a3.transpose(0, 2, 1, 3)
+    h1 = np.arctan2(rel[1], rel[0]) + fam.half_angle
+    rel = b3.transpose(0, 2, 1, 3) - mid
+    h2 = np.arctan2(rel[1], rel[0]) - fam.half_angle
+    # Every turn in one evaluation (rows of _TURN_ROWS).
+    turn = np.full((2, n_peaks), th1 - th0)
+    angles = _ROW_SIGNS * np.concatenate(
+        [
+            turn,
+            heading - th0,
+            th1 - heading,
+            (h1 - th0).reshape(4, n_peaks),
+            (h2 - h1).reshape(4, n_peaks),
+            (th1 - h2).reshape(4, n_peaks),
+        ]
+    )
+    deflections = _deflections(angles)
     lengths, sharpness, half_length = fam.turns(deflections)
-    side_lengths = lengths[9:].sum(axis=-1).reshape(2, 2, n_peaks)
-    # The second side replaces the first only when strictly shorter.
-    take = (side_lengths[1] < side_lengths[0])[:, :, None]
-    for arr in (deflections, lengths, sharpness, half_length):
-        arr[7:9] = np.where(take, arr[11:13], arr[9:11])
-    used = np.arange(3) < _TURNS[:, None, None]
-    total = straights + np.where(used, lengths[:9], 0.0).sum(axis=-1)
-    total = np.where(exists, total, np.inf)
-    return _WordTable(total, deflections[:9], sharpness[:9], half_length[:9], straights)
+    ccc = (lengths[10:14] + lengths[14:18]) + lengths[18:22]
+    far_side = ccc[2:] < ccc[:2]  # the second side only when strictly shorter
+    straights = np.zeros((len(WORDS), n_peaks))
+    total = np.empty((len(WORDS), n_peaks))
+    exists = np.empty((len(WORDS), n_peaks), dtype=bool)
+    # S: the goal straight ahead with the same heading.
+    dx, dy = end.x - start.x, end.y - start.y
+    ahead, lateral = c0 * dx + s0 * dy, -s0 * dx + c0 * dy
+    exists[0] = False
+    # geometry.wrap_angle in scalar math (Python's % is numpy's mod).
+    wrapped = math.pi - (math.pi - (th1 - th0)) % _TWO_PI
+    if ahead >= 0.0 and abs(wrapped) <= DEGENERATE_TOLERANCE:
+        exists[0] = abs(lateral) <= DEGENERATE_TOLERANCE * np.maximum(fam.scale, abs(ahead))
+        straights[0] = ahead
+    total[0] = straights[0]
+    # L / R: the goal is the end of a single turn from the start (the centres coincide).
+    exists[1:3] = dist[::3] <= fam.degenerate_reach
+    total[1:3] = lengths[:2]
+    # Coincident centres give no tangent direction (that goal is the word L / R).
+    exists[3:7] = (sq >= fam.tangent_floor) & (straight >= fam.straight_floor) & (dist != 0.0)
+    straights[3:7] = np.maximum(straight, 0.0)
+    total[3:7] = straights[3:7] + (lengths[2:6] + lengths[6:10])
+    exists[7:9] = dc <= fam.ccc_reach
+    total[7:9] = np.where(far_side, ccc[2:], ccc[:2])
+    total[~exists] = np.inf
+    return _WordTable(total, deflections, sharpness, half_length, straights, far_side)
 
 
 def _candidates(start: Pose, end: Pose, geo: CCTurnGeometry) -> list[_Plan]:
     """Every existing word from ``start`` to ``end`` with the turns of ``geo``."""
-    return _word_table(start, end, _TurnFamily.of(geo)).plans()
+    return _word_table(start, end, geo._family).plans()
+
+
+# Trusted construction for the paths cc_path builds itself: every value below comes from a
+# word table of finite floats, so the constructors' checks (and a Chain's joint check, the
+# next element starting at the previous one's end object) cannot fail.  Each helper falls
+# back to the checked constructor on a non-finite value, which then raises as usual.
+
+
+def _new(cls: type, **values: Any) -> Any:
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
+
+
+def _pose(x: float, y: float, heading: float) -> Pose:
+    if math.isfinite(x) and math.isfinite(y) and math.isfinite(heading):
+        return _new(Pose, x=x, y=y, heading=heading)
+    return Pose(x, y, heading)
+
+
+def _new_clothoid(start: Pose, kappa0: float, sharpness: float, length: float) -> Clothoid:
+    if not (math.isfinite(kappa0) and math.isfinite(sharpness) and 0.0 <= length < math.inf):
+        return Clothoid(start, kappa0, sharpness, length)
+    rate = _phase_rate(kappa0, sharpness, length)
+    return _new(
+        Clothoid, start=start, kappa0=kappa0, sharpness=sharpness, length=length, _rate=rate
+    )
+
+
+def _clothoid_end(c: Clothoid) -> Pose:
+    """``c.end``, cached on ``c``: :func:`_gauss_poses`' one-point branch at ``s = length``
+    with the phases formed directly (the same operations, so the same bits)."""
+    length = c.length
+    if c._rate > GAUSS_RATE_LIMIT:
+        return c.end
+    st = c.start
+    th = st.heading
+    shift = np.array([th - _QUARTER_TURN[0], th - _QUARTER_TURN[1]]).reshape(2, 1, 1)
+    phase = shift + length * (c.kappa0 * _TAU + length * (c.sharpness * _HALF_TAU_SQ))
+    x, y = np.dot(np.cos(phase), _WEIGHTS).ravel().tolist()
+    h = th + length * (c.kappa0 + length * (c.sharpness * 0.5))
+    end = _pose(st.x + length * x, st.y + length * y, math.pi - (math.pi - h) % _TWO_PI)
+    c.__dict__["end"] = end
+    return end
+
+
+def _new_arc(start: Pose, curvature: float, length: float) -> tuple[Arc, Pose]:
+    """An arc and its end (:meth:`Arc.poses` at ``length`` in scalar :mod:`math`)."""
+    if not (math.isfinite(curvature) and curvature != 0.0 and 0.0 <= length < math.inf):
+        arc = Arc(start, curvature, length)
+        return arc, arc.end
+    arc = _new(Arc, start=start, curvature_value=curvature, length=length)
+    h0 = start.heading
+    h = h0 + curvature * length
+    end = _pose(
+        start.x + (math.sin(h) - math.sin(h0)) / curvature,
+        start.y - (math.cos(h) - math.cos(h0)) / curvature,
+        math.pi - (math.pi - h) % _TWO_PI,
+    )
+    return arc, end
+
+
+def _new_line(start: Pose, length: float) -> tuple[Line, Pose]:
+    """A line and its end (:attr:`Line.end`)."""
+    if not 0.0 <= length < math.inf:
+        line = Line(start, length)
+        return line, line.end
+    h = start.heading
+    line = _new(Line, start=start, length=length)
+    return line, _pose(start.x + length * math.cos(h), start.y + length * math.sin(h), h)
+
+
+def _turn_pieces(
+    start: Pose,
+    deflection: float,
+    sign: float,
+    elementary: ElementaryTurn | None,
+    geo: CCTurnGeometry,
+) -> tuple[list[Clothoid | Arc | Line], Pose | None]:
+    """:meth:`CCTurnGeometry.turn_elements` by the trusted constructors, with the turn's end
+    (``None`` when it is a clothoid's, left to be computed on demand)."""
+    if deflection == 0.0:
+        line, end = _new_line(start, 2.0 * geo.center_x)
+        return [line], end
+    dmin = geo.min_deflection
+    if deflection >= dmin:
+        sigma, lc, kappa = geo.sharpness_max, geo.clothoid_length, geo.kappa_max
+        first = _new_clothoid(start, 0.0, sign * sigma, lc)
+        q = _clothoid_end(first)
+        out: list[Clothoid | Arc | Line] = [first]
+        arc_length = (deflection - dmin) / kappa
+        if arc_length > 0.0:
+            arc, q = _new_arc(q, sign * kappa, arc_length)
+            out.append(arc)
+        out.append(_new_clothoid(q, first.kappa1, -sign * sigma, lc))
+        return out, None
+    e = geo.elementary(deflection) if elementary is None else elementary
+    if not e.feasible:
+        # The checked construction raises the descriptive error.
+        return geo.turn_elements(start, deflection, int(sign), e), None
+    first = _new_clothoid(start, 0.0, sign * e.sharpness, e.half_length)
+    second = _new_clothoid(_clothoid_end(first), first.kappa1, -sign * e.sharpness, e.half_length)
+    return [first, second], None
 
 
 def _build(start: Pose, plan: _Plan, geo: CCTurnGeometry) -> tuple[Clothoid | Arc | Line, ...]:
-    pieces: list[Clothoid | Arc | Line] = []
-    q = start
     if plan.word == "S":
-        return (Line(start, plan.straight),)
+        return (_new_line(start, plan.straight)[0],)
+    pieces: list[Clothoid | Arc | Line] = []
+    q: Pose | None = start
     turns = [ch for ch in plan.word if ch != "S"]
     elementary = plan.elementary or (None,) * len(turns)
+    straight = "S" in plan.word
     for i, (letter, defl, elem) in enumerate(zip(turns, plan.deflections, elementary, strict=True)):
-        turn = geo.turn_elements(q, defl, _turn_sign(letter), elem)
+        if q is None:
+            q = _clothoid_end(pieces[-1])
+        turn, q = _turn_pieces(q, defl, float(_turn_sign(letter)), elem, geo)
         pieces.extend(turn)
-        q = turn[-1].end
-        if i == 0 and "S" in plan.word:
-            line = Line(q, plan.straight)
+        if i == 0 and straight:
+            if q is None:
+                q = _clothoid_end(pieces[-1])
+            line, q = _new_line(q, plan.straight)
             pieces.append(line)
-            q = line.end
     return _merge(pieces)
 
 
@@ -1433,8 +1681,7 @@ def cc_words(start: Pose, end: Pose, geometry: CCTurnGeometry) -> tuple[CCWord, 
     """
     _check_pose("start", start)
     _check_pose("end", end)
-    plans = _candidates(start, end, _check_geometry(geometry))
-    return tuple(CCWord(p.word, p.length, p.deflections) for p in plans)
+    return _word_table(start, end, _check_geometry(geometry)._family).words()
 
 
 def cc_word_path(
@@ -1474,7 +1721,7 @@ def cc_word_path(
             f"no CC word {word or ''} joins {start} to {end} with peak curvature {kappa!r} "
             f"and sharpness {sharpness!r}"
         )
-    return CCPath(_build(start, plan, geo), plan.word, kappa, sharpness)
+    return CCPath._trusted(_build(start, plan, geo), plan.word, geo.kappa_max, geo.sharpness_max)
 
 
 def cc_peak_curvatures(kappa_max: float, sharpness_max: float) -> np.ndarray:
@@ -1513,13 +1760,22 @@ def cc_turn(
     return CCPath(elements, "L" if direction == 1 else "R", geo.kappa_max, geo.sharpness_max)
 
 
+@lru_cache(maxsize=_FAMILY_CACHE_SIZE)
+def _peak_family(kappa_max: float, sharpness_max: float) -> _TurnFamily:
+    """The turns of every peak of :func:`cc_peak_curvatures`: a pure function of the two
+    limits (its arrays are read-only), memoised because the heuristics plan hundreds of
+    legs under the same limits and the family costs about as much as a word table."""
+    return _TurnFamily.from_peaks(cc_peak_curvatures(kappa_max, sharpness_max), sharpness_max)
+
+
 def _table(
     start: Pose, end: Pose, kappa_max: float, sharpness_max: float
 ) -> tuple[_WordTable, _TurnFamily]:
     _check_pose("start", start)
     _check_pose("end", end)
-    peaks = cc_peak_curvatures(kappa_max, sharpness_max)
-    fam = _TurnFamily.from_peaks(peaks, float(sharpness_max))
+    kappa = _check_positive("kappa_max", kappa_max)
+    sigma = _check_positive("sharpness_max", sharpness_max)
+    fam = _peak_family(kappa, sigma)
     return _word_table(start, end, fam), fam
 
 
@@ -1564,4 +1820,4 @@ def cc_path(start: Pose, end: Pose, kappa_max: float, sharpness_max: float) -> C
             f"sharpness_max {sharpness_max!r}"
         )
     geo = fam.geometry(best.peak)
-    return CCPath(_build(start, best, geo), best.word, float(kappa_max), fam.sharpness)
+    return CCPath._trusted(_build(start, best, geo), best.word, float(kappa_max), fam.sharpness)
