@@ -435,3 +435,39 @@ def test_random_single_legs_are_flyable_or_say_why() -> None:
             assert_flyable(out, kappa_max)
         else:
             assert "out of reach" in out.reason
+
+
+#: The numpy batch and the leg-by-leg evaluation differ by rounding only (the eigenvalue
+#: solver is called on a stack rather than one matrix at a time; roots near double roots
+#: move by ~sqrt(eps), the values there by ~eps, the envelope gradients by ~1e-12).
+BATCH_RTOL = 1e-9
+
+
+def test_batch_evaluation_agrees_with_leg_by_leg() -> None:
+    """Every quantity the NLP sees (objective, equalities, inequalities and their
+    Jacobians) from the vectorised evaluation equals the one-leg-at-a-time formulas."""
+    rng = np.random.default_rng(7)
+    poses = (*MULTI_POSES, Pose(80.0, 0.0, math.radians(-40.0)), Pose(100.0, 10.0, 0.3))
+    chain = pc.continuous_chain(poses, 0.2)
+    legs, x = pc._legs_of(chain, 0.2)
+    circles = [(complex(20.0 * i + 10.0, 8.0), 3.0) for i in range(5)]
+    for trial in range(12):
+        free = sorted(rng.choice(len(legs), size=rng.integers(3, len(legs) + 1), replace=False))
+        per_leg = [[c for c in circles if rng.random() < 0.7] for _ in legs]
+        target = chain.length * 1.05 if trial % 2 else None
+        problem = pc._Problem(
+            legs, x, list(free), 0.2, True, per_leg, target=target, elastic=trial % 3 == 0
+        )
+        for _ in range(3):
+            y = problem.pack(x + rng.normal(scale=0.3, size=x.shape), 0.01)
+            problem._evaluate_batch(y, b"batch")
+            batch = {
+                k: np.array(getattr(problem, k))
+                for k in ("f", "g", "eq", "eq_jac", "ineq", "ineq_jac")
+            }
+            problem._key = None
+            problem._evaluate_legwise(y, b"")
+            for k, v in batch.items():
+                ref = np.asarray(getattr(problem, k))
+                assert v.shape == ref.shape, k
+                np.testing.assert_allclose(v, ref, rtol=BATCH_RTOL, atol=BATCH_RTOL, err_msg=k)

@@ -124,6 +124,13 @@ RESTARTS = 2
 #: converging runs on the chapter's cases take 7-15 iterations.
 NLP_FTOL = 1e-10
 NLP_MAXITER = 50
+#: An elastic run stops when over this many iterations its slack fell by at most
+#: ``STALL_SLACK`` and its objective by at most ``STALL_RTOL`` relative: on the chapter's
+#: infeasible cases the slack stays put from the first iterations while the objective
+#: creeps by ~1e-6 per iteration to the iteration limit; 10 iterations is a fifth of it.
+STALL_ITERATIONS = 10
+STALL_SLACK = 1e-9
+STALL_RTOL = 1e-5
 #: Penalty on the slack ``z`` of the elastic formulation (minimise ``objective + penalty z``
 #: subject to every inequality relaxed by ``z``): exact once above the constraints' Lagrange
 #: multipliers, which are O(1) in these units (log speeds, lengths over chords).
@@ -153,6 +160,11 @@ SCAN_GRID = 16
 SCAN_SAMPLES = 17
 SCAN_STARTS = 2
 SCAN_BASIN = 2
+
+#: Problems with at least this many inequality rows are evaluated as one numpy batch
+#: (:class:`_Batch`), smaller ones leg by leg: measured crossover of the two on this
+#: machine (numpy's fixed cost per call against Python's per-element cost).
+BATCH_MIN_ROWS = 40
 
 _LOG_MIN = math.log(SPEED_MIN)
 _LOG_MAX = math.log(SPEED_MAX)
@@ -698,6 +710,253 @@ def _distances(
 
 
 # ---------------------------------------------------------------------------------------
+# the same quantities for many legs at once (the NLP's evaluations)
+
+#: Index pairs of the power coefficients ``f_1 .. f_5`` of ``r(t)`` from the Bernstein
+#: control points: ``f = _B2P_MATRIX @ cp`` (the rows of :data:`_B2P` from ``j = 1``).
+_B2P_MATRIX = np.array([[(_B2P[j][k] if k <= j else 0.0) for k in range(6)] for j in range(1, 6)])
+
+
+def _batch_roots(
+    coefficients: np.ndarray, relative: bool, scalar: Any
+) -> tuple[np.ndarray, np.ndarray]:
+    """Real roots in ``[0, 1]`` of many polynomials of one degree (ascending coefficients,
+    rows), as the eigenvalues of a stack of companion matrices.
+
+    Returns ``(roots, valid)`` of shape ``(P, degree)``.  Rows whose leading coefficient
+    vanishes (exactly, or relative to the row's largest when ``relative``, the rules of
+    :func:`planner.curves.ph.curvature_critical_parameters` and :func:`_unit_roots`) or
+    that are not finite go through ``scalar`` (the one-polynomial routine), so every row
+    gets exactly the one-at-a-time treatment; the others share one LAPACK call.
+    """
+    c = coefficients
+    count, degree = c.shape[0], c.shape[1] - 1
+    roots = np.zeros((count, degree))
+    valid = np.zeros((count, degree), dtype=bool)
+    lead = c[:, -1]
+    scale = np.max(np.abs(c), axis=1)
+    full = np.isfinite(scale) & (np.abs(lead) > (1e-14 * scale if relative else 0.0))
+    rows = np.flatnonzero(full)
+    if rows.size:
+        companion = np.zeros((rows.size, degree, degree))
+        companion[:, 1:, :-1] = np.eye(degree - 1)
+        companion[:, 0, :] = -c[rows, -2::-1] / lead[rows, None]
+        ev = np.linalg.eigvals(companion)
+        tol = ROOT_EDGE_TOL if relative else 1e-9
+        ok = np.abs(ev.imag) <= (ROOT_IMAG_TOL if relative else ph.ROOT_IMAG_TOL)
+        re = ev.real
+        ok &= (re >= -tol) & (re <= 1.0 + tol) if relative else (re > -tol) & (re < 1.0 + tol)
+        roots[rows] = np.clip(re, 0.0, 1.0)
+        valid[rows] = ok
+    for r in np.flatnonzero(~full):
+        found = np.asarray(scalar(c[r]), dtype=float)
+        roots[r, : found.size] = found
+        valid[r, : found.size] = True
+    return roots, valid
+
+
+class _Batch:
+    """Several legs (each on its branch) evaluated together at arrays of log speeds: the
+    vectorised counterpart of :meth:`_Leg.state`, :func:`_peaks` and :func:`_distances`
+    (same formulas, same slot rules; agreement is tested)."""
+
+    def __init__(self, legs: Sequence[_Leg]) -> None:
+        self.p0 = np.array([leg.p0 for leg in legs], dtype=complex)
+        self.dp = np.array([leg.dp for leg in legs], dtype=complex)
+        self.scale = np.array([leg.scale for leg in legs])
+        self.u0 = np.array([leg.u0 for leg in legs], dtype=complex)
+        self.u2 = np.array([leg.u2 for leg in legs], dtype=complex)
+        self.e0 = np.array([leg.e0 for leg in legs], dtype=complex)
+        self.e1 = np.array([leg.e1 for leg in legs], dtype=complex)
+        self.ref_conj = np.conjugate(np.array([leg.ref for leg in legs], dtype=complex))
+
+    def state(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Preimages, their x-derivatives, lengths, end curvatures and their gradients for
+        log speeds ``x`` ``(m, 2)`` (see :meth:`_Leg.state`)."""
+        a = self.scale * np.exp(x[:, 0])
+        b = self.scale * np.exp(x[:, 1])
+        w0 = np.sqrt(a) * self.u0
+        w2 = np.sqrt(b) * self.u2
+        root = np.sqrt(120.0 * self.dp - 15.0 * (a * self.e0 + b * self.e1) + 10.0 * w0 * w2)
+        rel = root * self.ref_conj
+        root = np.where((rel.real < 0.0) | ((rel.real == 0.0) & (rel.imag < 0.0)), -root, root)
+        w1 = -0.75 * (w0 + w2) + 0.25 * root
+        p = 5.0 * w0 * w2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            safe = np.where(root != 0.0, root, 1.0)
+            g10 = np.where(
+                root != 0.0, -0.375 * w0 + (-15.0 * a * self.e0 + p) / (8.0 * safe), math.inf
+            )
+            g11 = np.where(
+                root != 0.0, -0.375 * w2 + (-15.0 * b * self.e1 + p) / (8.0 * safe), math.inf
+            )
+        c0, c1, c2 = np.conjugate(w0), np.conjugate(w1), np.conjugate(w2)
+        length = (
+            a
+            + (w0 * c1).real
+            + (2.0 * (w1.real**2 + w1.imag**2) + (w0 * c2).real) / 3.0
+            + (w1 * c2).real
+            + b
+        ) / 5.0
+        a0 = 2.0 * c0 + c1 + c2 / 3.0
+        a1 = c0 + 4.0 * c1 / 3.0 + c2
+        a2 = c0 / 3.0 + c1 + 2.0 * c2
+        length_grad = np.stack(
+            [(a0 * 0.5 * w0 + a1 * g10).real / 5.0, (a1 * g11 + a2 * 0.5 * w2).real / 5.0], axis=1
+        )
+        k0 = 4.0 * (c0 * w1).imag / (a * a)
+        k0_grad = np.stack(
+            [-1.5 * k0 + 4.0 * (c0 * g10).imag / (a * a), 4.0 * (c0 * g11).imag / (a * a)], axis=1
+        )
+        k1 = -4.0 * (c2 * w1).imag / (b * b)
+        k1_grad = np.stack(
+            [-4.0 * (c2 * g10).imag / (b * b), -1.5 * k1 - 4.0 * (c2 * g11).imag / (b * b)], axis=1
+        )
+        return {
+            "w0": w0,
+            "w1": w1,
+            "w2": w2,
+            "g10": g10,
+            "g11": g11,
+            "length": length,
+            "length_grad": length_grad,
+            "k0": k0,
+            "k0_grad": k0_grad,
+            "k1": k1,
+            "k1_grad": k1_grad,
+        }
+
+
+def _batch_peaks(st: dict[str, np.ndarray], kappa_max: float) -> np.ndarray:
+    """:func:`_peaks` for every leg of a batch state: ``(m, PEAK_SLOTS, 3)``."""
+    w0, w1, w2 = st["w0"], st["w1"], st["w2"]
+    m = w0.size
+    # Ascending coefficients of q' sigma - 2 q sigma' (ph.curvature_critical_parameters).
+    pa, pb, pc_ = w0, 2.0 * (w1 - w0), w0 - 2.0 * w1 + w2
+    ac, bc = np.conjugate(pa), np.conjugate(pb)
+    q0, q1, q2 = (ac * pb).imag, 2.0 * (ac * pc_).imag, (bc * pc_).imag
+    s0 = pa.real**2 + pa.imag**2
+    s1 = 2.0 * (ac * pb).real
+    s2 = pb.real**2 + pb.imag**2 + 2.0 * (ac * pc_).real
+    s3 = 2.0 * (bc * pc_).real
+    s4 = pc_.real**2 + pc_.imag**2
+    coefficients = np.stack(
+        [
+            q1 * s0 - 2.0 * q0 * s1,
+            2.0 * q2 * s0 - q1 * s1 - 4.0 * q0 * s2,
+            -3.0 * q1 * s2 - 6.0 * q0 * s3,
+            -2.0 * q2 * s2 - 5.0 * q1 * s3 - 8.0 * q0 * s4,
+            -4.0 * q2 * s3 - 7.0 * q1 * s4,
+            -6.0 * q2 * s4,
+        ],
+        axis=1,
+    )
+    roots, valid = _batch_roots(coefficients, False, ph._unit_roots)
+    t = np.concatenate([np.zeros((m, 1)), np.ones((m, 1)), roots], axis=1)
+    valid = np.concatenate([np.ones((m, 2), dtype=bool), valid], axis=1)
+    u = 1.0 - t
+    b0, b1, b2 = u * u, 2.0 * u * t, t * t
+    e0, e1, e2 = -2.0 * u, 2.0 * (u - t), 2.0 * t
+    W0, W1, W2 = w0[:, None], w1[:, None], w2[:, None]
+    w = b0 * W0 + b1 * W1 + b2 * W2
+    dw = e0 * W0 + e1 * W1 + e2 * W2
+    sigma = w.real * w.real + w.imag * w.imag
+    cw, cdw = np.conjugate(w), np.conjugate(dw)
+    g10, g11 = st["g10"][:, None], st["g11"][:, None]
+    h0, h2 = 0.5 * W0, 0.5 * W2
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        s2_ = sigma * sigma
+        kappa = 2.0 * (cw * dw).imag / s2_
+        sign = np.copysign(1.0, kappa) / (kappa_max * s2_)
+        grads = []
+        for wx, dwx in (
+            (b0 * h0 + b1 * g10, e0 * h0 + e1 * g10),
+            (b1 * g11 + b2 * h2, e1 * g11 + e2 * h2),
+        ):
+            dk = 2.0 * ((cw * dwx).imag - (cdw * wx).imag) - 4.0 * kappa * sigma * (cw * wx).real
+            grads.append(sign * dk)
+        ratio = np.abs(kappa) / kappa_max
+    rows = np.stack([ratio, grads[0], grads[1]], axis=2)
+    bad = (sigma == 0.0) | ~np.all(np.isfinite(rows), axis=2)
+    rows[bad] = (_STOP_RATIO, 0.0, 0.0)
+    # Decreasing ratio, ties in candidate order (a stable sort, as :func:`_peaks`); missing
+    # candidates last, then replaced by the smallest present one.
+    key = np.where(valid, -rows[:, :, 0], math.inf)
+    order = np.argsort(key, axis=1, kind="stable")
+    rows = np.take_along_axis(rows, order[:, :, None], axis=1)
+    count = valid.sum(axis=1)
+    slot = np.minimum(np.arange(PEAK_SLOTS)[None, :], count[:, None] - 1)
+    return np.take_along_axis(rows, slot[:, :, None], axis=1)
+
+
+def _batch_distances(
+    st: dict[str, np.ndarray],
+    p0: np.ndarray,
+    pair_leg: np.ndarray,
+    centers: np.ndarray,
+    rhos: np.ndarray,
+) -> np.ndarray:
+    """:func:`_distances` for the (leg, circle) pairs ``pair_leg``, ``centers``, ``rhos``:
+    ``(P, DISTANCE_SLOTS, 3)``."""
+    w0, w1, w2 = st["w0"][pair_leg], st["w1"][pair_leg], st["w2"][pair_leg]
+    g10, g11 = st["g10"][pair_leg], st["g11"][pair_leg]
+    P = pair_leg.size
+    h = np.stack([w0 * w0, w0 * w1, (2.0 * w1 * w1 + w0 * w2) / 3.0, w1 * w2, w2 * w2], axis=1)
+    cp = np.concatenate(
+        [p0[pair_leg, None], p0[pair_leg, None] + np.cumsum(h / 5.0, axis=1)], axis=1
+    )
+    zero = np.zeros(P, dtype=complex)
+    dcp = []
+    for dw0, dw1, dw2 in ((0.5 * w0, g10, zero), (zero, g11, 0.5 * w2)):
+        dh = np.stack(
+            [
+                2.0 * w0 * dw0,
+                dw0 * w1 + w0 * dw1,
+                (4.0 * w1 * dw1 + dw0 * w2 + w0 * dw2) / 3.0,
+                dw1 * w2 + w1 * dw2,
+                2.0 * w2 * dw2,
+            ],
+            axis=1,
+        )
+        dcp.append(np.concatenate([zero[:, None], np.cumsum(dh / 5.0, axis=1)], axis=1))
+    # Re(conj(r - c) r') in power form (degree 9), as :func:`_distance_form` and
+    # :func:`_distance_critical`.
+    f = cp @ _B2P_MATRIX.T
+    df = f * np.arange(1.0, 6.0)
+    poly = np.zeros((P, 10))
+    cf = np.conjugate(f)
+    for i in range(5):
+        poly[:, i + 1 : i + 6] += (cf[:, i, None] * df).real
+    poly[:, :5] += (np.conjugate(cp[:, 0] - centers)[:, None] * df).real
+    roots, valid = _batch_roots(poly, True, _unit_roots)
+    t = np.concatenate([np.zeros((P, 1)), np.ones((P, 1)), roots], axis=1)
+    valid = np.concatenate([np.ones((P, 2), dtype=bool), valid], axis=1)
+    u = 1.0 - t
+    bern = np.stack(
+        [u**5, 5.0 * u**4 * t, 10.0 * u**3 * t**2, 10.0 * u**2 * t**3, 5.0 * u * t**4, t**5],
+        axis=2,
+    )
+    diff = np.einsum("pkj,pj->pk", bern, cp) - centers[:, None]
+    cd = np.conjugate(diff)
+    rho2 = (rhos * rhos)[:, None]
+    bound = (((1.0 + CLEARANCE_MARGIN) * rhos) ** 2)[:, None]
+    rows = np.stack(
+        [
+            (diff.real * diff.real + diff.imag * diff.imag - bound) / rho2,
+            2.0 * (cd * np.einsum("pkj,pj->pk", bern, dcp[0])).real / rho2,
+            2.0 * (cd * np.einsum("pkj,pj->pk", bern, dcp[1])).real / rho2,
+        ],
+        axis=2,
+    )
+    key = np.where(valid, rows[:, :, 0], math.inf)
+    order = np.argsort(key, axis=1, kind="stable")
+    rows = np.take_along_axis(rows, order[:, :, None], axis=1)
+    count = valid.sum(axis=1)
+    slot = np.minimum(np.arange(DISTANCE_SLOTS)[None, :], count[:, None] - 1)
+    return np.take_along_axis(rows, slot[:, :, None], axis=1)
+
+
+# ---------------------------------------------------------------------------------------
 # the chain problem
 
 
@@ -744,9 +1003,45 @@ class _Problem:
         self.joints = (
             [j for j in range(n - 1) if j in self.free or j + 1 in self.free] if continuity else []
         )
-        self.fixed_states = {
-            i: legs[i].state(*self.x_ref[i]) for i in range(n) if i not in self.free
-        }
+        fixed = [i for i in range(n) if i not in self.free]
+        self.fixed_states = {i: legs[i].state(*self.x_ref[i]) for i in fixed}
+        # Fixed legs enter only through their lengths and end curvatures (constants).
+        self.fixed_length = 0.0
+        self.k0_all = np.zeros(n)
+        self.k1_all = np.zeros(n)
+        if fixed:
+            st = _Batch([legs[i] for i in fixed]).state(self.x_ref[fixed])
+            self.fixed_length = float(np.sum(st["length"]))
+            self.k0_all[fixed] = st["k0"]
+            self.k1_all[fixed] = st["k1"]
+        self.batch = _Batch([legs[i] for i in self.free])
+        # The inequality rows in their order: per free leg its PEAK_SLOTS curvature slots,
+        # then DISTANCE_SLOTS per circle; ``row_source`` indexes the concatenation of the
+        # curvature block and the distance block, ``row_col`` is each row's first column.
+        pair_leg, centers, rhos, source, cols = [], [], [], [], []
+        for k, i in enumerate(self.free):
+            source.extend(range(PEAK_SLOTS * k, PEAK_SLOTS * (k + 1)))
+            cols.extend([2 * k] * PEAK_SLOTS)
+            for center, rho in circles[i]:
+                start = PEAK_SLOTS * len(self.free) + DISTANCE_SLOTS * len(pair_leg)
+                source.extend(range(start, start + DISTANCE_SLOTS))
+                cols.extend([2 * k] * DISTANCE_SLOTS)
+                pair_leg.append(k)
+                centers.append(center)
+                rhos.append(rho)
+        self.pair_leg = np.array(pair_leg, dtype=int)
+        self.pair_center = np.array(centers, dtype=complex)
+        self.pair_rho = np.array(rhos, dtype=float)
+        self.row_source = np.array(source, dtype=int)
+        self.row_col = np.array(cols, dtype=int)
+        self.free_index = np.array(self.free, dtype=int)
+        # Continuity rows: joint j couples kappa_end(j) and kappa_start(j + 1).
+        position = {leg: k for k, leg in enumerate(self.free)}
+        self.joint_index = np.array(self.joints, dtype=int)
+        self.joint_left = [(r, position[j]) for r, j in enumerate(self.joints) if j in position]
+        self.joint_right = [
+            (r, position[j + 1]) for r, j in enumerate(self.joints) if j + 1 in position
+        ]
         self.length_scale = sum(leg.chord for leg in legs)
         self.nx = 2 * len(self.free)
         self._key: bytes | None = None
@@ -772,6 +1067,81 @@ class _Problem:
         key = np.asarray(y, dtype=float).tobytes()
         if key == self._key:
             return
+        if self.row_source.size < BATCH_MIN_ROWS:
+            self._evaluate_legwise(y, key)
+        else:
+            self._evaluate_batch(y, key)
+
+    def _evaluate_batch(self, y: np.ndarray, key: bytes) -> None:
+        """Every free leg at once (:class:`_Batch`, :func:`_batch_peaks`,
+        :func:`_batch_distances`)."""
+        x = self.unpack(y)
+        nf = len(self.free)
+        nv = self.nx + (1 if self.elastic else 0)
+        st = self.batch.state(x[self.free_index]) if nf else None
+        free_length = float(np.sum(st["length"])) if nf else 0.0
+        # objective
+        g = np.zeros(nv)
+        if self.target is None:
+            self.f = (self.fixed_length + free_length) / self.length_scale
+            if nf:
+                g[: self.nx] = st["length_grad"].reshape(-1) / self.length_scale
+        else:
+            dx = (x - self.x_ref)[self.free_index].reshape(-1)
+            self.f = float(dx @ dx)
+            g[: self.nx] = 2.0 * dx
+        if self.elastic:
+            self.f += ELASTIC_PENALTY * float(y[-1])
+            g[-1] = ELASTIC_PENALTY
+        self.g = g
+        # equalities: continuity, then the length
+        n_eq = len(self.joints) + (1 if self.target is not None else 0)
+        eq = np.zeros(n_eq)
+        eq_jac = np.zeros((n_eq, nv))
+        if self.joints:
+            k0, k1 = self.k0_all.copy(), self.k1_all.copy()
+            if nf:
+                k0[self.free_index] = st["k0"]
+                k1[self.free_index] = st["k1"]
+            j = self.joint_index
+            eq[: j.size] = (k1[j] - k0[j + 1]) / self.kappa_max
+            for r, k in self.joint_left:
+                eq_jac[r, 2 * k : 2 * k + 2] = st["k1_grad"][k] / self.kappa_max
+            for r, k in self.joint_right:
+                eq_jac[r, 2 * k : 2 * k + 2] = -st["k0_grad"][k] / self.kappa_max
+        if self.target is not None:
+            eq[-1] = (self.fixed_length + free_length) / self.target - 1.0
+            if nf:
+                eq_jac[-1, : self.nx] = st["length_grad"].reshape(-1) / self.target
+        self.eq, self.eq_jac = eq, eq_jac
+        # inequalities (>= 0): curvature peaks, clearance slots
+        if nf:
+            peaks = _batch_peaks(st, self.kappa_max).reshape(-1, 3)
+            block = np.column_stack(
+                [(1.0 - FLYABLE_MARGIN) - peaks[:, 0], -peaks[:, 1], -peaks[:, 2]]
+            )
+            if self.pair_leg.size:
+                dist = _batch_distances(
+                    st, self.batch.p0, self.pair_leg, self.pair_center, self.pair_rho
+                ).reshape(-1, 3)
+                block = np.concatenate([block, dist])
+            rows = block[self.row_source]
+        else:
+            rows = np.zeros((0, 3))
+        vals = rows[:, 0].copy()
+        jac = np.zeros((vals.size, nv))
+        index = np.arange(vals.size)
+        jac[index, self.row_col] = rows[:, 1]
+        jac[index, self.row_col + 1] = rows[:, 2]
+        if self.elastic:
+            vals = vals + y[-1]
+            jac[:, -1] = 1.0
+        self.ineq, self.ineq_jac = vals, jac
+        self._key = key
+
+    def _evaluate_legwise(self, y: np.ndarray, key: bytes) -> None:
+        """One leg at a time in Python complex arithmetic: faster than the numpy batch
+        below :data:`BATCH_MIN_ROWS` constraint rows (numpy's per-call overhead)."""
         x = self.unpack(y)
         states = dict(self.fixed_states)
         for i in self.free:
@@ -878,7 +1248,21 @@ class _Solved:
 
 
 def _slsqp(problem: _Problem, y0: np.ndarray) -> tuple[np.ndarray, int, str]:
+    """SLSQP from ``y0``; an elastic run stops early once it stalls (:data:`STALL_ITERATIONS`)."""
     from scipy.optimize import minimize
+
+    history: list[tuple[float, float]] = []
+
+    def stall(yk: np.ndarray) -> None:
+        # An elastic run that neither lowers its slack nor its objective any more is
+        # stuck on an infeasible problem (the chapter's cases then crawl on to the
+        # iteration limit); what remains of the equalities the polish solves.
+        history.append((float(yk[-1]), problem.fun(yk)))
+        if len(history) > STALL_ITERATIONS:
+            z0, f0 = history[-1 - STALL_ITERATIONS]
+            z1, f1 = history[-1]
+            if z0 - z1 <= STALL_SLACK and f0 - f1 <= STALL_RTOL * abs(f0):
+                raise StopIteration
 
     res = minimize(
         problem.fun,
@@ -888,6 +1272,7 @@ def _slsqp(problem: _Problem, y0: np.ndarray) -> tuple[np.ndarray, int, str]:
         bounds=problem.bounds(),
         constraints=problem.constraints(),
         options={"ftol": NLP_FTOL, "maxiter": NLP_MAXITER},
+        callback=stall if problem.elastic else None,
     )
     y = res.x if np.all(np.isfinite(res.x)) else y0
     return np.asarray(y, dtype=float), int(res.nit), str(res.message)
