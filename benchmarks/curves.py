@@ -310,10 +310,16 @@ def _us(seconds: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")
+    parser.add_argument(
+        "--only", metavar="SUBSTRING", help="time only the cases whose name contains this"
+    )
     args = parser.parse_args(argv)
 
     rng = np.random.default_rng(SEED)
-    timings = [time_case(c) for c in build_cases(rng, args.quick)]
+    cases = build_cases(rng, args.quick)
+    if args.only is not None:
+        cases = [c for c in cases if args.only in c.name]
+    timings = [time_case(c) for c in cases]
     header = f"{'case':40s} {'unit':7s} {'best':>12s} {'median':>12s} {'floor':>12s}  result"
     print(header)
     print("-" * len(header))

@@ -141,6 +141,10 @@ MIN_SAMPLES_PER_SEGMENT = 32
 SEPARATION_STEP_FRACTION = 0.5
 #: At least this many time intervals over the flight.
 MIN_TIME_SAMPLES = 32
+#: Time intervals per window of the separation check: a window whose ends are so far apart
+#: that the pair cannot close in on the level of interest within it is skipped before its
+#: inner samples are evaluated (speed only; the bound is the UAVs' speeds).
+SEPARATION_WINDOW = 16
 #: An interval whose heading change disagrees with the trapezoidal integral of the sampled
 #: curvature by more than this (radians) is subdivided; smooth curvature agrees to
 #: ``|kappa''| h^3 / 12``, so only fast-changing curvature is refined.
@@ -496,17 +500,30 @@ class _Chunks:
     radius: np.ndarray
 
 
+def _chunk_ends(n: int) -> np.ndarray:
+    """Local indices of the chunk ends of ``n`` samples: every :data:`CHUNK_INTERVALS`-th
+    and the last."""
+    return np.unique(np.append(np.arange(0, max(n - 1, 1), CHUNK_INTERVALS), max(n - 1, 0)))
+
+
 def _make_chunks(
-    sampled: np.ndarray, counts: Sequence[int], xy: np.ndarray, s: np.ndarray
+    sampled: np.ndarray,
+    counts: Sequence[int],
+    xy: np.ndarray,
+    s: np.ndarray,
+    ends: Sequence[np.ndarray | None],
 ) -> _Chunks:
+    """Chunks between consecutive ``ends`` (local sample indices) of each sampled piece,
+    :func:`_chunk_ends` where None."""
     piece, lo, hi, base, first = [], [], [], [], []
     offset = 0
-    for i, n in zip(sampled, counts, strict=True):
+    for i, n, e in zip(sampled, counts, ends, strict=True):
         first.append(len(piece))
-        starts = np.arange(0, max(n - 1, 1), CHUNK_INTERVALS)
+        e = _chunk_ends(n) if e is None else e
+        starts, stops = (e[:1], e[:1]) if e.size == 1 else (e[:-1], e[1:])
         piece += [int(i)] * starts.size
         lo.append(starts)
-        hi.append(np.minimum(starts + CHUNK_INTERVALS, n - 1))
+        hi.append(stops)
         base.append(np.full(starts.size, offset))
         offset += n
     if not piece:
@@ -1363,6 +1380,7 @@ def _build_model(
     kappa_level: float,
     spacing: float = math.inf,
     need_kappa: bool = True,
+    reach: tuple[np.ndarray, np.ndarray, bool] | None = None,
 ) -> _Model:
     """Split ``path`` into pieces, evaluate it at the sorted global arc lengths ``grid_s``
     (which start at 0 and end at its length) and sample the non-closed-form pieces over
@@ -1374,6 +1392,13 @@ def _build_model(
     ``|kappa|`` are refined.  Without, only what the clearance bounds need is computed
     (their bounds rest on the parametrisation's derivatives; segments sampled through their
     own ``poses`` still need a curvature bound and are always analysed).
+
+    ``reach = (centers (M, 2), rho (M,), minimum)`` (only without ``need_kappa``) says that
+    only the stretches within ``rho`` of a centre matter (with ``minimum`` also those that
+    could hold the nearest point to a centre).  PH and clothoid pieces are then evaluated at
+    their chunk ends first; a chunk that provably stays farther away keeps only its two
+    ends (one interval, pruned again by :func:`_nearest_closed`), the others all their
+    samples.  The samples kept are those of the full grid, so nothing else changes.
     """
     segments = [_straighten(seg) for seg in flatten(path)]
     lengths = [float(seg.length) for seg in segments]
@@ -1411,6 +1436,9 @@ def _build_model(
         else:
             accel_max[i] = max(abs(seg.kappa0), abs(seg.kappa1))
             own[i] = _uniform(lengths[i], lengths[i], spacing)
+    chunk_ends: dict[int, np.ndarray] = {}
+    if reach is not None and not need_kappa and fast.size:
+        own, chunk_ends = _prune_grids(sp, fast, own, reach)
     samples: dict[int, tuple[np.ndarray, np.ndarray, _PieceEval]] = {}
     if fast.size:
         pid = np.concatenate([np.full(own[i].size, i) for i in fast])
@@ -1560,9 +1588,61 @@ def _build_model(
             counts,
             np.concatenate([pieces[i].xy for i in sampled]) if counts else _EMPTY2,
             np.concatenate([pieces[i].s for i in sampled]) if counts else _EMPTY,
+            [chunk_ends.get(int(i)) for i in sampled],
         ),
     )
     return replace(model, grid_poses=_model_poses(model, grid_s))
+
+
+def _prune_grids(
+    sp: _Sampler,
+    fast: np.ndarray,
+    own: dict[int, np.ndarray],
+    reach: tuple[np.ndarray, np.ndarray, bool],
+) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]]:
+    """The own grids of PH and clothoid pieces ``fast`` reduced to the chunks that could
+    come within reach (see :func:`_build_model`), and the chunk ends in the reduced grids.
+
+    A chunk from ``p_0`` to ``p_1``, ``L`` long in arc length, has every point ``p`` with
+    ``|p - p_0| + |p - p_1| <= L``, so its distance to ``c`` is at least
+    ``(|c - p_0| + |c - p_1| - L) / 2`` (lowered by :data:`BOUND_SLACK` of the scale).  With
+    ``minimum`` the cut of a centre is the larger of ``rho`` and its nearest chunk end (an
+    attained distance, so no farther chunk holds the nearest point)."""
+    centers, rho, minimum = reach
+    sizes = np.array([own[i].size for i in fast])
+    u_all = np.concatenate([own[i] for i in fast])
+    base = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    # The ends of _chunk_ends for every piece at once: 0, CHUNK_INTERVALS, ..., n - 1.
+    n_ends = np.where(sizes > 1, -(-(sizes - 1) // CHUNK_INTERVALS) + 1, 1)
+    owner = np.repeat(np.arange(fast.size), n_ends)
+    first_end = np.concatenate([[0], np.cumsum(n_ends)[:-1]])
+    local = np.minimum(
+        (np.arange(owner.size) - first_end[owner]) * CHUNK_INTERVALS, sizes[owner] - 1
+    )
+    at = base[owner] + local
+    pid = fast[owner]
+    xy = _evaluate_pieces(sp, pid, u_all[at], False).xy
+    s = _arc_lengths(sp, pid, u_all[at])
+    d = np.hypot(xy[:, None, 0] - centers[None, :, 0], xy[:, None, 1] - centers[None, :, 1])
+    cut = np.maximum(rho, d.min(axis=0)) if minimum else rho
+    length = np.diff(s)
+    scale = np.maximum(1.0, np.maximum(d[:-1], d[1:]) + length[:, None])
+    lower = 0.5 * (d[:-1] + d[1:] - length[:, None]) - BOUND_SLACK * scale
+    needed = np.flatnonzero((owner[:-1] == owner[1:]) & (lower <= cut[None, :]).any(axis=1))
+    # Keep the chunk ends and every sample of a needed chunk (a difference array of ranges).
+    mark = np.zeros(u_all.size + 1, dtype=int)
+    np.add.at(mark, at[needed], 1)
+    np.add.at(mark, at[needed + 1] + 1, -1)
+    keep = np.cumsum(mark[:-1]) > 0
+    keep[at] = True
+    kept = np.flatnonzero(keep)
+    kept_base = np.searchsorted(kept, base)
+    counts = np.diff(np.append(kept_base, kept.size))
+    parts = np.split(u_all[kept], np.cumsum(counts)[:-1])
+    ends = np.split(np.searchsorted(kept, at) - kept_base[owner], np.cumsum(n_ends)[:-1])
+    new_own = dict(own)
+    new_own.update({int(i): v for i, v in zip(fast, parts, strict=True)})
+    return new_own, {int(i): e for i, e in zip(fast, ends, strict=True)}
 
 
 def _locate(model: _Model, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -2410,12 +2490,32 @@ def _circles_of(
 
 @dataclass(frozen=True)
 class _Flight:
-    """A UAV's path flown at ``speed``: its model sampled at ``times[k] <= arrival``."""
+    """A UAV's path flown at ``speed``: its model and its poses at the common times."""
 
     model: _Model
     speed: float
     radius: float
     arrival: float
+    grid: _GridPoses
+
+
+class _GridPoses:
+    """Poses of one flight at the common grid times, each evaluated on first use: the pairs
+    of :func:`verify` share the window ends and the windows they sample."""
+
+    def __init__(self, model: _Model, speed: float, times: np.ndarray) -> None:
+        self._model = model
+        self._s = np.minimum(speed * times, model.length)
+        self._poses = np.empty((times.size, 3))
+        self._done = np.zeros(times.size, dtype=bool)
+
+    def at(self, idx: np.ndarray) -> np.ndarray:
+        """Poses ``(len(idx), 3)`` at the grid times ``times[idx]``."""
+        todo = np.unique(idx[~self._done[idx]])
+        if todo.size:
+            self._poses[todo] = _model_poses(self._model, self._s[todo])
+            self._done[todo] = True
+        return self._poses[idx]
 
 
 def _time_grid(specs: Sequence[tuple[float, float, float]]) -> np.ndarray:
@@ -2441,18 +2541,76 @@ def _fleet(specs: Sequence[tuple[Any, float, float, float]]) -> tuple[np.ndarray
     for path, v, r, level in specs:
         total = sum(float(g.length) for g in flatten(path))
         arrival = total / v
-        grid = np.minimum(v * times[times <= arrival], total)
-        model = _build_model(path, grid, level, SAMPLE_SPACING_FRACTION * r, need_kappa=True)
-        flights.append(_Flight(model, v, r, arrival))
+        # The common grid is evaluated per pair, window by window (see _pair_problem).
+        model = _build_model(
+            path, np.array([0.0, total]), level, SAMPLE_SPACING_FRACTION * r, need_kappa=True
+        )
+        flights.append(_Flight(model, v, r, arrival, _GridPoses(model, v, times)))
     return times, flights
 
 
-def _pair_problem(a: _Flight, b: _Flight, times: np.ndarray):
+@dataclass(frozen=True)
+class _PairWindows:
+    """The common time grid of a pair cut into windows of :data:`SEPARATION_WINDOW` steps.
+
+    ``x`` ``(K,)`` are the grid times up to ``min(T_a, T_b)``; ``ends`` the grid indices of
+    the window ends, ``f_ends`` the separation there and ``lower`` ``(W,)`` a lower bound of
+    the separation on each window.
+    """
+
+    x: np.ndarray
+    ends: np.ndarray
+    f_ends: np.ndarray
+    lower: np.ndarray
+
+
+def _pair_grid(a: _Flight, b: _Flight, times: np.ndarray) -> np.ndarray:
+    """The grid times at which the pair is compared: those up to ``min(T_a, T_b)``."""
+    return times[: int(np.searchsorted(times, min(a.arrival, b.arrival), side="right"))]
+
+
+def _grid_separation(a: _Flight, b: _Flight, idx: np.ndarray) -> np.ndarray:
+    """``|p_a - p_b| - r_a - r_b`` at the grid times ``times[idx]``."""
+    pa, pb = a.grid.at(idx), b.grid.at(idx)
+    return np.hypot(pa[:, 0] - pb[:, 0], pa[:, 1] - pb[:, 1]) - (a.radius + b.radius)
+
+
+def _pair_windows(a: _Flight, b: _Flight, times: np.ndarray) -> _PairWindows:
+    """Window ends of the pair's grid and a lower bound of the separation on each window.
+
+    Both UAVs fly at constant speed along unit tangents, so ``|p_a - p_b|`` changes at most
+    at ``v_a + v_b``: between window ends ``h`` apart it stays above
+    ``(f_0 + f_1 - (v_a + v_b) h) / 2``.  The bound is lowered by :data:`BOUND_SLACK` of the
+    scale to absorb the rounding of the positions.
+    """
+    x = _pair_grid(a, b, times)
+    if x.size == 0:
+        return _PairWindows(x, np.zeros(0, dtype=int), _EMPTY, _EMPTY)
+    ends = np.unique(np.append(np.arange(0, x.size, SEPARATION_WINDOW), x.size - 1))
+    f = _grid_separation(a, b, ends)
+    h = np.diff(x[ends])
+    reach = (a.speed + b.speed) * h
+    radius = a.radius + b.radius
+    scale = np.maximum(1.0, np.maximum(f[:-1], f[1:]) + radius + reach)
+    lower = 0.5 * (f[:-1] + f[1:] - reach) - BOUND_SLACK * scale
+    return _PairWindows(x, ends, f, lower)
+
+
+def _pair_problem(a: _Flight, b: _Flight, times: np.ndarray, windows: _PairWindows, thr: float):
     """``D(t) = |p_a - p_b| - r_a - r_b`` on ``[0, min(T_a, T_b)]``, its derivatives and
-    error bounds."""
-    end = min(a.arrival, b.arrival)
-    k = int(np.searchsorted(times, end, side="right"))
-    x = times[:k]
+    error bounds, sampled on the grid of the windows that could fall below ``thr``; a
+    window that cannot is one interval that the bounds mark as inactive."""
+    x_all = windows.x
+    keep = np.zeros(x_all.size, dtype=bool)
+    if windows.ends.size:
+        keep[windows.ends] = True
+    for j in np.flatnonzero(windows.lower < thr):
+        keep[windows.ends[j] : windows.ends[j + 1] + 1] = True
+    idx = np.flatnonzero(keep)
+    x = x_all[idx]
+    # Skipped windows: the intervals between kept samples that are not grid neighbours.
+    skipped = np.flatnonzero(np.diff(idx) > 1)
+    gap_lo, gap_hi = x[skipped], x[skipped + 1]
     va, vb = a.speed, b.speed
     radius = a.radius + b.radius
     ma, mb = a.model, b.model
@@ -2503,9 +2661,15 @@ def _pair_problem(a: _Flight, b: _Flight, times: np.ndarray):
         lower = np.maximum(lip, np.sqrt(np.maximum(q_low, 0.0)) - radius)
         dq = 2.0 * n * e.df
         hidden = (dq[:-1] * dq[1:] > 0.0) & (np.abs(dq[:-1]) + np.abs(dq[1:]) <= mq * h)
+        if gap_lo.size:
+            # A skipped window is never subdivided, so its ends stay consecutive knots.
+            k = np.clip(np.searchsorted(gap_lo, t[:-1]), 0, gap_lo.size - 1)
+            gap = (gap_lo[k] == t[:-1]) & (gap_hi[k] == t[1:])
+            lower = np.where(gap, np.inf, lower)
+            hidden &= ~gap
         return lower, hidden
 
-    e = from_poses(ma.grid_poses[:k], mb.grid_poses[:k], None, None)
+    e = from_poses(a.grid.at(idx), b.grid.at(idx), None, None)
     return x, e, evaluate, bounds
 
 
@@ -2518,7 +2682,15 @@ def _separation_at(t: float, value: float, a: _Flight, b: _Flight) -> Separation
 
 
 def _pair_analysis(a: _Flight, b: _Flight, times: np.ndarray, threshold: float | None):
-    x, e, evaluate, bounds = _pair_problem(a, b, times)
+    """Knots of the pair's separation, exact below ``threshold`` (``None``: the minimum)."""
+    windows = _pair_windows(a, b, times)
+    # The smallest window end bounds the minimum from above, so windows that stay above it
+    # (or above the threshold) hold neither the minimum nor a conflict.
+    if threshold is None:
+        thr = max(0.0, float(windows.f_ends.min(initial=math.inf)))
+    else:
+        thr = max(0.0, threshold)
+    x, e, evaluate, bounds = _pair_problem(a, b, times, windows, thr)
     knots = _analyse(x, e, evaluate, bounds, threshold)
     return knots, evaluate
 
@@ -2600,10 +2772,16 @@ def _curvature_runs(model: _Model, limit: float) -> list[_Run]:
 # --------------------------------------------------------------------------------------
 
 
-def _single_model(path: Any, spacing: float, kappa_level: float, need_kappa: bool) -> _Model:
+def _single_model(
+    path: Any,
+    spacing: float,
+    kappa_level: float,
+    need_kappa: bool,
+    reach: tuple[np.ndarray, np.ndarray, bool] | None = None,
+) -> _Model:
     """A model sampled ``spacing`` apart (no common time grid: just the path's ends)."""
     total = sum(float(g.length) for g in flatten(path))
-    return _build_model(path, np.array([0.0, total]), kappa_level, spacing, need_kappa)
+    return _build_model(path, np.array([0.0, total]), kappa_level, spacing, need_kappa, reach)
 
 
 def _clearance_near(model: _Model, centers: np.ndarray) -> _Nearest:
@@ -2679,7 +2857,9 @@ def min_clearance(path: Path, obstacle: Any, safety_radius: float) -> ClearanceR
     _check_path("path", path)
     r = positive_number("safety_radius", safety_radius)
     centers, radii = _circles_of([obstacle], "obstacle")
-    model = _single_model(path, SAMPLE_SPACING_FRACTION * r, math.inf, need_kappa=False)
+    model = _single_model(
+        path, SAMPLE_SPACING_FRACTION * r, math.inf, False, (centers, radii + r, True)
+    )
     near = _clearance_near(model, centers)
     prof = _circle_profiles(model, centers, radii + r, None, near=near)[0]
     return ClearanceResult(prof.value, prof.s, _point_at(model, prof.s))
@@ -2700,7 +2880,9 @@ def clearances(
     if len(obstacles) == 0:
         return ()
     centers, radii = _circles_of(obstacles)
-    model = _single_model(path, SAMPLE_SPACING_FRACTION * r, math.inf, need_kappa=False)
+    model = _single_model(
+        path, SAMPLE_SPACING_FRACTION * r, math.inf, False, (centers, radii + r, True)
+    )
     near = _clearance_near(model, centers)
     profiles = _circle_profiles(model, centers, radii + r, None, near=near)
     points = _model_poses(model, np.array([p.s for p in profiles]))[:, :2]
@@ -2726,7 +2908,10 @@ def obstacle_conflicts(
     if len(obstacles) == 0:
         return ()
     centers, radii = _circles_of(obstacles)
-    model = _single_model(path, SAMPLE_SPACING_FRACTION * r, math.inf, need_kappa=False)
+    # Only stretches that come within an inflated circle can overlap it.
+    model = _single_model(
+        path, SAMPLE_SPACING_FRACTION * r, math.inf, False, (centers, radii + r, False)
+    )
     # Only pieces whose disc reaches into an inflated circle can overlap it.
     near = _nearest(model, centers, radii + r)
     out = []
@@ -3155,8 +3340,14 @@ def verify(scenario: Any, plan: Any, *, include_unmapped: bool = True) -> Report
     min_sep = math.inf
     if len(flying) >= 2:
         pairs = [(i, j) for i in range(len(flying)) for j in range(i + 1, len(flying))]
-        problems = {p: _pair_problem(flights[p[0]], flights[p[1]], times) for p in pairs}
-        upper = min(float(problems[p][1].f.min()) for p in pairs)
+        windows = {p: _pair_windows(flights[p[0]], flights[p[1]], times) for p in pairs}
+        # The smallest window end over all pairs bounds the smallest separation from above:
+        # only windows that could fall below it (or zero) are sampled in full.
+        coarse = max(0.0, min(float(w.f_ends.min(initial=math.inf)) for w in windows.values()))
+        problems = {
+            p: _pair_problem(flights[p[0]], flights[p[1]], times, windows[p], coarse) for p in pairs
+        }
+        upper = min(float(problems[p][1].f.min(initial=math.inf)) for p in pairs)
         for (i, j), (x, e, evaluate, bounds) in problems.items():
             a, b = flights[i], flights[j]
             knots = _analyse(x, e, evaluate, bounds, max(0.0, upper))

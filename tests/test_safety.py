@@ -1114,3 +1114,110 @@ def test_ph_chain_separation_and_conflicts_match_brute_force(seed):
     for c, (t0, t1) in zip(conflicts, expected, strict=True):
         assert c.t_start == pytest.approx(t0, abs=BOUNDARY * max(1.0, t0))
         assert c.t_end == pytest.approx(t1, abs=BOUNDARY * max(1.0, t1))
+
+
+# --------------------------------------------------------------------------------------
+# pruning before sampling: chunks of a PH leg bounded by their ends and arc length, time
+# windows of a pair bounded by the UAVs' speeds; near misses anywhere inside a chunk or a
+# window must still be found exactly
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_near_misses_along_a_ph_leg_are_exact_wherever_they_are(side):
+    # A long leg (hundreds of samples, dozens of chunks) with one small obstacle at a time
+    # on the normal at t0: the nearest point is the foot of the normal on the convex side.
+    curve = ph.quintic_hermite(Pose(0.0, 0.0, 0.6), Pose(120.0, 10.0, -0.5))
+    t0s = np.linspace(0.013, 0.987, 29)
+    p = curve.point(t0s)
+    h = curve.hodograph(t0s)
+    normal = np.column_stack([-h[:, 1], h[:, 0]]) / np.hypot(h[:, 0], h[:, 1])[:, None]
+    convex = -np.sign(curve.curvature_at(t0s))
+    # Far obstacles on the other side keep every chunk of the far half out of reach.
+    far = Circle((60.0, -side * 400.0), 5.0)
+    big_r, r = 0.5, 1.0
+    for t0, pt, nv, cv in zip(t0s, p, normal, convex, strict=True):
+        if cv * side < 0:
+            continue
+        for delta in (-GRAZE, GRAZE, 0.05):
+            centre = pt + cv * nv * (big_r + r + delta)
+            circle = Circle((float(centre[0]), float(centre[1])), big_r)
+            got = safety.obstacle_conflicts(curve, [far, circle], r)
+            assert [c.obstacle_index for c in got] == ([1] if delta < 0 else []), (t0, delta)
+            res = safety.clearances(curve, [far, circle], r)[1]
+            assert res.distance == pytest.approx(delta, abs=REFINED)
+            s0 = float(curve.arc_length(np.array([t0]))[0])
+            if delta < 0:
+                assert got[0].depth == pytest.approx(-delta, abs=REFINED)
+                assert got[0].start <= s0 <= got[0].end
+
+
+def _crossing(t_star: float, clearance: float, vb: float, ra: float, rb: float):
+    """UAV a along the x axis at speed 1; UAV b at speed ``vb`` up the line
+    ``x = t_star + c``, level with a at ``t_star``, where ``c`` makes their smallest
+    distance ``ra + rb + clearance`` (relative motion ``(tau - c, -vb tau)``,
+    ``tau = t - t_star``, is a line at distance ``c vb / sqrt(1 + vb^2)`` from 0)."""
+    rho = ra + rb
+    c = (rho + clearance) * math.sqrt(1.0 + vb * vb) / vb
+    a = Line(Pose(0.0, 0.0, 0.0), 300.0)
+    b = Line(Pose(t_star + c, -vb * t_star, 0.5 * math.pi), vb * 300.0)
+    # |q|^2 = rho^2 in tau: (1 + vb^2) tau^2 - 2 c tau + c^2 - rho^2 = 0.
+    k = 1.0 + vb * vb
+    disc = c * c - k * (c * c - rho * rho)
+    window = None
+    if disc > 0.0:
+        window = tuple(t_star + (c + sgn * math.sqrt(disc)) / k for sgn in (-1.0, 1.0))
+    return a, b, window
+
+
+@pytest.mark.parametrize("vb", [0.7, 1.9])
+def test_brief_approaches_in_a_long_flight_are_exact_wherever_they_are(vb):
+    ra, rb = 1.0, 0.5
+    # Closest approaches swept across many windows of the time grid, so that some sit at a
+    # window's end and some in its middle.
+    for t_star in np.linspace(37.0, 41.0, 9):
+        for clearance in (-GRAZE * 10, GRAZE * 10, 0.3, -0.4):
+            a, b, window = _crossing(float(t_star), clearance, vb, ra, rb)
+            res = safety.separation(a, 1.0, ra, b, vb, rb)
+            assert res.distance == pytest.approx(clearance, abs=REFINED)
+            got = safety.conflict_intervals(a, 1.0, ra, b, vb, rb)
+            if clearance < 0:
+                (conflict,) = got
+                assert conflict.t_start == pytest.approx(window[0], abs=BOUNDARY * t_star)
+                assert conflict.t_end == pytest.approx(window[1], abs=BOUNDARY * t_star)
+                assert conflict.depth == pytest.approx(-clearance, abs=REFINED)
+            else:
+                assert got == ()
+
+
+def test_verify_finds_the_closest_pair_among_far_ones():
+    # Three pairs: a-b pass 0.3 apart at t = 150, a-c and b-c stay far apart; the smallest
+    # separation must be exact although most windows of every pair are never sampled.
+    ra = rb = 1.0
+    a, b, _ = _crossing(150.0, 0.3, 1.3, ra, rb)
+    c = Line(Pose(0.0, 80.0, 0.0), 300.0)
+    sc, plan = scenario_plan(
+        [
+            (uav("A", a, radius=ra), a),
+            (uav("B", b, speed=1.3, radius=rb), b),
+            (uav("C", c, radius=1.0), c),
+        ]
+    )
+    report = safety.verify(sc, plan)
+    assert report.feasible, report.violations
+    assert report.min_separation == pytest.approx(0.3, abs=REFINED)
+    # The same with a conflict between a and b: one violation, at the closed-form depth.
+    a, b, window = _crossing(150.0, -0.2, 1.3, ra, rb)
+    sc, plan = scenario_plan(
+        [
+            (uav("A", a, radius=ra), a),
+            (uav("B", b, speed=1.3, radius=rb), b),
+            (uav("C", c, radius=1.0), c),
+        ]
+    )
+    report = safety.verify(sc, plan)
+    v = only(report, ViolationKind.SEPARATION)
+    assert v.uavs == ("A", "B")
+    assert v.amount == pytest.approx(0.2, abs=REFINED)
+    assert window[0] <= v.t <= window[1]
+    assert report.min_separation == pytest.approx(-0.2, abs=REFINED)
