@@ -539,3 +539,41 @@ def test_multi_leg_detours_leave_fixed_legs_out() -> None:
     assert st.exact
     k = st.poses.index(poses[1])
     assert st.poses[k + 1] == poses[2] and st.legs[k] is legs[1]
+
+
+def test_cc_leg_peak_rebuilds_legs_whose_turns_are_below_kappa_max() -> None:
+    # Short legs: cc_path picks a peak below kappa_max for many of them.
+    from planner.heuristics.stretch import PEAK_MATCH_TOLERANCE, cc_leg_peak
+
+    rng = np.random.default_rng(7)
+    kappa, sigma = 0.25, 0.25**2
+    reduced = 0
+    for _ in range(60):
+        a = Pose(0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))
+        b = Pose(*rng.uniform(-8.0, 8.0, 2), float(rng.uniform(-math.pi, math.pi)))
+        leg = clothoid.cc_path(a, b, kappa, sigma)
+        peak = cc_leg_peak(leg)
+        assert 0.0 < peak <= kappa
+        # An independent witness: the largest curvature along the leg, densely sampled.
+        s = np.linspace(0.0, leg.length, 4001)
+        assert np.max(np.abs(leg.curvature(s))) <= peak * (1.0 + 1e-12)
+        rebuilt = clothoid.cc_word_path(a, b, leg.word, peak, sigma)
+        assert abs(rebuilt.length - leg.length) <= PEAK_MATCH_TOLERANCE * max(1.0, leg.length)
+        reduced += peak < kappa
+    assert reduced >= 10
+
+
+def test_clothoid_detour_at_zero_offset_is_the_leg() -> None:
+    # A short S-bend that cc_path makes at a reduced peak: the detour through the leg's own
+    # midpoint pose must rebuild it, not a loop at kappa_max.
+    from planner.heuristics.stretch import _Detours, cc_leg_peak
+
+    kappa, sigma = 0.25, 0.25**2
+    a, b = Pose(20.0, 3.0, math.pi / 2), Pose(15.0, 17.07, 1.7648)
+    leg = clothoid.cc_path(a, b, kappa, sigma)
+    assert cc_leg_peak(leg) < kappa
+    detours = _Detours((leg,), (a, b), "clothoid", kappa, sigma, [leg.length], 1.0)
+    for side in (1, -1):
+        scan = detours.scan(0, side)
+        assert scan.d[0] == 0.0
+        assert abs(scan.y[0] - leg.length) <= 1e-9 * leg.length

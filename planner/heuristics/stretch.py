@@ -578,12 +578,45 @@ def _cc_measure(
 
 _CC_ORDER = {w: k for k, w in enumerate(clothoid.WORDS)}
 
+#: A peak curvature reproduces a CC leg when its word's length there matches the leg's to
+#: this relative tolerance (both are the same closed form, so they agree to rounding).
+PEAK_MATCH_TOLERANCE = 1e-9
+
+
+def cc_leg_peak(leg: Any) -> float:
+    """The peak curvature of a CC leg's turns: the turn geometry that rebuilds it.
+
+    :func:`~planner.curves.clothoid.cc_path` picks the peak among
+    :func:`~planner.curves.clothoid.cc_peak_curvatures`, often below ``leg.kappa_max`` for
+    short legs.  Reshaping a leg (its turn curvature, a detour through a pose on it) must
+    start from that peak: at ``kappa_max`` the same word may not exist, or be a loop.  The
+    arcs' curvature when the leg has arcs; otherwise (elementary turns only) the first
+    candidate peak whose word has the leg's length; ``leg.kappa_max`` when none does.
+    """
+    arcs = [abs(e.curvature_value) for e in leg.elements if isinstance(e, Arc)]
+    if arcs:
+        return max(arcs)
+    length = float(leg.length)
+    for peak in clothoid.cc_peak_curvatures(leg.kappa_max, leg.sharpness_max):
+        try:
+            words = clothoid.cc_words(
+                leg.start, leg.end, _cc_geometry(float(peak), leg.sharpness_max)
+            )
+        except ValueError:
+            continue
+        if any(
+            w.word == leg.word and abs(w.length - length) <= PEAK_MATCH_TOLERANCE * max(1.0, length)
+            for w in words
+        ):
+            return float(peak)
+    return float(leg.kappa_max)
+
 
 def _clothoid_knobs(i: int, leg: Any, kappa_max: float, cap: float) -> list[_Knob]:
     if not isinstance(leg, clothoid.CCPath):
         return []
     start, end = leg.start, leg.end
-    k0, sigma = leg.kappa_max, leg.sharpness_max
+    k0, sigma = cc_leg_peak(leg), leg.sharpness_max
     knobs = []
     # The leg's word, then any word (see _dubins_knobs).
     for word in (leg.word, None):
@@ -1026,17 +1059,28 @@ class _Detours:
         self.current, self.deficit = current, deficit
         self._scans: dict[tuple[int, int, float], _DetourScan] = {}
         self._anchors: dict[int, Pose] = {}
+        self._peaks: dict[int, float] = {}
 
-    def measure_leg(self, a: Pose, b: Pose) -> tuple[float, float]:
+    def measure_leg(self, i: int, a: Pose, b: Pose) -> tuple[float, float]:
+        """A leg replacing part of leg ``i``: Dubins at the minimum radius; CC at leg
+        ``i``'s own peak curvature, so that at zero offset the two legs are leg ``i``."""
         if self.family == "dubins":
             p = dubins.shortest(a, b, 1.0 / self.kappa_max)
             return p.length, _dubins_turning(p)
-        return _cc_measure(a, b, None, self.kappa_max, self.sigma)
+        return _cc_measure(a, b, None, self.peak(i), self.sigma)
 
-    def build_leg(self, a: Pose, b: Pose) -> Any:
+    def build_leg(self, i: int, a: Pose, b: Pose) -> Any:
         if self.family == "dubins":
             return dubins.shortest(a, b, 1.0 / self.kappa_max)
-        return _cc_build(a, b, None, self.kappa_max, self.sigma)
+        return _cc_build(a, b, None, self.peak(i), self.sigma)
+
+    def peak(self, i: int) -> float:
+        """Clothoid family: leg ``i``'s peak curvature (:func:`cc_leg_peak`)."""
+        if i not in self._peaks:
+            leg = self.legs[i]
+            ok = isinstance(leg, clothoid.CCPath) and leg.sharpness_max == self.sigma
+            self._peaks[i] = min(self.kappa_max, cc_leg_peak(leg)) if ok else self.kappa_max
+        return self._peaks[i]
 
     def scan(self, i: int, side: int, turn_at: float = 0.0) -> _DetourScan:
         key = (i, side, turn_at)
@@ -1084,7 +1128,7 @@ class _Detours:
 
         def both(d: float) -> tuple[float, float]:
             w = waypoint(d)
-            first, second = self.measure_leg(a, w), self.measure_leg(w, b)
+            first, second = self.measure_leg(i, a, w), self.measure_leg(i, w, b)
             return first[0] + second[0], first[1] + second[1]
 
         ds = self._offsets(i)
@@ -1150,7 +1194,7 @@ class _Detours:
         for sc, d in sorted(parts, key=lambda t: t[0].leg):
             w = sc.waypoint(d)
             a, b = self.poses[sc.leg], self.poses[sc.leg + 1]
-            legs[sc.leg] = (self.build_leg(a, w), self.build_leg(w, b))
+            legs[sc.leg] = (self.build_leg(sc.leg, a, w), self.build_leg(sc.leg, w, b))
             added.append((sc.leg, w))
             turned = f", heading turned {math.degrees(sc.turn_at):+.0f} deg" if sc.turn_at else ""
             notes.append(
