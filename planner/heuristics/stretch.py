@@ -88,7 +88,7 @@ from scipy.special import fresnel
 from planner.curves import clothoid, dubins
 from planner.curves.path import Arc, Chain, Line, flatten
 from planner.families import check_family
-from planner.geometry import Pose, min_distance_to_arc, min_distance_to_segment, positive_number
+from planner.geometry import Pose, positive_number
 from planner.plan import AddedWaypoint
 
 #: The project's equal-length promise: ``|length - target| <= STRETCH_TOLERANCE * target``.
@@ -774,13 +774,15 @@ class _Obstacles:
     def depth(self, legs: Sequence[Any]) -> float:
         """Total penetration depth of ``legs`` into the inflated circles (0 when clear).
 
-        A leg of lines and arcs (Dubins legs and their loops) is judged in closed form: its
-        distance to each centre, the depth being the circle's radius minus it.  Other legs
-        are decided on dense samples where that is rigorous -- every point of a leg is within
-        half a sample spacing ``h`` of a sample, so a leg whose samples all keep ``h / 2``
-        clear is clear, and one with a sample inside a circle hits it (its depth then the
-        deepest sample's, for ranking only) -- and by the exact detector for the obstacles
-        a leg passes within ``h / 2`` of without a sample inside.
+        A leg of lines, arcs and clothoids (Dubins and CC legs and their loops) is judged by
+        the repairs' clearance screen (:func:`planner.heuristics.waypoint._clearances`:
+        closed form on lines and arcs, branch and bound on clothoids to what decides a hit),
+        the depth being the circle's radius minus the distance.  Other legs are decided on
+        dense samples where that is rigorous -- every point of a leg is within half a sample
+        spacing ``h`` of a sample, so a leg whose samples all keep ``h / 2`` clear is clear,
+        and one with a sample inside a circle hits it (its depth then the deepest sample's,
+        for ranking only) -- and by the exact detector for the obstacles a leg passes within
+        ``h / 2`` of without a sample inside.
         """
         if not self.items:
             return 0.0
@@ -789,9 +791,8 @@ class _Obstacles:
         tol = CLEARANCE_TOLERANCE * np.maximum(1.0, self.radii)
         total = 0.0
         for leg in legs:
-            exact = self._line_arc_distances(leg)
-            if exact is not None:
-                margin = exact - self.radii
+            margin = self._screened_margins(leg)
+            if margin is not None:
                 total += float(np.sum(-margin[margin < -tol]))
                 continue
             length = float(leg.length)
@@ -816,22 +817,16 @@ class _Obstacles:
     def _spacing(self) -> float:
         return SAMPLE_SPACING_FRACTION * self.safety_radius
 
-    def _line_arc_distances(self, leg: Any) -> np.ndarray | None:
-        """Distance ``(M,)`` from each centre to ``leg`` when it is made of lines and arcs
-        only (None otherwise)."""
-        pieces = flatten(leg)
-        if not all(isinstance(e, Line | Arc) for e in pieces):
+    def _screened_margins(self, leg: Any) -> np.ndarray | None:
+        """``min |p - c| - rho`` ``(M,)`` for a leg of lines, arcs and clothoids (None for
+        other legs)."""
+        from planner.heuristics.waypoint import _clearances
+
+        if not isinstance(leg, dubins.DubinsPath | clothoid.CCPath) and not all(
+            isinstance(e, Line | Arc | clothoid.Clothoid) for e in flatten(leg)
+        ):
             return None
-        dist = np.full(len(self.items), math.inf)
-        for e in pieces:
-            if isinstance(e, Line):
-                end = e.end
-                d = min_distance_to_segment(self.centers, (e.start.x, e.start.y), (end.x, end.y))
-            else:
-                phi0 = e.start.heading - e.direction * 0.5 * math.pi
-                d = min_distance_to_arc(self.centers, e.center, e.radius, phi0, e.sweep)
-            np.minimum(dist, d.distance, out=dist)
-        return dist
+        return _clearances(leg, self.centers, self.radii)
 
 
 def _detect(path: Any, obstacles: list[Any], safety_radius: float) -> tuple[Any, ...]:
