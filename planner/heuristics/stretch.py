@@ -78,6 +78,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from itertools import islice
 from typing import Any
 
@@ -130,6 +131,9 @@ WRAP_TURNING = math.pi
 STAGE_LIMIT = 12
 #: Interior samples when a scan bracket has a turning jump (see :func:`_roots`).
 REFINE_SAMPLES = 8
+#: Turn geometries kept by :func:`_cc_geometry`: a detour scan measures every offset at its
+#: leg's one peak, and the geometry carries its turn family (built on first use).
+GEOMETRY_CACHE_SIZE = 256
 #: Detour offsets are scanned from this fraction of the leg's length.
 DETOUR_FIRST_OFFSET = 1e-3
 #: Headings of a detour waypoint relative to its anchor's, toward the detour's side, in the
@@ -541,6 +545,7 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
     return knobs
 
 
+@lru_cache(maxsize=GEOMETRY_CACHE_SIZE)
 def _cc_geometry(kappa: float, sigma: float) -> clothoid.CCTurnGeometry:
     """:meth:`CCTurnGeometry.from_limits` by the standard Fresnel integrals in closed form:
     the first clothoid of a turn ends at ``sqrt(pi / sigma) (C(z), S(z))`` with
