@@ -195,3 +195,43 @@ def test_separation_hits_need_every_speed_and_radius():
         separation_hits(paths, {"A": 1.0}, {"A": 1.0, "B": 1.0})
     with pytest.raises(ValueError, match="safety_radii"):
         separation_hits(paths, {"A": 1.0, "B": 1.0}, {"B": 1.0})
+
+
+def test_pair_screen_never_drops_a_pair_that_comes_within_reach() -> None:
+    # Random Dubins paths near each other: whenever the screen says "apart", a dense
+    # sampling (spacing ~1/100 of the screen's) must prove them apart by more than the reach.
+    from scipy.spatial import cKDTree
+
+    from planner.curves import dubins
+    from planner.heuristics.conflicts import SCREEN_SPACING_FRACTION, _apart, _Samples
+
+    rng = np.random.default_rng(11)
+    screened = 0
+    for _ in range(80):
+        a = dubins.shortest(
+            Pose(*rng.uniform(0, 20, 2), rng.uniform(-3, 3)),
+            Pose(*rng.uniform(0, 20, 2), rng.uniform(-3, 3)),
+            2.0,
+        )
+        b = dubins.shortest(
+            Pose(*rng.uniform(0, 20, 2), rng.uniform(-3, 3)),
+            Pose(*rng.uniform(0, 20, 2), rng.uniform(-3, 3)),
+            2.0,
+        )
+        ra, rb = rng.uniform(0.2, 2.0, 2)
+        reach = ra + rb
+        apart = _apart(
+            _Samples.of(a, SCREEN_SPACING_FRACTION * ra),
+            _Samples.of(b, SCREEN_SPACING_FRACTION * rb),
+            reach,
+        )
+        n = 4000
+        pa = a.poses(np.linspace(0.0, a.length, n))[:, :2]
+        pb = b.poses(np.linspace(0.0, b.length, n))[:, :2]
+        dense = float(np.min(cKDTree(pa).query(pb, k=1)[0]))
+        # A lower bound on the true distance, from the dense samples' own spacing.
+        lower = dense - 0.5 * (a.length + b.length) / (n - 1)
+        if apart:
+            screened += 1
+            assert lower > reach
+    assert screened >= 10  # the screen does drop pairs

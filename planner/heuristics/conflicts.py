@@ -11,20 +11,28 @@ Detection is the verifier's own arithmetic (:func:`planner.safety.obstacle_confl
 penetration shallower than :data:`planner.safety.CLEARANCE_TOLERANCE`, is not a hit).  The
 functions here only reshape those results into the values the heuristics need: entry and
 exit points, arc lengths, the inflated circle, and for pairs of UAVs their positions at the
-deepest moment.
+deepest moment.  Pairs whose paths are apart in space by more than their safety radii (a
+rigorous bound from samples, :func:`_apart`) cannot meet at any time and are not asked.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from planner.curves.path import Path
 from planner.geometry import Circle
 from planner.safety import CLEARANCE_TOLERANCE, conflict_intervals, obstacle_conflicts
+
+#: Paths are sampled for the pair screen of :func:`separation_hits` at this fraction of
+#: the UAV's safety radius: a pair is screened out when its samples keep more than the
+#: radii plus the sampling error apart, which the spacing keeps small next to the radii.
+SCREEN_SPACING_FRACTION = 0.5
 
 
 def _nan2() -> np.ndarray:
@@ -206,7 +214,10 @@ def separation_hits(
             raise ValueError(f"{name} has no entry for UAV(s) {missing}; expected one per path")
     hits = []
     pairs = [(a, b) for i, a in enumerate(ids) for b in ids[i + 1 :]]
+    samples = {u: _Samples.of(paths[u], SCREEN_SPACING_FRACTION * safety_radii[u]) for u in ids}
     for k, (a, b) in enumerate(pairs):
+        if _apart(samples[a], samples[b], safety_radii[a] + safety_radii[b]):
+            continue
         found = conflict_intervals(
             paths[a], speeds[a], safety_radii[a], paths[b], speeds[b], safety_radii[b]
         )
@@ -223,3 +234,32 @@ def separation_hits(
             hits.append((k, hit))
     hits.sort(key=lambda item: (item[1].t_start, item[0]))
     return tuple(h for _, h in hits)
+
+
+@dataclass(frozen=True)
+class _Samples:
+    """Points of a path ``spacing`` apart in arc length (its ends included)."""
+
+    points: np.ndarray  # (n, 2)
+    spacing: float
+    tree: Any  # cKDTree of the points
+
+    @classmethod
+    def of(cls, path: Path, spacing: float) -> _Samples:
+        length = float(path.length)
+        if not (math.isfinite(spacing) and spacing > 0.0):
+            raise ValueError(f"safety radius must be > 0 for the pair screen, got {spacing!r}")
+        n = max(2, math.ceil(length / spacing) + 1)
+        pts = np.asarray(path.poses(np.linspace(0.0, length, n)), dtype=float)[:, :2]
+        return cls(pts, length / (n - 1), cKDTree(pts))
+
+
+def _apart(a: _Samples, b: _Samples, reach: float) -> bool:
+    """The two paths keep more than ``reach`` apart everywhere, whenever each is flown.
+
+    Every point of a path is within half a spacing of a sample (the arc between two samples
+    is one spacing long, so no point of it is farther than that from both), hence the
+    paths' distance is at least the samples' least distance minus the two half spacings.
+    """
+    nearest, _ = a.tree.query(b.points, k=1)
+    return float(np.min(nearest)) - 0.5 * (a.spacing + b.spacing) > reach
