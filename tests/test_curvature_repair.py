@@ -429,3 +429,68 @@ def test_initial_legs_use_the_ratio():
         assert all(leg.sharpness_max == SHARPNESS for leg in legs)
         _check_ends(legs, poses)
     assert curvature.DEFAULT_CURVATURE_RATIO == 0.5
+
+
+# ------------------------------------------------------------------------- Dubins internals
+
+
+def _random_leg(rng, spread: float):
+    a = Pose(*rng.uniform(-spread, spread, 2), rng.uniform(-math.pi, math.pi))
+    b = Pose(*rng.uniform(-spread, spread, 2), rng.uniform(-math.pi, math.pi))
+    return a, b
+
+
+def test_meter_legs_are_dubins_own():
+    # Short legs (CCC words compete) and long ones (the meter skips CCC words as infeasible).
+    rng = np.random.default_rng(7)
+    for spread in (5.0, 20.0, 200.0):
+        for _ in range(150):
+            a, b = _random_leg(rng, spread)
+            meter = curvature._DubinsMeter(a, b, curvature._inflated([], R_UAV))
+            k = tuple(float(v) for v in rng.uniform(0.5 * KAPPA, KAPPA, 3))
+            want = dubins.shortest_with_radii(a, b, tuple(1.0 / v for v in k))
+            got = meter.shortest(k).path
+            assert (got.word, got.radii, got.lengths) == (want.word, want.radii, want.lengths)
+            for index, word in enumerate(dubins.WORDS):
+                kw = k if word[1] != "S" else (k[0], k[2])
+                try:
+                    ref = dubins.path(a, b, word, tuple(1.0 / v for v in kw))
+                except ValueError:
+                    assert meter.word(index, kw) is None
+                    continue
+                got = meter.word(index, kw).path
+                # Exactly dubins' floats: ties between words and trials are broken by exact
+                # comparison, so the repair's legs depend on every bit.
+                assert (got.word, got.radii, got.lengths) == (word, ref.radii, ref.lengths)
+
+
+def test_screened_measure_agrees_with_the_exact_one_and_the_verifier():
+    # Circles on, inside and beside random legs: the screen (used for legs that do not
+    # clear) must give the exact measure's hits, pieces inside and every negative clearance,
+    # and only positive lower bounds elsewhere; the hits are the verifier's.
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(120):
+        a, b = _random_leg(rng, 25.0)
+        leg = dubins.shortest_with_radii(a, b, tuple(rng.uniform(4.0, 8.0, 3)))
+        s = rng.uniform(0.0, leg.length, 6)
+        pts = leg.poses(s)
+        off = rng.normal(0.0, 2.0, (6, 2))
+        obstacles = [
+            Circle((float(p[0] + o[0]), float(p[1] + o[1])), float(rng.uniform(0.3, 3.0)))
+            for p, o in zip(pts, off, strict=True)
+        ]
+        circles = curvature._inflated(obstacles, R_UAV)
+        exact = curvature._measure_dubins(leg, circles)
+        screen = curvature._screen_dubins(curvature._DubinsMeter(a, b, circles), leg)
+        assert screen.hits == exact.hits
+        assert screen.pieces == exact.pieces
+        assert screen.depth == exact.depth
+        for c_screen, c_exact in zip(screen.clearance, exact.clearance, strict=True):
+            if c_exact < 0.0:
+                assert c_screen == c_exact
+            else:
+                assert 0.0 <= c_screen <= c_exact + TOUCH
+        assert {circles.index[k] for k in exact.hits} == _hit_indices(leg, obstacles)
+        checked += len(exact.hits)
+    assert checked > 50  # the construction does produce hits

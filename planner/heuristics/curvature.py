@@ -71,6 +71,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.curves import dubins
 from planner.families import check_family
 from planner.geometry import Pose, positive_number
 from planner.safety import CLEARANCE_TOLERANCE
@@ -329,25 +330,6 @@ def _piece_distance(piece: tuple, qx: float, qy: float) -> float:
     )
 
 
-def _dubins_pieces(p: Any) -> tuple[list[tuple], float, float]:
-    """The line and arc pieces of a DubinsPath, from its word, radii and lengths, and its
-    end point."""
-    x, y, h = p.start.x, p.start.y, p.start.heading
-    out = []
-    for letter, r, length in zip(p.word, p.arc_radii, p.lengths, strict=True):
-        if letter == "S":
-            piece = _line_piece(x, y, h, length)
-            x, y = x + length * piece[3], y + length * piece[4]
-        else:
-            d = 1 if letter == "L" else -1
-            piece = _arc_piece(x, y, h, d, r, length)
-            h += d * piece[5]
-            phi1 = piece[4] + d * piece[5]
-            x, y = piece[1] + r * math.cos(phi1), piece[2] + r * math.sin(phi1)
-        out.append(piece)
-    return out, x, y
-
-
 # --------------------------------------------------------------------------------------
 # Evaluations of a candidate leg
 # --------------------------------------------------------------------------------------
@@ -405,25 +387,6 @@ def _ellipse_bound(
     """Lower bound on the distance from ``(qx, qy)`` to a path: every point ``p`` of a path
     of length ``L`` from ``a`` to ``b`` has ``|p - a| + |p - b| <= L``."""
     return 0.5 * (math.hypot(ax - qx, ay - qy) + math.hypot(bx - qx, by - qy) - length)
-
-
-def _evaluate_dubins(path: Any, circles: _Circles) -> _Eval:
-    if path is None:
-        return _no_path(circles)
-    pieces, bx, by = _dubins_pieces(path)
-    ax, ay, length = path.start.x, path.start.y, float(path.length)
-    clearance, inside = [], []
-    for k in range(len(circles.index)):
-        qx, qy, rho, tol = circles.cx[k], circles.cy[k], circles.rho[k], circles.tol[k]
-        bound = _ellipse_bound(ax, ay, bx, by, length, qx, qy)
-        if bound > rho:
-            clearance.append(bound - rho)
-            inside.append(_EMPTY)
-            continue
-        gaps = [_piece_distance(pc, qx, qy) - rho for pc in pieces]
-        clearance.append(min(gaps))
-        inside.append(frozenset(i for i, g in enumerate(gaps) if g < -tol))
-    return _make_eval(path, clearance, inside, circles)
 
 
 def _evaluate_elements(path: Any, circles: _Circles) -> _Eval:
@@ -504,20 +467,227 @@ def _cut_back(
 
 
 # --------------------------------------------------------------------------------------
-# Dubins
+# Dubins candidates between two fixed poses
 # --------------------------------------------------------------------------------------
 
+# (word index in dubins.WORDS, first turn, last turn) of the CSC words; (index, first turn)
+# of the CCC words.  ``dubins.shortest_with_radii`` compares the words in this order.
+_CSC_WORDS = tuple(
+    (i, dubins._DIRECTIONS[w][0], dubins._DIRECTIONS[w][2])
+    for i, w in enumerate(dubins.WORDS)
+    if w[1] == "S"
+)
+_CCC_WORDS = tuple((i, dubins._DIRECTIONS[w][0]) for i, w in enumerate(dubins.WORDS) if w[1] != "S")
+#: A trial skips work on a circle only when a bound clears it by this share of the problem's
+#: scale (``1 + |c| + rho + |a - c| + |b - c|``): far more than the rounding of any quantity
+#: involved (~1e-15 of that scale; the Dubins end point may sit up to 1e-10 of the path's
+#: extent off the pose, see :data:`planner.curves.dubins.ANGLE_TOLERANCE`), so the exact
+#: evaluation would find that circle (or piece) clear too.
+_CULL_SLACK = 1e-9
 
-def _dubins_leg(a: Pose, b: Pose, k: tuple[float, float, float]) -> Any:
-    """The shortest Dubins word from ``a`` to ``b`` with first/middle/last arc curvatures
-    ``k`` (CSC words use the first and last), or ``None`` when no word joins them."""
-    from planner.curves import dubins
 
-    try:
-        return dubins.shortest_with_radii(a, b, (1.0 / k[0], 1.0 / k[1], 1.0 / k[2]))
-    except ValueError:
-        # The curvatures are positive and finite here, so the only failure is no word.
-        return None
+def _dubins_pieces(
+    x: float, y: float, h: float, word: str, radii: tuple[float, ...], lengths: Sequence[float]
+) -> tuple[list[tuple], float, float]:
+    """The line and arc pieces of a Dubins word from ``(x, y, h)``, and its end point."""
+    arc_radii = radii if len(radii) == 3 else (radii[0], _INF, radii[1])
+    out = []
+    for letter, r, length in zip(word, arc_radii, lengths, strict=True):
+        if letter == "S":
+            piece = _line_piece(x, y, h, length)
+            x, y = x + length * piece[3], y + length * piece[4]
+        else:
+            d = 1 if letter == "L" else -1
+            piece = _arc_piece(x, y, h, d, r, length)
+            h += d * piece[5]
+            phi1 = piece[4] + d * piece[5]
+            x, y = piece[1] + r * math.cos(phi1), piece[2] + r * math.sin(phi1)
+        out.append(piece)
+    return out, x, y
+
+
+class _DubinsMeter:
+    """Dubins legs between two fixed poses, measured against the leg's near circles.
+
+    The word lengths are those of :func:`planner.curves.dubins.shortest_with_radii` and
+    :func:`planner.curves.dubins.path` (the same closed forms, called with the pose
+    constants computed once), so the legs are the same floats.  Measurements are cached per
+    word and radii (the trials of a step often give the same leg: a CSC word ignores the
+    middle curvature), the CSC words' lengths per pair of end radii.
+
+    A leg that clears is measured exactly as :func:`_measure_dubins` describes.  For a leg
+    that does not, only the circles it enters (clearance < 0) matter: its hits, total
+    penetration, the pieces inside and its margin (its deepest hit) use only those.  So
+    circles and pieces that a cheap bound keeps clear by :data:`_CULL_SLACK` are not
+    measured (:func:`_screen_dubins`); every negative clearance is still the exact one.
+    """
+
+    __slots__ = ("start", "circles", "_args", "_gap", "_screen", "_csc", "_cache")
+
+    def __init__(self, a: Pose, b: Pose, circles: _Circles) -> None:
+        h0, h1 = a.heading, b.heading
+        self.start = a
+        self.circles = circles
+        self._args = (
+            b.x - a.x,
+            b.y - a.y,
+            h0,
+            h1,
+            math.sin(h0),
+            math.cos(h0),
+            math.sin(h1),
+            math.cos(h1),
+        )
+        dx, dy = b.x - a.x, b.y - a.y
+        scale = 1.0 + abs(a.x) + abs(a.y) + abs(b.x) + abs(b.y)
+        self._gap = math.hypot(dx, dy) - _CULL_SLACK * scale
+        # Per circle: (qx, qy, rho, tol, reach, span, lim).  A leg shorter than reach stays
+        # out of the circle (ellipse bound with the end pose, span = |a-c| + |b-c| - 2 rho);
+        # a piece farther than lim from the centre by a bound is clear.
+        screen = []
+        for qx, qy, rho, tol in zip(circles.cx, circles.cy, circles.rho, circles.tol, strict=True):
+            s = math.hypot(a.x - qx, a.y - qy) + math.hypot(b.x - qx, b.y - qy)
+            slack = _CULL_SLACK * (1.0 + abs(qx) + abs(qy) + rho + s)
+            span = s - 2.0 * rho
+            screen.append((qx, qy, rho, tol, span - 2.0 * slack, span, rho + slack))
+        self._screen = screen
+        self._csc: dict[tuple[float, float], list[tuple[float, float, float]]] = {}
+        self._cache: dict[tuple[int, tuple[float, ...]], _Eval] = {}
+
+    def shortest(self, k: tuple[float, float, float]) -> _Eval:
+        """The shortest word with first/middle/last arc curvatures ``k``."""
+        r1, r2, r3 = 1.0 / k[0], 1.0 / k[1], 1.0 / k[2]
+        dx, dy, h0, h1, sn0, cs0, sn1, cs1 = self._args
+        csc = self._csc.get((r1, r3))
+        if csc is None:
+            csc = [
+                dubins._csc(d1, d3, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r3)
+                for _, d1, d3 in _CSC_WORDS
+            ]
+            self._csc[(r1, r3)] = csc
+        best_i, best_len = -1, _INF
+        best: tuple[float, float, float] = (_INF, _INF, _INF)
+        for (i, _, _), p in zip(_CSC_WORDS, csc, strict=True):
+            total = p[0] + p[1] + p[2]
+            if total < best_len:
+                best_i, best_len, best = i, total, p
+        # The end circles are at least |b - a| - r1 - r3 apart, and a CCC word needs them
+        # within r1 + 2 r2 + r3: a long leg has none (dubins._ccc would say infeasible).
+        if self._gap <= 2.0 * (r1 + r2 + r3) * (1.0 + _CULL_SLACK):
+            for i, d in _CCC_WORDS:
+                p = dubins._ccc(d, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r2, r3)
+                total = p[0] + p[1] + p[2]
+                if total < best_len:
+                    best_i, best_len, best = i, total, p
+        if best_i < 0:
+            return _no_path(self.circles)
+        return self.measure(best_i, (r1, r3) if best_i < 4 else (r1, r2, r3), best)
+
+    def word(self, index: int, k: tuple[float, ...]) -> _Eval | None:
+        """Word ``dubins.WORDS[index]`` with arc curvatures ``k`` (2 for CSC, 3 for CCC),
+        or ``None`` when it cannot join the poses."""
+        dx, dy, h0, h1, sn0, cs0, sn1, cs1 = self._args
+        radii = tuple(1.0 / v for v in k)
+        d = dubins._DIRECTIONS[dubins.WORDS[index]]
+        if d[1] == 0:
+            p = dubins._csc(d[0], d[2], dx, dy, h0, h1, sn0, cs0, sn1, cs1, radii[0], radii[1])
+        else:
+            p = dubins._ccc(d[0], dx, dy, h0, h1, sn0, cs0, sn1, cs1, *radii)
+        if p[0] == _INF:
+            return None
+        return self.measure(index, radii, p)
+
+    def measure(self, index: int, radii: tuple[float, ...], lengths: Sequence[float]) -> _Eval:
+        """The leg of word ``dubins.WORDS[index]``, ``radii`` (one per arc) and piece
+        ``lengths`` (those the closed forms give for them)."""
+        key = (index, radii)
+        ev = self._cache.get(key)
+        if ev is None:
+            # Valid by construction: lengths from dubins' own closed forms.
+            path = dubins._trusted(self.start, dubins.WORDS[index], radii, tuple(lengths))
+            ev = _screen_dubins(self, path)
+            if ev.cleared:
+                ev = _measure_dubins(path, self.circles)
+            self._cache[key] = ev
+        return ev
+
+
+def _measure_dubins(path: Any, circles: _Circles) -> _Eval:
+    """:class:`_Eval` of a Dubins leg: per circle, the ellipse bound (with the computed end
+    point) where it keeps the circle out of reach, else the exact distance over the
+    pieces."""
+    start = path.start
+    ax, ay = start.x, start.y
+    pieces, bx, by = _dubins_pieces(ax, ay, start.heading, path.word, path.radii, path.lengths)
+    length = float(path.length)
+    clearance, inside = [], []
+    for k in range(len(circles.index)):
+        qx, qy, rho, tol = circles.cx[k], circles.cy[k], circles.rho[k], circles.tol[k]
+        bound = _ellipse_bound(ax, ay, bx, by, length, qx, qy)
+        if bound > rho:
+            clearance.append(bound - rho)
+            inside.append(_EMPTY)
+            continue
+        gaps = [_piece_distance(pc, qx, qy) - rho for pc in pieces]
+        clearance.append(min(gaps))
+        inside.append(frozenset(i for i, g in enumerate(gaps) if g < -tol))
+    return _make_eval(path, clearance, inside, circles)
+
+
+def _screen_dubins(meter: _DubinsMeter, path: Any) -> _Eval:
+    """:func:`_measure_dubins` where it matters for a leg that does not clear.
+
+    Every clearance below 0 is the one :func:`_measure_dubins` gives, with its pieces
+    inside; the others are positive lower bounds.  A circle is skipped when the leg is too
+    short to reach it (ellipse bound with the end pose), a piece when its distance bound
+    (to the line through a straight, to the full circle of an arc) exceeds ``rho`` by the
+    slack.  A piece whose gap is negative is never skipped, so a negative minimum over the
+    pieces measured is the minimum over all of them; it is kept unless the ellipse bound
+    with the computed end point puts the circle out of reach, as in the exact rule.
+    """
+    start = path.start
+    ax, ay = start.x, start.y
+    pieces, bx, by = _dubins_pieces(ax, ay, start.heading, path.word, path.radii, path.lengths)
+    length = path.lengths[0] + path.lengths[1] + path.lengths[2]
+    clearance = []
+    inside = []
+    for qx, qy, rho, tol, reach, span, lim in meter._screen:
+        if length < reach:
+            clearance.append(0.5 * (span - length))
+            inside.append(_EMPTY)
+            continue
+        low = _INF
+        gaps = []
+        for i, pc in enumerate(pieces):
+            if pc[0] == 0:
+                if abs((qx - pc[1]) * pc[4] - (qy - pc[2]) * pc[3]) > lim:
+                    continue
+            else:
+                rx, ry, r = qx - pc[1], qy - pc[2], pc[3]
+                rp2 = rx * rx + ry * ry
+                if rp2 > (r + lim) * (r + lim) or (r > lim and rp2 < (r - lim) * (r - lim)):
+                    continue
+            g = _piece_distance(pc, qx, qy) - rho
+            gaps.append((i, g))
+            if g < low:
+                low = g
+        if low < 0.0:
+            bound = _ellipse_bound(ax, ay, bx, by, length, qx, qy)
+            if bound > rho:
+                clearance.append(bound - rho)
+                inside.append(_EMPTY)
+            else:
+                clearance.append(low)
+                inside.append(frozenset(i for i, g in gaps if g < -tol))
+        else:
+            clearance.append(min(low, lim - rho))  # every piece skipped is clear by more
+            inside.append(_EMPTY)
+    return _make_eval(path, clearance, inside, meter.circles)
+
+
+# --------------------------------------------------------------------------------------
+# Dubins
+# --------------------------------------------------------------------------------------
 
 
 def _roles(path: Any, pieces: frozenset[int]) -> set[int]:
@@ -567,9 +737,10 @@ def _stepwise_dubins(
     where: str,
     names: Any,
 ) -> _LegOutcome:
+    meter = _DubinsMeter(a, b, circles)
     delta = (kappa_max - k0) / steps
     state = (k0, k0, k0)
-    ev = _evaluate_dubins(_dubins_leg(a, b, state), circles)
+    ev = meter.shortest(state)
     best = ev
     iterations = 0
     refinements = 0
@@ -607,7 +778,7 @@ def _stepwise_dubins(
                 new = tuple(
                     min(kappa_max, v + delta) if i in subset else v for i, v in enumerate(state)
                 )
-                ev_new = _evaluate_dubins(_dubins_leg(a, b, new), circles)
+                ev_new = meter.shortest(new)
                 trials.append((new, ev_new, size))
         iterations += 1
         clearing = [t for t in trials if t[1].cleared]
@@ -619,7 +790,7 @@ def _stepwise_dubins(
             def at(t: float, lo_state=lo_state, new=new) -> _Eval:
                 # min(): rounding must not take a curvature an ulp past kappa_max.
                 k = tuple(min(n, o + t * (n - o)) for o, n in zip(lo_state, new, strict=True))
-                return _evaluate_dubins(_dubins_leg(a, b, k), circles)
+                return meter.shortest(k)
 
             ev, used = _cut_back(at, ev, hit_eval, xtol_scale / step)
             refinements += used
@@ -666,12 +837,11 @@ def _shortest_dubins(
     is gridded; around the word's best clearing point (least length, clearance >= 0) a box
     of one grid cell either side is gridded again, :data:`SEARCH_REFINE_ROUNDS` times.
     """
-    from planner.curves import dubins
-
+    meter = _DubinsMeter(a, b, circles)
     count = 0
     best: tuple[float, Any] | None = None
     least: _Eval | None = None
-    for word in dubins.WORDS:
+    for index, word in enumerate(dubins.WORDS):
         ccc = word[1] != "S"
         box = [(k0, kappa_max)] * (3 if ccc else 2)
         n = SEARCH_GRID_CCC if ccc else SEARCH_GRID_CSC
@@ -682,12 +852,11 @@ def _shortest_dubins(
             for axis in axes:
                 points = [p + (x,) for p in points for x in axis]
             for k in points:
-                try:
-                    path = dubins.path(a, b, word, tuple(1.0 / v for v in k))
-                except ValueError:
+                ev = meter.word(index, k)
+                if ev is None:
                     continue  # this word cannot join the poses with these radii
                 count += 1
-                ev = _evaluate_dubins(path, circles)
+                path = ev.path
                 if least is None or (ev.depth, ev.length) < (least.depth, least.length):
                     least = ev
                 if (
@@ -968,7 +1137,7 @@ def repair_with_curvature(
         where = f"{uav_id} leg {i} (pose {i} -> {i + 1})"
         if family == "dubins":
             near = _near_segment(circles, a, b, 4.0 / k0)
-            first = _evaluate_dubins(initial[i], near)
+            first = _screen_dubins(_DubinsMeter(a, b, near), initial[i])
         else:
             near = circles
             first = _evaluate_elements(initial[i], near)
