@@ -76,8 +76,15 @@ _ELLIPSE_AXIS_SNAP = 1e-100
 _POLYGON_BLOCK = 1 << 18
 
 
+_TWO_PI_FLOAT = 2.0 * math.pi
+
+
 def wrap_angle(a: ArrayLike) -> np.ndarray | float:
     """Angle(s) wrapped to ``(-pi, pi]``; a Python float in, a float out."""
+    if isinstance(a, float):
+        # Python's float % is numpy's floored mod (fmod, then the divisor added on a sign
+        # mismatch), so this is the array branch's arithmetic without the array.
+        return math.pi - (math.pi - a) % _TWO_PI_FLOAT
     arr = np.asarray(a, dtype=float)
     w = np.pi - np.mod(np.pi - arr, 2.0 * np.pi)
     return float(w) if arr.ndim == 0 else w
@@ -320,7 +327,7 @@ class Ellipse:
         object.__setattr__(self, "semi_axes", (float(arr[0]), float(arr[1])))
         object.__setattr__(self, "angle", float(self.angle))
 
-    @property
+    @cached_property
     def safety_circle(self) -> Circle:
         return Circle(self.center, max(self.semi_axes))
 
@@ -649,7 +656,7 @@ class Building:
         """Read-only ``(4, 2)`` footprint corners, counter-clockwise."""
         return self.footprint.vertex_array
 
-    @property
+    @cached_property
     def safety_circle(self) -> Circle:
         return Circle(self.center, self.side * math.sqrt(0.5))
 

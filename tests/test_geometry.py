@@ -1025,3 +1025,13 @@ def test_results_are_frozen():
     r = min_distance_to_arc([[0.0, 0.0]], [0.0, 0.0], 1.0, 0.0, 1.0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         r.distance = np.zeros(1)  # type: ignore[misc]
+
+
+def test_wrap_angle_of_a_float_is_the_array_arithmetic() -> None:
+    rng = np.random.default_rng(5)
+    x = np.concatenate(
+        [rng.uniform(-50, 50, 5000), rng.uniform(-1e6, 1e6, 500), [0.0, -0.0, np.pi, -np.pi]]
+    )
+    wrapped = wrap_angle(x)
+    assert all(wrap_angle(float(v)) == w for v, w in zip(x, wrapped, strict=True))
+    assert all(-np.pi < w <= np.pi for w in wrapped)

@@ -160,3 +160,19 @@ def test_zero_length_segments_own_no_arc_length():
     assert list(idx) == [1, 1, 1]
     assert list(local) == [0.0, 1.0, 2.0]
     assert np.all(chain.curvature([0.0, 2.0]) == 0.0)
+
+
+def test_arc_end_is_its_last_pose() -> None:
+    # end is computed with math, poses with numpy: the same closed form, to rounding.
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        start = Pose(*rng.uniform(-100, 100, 2), float(rng.uniform(-4, 4)))
+        arc = Arc(
+            start, float(rng.choice([-1, 1]) * rng.uniform(1e-3, 2.0)), float(rng.uniform(0, 60))
+        )
+        last = arc.poses([arc.length])[0]
+        end = arc.end
+        scale = 1.0 + abs(start.x) + abs(start.y) + 1.0 / abs(arc.curvature_value)
+        assert abs(end.x - last[0]) <= 1e-14 * scale
+        assert abs(end.y - last[1]) <= 1e-14 * scale
+        assert end.heading == pytest.approx(float(last[2]), abs=1e-14)

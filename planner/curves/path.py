@@ -161,8 +161,15 @@ class Arc:
 
     @property
     def end(self) -> Pose:
-        p = self.poses([self.length])[0]
-        return Pose(float(p[0]), float(p[1]), float(p[2]))
+        # The closed form of poses() at s = length, with math (no arrays for one pose).
+        k = self.curvature_value
+        h0 = self.start.heading
+        h = h0 + k * self.length
+        return Pose(
+            self.start.x + (math.sin(h) - math.sin(h0)) / k,
+            self.start.y - (math.cos(h) - math.cos(h0)) / k,
+            wrap_angle(h),
+        )
 
     def poses(self, s: ArrayLike) -> np.ndarray:
         s = as_arc_lengths(s, self.length)
