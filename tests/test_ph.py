@@ -870,3 +870,174 @@ def test_shortest_flyable_bounded_by_a_known_length():
     for bad in (0.0, -1.0, True, "1"):
         with pytest.raises(ValueError, match="longest"):
             ph.shortest_flyable(Pose(0, 0, 0), Pose(10, 0, 0), 0.1, longest=bad)
+
+
+# ---------------------------------------------------------------------------------------
+# shortest_flyable against exactly certified grid points
+
+#: Seeded pose pairs with bounds from loose to tighter than the chord allows.
+EXACT_GRID_SEED = 5150
+EXACT_GRID_CASES = 24
+#: Log-spaced speeds per axis in the documented search box (all four branches).
+EXACT_GRID = 48
+#: The fit keeps ``max |kappa| <= (1 - 1e-7) kappa_max`` (ph.FLYABLE_MARGIN); a grid point
+#: with its maximum between that and ``kappa_max`` may be shorter by the curvature
+#: constraint's multiplier (O(1) in these units) times 1e-7: below this.
+MARGIN_RTOL = 1e-6
+#: Roots of the curvature derivative with an imaginary part below this are tried as real
+#: (rounding splits a double root into a complex pair); an extra candidate is a point of
+#: the curve, so it can never raise the computed maximum above the true one.
+CRITICAL_IMAG_TOL = 1e-3
+POLISH_STEPS = 4
+
+
+def exact_max_abs_curvature(cp: np.ndarray) -> float:
+    """``max |kappa|`` on ``[0, 1]`` of the planar Bézier curve with control points ``cp``
+    ``(6,)`` (complex), from the general formula (no PH structure used): the critical points
+    solve ``cross(r', r''') |r'|**2 - 3 cross(r', r'') dot(r', r'') = 0`` (degree <= 14),
+    found with numpy's polynomial roots; ``inf`` if the curve stops."""
+    poly = np.polynomial.Polynomial
+    basis = [comb(5, k) * poly([0.0, 1.0]) ** k * poly([1.0, -1.0]) ** (5 - k) for k in range(6)]
+    x = sum((float(c.real) * b for c, b in zip(cp, basis, strict=True)), poly([0.0]))
+    y = sum((float(c.imag) * b for c, b in zip(cp, basis, strict=True)), poly([0.0]))
+    x1, y1 = x.deriv(), y.deriv()
+    x2, y2 = x1.deriv(), y1.deriv()
+    x3, y3 = x2.deriv(), y2.deriv()
+    speed2 = x1 * x1 + y1 * y1
+    cross12 = x1 * y2 - y1 * x2
+    numerator = (x1 * y3 - y1 * x3) * speed2 - 3.0 * cross12 * (x1 * x2 + y1 * y2)
+    roots = numerator.trim().roots() if np.any(numerator.coef) else np.empty(0)
+    real = roots.real[(np.abs(roots.imag) <= CRITICAL_IMAG_TOL) & (roots.real >= 0.0)]
+    t = real[real <= 1.0]
+    # The power-basis roots of a degree-14 product are only good to ~1e-5: polish them
+    # by Newton's method on the numerator (quadratic convergence from there).
+    slope = numerator.deriv()
+    for _ in range(POLISH_STEPS):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = numerator(t) / slope(t)
+        t = np.clip(t - np.where(np.isfinite(step), step, 0.0), 0.0, 1.0)
+    t = np.concatenate([[0.0, 1.0], t])
+    s2 = speed2(t)
+    if np.any(s2 == 0.0):
+        return math.inf
+    return float(np.max(np.abs(cross12(t)) / s2**1.5))
+
+
+def exact_grid_cases() -> list[tuple[Pose, Pose, float]]:
+    rng = np.random.default_rng(EXACT_GRID_SEED)
+    cases = []
+    for _ in range(EXACT_GRID_CASES):
+        p = rng.uniform(-50.0, 50.0, 2)
+        chord = math.exp(rng.uniform(math.log(2.0), math.log(100.0)))
+        direction = rng.uniform(-math.pi, math.pi)
+        q = p + chord * np.array([math.cos(direction), math.sin(direction)])
+        h0, h1 = rng.uniform(-math.pi, math.pi, 2)
+        kappa_max = math.exp(rng.uniform(math.log(0.5), math.log(30.0))) / chord
+        cases.append((Pose(p[0], p[1], h0), Pose(q[0], q[1], h1), kappa_max))
+    return cases
+
+
+def test_exact_max_curvature_reference_matches_a_dense_search() -> None:
+    # The reference's own check: against bracketing + bounded refinement of |kappa|.
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        z = rng.normal(size=6) * rng.uniform(0.2, 3.0, 6)
+        curve = ph.PHQuintic(complex(z[0], z[1]), complex(z[2], z[3]), complex(z[4], z[5]))
+        cp = curve.control_points[:, 0] + 1j * curve.control_points[:, 1]
+        got = exact_max_abs_curvature(cp)
+        assert got == pytest.approx(max_abs_curvature_reference(curve), rel=SAMPLED_MAX_RTOL)
+
+
+def test_shortest_flyable_no_longer_than_any_exactly_flyable_grid_point() -> None:
+    """Every grid point shorter than the fit (beyond MARGIN_RTOL) must be unflyable: its
+    sampled maximum (a lower bound) already exceeds the bound, or its exact maximum does."""
+    feasible = 0
+    for start, end, kappa_max in exact_grid_cases():
+        fit = ph.shortest_flyable(start, end, kappa_max)
+        scale = max(math.dist(start.position, end.position), 1.0 / kappa_max)
+        g = scale * np.geomspace(ph.SPEED_MIN, ph.SPEED_MAX, EXACT_GRID)
+        a, b = (v.ravel() for v in np.meshgrid(g, g, indexing="ij"))
+        p0 = complex(start.x, start.y)
+        cp = control_points_grid(p0, *hermite_preimage_grid(start, end, a, b)).reshape(-1, 6)
+        length = length_grid(cp)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k = np.abs(curvature_grid(cp, np.linspace(0.0, 1.0, BRUTE_SAMPLES)))
+        sampled = np.where(np.isnan(k), np.inf, k).max(axis=1)
+        limit = fit.curve.length * (1.0 - MARGIN_RTOL) if fit.feasible else math.inf
+        for i in np.flatnonzero((length < limit) & (sampled <= kappa_max)):
+            assert exact_max_abs_curvature(cp[i]) > kappa_max, (start, end, kappa_max, i)
+        if fit.feasible:
+            feasible += 1
+            check_flyable_fit(fit, start, end, kappa_max)
+    # The seeded set must exercise both outcomes.
+    assert 0 < feasible < EXACT_GRID_CASES
+
+
+def test_direct_slsqp_driver_reproduces_scipy_minimize() -> None:
+    """ph._slsqp drives SciPy's SLSQP kernel itself; its iterates must be SciPy's own,
+    bit for bit, for plain and elastic (unbounded slack) runs, or the public minimize is
+    used instead (an older SciPy)."""
+    from scipy.optimize import minimize
+
+    start, end, kappa_max = SLIVER_CASE
+    p0 = complex(start.x, start.y)
+    dp = complex(end.x, end.y) - p0
+    family = ph._HermiteFamily(p0, dp, start.heading, end.heading, max(abs(dp), 1 / kappa_max))
+    scan = ph._scan(family, kappa_max, math.log(ph.SPEED_MIN), math.log(ph.SPEED_MAX))
+    lo, hi = math.log(ph.SPEED_MIN), math.log(ph.SPEED_MAX)
+    options = {"ftol": ph.FLYABLE_FTOL, "maxiter": ph.FLYABLE_MAXITER}
+    for s in ph._starts(scan)[:4]:
+        for elastic in (False, True):
+            runs = []
+            for direct in (True, False):
+                model = ph._BranchModel(
+                    family,
+                    ph._BRANCHES[s.branch][0],
+                    complex(scan.root[s.branch, s.i, s.j]),
+                    kappa_max,
+                )
+                x0 = scan.grid[[s.i, s.j]]
+                if elastic:
+                    y0 = np.append(x0, 0.5)
+                    args = (
+                        lambda y, m=model: m.objective(y[:2]) + ph.ELASTIC_PENALTY * y[2],
+                        lambda y, m=model: np.append(
+                            m.objective_gradient(y[:2]), ph.ELASTIC_PENALTY
+                        ),
+                        y0,
+                        [(lo, hi), (lo, hi), (0.0, None)],
+                        {
+                            "type": "ineq",
+                            "fun": lambda y, m=model: 1.0 + y[2] - m.peak_ratios(y[:2]),
+                            "jac": lambda y, m=model: np.hstack(
+                                [-m.peak_gradients(y[:2]), np.ones((ph.PEAK_SLOTS, 1))]
+                            ),
+                        },
+                    )
+                else:
+                    args = (
+                        model.objective,
+                        model.objective_gradient,
+                        x0,
+                        [(lo, hi), (lo, hi)],
+                        {
+                            "type": "ineq",
+                            "fun": lambda x, m=model: 1.0 - m.peak_ratios(x),
+                            "jac": lambda x, m=model: -m.peak_gradients(x),
+                        },
+                    )
+                if direct:
+                    runs.append(ph._slsqp(*args))
+                else:
+                    fun, jac, y, bounds, con = args
+                    res = minimize(
+                        fun,
+                        y,
+                        jac=jac,
+                        method="SLSQP",
+                        bounds=bounds,
+                        constraints=[con],
+                        options=options,
+                    )
+                    runs.append(res.x)
+            assert np.array_equal(runs[0], runs[1]), (s, elastic, runs)

@@ -91,6 +91,11 @@ NEAR_RATIO = 1.5
 #: basin and are dropped; it also bounds how much the number of SLSQP runs grows with the
 #: noise of the sampled ratio along flat valleys.
 BASIN_CELLS = 2
+#: Once a flyable fit is known, a start within this many cells (Chebyshev, same branch) of
+#: where an earlier refinement converged is skipped: it lies in a basin already descended
+#: (in the random cases examined such runs returned the same fit again).  Before that, every
+#: start runs, since each curve seen may become the least-curved answer.
+CONVERGED_CELLS = 2
 #: Starts are refined in increasing order of their scan length; once a flyable fit of
 #: length ``L`` is known, starts longer than ``(1 + BASIN_PRUNE) L`` are skipped.  Every
 #: start is a local optimum of the scan, so its basin's optimum lies within about a cell
@@ -377,24 +382,49 @@ def companion_eigenvalues(companion: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return r.real, r.imag
 
 
-def _unit_roots(coefficients: Sequence[float]) -> np.ndarray:
+@lru_cache(maxsize=1)
+def _dgeev() -> Any:
+    """LAPACK's ``dgeev`` (imported on first use, as :func:`companion_eigenvalues` does)."""
+    from scipy.linalg import lapack
+
+    return lapack.dgeev
+
+
+def _unit_root_list(coefficients: Sequence[float]) -> list[float]:
     """Real roots in ``[0, 1]`` (any order) of the polynomial with these ascending
-    coefficients, as eigenvalues of its companion matrix."""
+    coefficients, as eigenvalues of its companion matrix.
+
+    Scalar bookkeeping around one LAPACK call: the fitting loops call this tens of times
+    per fit, and numpy's per-call overhead on five-element arrays cost more than the
+    eigenvalue solve itself.
+    """
     degree = len(coefficients) - 1
     while degree > 0 and coefficients[degree] == 0.0:
         degree -= 1
     if degree == 0:
-        return np.empty(0)
+        return []
     lead = coefficients[degree]
     if degree == 1:
-        real = np.array([-coefficients[0] / lead])
+        real = [-coefficients[0] / lead]
     else:
+        row = [-coefficients[degree - 1 - k] / lead for k in range(degree)]
         companion = _subdiagonal(degree).copy()
-        companion[0, :] = [-coefficients[degree - 1 - k] / lead for k in range(degree)]
-        wr, wi = companion_eigenvalues(companion)
-        real = wr[np.abs(wi) <= ROOT_IMAG_TOL]
-    real = real[(real > -1e-9) & (real < 1.0 + 1e-9)]
-    return np.clip(real, 0.0, 1.0)
+        companion[0, :] = row
+        wr = wi = None
+        if all(map(math.isfinite, row)):
+            wr, wi, _, _, info = _dgeev()(companion, compute_vl=0, compute_vr=0)
+            if info != 0:
+                wr = wi = None
+        if wr is None:
+            # Non-finite entries (numpy raises, as it always did) or no convergence.
+            wr, wi = companion_eigenvalues(companion)
+        real = [r for r, i in zip(wr.tolist(), wi.tolist(), strict=True) if abs(i) <= ROOT_IMAG_TOL]
+    return [min(max(r, 0.0), 1.0) for r in real if -1e-9 < r < 1.0 + 1e-9]
+
+
+def _unit_roots(coefficients: Sequence[float]) -> np.ndarray:
+    """:func:`_unit_root_list` as an array."""
+    return np.array(_unit_root_list(coefficients), dtype=float)
 
 
 def curvature_critical_parameters(w0: complex, w1: complex, w2: complex) -> np.ndarray:
@@ -404,9 +434,14 @@ def curvature_critical_parameters(w0: complex, w1: complex, w2: complex) -> np.n
     (degree 4), so ``d kappa / dt`` vanishes where ``q' sigma - 2 q sigma'`` (degree 5)
     does.
     """
+    return np.array(_critical_parameter_list(w0, w1, w2), dtype=float)
+
+
+def _critical_parameter_list(w0: complex, w1: complex, w2: complex) -> list[float]:
+    """:func:`curvature_critical_parameters` as a list."""
     (q0, q1, q2), (s0, s1, s2, s3, s4) = _power_forms(w0, w1, w2)
     # Ascending coefficients of q' sigma - 2 q sigma'.
-    return _unit_roots(
+    return _unit_root_list(
         [
             q1 * s0 - 2.0 * q0 * s1,
             2.0 * q2 * s0 - q1 * s1 - 4.0 * q0 * s2,
@@ -426,7 +461,7 @@ def _max_abs_curvature_at(w0: complex, w1: complex, w2: complex) -> tuple[float,
     counts as infinite, also when rounding hides it (:data:`STATIONARY_RTOL`).
     """
     _, (_, s1, s2, s3, s4) = _power_forms(w0, w1, w2)
-    slow = _unit_roots([s1, 2.0 * s2, 3.0 * s3, 4.0 * s4])
+    slow = np.array(_unit_root_list([s1, 2.0 * s2, 3.0 * s3, 4.0 * s4]), dtype=float)
     if slow.size:
         # |w|**2 from the Bernstein form: its rounding is relative to |w|, not to sigma's
         # power coefficients.
@@ -855,24 +890,6 @@ class _HermiteFamily:
     h1: float
     scale: float
 
-    def preimages(
-        self, x: np.ndarray, w2_sign: float, ref: np.ndarray | complex
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(w0, w1, w2, root)`` for log speeds ``x (..., 2)``, each of shape ``(...)``."""
-        a = self.scale * np.exp(x[..., 0])
-        b = self.scale * np.exp(x[..., 1])
-        w0 = np.sqrt(a) * cmath.exp(0.5j * self.h0)
-        w2 = w2_sign * np.sqrt(b) * cmath.exp(0.5j * self.h1)
-        d0 = a * cmath.exp(1j * self.h0)
-        d1 = b * cmath.exp(1j * self.h1)
-        root = np.sqrt(120.0 * self.dp - 15.0 * (d0 + d1) + 10.0 * w0 * w2)
-        rel = root * np.conjugate(ref)
-        # Exactly on the dividing line the imaginary part decides, so that the two signs of
-        # ``ref`` always give the two distinct roots.
-        flip = (rel.real < 0.0) | ((rel.real == 0.0) & (rel.imag < 0.0))
-        root = np.where(flip, -root, root)
-        return w0, -0.75 * (w0 + w2) + 0.25 * root, w2, root
-
 
 @dataclass(frozen=True)
 class _Scan:
@@ -904,8 +921,27 @@ def _scan(family: _HermiteFamily, kappa_max: float, lo: float, hi: float) -> _Sc
     ratio = np.empty(shape)
     length = np.empty(shape)
     root = np.empty(shape, dtype=complex)
+    # The speeds, w0 and the square root (one per sign of w2) are shared by the branches;
+    # each branch takes the root on its side (_HermiteFamily), the imaginary part deciding
+    # exactly on the dividing line so that the two sides always give the two distinct roots.
+    sa = family.scale * np.exp(x[..., 0])
+    sb = family.scale * np.exp(x[..., 1])
+    w0 = np.sqrt(sa) * cmath.exp(0.5j * family.h0)
+    sqrt_b = np.sqrt(sb)
+    half1 = cmath.exp(0.5j * family.h1)
+    chord_term = 120.0 * family.dp - 15.0 * (
+        sa * cmath.exp(1j * family.h0) + sb * cmath.exp(1j * family.h1)
+    )
+    radicals = {}
+    for w2_sign in {b[0] for b in _BRANCHES}:
+        w2 = w2_sign * sqrt_b * half1
+        radicals[w2_sign] = (w2, np.sqrt(chord_term + 10.0 * w0 * w2))
     for k, (w2_sign, side) in enumerate(_BRANCHES):
-        w0, w1, w2, r = family.preimages(x, w2_sign, side)
+        w2, r = radicals[w2_sign]
+        rel = r * side
+        flip = (rel.real < 0.0) | ((rel.real == 0.0) & (rel.imag < 0.0))
+        r = np.where(flip, -r, r)
+        w1 = -0.75 * (w0 + w2) + 0.25 * r
         a = w0
         b = 2.0 * (w1 - w0)
         c = w0 - 2.0 * w1 + w2
@@ -923,7 +959,10 @@ def _scan(family: _HermiteFamily, kappa_max: float, lo: float, hi: float) -> _Sc
             ]
         )
         with np.errstate(divide="ignore", invalid="ignore"):
-            kappa = 2.0 * np.abs(q / (sigma * sigma)).max(axis=0)
+            # In place: these (SCAN_SAMPLES, SCAN_GRID**2) arrays dominate the scan.
+            np.multiply(sigma, sigma, out=sigma)
+            np.divide(q, sigma, out=q)
+            kappa = np.abs(q, out=q).max(axis=0) * 2.0
         ratio[k] = np.where(np.isnan(kappa), np.inf, kappa).reshape(shape[1:]) / kappa_max
         length[k] = _length_array(w0, w1, w2).reshape(shape[1:])
         root[k] = r.reshape(shape[1:])
@@ -1041,7 +1080,7 @@ class _BranchModel:
         self.length_gradient = np.array(
             [(a0 * g0 + a1 * g10).real / f.scale, (a1 * g11 + a2 * g2).real / f.scale]
         )
-        ts = sorted({0.0, 1.0, *curvature_critical_parameters(w0, w1, w2).tolist()})
+        ts = sorted({0.0, 1.0, *_critical_parameter_list(w0, w1, w2)})
         # (kappa, ratio, d ratio / d x0, d ratio / d x1) at each candidate parameter.
         rows: list[tuple[float, float, float, float]] = []
         for t in ts:
@@ -1118,6 +1157,26 @@ class _BranchModel:
         return PHQuintic(w0, w1, w2, self.family.p0)
 
 
+@lru_cache(maxsize=1)
+def _slsqp_kernel() -> Any:
+    """SciPy's SLSQP step routine (reverse communication, SciPy >= 1.16), or None.
+
+    :func:`scipy.optimize.minimize` wraps every run in a ScalarFunction, constraint
+    wrappers and bound conversions that cost twice the fit's own evaluations for this
+    two-variable problem; :func:`_slsqp` drives the same routine with the same state and
+    buffers directly.  With another SciPy the kernel's interface may differ: then the
+    public ``minimize`` is used (the same iterates).
+    """
+    try:
+        from scipy.optimize import _slsqp_py
+        from scipy.optimize._slsqplib import slsqp
+    except ImportError:
+        return None
+    if getattr(_slsqp_py, "slsqp", None) is not slsqp:
+        return None
+    return slsqp
+
+
 def _slsqp(
     fun: Any,
     jac: Any,
@@ -1125,19 +1184,80 @@ def _slsqp(
     bounds: list[tuple[float, float | None]],
     constraint: dict[str, Any],
 ) -> np.ndarray:
-    """SLSQP from ``y0``; returns its final point, or ``y0`` if that is not finite."""
-    from scipy.optimize import minimize
+    """SLSQP from ``y0``; returns its final point, or ``y0`` if that is not finite.
 
-    res = minimize(
-        fun,
-        y0,
-        jac=jac,
-        method="SLSQP",
-        bounds=bounds,
-        constraints=[constraint],
-        options={"ftol": FLYABLE_FTOL, "maxiter": FLYABLE_MAXITER},
-    )
-    return res.x if np.all(np.isfinite(res.x)) else y0
+    Options :data:`FLYABLE_FTOL` and :data:`FLYABLE_MAXITER`; one inequality constraint
+    (vector valued) with its Jacobian.
+    """
+    kernel = _slsqp_kernel()
+    if kernel is None:
+        from scipy.optimize import minimize
+
+        res = minimize(
+            fun,
+            y0,
+            jac=jac,
+            method="SLSQP",
+            bounds=bounds,
+            constraints=[constraint],
+            options={"ftol": FLYABLE_FTOL, "maxiter": FLYABLE_MAXITER},
+        )
+        return res.x if np.all(np.isfinite(res.x)) else y0
+    # The set-up of scipy.optimize._slsqp_py._minimize_slsqp for this case (inequality
+    # constraints only, finite lower bounds, an upper bound that may be absent).
+    lower = np.array([b[0] for b in bounds], dtype=float)
+    upper = np.array([math.inf if b[1] is None else b[1] for b in bounds], dtype=float)
+    x = np.clip(np.asarray(y0, dtype=float).reshape(-1), lower, upper)
+    cfun, cjac = constraint["fun"], constraint["jac"]
+    n = x.size
+    m = np.atleast_1d(cfun(x)).size
+    state = {
+        "acc": FLYABLE_FTOL,
+        "alpha": 0.0,
+        "f0": 0.0,
+        "gs": 0.0,
+        "h1": 0.0,
+        "h2": 0.0,
+        "h3": 0.0,
+        "h4": 0.0,
+        "t": 0.0,
+        "t0": 0.0,
+        "tol": 10.0 * FLYABLE_FTOL,
+        "exact": 0,
+        "inconsistent": 0,
+        "reset": 0,
+        "iter": 0,
+        "itermax": int(FLYABLE_MAXITER),
+        "line": 0,
+        "m": m,
+        "meq": 0,
+        "mode": 0,
+        "n": n,
+    }
+    indices = np.zeros(max(m + 2 * n + 2, 1), dtype=np.int32)
+    size = n * (n + 1) // 2 + 3 * m * n - (m + 5 * n + 7) * 0 + 9 * m + 8 * n * n + 35 * n + 28
+    buffer = np.zeros(max(size, 1), dtype=np.float64)
+    xl = np.where(np.isfinite(lower), lower, np.nan)
+    xu = np.where(np.isfinite(upper), upper, np.nan)
+    fx = float(fun(x))
+    g = np.array(jac(x), dtype=float).reshape(-1)
+    mult = np.zeros(max(1, m + 2 * n + 2), dtype=np.float64)
+    c = np.zeros((max(1, m), n), dtype=np.float64, order="F")
+    d = np.zeros(max(1, m), dtype=np.float64)
+    c[:m] = np.atleast_2d(cjac(x))
+    d[:m] = np.atleast_1d(cfun(x))
+    while True:
+        kernel(state, fx, g, c, d, x, mult, xl, xu, buffer, indices)
+        mode = state["mode"]
+        if mode == 1:
+            fx = float(fun(x))
+            d[:m] = np.atleast_1d(cfun(x))
+        elif mode == -1:
+            g = np.array(jac(x), dtype=float).reshape(-1)
+            c[:m] = np.atleast_2d(cjac(x))
+        else:
+            break
+    return x if np.all(np.isfinite(x)) else y0
 
 
 def _shortest_on_branch(model: _BranchModel, x0: np.ndarray, elastic: bool) -> PHQuintic:
@@ -1268,7 +1388,9 @@ def shortest_flyable(
        otherwise or when the plain run ends outside the bound.  A fit counts only if its
        exact :attr:`PHQuintic.max_curvature` meets the bound; the shortest is kept.  Starts
        longer than ``(1 + BASIN_PRUNE)`` times the best fit are skipped, all once a fit is
-       as short as the chord, and at most ``MAX_REFINEMENTS`` are refined.
+       as short as the chord, and at most ``MAX_REFINEMENTS`` are refined; once a fit is
+       flyable, a start within ``CONVERGED_CELLS`` of where an earlier refinement on its
+       branch converged is skipped.
     4. If no start yields a flyable fit, the maximum curvature is minimised from the
        least-curved scan points (distinct basins); if that reaches the bound, the length is
        minimised from there, otherwise the least-curvature fit is returned with
@@ -1281,7 +1403,8 @@ def shortest_flyable(
         Curvature bound, > 0.
     longest : float, optional
         The caller has a flyable path this long already: starts whose scanned length
-        exceeds ``(1 + BASIN_PRUNE) * longest`` are not refined and step 4 is skipped, so
+        exceeds ``longest`` are not refined (nor, once a fit is found, those beyond
+        ``(1 + BASIN_PRUNE)`` times its length) and step 4 is skipped, so
         the answer may be infeasible (the least-curved curve seen) where a longer flyable
         quintic exists.  Default: no bound.
 
@@ -1315,17 +1438,28 @@ def shortest_flyable(
     def model_at(k: int, i: int, j: int) -> _BranchModel:
         return _BranchModel(family, _BRANCHES[k][0], complex(scan.root[k, i, j]), kappa_max)
 
+    cell = float(scan.grid[1] - scan.grid[0])
+    # (branch, log speeds) of every refined fit: a later start this close to one on its
+    # branch lies in a basin already descended.
+    converged: list[tuple[int, float, float]] = []
     for s in _starts(scan)[:MAX_REFINEMENTS]:
         if found.optimal() or s.length > min((1.0 + BASIN_PRUNE) * found.best_length, longest):
             break
-        model = model_at(s.branch, s.i, s.j)
         x0 = scan.grid[[s.i, s.j]]
+        if found.best is not None and any(
+            k == s.branch and max(abs(c0 - x0[0]), abs(c1 - x0[1])) <= CONVERGED_CELLS * cell
+            for k, c0, c1 in converged
+        ):
+            continue
+        model = model_at(s.branch, s.i, s.j)
         curve = None
         if scan.ratio[s.branch, s.i, s.j] <= 1.0:
             curve = _shortest_on_branch(model, x0, elastic=False)
         if curve is None or curve.max_curvature > kappa_max:
             curve = _shortest_on_branch(model, x0, elastic=True)
         found.consider(curve)
+        sp = curve.speeds
+        converged.append((s.branch, math.log(sp[0] / family.scale), math.log(sp[1] / family.scale)))
 
     if found.best is None and longest == math.inf:
         chosen: list[tuple[int, int, int]] = []
