@@ -334,3 +334,25 @@ def test_ph_plans_record_their_leg_and_stretch_rules():
     assert "ph_leg_rule" not in dubins_plan.options
     # The rules survive the plan's JSON form.
     assert load_plan(json.loads(plan.to_json())).options["ph_leg_rule"] == PH_FOLLOW_RULE
+
+
+def test_a_ph_chain_with_a_curvature_jump_is_not_called_continuous() -> None:
+    # Three poses for which no least-rotation PH chain within kappa_max = 0.3 is curvature
+    # continuous (the best flyable one jumps by ~0.2 at the joint): the flyable stage says
+    # its legs are only tangent-continuous instead of passing the jump off as continuity.
+    from planner.heuristics import ph_chain
+    from planner.heuristics.cooperative import waypoint_poses
+
+    pts = [(0.0709, 5.4056, -1.4234), (12.6919, -2.2580, -0.3067), (21.9662, -1.0896, 0.1984)]
+    uav = {
+        "id": "UAV1",
+        "kappa_max": 0.3,
+        "waypoints": [{"x": x, "y": y, "heading_deg": math.degrees(h)} for x, y, h in pts],
+    }
+    sc = team([uav], arrival="free")
+    poses, _ = waypoint_poses(sc.uavs[0])
+    best = ph_chain.continuous_chain(tuple(poses), 0.3)
+    assert best.max_curvature_ratio <= 1.0 and not best.continuous(0.3)
+    plan = cooperative_plan(sc, "ph")
+    flyable = next(st for st in plan.history if st.name == "flyable")
+    assert "tangent-continuous" in flyable.note and "curvature jump" in flyable.note

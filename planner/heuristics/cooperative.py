@@ -259,11 +259,12 @@ def _flyable(uav_id: str, poses: tuple[Pose, ...], cfg: _Config) -> _Flyable:
 
         initial = ph_chain.initial_chain(poses)
         fly = ph_chain.continuous_chain(poses, kappa)
-        if fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE:
+        if fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa):
             track = _Track(tuple(fly.poses), tuple(fly.path.segments), fly.path, chain=fly)
             return _Flyable(initial.path, track, "", "")
-        # No curvature-continuous chain within the bound: each leg's shortest flyable PH
-        # quintic, tangent-continuous only (the note says so).
+        # No curvature-continuous chain within the bound (a flyable chain with a curvature
+        # jump at a joint is not one): each leg's shortest flyable PH quintic,
+        # tangent-continuous only (the note says so).
         built = [
             cfg.builders[uav_id].pieces(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)
         ]
@@ -271,9 +272,9 @@ def _flyable(uav_id: str, poses: tuple[Pose, ...], cfg: _Config) -> _Flyable:
         joints = (poses[0], *(q for leg in built for q in leg.poses[1:]))
         track = _Track(joints, legs, _chain(legs))
         note = (
-            f"{uav_id}: no curvature-continuous PH chain within kappa_max "
-            f"(max |kappa|/kappa_max = {fly.max_curvature_ratio:.6g}); legs only "
-            "tangent-continuous"
+            f"{uav_id}: no curvature-continuous PH chain within kappa_max (the best found has "
+            f"max |kappa|/kappa_max = {fly.max_curvature_ratio:.6g} and a curvature jump of "
+            f"{fly.joint_curvature_gap:.6g} at a joint); legs only tangent-continuous"
         )
         bad = [i for i, leg in enumerate(built) if not leg.flyable]
         reason = f"{uav_id}: no PH quintic within kappa_max for leg(s) {bad}" if bad else ""
