@@ -218,6 +218,9 @@ def cc_cases(pairs: list, scale: int) -> list[Case]:
     def case(name: str, run: Callable, units: int, floor: float, number: int) -> Case:
         return Case(name, "call", run, units, floor, number, 7)
 
+    # One detour or knob scan of the stretch heuristic (~30 offsets) as a single batch.
+    batch = [np.array([p.to_array() for p in side]) for side in zip(*pairs[:30], strict=True)]
+
     return [
         case(
             "clothoid.cc_path",
@@ -232,6 +235,13 @@ def cc_cases(pairs: list, scale: int) -> list[Case]:
             len(pairs),
             50e-6,
             2 // scale + 1,
+        ),
+        case(
+            "clothoid.cc_lengths_and_turning (30 pairs)",
+            lambda: clothoid.cc_lengths_and_turning(*batch, geometry),
+            1,
+            0.3e-3,
+            20 // scale + 1,
         ),
         case(
             "Clothoid.poses (1 point)", sample_each(pieces, 1), len(pieces), 15e-6, 2 // scale + 1

@@ -1,5 +1,6 @@
 """Clothoids, G1 Hermite fitting and CC paths against quadrature, hand geometry and Dubins."""
 
+import dataclasses
 import math
 import warnings
 
@@ -14,6 +15,7 @@ from planner.curves.clothoid import (
     ELEMENTARY_DEFLECTION_LIMIT,
     GAUSS_RATE_LIMIT,
     SERIES_A_THRESHOLD_SCALAR,
+    WORDS,
     CCPath,
     CCTurnGeometry,
     Clothoid,
@@ -22,6 +24,8 @@ from planner.curves.clothoid import (
     _fresnel_moments_scalar,
     _peak_family,
     cc_candidates,
+    cc_lengths_and_turning,
+    cc_lengths_and_turning_at,
     cc_path,
     cc_peak_curvatures,
     cc_turn,
@@ -1020,3 +1024,194 @@ def test_turn_families_are_read_only():
     assert fam is _peak_family(0.1, 0.01)
     with pytest.raises(ValueError):
         fam.kappa[0] = 0.0
+
+
+# --------------------------------------------------------------------------------------
+# Batched shortest words
+# --------------------------------------------------------------------------------------
+
+#: Turn geometries of the batch tests: the scenarios' default (ratio kappa^2 / sigma = 1), a
+#: near-Dubins one (ratio 0.025), ratios 3.3 and 4.5 (large elementary turns) and ratio 10,
+#: above ELEMENTARY_DEFLECTION_LIMIT, where some pose pairs have no word at all.
+BATCH_LIMITS = [(0.1, 0.01), (0.5, 10.0), (1.0, 0.3), (0.3, 0.02), (0.1, 0.001)]
+
+
+def shortest_word_reference(start, end, geometry, word=None):
+    """``(length, turning, WORDS index)`` of the shortest word of cc_words (ties to the
+    earlier word), or only of ``word``; ``(inf, inf, -1)`` when there is none."""
+    words = cc_words(Pose(*start), Pose(*end), geometry)
+    if word is not None:
+        words = tuple(w for w in words if w.word == word)
+    if not words:
+        return math.inf, math.inf, -1
+    best = min(words, key=lambda w: (w.length, WORDS.index(w.word)))
+    return best.length, best.turning, WORDS.index(best.word)
+
+
+def batch_pose_pairs(rng, kappa, sigma, n_random):
+    """Random pose pairs (headings up to +-8 pi) and the degenerate ones: the same pose,
+    the same position with another heading, straight ahead and behind, the ends of left and
+    right CC turns (zero, elementary, full and looping deflections, some nudged by 1e-13)."""
+    scale = 4.0 / kappa
+    starts = list(
+        np.column_stack(
+            [
+                rng.uniform(-scale, scale, (n_random, 2)),
+                rng.uniform(-8 * math.pi, 8 * math.pi, n_random),
+            ]
+        )
+    )
+    ends = list(
+        np.column_stack(
+            [
+                rng.uniform(-scale, scale, (n_random, 2)),
+                rng.uniform(-8 * math.pi, 8 * math.pi, n_random),
+            ]
+        )
+    )
+    for _ in range(12):
+        p = np.array([*rng.uniform(-scale, scale, 2), rng.uniform(-math.pi, math.pi)])
+        d = rng.uniform(0.01, 2.0) * scale
+        ahead = p + [d * math.cos(p[2]), d * math.sin(p[2]), 0.0]
+        behind = p - [d * math.cos(p[2]), d * math.sin(p[2]), 0.0]
+        turned = p + [0.0, 0.0, rng.uniform(-math.pi, math.pi)]
+        full_turn = p + [0.0, 0.0, 2.0 * math.pi]
+        for q in (p, ahead, behind, turned, full_turn):
+            starts.append(p)
+            ends.append(q)
+    geo = CCTurnGeometry.from_limits(kappa, sigma)
+    deflections = [0.0, 0.3 * geo.min_deflection, geo.min_deflection, 2.5, math.pi, 5.0, 6.2]
+    for deflection in deflections:
+        for direction in (1, -1):
+            p = np.array([*rng.uniform(-scale, scale, 2), rng.uniform(-math.pi, math.pi)])
+            try:
+                end = cc_turn(Pose(*p), deflection, direction, kappa, sigma).end.to_array()
+            except ValueError:
+                continue  # no CC turn of that deflection (large ratio)
+            for nudge in (0.0, 1e-13, -1e-13):
+                starts.append(p)
+                ends.append(end + nudge)
+    return np.array(starts), np.array(ends)
+
+
+def test_cc_lengths_and_turning_matches_cc_words_bitwise():
+    """Every pair's length, turning and word equal those of the scalar cc_words' shortest
+    word exactly, and the samples reach every outcome: no word, S, L, R and the rest."""
+    rng = np.random.default_rng(20240501)
+    seen = set()
+    for kappa, sigma in BATCH_LIMITS:
+        geo = CCTurnGeometry.from_limits(kappa, sigma)
+        starts, ends = batch_pose_pairs(rng, kappa, sigma, 250)
+        got = cc_lengths_and_turning(starts, ends, geo)
+        assert got.length.shape == got.turning.shape == got.word_index.shape == (len(starts),)
+        assert got.word_index.dtype.kind == "i"
+        for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            ref = shortest_word_reference(a, b, geo)
+            assert (got.length[i], got.turning[i], got.word_index[i]) == ref, (kappa, sigma, a, b)
+            seen.add(ref[2])
+        # A geometry built by hand (as the heuristics do) is used as given.
+        moved = CCTurnGeometry(*(v * (1.0 + 1e-9) for v in dataclasses.astuple(geo)))
+        got = cc_lengths_and_turning(starts[:40], ends[:40], moved)
+        refs = [
+            shortest_word_reference(a, b, moved)
+            for a, b in zip(starts[:40], ends[:40], strict=True)
+        ]
+        assert list(zip(got.length, got.turning, got.word_index, strict=True)) == refs
+    assert seen == set(range(-1, len(WORDS)))
+
+
+@pytest.mark.parametrize("word", WORDS)
+def test_cc_lengths_and_turning_of_one_word(word):
+    rng = np.random.default_rng(7)
+    kappa, sigma = 0.3, 0.02
+    geo = CCTurnGeometry.from_limits(kappa, sigma)
+    starts, ends = batch_pose_pairs(rng, kappa, sigma, 60)
+    got = cc_lengths_and_turning(starts, ends, geo, word=word)
+    for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
+        ref = shortest_word_reference(a, b, geo, word)
+        assert (got.length[i], got.turning[i], got.word_index[i]) == ref
+
+
+def test_cc_lengths_and_turning_at_per_pair_peaks_matches_cc_words_bitwise():
+    """A peak curvature per pair: each pair as cc_words with that peak's from_limits
+    geometry, bit for bit; one number for every pair is the single-geometry batch."""
+    rng = np.random.default_rng(99)
+    seen = set()
+    for kappa, sigma in BATCH_LIMITS:
+        starts, ends = batch_pose_pairs(rng, kappa, sigma, 150)
+        n = len(starts)
+        peaks = kappa / rng.uniform(0.5, 3.0, n)
+        got = cc_lengths_and_turning_at(starts, ends, peaks, sigma)
+        for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            ref = shortest_word_reference(a, b, CCTurnGeometry.from_limits(peaks[i], sigma))
+            assert (got.length[i], got.turning[i], got.word_index[i]) == ref
+            seen.add(ref[2])
+        one = cc_lengths_and_turning_at(starts, ends, kappa, sigma, word="LSR")
+        same = cc_lengths_and_turning(
+            starts, ends, CCTurnGeometry.from_limits(kappa, sigma), word="LSR"
+        )
+        for field_name in ("length", "turning", "word_index"):
+            assert np.array_equal(getattr(one, field_name), getattr(same, field_name))
+    assert {-1, 0, 3, 7, 8} <= seen
+    assert peaks.flags.writeable  # the caller's array is not frozen by the family
+
+
+def test_cc_lengths_and_turning_results_are_read_only_and_empty_batches_work():
+    geo = CCTurnGeometry.from_limits(0.1, 0.01)
+    got = cc_lengths_and_turning([[0.0, 0.0, 0.0]], [[30.0, 5.0, 1.0]], geo)
+    for arr in (got.length, got.turning, got.word_index):
+        with pytest.raises(ValueError):
+            arr[0] = 0
+    for out in (
+        cc_lengths_and_turning(np.zeros((0, 3)), np.zeros((0, 3)), geo),
+        cc_lengths_and_turning_at(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), 0.01),
+    ):
+        assert out.length.shape == out.turning.shape == out.word_index.shape == (0,)
+
+
+@pytest.mark.parametrize(
+    ("starts", "ends", "match"),
+    [
+        (np.zeros((2, 2)), np.zeros((2, 2)), "starts must have shape"),
+        (np.zeros(3), np.zeros(3), "starts must have shape"),
+        (np.zeros((2, 3)), np.zeros((3, 3)), "same shape"),
+        (np.zeros((2, 3)), np.zeros((2, 4)), "ends must have shape"),
+        ([[0.0, math.nan, 0.0]], [[1.0, 0.0, 0.0]], "starts must be finite"),
+        ([[0.0, 0.0, 0.0]], [[math.inf, 0.0, 0.0]], "ends must be finite"),
+        ("abc", [[1.0, 0.0, 0.0]], "starts must be numeric"),
+        ([[0.0, 0.0, 0.0]], [["x", 0.0, 0.0]], "ends must be numeric"),
+    ],
+)
+def test_cc_lengths_and_turning_rejects_bad_poses(starts, ends, match):
+    geo = CCTurnGeometry.from_limits(0.1, 0.01)
+    with pytest.raises(ValueError, match=match):
+        cc_lengths_and_turning(starts, ends, geo)
+    with pytest.raises(ValueError, match=match):
+        cc_lengths_and_turning_at(starts, ends, 0.1, 0.01)
+
+
+def test_cc_lengths_and_turning_rejects_bad_geometry_word_and_peaks():
+    s, e = np.zeros((2, 3)), np.ones((2, 3))
+    with pytest.raises(ValueError, match="geometry must be a CCTurnGeometry"):
+        cc_lengths_and_turning(s, e, (0.1, 0.01))
+    geo = CCTurnGeometry.from_limits(0.1, 0.01)
+    for word in ("SLS", "lsl", 3):
+        with pytest.raises(ValueError, match="word must be one of"):
+            cc_lengths_and_turning(s, e, geo, word=word)
+        with pytest.raises(ValueError, match="word must be one of"):
+            cc_lengths_and_turning_at(s, e, 0.1, 0.01, word=word)
+    for kappa, match in [
+        (0.0, "kappa must be finite and > 0"),
+        (-0.1, "kappa must be finite and > 0"),
+        (math.nan, "kappa must be a finite number"),
+        (True, "kappa must be a finite number"),
+        ([0.1, 0.0], "kappa must be finite and > 0 for every pair"),
+        ([0.1, math.inf], "kappa must be finite and > 0 for every pair"),
+        ([0.1, 0.1, 0.1], r"kappa must be a number or have shape \(2,\)"),
+        ("abc", "kappa must be a number or numbers"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            cc_lengths_and_turning_at(s, e, kappa, 0.01)
+    for sharpness in (0.0, -1.0, math.inf, "x"):
+        with pytest.raises(ValueError, match="sharpness must be"):
+            cc_lengths_and_turning_at(s, e, 0.1, sharpness)

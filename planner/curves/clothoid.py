@@ -66,6 +66,13 @@ whenever its centres are at least ``2 x_Omega`` apart and LRL (same centres) whe
 are at most ``4 R`` apart, which covers every pose pair.  A word's length is piecewise
 smooth in the peak, so the shortest over a finite set of peaks is a little above the best
 peak's (about 1% on average against a dense set of 160 peaks).
+
+Many pose pairs.  :func:`cc_lengths_and_turning` (one turn geometry) and
+:func:`cc_lengths_and_turning_at` (a peak curvature per pair) evaluate the word table of
+:func:`cc_words` for ``N`` pairs at once, the pairs on the axis the table gives to peaks.
+Every step is elementwise and takes the same operations as the one-pair table (the headings'
+sines and cosines from :mod:`math`, as there), so each pair's length, turning and word are
+those of :func:`cc_words` bit for bit.
 """
 
 from __future__ import annotations
@@ -1409,7 +1416,9 @@ def _word_table(start: Pose, end: Pose, fam: _TurnFamily) -> _WordTable:
     """Lengths and deflections of every word from ``start`` to ``end`` for every peak.
 
     All words and peaks are evaluated together (arrays ``(rows, K)``); the formulas are
-    those of the Dubins words on the centres ``Omega`` of the turns.
+    those of the Dubins words on the centres ``Omega`` of the turns.  :func:`_word_rows` is
+    the same arithmetic over many pose pairs: a change here must be made there too (the
+    batch tests compare the two bit for bit).
     """
     n_peaks = fam.kappa.size
     cx, cy = fam.center_x, fam.center_y
@@ -1682,6 +1691,271 @@ def cc_words(start: Pose, end: Pose, geometry: CCTurnGeometry) -> tuple[CCWord, 
     _check_pose("start", start)
     _check_pose("end", end)
     return _word_table(start, end, _check_geometry(geometry)._family).words()
+
+
+# --------------------------------------------------------------------------------------
+# Shortest words of many pose pairs
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CCShortestSummary:
+    """Length and total turning of the shortest CC word of each of ``N`` pose pairs
+    (:func:`cc_lengths_and_turning`); the arrays are read-only."""
+
+    length: np.ndarray  #: ``(N,)`` the word's length; ``inf`` where no word joins the pair
+    turning: np.ndarray  #: ``(N,)`` the sum of its deflections (radians); ``inf`` likewise
+    word_index: np.ndarray  #: ``(N,)`` int, the word's index in :data:`WORDS`; -1 where none
+
+
+def _pose_rows(name: str, value: Any) -> np.ndarray:
+    """``value`` as a finite float array of shape ``(N, 3)`` (rows ``x, y, heading``)."""
+    try:
+        if isinstance(value, str | bytes):
+            raise TypeError
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numeric poses of shape (N, 3), got {value!r}") from None
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (N, 3) of x, y, heading, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite, got non-finite values")
+    return arr
+
+
+def _pose_pairs(starts: ArrayLike, ends: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    p0, p1 = _pose_rows("starts", starts), _pose_rows("ends", ends)
+    if p0.shape != p1.shape:
+        raise ValueError(f"starts and ends must have the same shape, got {p0.shape} and {p1.shape}")
+    return p0, p1
+
+
+def _check_word_name(word: Any) -> int | None:
+    if word is None:
+        return None
+    if not isinstance(word, str) or word not in _WORD_ORDER:
+        raise ValueError(f"word must be one of {', '.join(WORDS)} or None, got {word!r}")
+    return _WORD_ORDER[word]
+
+
+def _turn_lengths(fam: _TurnFamily, deflection: np.ndarray) -> np.ndarray:
+    """The lengths of :meth:`_TurnFamily.turns`, with the elementary paths evaluated only
+    where a turn is one (their Fresnel integrals are most of the cost).  Every operation is
+    elementwise, so each entry has the bits of the full evaluation."""
+    dmin = fam.min_deflection
+    full = deflection >= dmin
+    length = np.where(full, 2.0 * fam.clothoid_length + (deflection - dmin) / fam.kappa, np.inf)
+    length = np.where(deflection == 0.0, fam.two_cx, length)
+    small = np.flatnonzero(~full & (deflection != 0.0))
+    if small.size:
+        cx, cy = fam.center_x, fam.center_y
+        if cx.size > 1:  # one geometry per pair (the last axis)
+            pair = small % deflection.shape[-1]
+            cx, cy = cx[pair], cy[pair]
+        _, half, feasible = _elementary_arrays(
+            deflection.reshape(-1)[small], cx, cy, fam.sharpness, fam.sharpness_bound
+        )
+        length.reshape(-1)[small] = np.where(feasible, 2.0 * half, np.inf)
+    return length
+
+
+def _word_rows(p0: np.ndarray, p1: np.ndarray, fam: _TurnFamily) -> tuple[np.ndarray, np.ndarray]:
+    """Every word's length and total turning for pose rows ``p0``, ``p1`` ``(N, 3)``.
+
+    :func:`_word_table` with the pairs on the last axis instead of the peaks: ``fam``'s
+    arrays have one entry (one geometry for every pair) or ``N`` (one per pair).  The
+    operations are the table's, entry by entry, so each pair's numbers are those of
+    :func:`cc_words` for it.
+
+    Returns
+    -------
+    length, turning : ndarray, shape (W, N)
+        Rows in :data:`WORDS` order; ``inf`` length where the word does not exist.
+    """
+    n = p0.shape[0]
+    x0, y0, th0 = p0[:, 0], p0[:, 1], p0[:, 2]
+    x1, y1, th1 = p1[:, 0], p1[:, 1], p1[:, 2]
+    # The table takes the headings' sines and cosines from math; numpy's need not have the
+    # same last bit on every platform.
+    h0, h1 = th0.tolist(), th1.tolist()
+    c0 = np.fromiter(map(math.cos, h0), float, n)
+    s0 = np.fromiter(map(math.sin, h0), float, n)
+    c1 = np.fromiter(map(math.cos, h1), float, n)
+    s1 = np.fromiter(map(math.sin, h1), float, n)
+    frame = np.stack([x0, y0, x1, y1, c0, s0, -c1, -s1, -s0, c0, -s1, c1]).reshape(3, 4, 1, n)
+    centres = frame[0] + frame[1] * fam.center_x + frame[2] * fam.side_cy
+    a, b = centres[:2], centres[2:]  # (x / y, side, N)
+    v = (b[:, None] - a[:, :, None]).reshape(2, 4, n)
+    dist = np.hypot(v[0], v[1])
+    k = _CSC_OFFSET * fam.center_y
+    sq = dist * dist - k * k
+    tangent = np.sqrt(np.maximum(sq, 0.0))
+    straight = tangent - fam.two_cx
+    heading = np.arctan2(v[1], v[0]) - np.arctan2(k, tangent)
+    vc, dc = v[:, 3::-3], dist[3::-3]
+    h = np.sqrt(np.maximum(fam.two_r_sq - 0.25 * dc * dc, 0.0))
+    # The table's fallback for coincident end centres, per pair (elsewhere vc / dc).
+    apart = dc > 0.0
+    safe = np.where(apart, dc, 1.0)
+    unit = np.stack([np.where(apart, vc[0] / safe, c0), np.where(apart, vc[1] / safe, s0)])
+    a3, b3 = a[:, ::-1, None], b[:, ::-1, None]
+    mid = (a3[:, :, 0] + 0.5 * vc)[:, None] + (_SIDES * h) * (unit[::-1] * _NORMAL_SIGNS)[:, None]
+    rel = mid - a3.transpose(0, 2, 1, 3)
+    h1c = np.arctan2(rel[1], rel[0]) + fam.half_angle
+    rel = b3.transpose(0, 2, 1, 3) - mid
+    h2c = np.arctan2(rel[1], rel[0]) - fam.half_angle
+    turn = th1 - th0
+    angles = _ROW_SIGNS * np.concatenate(
+        [
+            np.broadcast_to(turn, (2, n)),
+            heading - th0,
+            th1 - heading,
+            (h1c - th0).reshape(4, n),
+            (h2c - h1c).reshape(4, n),
+            (th1 - h2c).reshape(4, n),
+        ]
+    )
+    deflections = _deflections(angles)
+    lengths = _turn_lengths(fam, deflections)
+    ccc = (lengths[10:14] + lengths[14:18]) + lengths[18:22]
+    far_side = ccc[2:] < ccc[:2]
+    total = np.empty((len(WORDS), n))
+    dx, dy = x1 - x0, y1 - y0
+    ahead, lateral = c0 * dx + s0 * dy, -s0 * dx + c0 * dy
+    wrapped = math.pi - np.mod(math.pi - turn, _TWO_PI)
+    level = (ahead >= 0.0) & (np.abs(wrapped) <= DEGENERATE_TOLERANCE)
+    reach = DEGENERATE_TOLERANCE * np.maximum(fam.scale, np.abs(ahead))
+    total[0] = np.where(level & (np.abs(lateral) <= reach), ahead, np.inf)
+    total[1:3] = np.where(dist[::3] <= fam.degenerate_reach, lengths[:2], np.inf)
+    csc = (sq >= fam.tangent_floor) & (straight >= fam.straight_floor) & (dist != 0.0)
+    total[3:7] = np.where(csc, np.maximum(straight, 0.0) + (lengths[2:6] + lengths[6:10]), np.inf)
+    total[7:9] = np.where(dc <= fam.ccc_reach, np.where(far_side, ccc[2:], ccc[:2]), np.inf)
+    # CCWord.turning sums the deflections left to right (0 + d1 + d2 + d3, exact first add).
+    turning = np.empty((len(WORDS), n))
+    turning[0] = 0.0
+    turning[1:3] = deflections[:2]
+    turning[3:7] = deflections[2:6] + deflections[6:10]
+    d = deflections[_CCC_FIRST_ROW:]  # rows 4 t + 2 side + (0 RLR, 1 LRL)
+    turning[7:9] = (np.where(far_side, d[2:4], d[0:2]) + np.where(far_side, d[6:8], d[4:6])) + (
+        np.where(far_side, d[10:12], d[8:10])
+    )
+    return total, turning
+
+
+def _shortest_rows(total: np.ndarray, turning: np.ndarray, word: int | None) -> CCShortestSummary:
+    """Per column the shortest finite word (ties to the earlier word, exactly, like
+    :func:`cc_words` then ``min`` by ``(length, WORDS index)``), or only ``word``'s row."""
+    n = total.shape[1]
+    cols = np.arange(n)
+    if word is None:
+        # cc_words leaves out non-finite lengths; inf keeps them out of argmin too.
+        total = np.where(np.isfinite(total), total, np.inf)
+        index = np.argmin(total, axis=0) if n else np.zeros(0, dtype=np.intp)
+    else:
+        index = np.full(n, word, dtype=np.intp)
+    length = total[index, cols]
+    found = np.isfinite(length)
+    length = np.where(found, length, np.inf)
+    turn = np.where(found, turning[index, cols], np.inf)
+    index = np.where(found, index, -1)
+    for arr in (length, turn, index):
+        arr.setflags(write=False)
+    return CCShortestSummary(length, turn, index)
+
+
+def cc_lengths_and_turning(
+    starts: ArrayLike, ends: ArrayLike, geometry: CCTurnGeometry, *, word: str | None = None
+) -> CCShortestSummary:
+    """The shortest CC word of each of many pose pairs under one turn geometry, vectorised.
+
+    The batch form of :func:`cc_words` (as :func:`planner.curves.dubins.lengths_and_turning`
+    is of the Dubins words): pair ``i``'s result is that of
+    ``min(cc_words(start_i, end_i, geometry), key=lambda w: (w.length, WORDS.index(w.word)))``,
+    bit for bit (the same floating-point operations, pair by pair).
+
+    Parameters
+    ----------
+    starts, ends : array_like, shape (N, 3)
+        Pose pairs as rows ``x, y, heading``; finite.
+    geometry : CCTurnGeometry
+        The turns of every pair (peak curvature ``geometry.kappa_max``), as for
+        :func:`cc_words`.
+    word : str or None, keyword-only
+        One of :data:`WORDS` to measure only that word; None (default) for the shortest.
+
+    Returns
+    -------
+    CCShortestSummary
+        ``length``, ``turning`` (the word's :attr:`CCWord.turning`) and ``word_index``
+        (into :data:`WORDS`), each ``(N,)``; ``inf``, ``inf``, ``-1`` where no word (or not
+        ``word``) joins the pair.
+
+    Raises
+    ------
+    ValueError
+        On poses that are not finite ``(N, 3)`` arrays of equal shape, a ``geometry`` that
+        is not a :class:`CCTurnGeometry` or an unknown ``word``.
+    """
+    p0, p1 = _pose_pairs(starts, ends)
+    fam = _check_geometry(geometry)._family
+    w = _check_word_name(word)
+    return _shortest_rows(*_word_rows(p0, p1, fam), w)
+
+
+def cc_lengths_and_turning_at(
+    starts: ArrayLike,
+    ends: ArrayLike,
+    kappa: float | ArrayLike,
+    sharpness: float,
+    *,
+    word: str | None = None,
+) -> CCShortestSummary:
+    """:func:`cc_lengths_and_turning` with a peak curvature per pair and one sharpness.
+
+    Pair ``i``'s result is that of ``cc_lengths_and_turning`` (and so of :func:`cc_words`)
+    with ``CCTurnGeometry.from_limits(kappa[i], sharpness)``, bit for bit: the turn
+    geometries are computed by the same elementwise operations, all at once.
+
+    Parameters
+    ----------
+    starts, ends : array_like, shape (N, 3)
+        Pose pairs as rows ``x, y, heading``; finite.
+    kappa : float or array_like, shape (N,)
+        Peak curvature of the pair's turns, one for all pairs or one per pair; finite and
+        ``> 0``.
+    sharpness : float
+        Sharpness of every turn's clothoids; finite and ``> 0``.
+    word : str or None, keyword-only
+        As for :func:`cc_lengths_and_turning`.
+
+    Returns
+    -------
+    CCShortestSummary
+    """
+    p0, p1 = _pose_pairs(starts, ends)
+    sigma = _check_positive("sharpness", sharpness)
+    w = _check_word_name(word)
+    n = p0.shape[0]
+    try:
+        if isinstance(kappa, str | bytes):
+            raise TypeError
+        peaks = np.array(kappa, dtype=float)  # a copy: the family makes its arrays read-only
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"kappa must be a number or numbers of shape ({n},), got {kappa!r}"
+        ) from None
+    if peaks.ndim == 0:
+        peaks = np.full(
+            n, _check_positive("kappa", kappa if isinstance(kappa, bool) else float(peaks))
+        )
+    elif peaks.shape != (n,):
+        raise ValueError(f"kappa must be a number or have shape ({n},), got {peaks.shape}")
+    elif not (np.isfinite(peaks) & (peaks > 0.0)).all():
+        raise ValueError("kappa must be finite and > 0 for every pair")
+    if n == 0:
+        return _shortest_rows(np.empty((len(WORDS), 0)), np.empty((len(WORDS), 0)), w)
+    fam = _TurnFamily.from_peaks(peaks, sigma)
+    return _shortest_rows(*_word_rows(p0, p1, fam), w)
 
 
 def cc_word_path(
