@@ -70,6 +70,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -185,10 +186,22 @@ END_PEAK_STEP = 1e-7
 #: ``S(t) - s``, bracketed by the piece's samples) stops at steps below this in ``t``: a
 #: few ulps, so positions at given arc lengths are exact to rounding.
 INVERSE_XTOL = 4e-16
+#: A first Newton step of that inverse is accepted without a second evaluation when the
+#: predicted next error (quadratic convergence) is this many times below INVERSE_XTOL.
+INVERSE_CERTIFY_MARGIN = 4.0
 #: A disc that must contain a sampled piece (to prune far obstacles) is widened by this
 #: fraction of ``max(1, |centre| + radius)``: the computed positions carry rounding, and a
 #: wider disc only prunes less.
 BOUND_SLACK = 1e-9
+#: The critical points of a PH piece's curvature are the roots of a quintic (and those of
+#: ``sigma'``, a cubic) found as companion-matrix eigenvalues.  A leading coefficient below
+#: this fraction of the largest is the rounding of a cancellation (symmetric curves have
+#: an exactly vanishing one): it is dropped, which moves the roots in [0, 1] by rounding.
+PH_DEGREE_DROP_RTOL = 1e-12
+#: Sampled curvature differences below this fraction of the piece's largest ``|kappa|`` are
+#: rounding, not a change of direction, in the check that a PH piece's samples are
+#: monotone between its computed critical points (a lost root fails that check).
+PH_MONOTONE_RTOL = 1e-12
 #: Sample intervals per chunk: obstacles are pruned chunk by chunk by the chunk's bounding
 #: disc before any sample is measured (speed only).
 CHUNK_INTERVALS = 16
@@ -414,7 +427,6 @@ class _Piece:
     length: float
     kind: str
     start: Any
-    end: Any
     u: np.ndarray
     s: np.ndarray
     xy: np.ndarray
@@ -431,6 +443,11 @@ class _Piece:
     speed_min: float = 1.0
     accel_max: float = 0.0
     jerk_max: float = 0.0
+
+    @cached_property
+    def end(self) -> Any:
+        """The segment's end pose, on first use (a clothoid's costs a Fresnel integral)."""
+        return self.segment.end
 
 
 @dataclass(frozen=True)
@@ -468,6 +485,7 @@ class _Sampler:
     ``hodo`` ``(P, 5, 2)`` and second derivative's ``accel`` ``(P, 4, 2)`` control points
     and the Bernstein coefficients ``s_coef`` ``(P, 6)`` of the arc length ``S(t)``;
     clothoid rows hold ``clo`` ``(P, 5)``: start ``x, y, heading``, ``kappa0``, sharpness.
+    PH rows also hold the complex preimage ``w`` ``(P, 3)`` (``r' = w**2``).
     """
 
     segments: tuple[Any, ...]
@@ -477,6 +495,7 @@ class _Sampler:
     accel: np.ndarray
     s_coef: np.ndarray
     clo: np.ndarray
+    w: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -586,6 +605,7 @@ class _Model:
     sample_s: np.ndarray
     sample_start: np.ndarray
     chunks: _Chunks
+    inverse: _InverseTable
 
 
 _EMPTY = np.zeros(0)
@@ -1081,16 +1101,18 @@ def _make_sampler(segments: Sequence[Any], code: np.ndarray) -> _Sampler:
     cp = np.zeros((n, 6, 2))
     s_coef = np.zeros((n, 6))
     clo = np.zeros((n, 5))
+    w = np.zeros((n, 3), dtype=complex)
     for i in np.flatnonzero(code == _PH):
         seg = segments[i]
         cp[i] = seg.control_points
         s_coef[i] = seg.arc_length_coefficients
+        w[i] = seg.preimage
     for i in np.flatnonzero(code == _CLOTHOID):
         seg = segments[i]
         clo[i] = (seg.start.x, seg.start.y, seg.start.heading, seg.kappa0, seg.sharpness)
     hodo = 5.0 * np.diff(cp, axis=1)
     accel = 4.0 * np.diff(hodo, axis=1)
-    return _Sampler(tuple(segments), code, cp, hodo, accel, s_coef, clo)
+    return _Sampler(tuple(segments), code, cp, hodo, accel, s_coef, clo, w)
 
 
 @dataclass(frozen=True)
@@ -1118,17 +1140,22 @@ def _evaluate_pieces(sp: _Sampler, pid: np.ndarray, u: np.ndarray, second: bool)
     kappa = np.empty(n) if second else _EMPTY
     code = sp.code[pid]
     m = code == _PH
-    if m.any():
-        i, t = pid[m], u[m]
-        xy[m] = np.einsum("nk,nkd->nd", _bernstein(t, 5), sp.cp[i])
+    every = bool(m.all())
+    if every or m.any():
+        # All PH (the common case) needs no masks.
+        i, t = (pid, u) if every else (pid[m], u[m])
+        p = np.einsum("nk,nkd->nd", _bernstein(t, 5), sp.cp[i])
         d = np.einsum("nk,nkd->nd", _bernstein(t, 4), sp.hodo[i])
-        d1[m] = d
-        heading[m] = np.arctan2(d[:, 1], d[:, 0])
+        h = np.arctan2(d[:, 1], d[:, 0])
         if second:
             a = np.einsum("nk,nkd->nd", _bernstein(t, 3), sp.accel[i])
-            d2[m] = a
             sig2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
-            kappa[m] = (d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
+            k = (d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
+        if every:
+            return _PieceEval(p, d, a if second else _EMPTY2, h, k if second else _EMPTY)
+        xy[m], d1[m], heading[m] = p, d, h
+        if second:
+            d2[m], kappa[m] = a, k
     m = code == _CLOTHOID
     if m.any():
         from planner.curves.clothoid import generalized_fresnel
@@ -1174,48 +1201,136 @@ def _arc_lengths(sp: _Sampler, pid: np.ndarray, u: np.ndarray) -> np.ndarray:
     return out
 
 
-def _parameters(pieces: Sequence[_Piece], sp: _Sampler, pid: np.ndarray, s: np.ndarray):
+@dataclass(frozen=True)
+class _InverseTable:
+    """The samples of a model's sampled pieces for the inverse arc length ``t(s)``: own
+    parameters ``u``, local arc lengths ``s``, parametric speeds ``speed`` ``(N,)`` and
+    search keys ``key = offset[piece] + s``, increasing over all pieces (consecutive pieces
+    are one arc-length unit plus their length apart, so rounding never mixes them);
+    ``first`` and ``count`` ``(P,)`` locate each piece's samples (count 0 for lines and
+    arcs)."""
+
+    u: np.ndarray
+    s: np.ndarray
+    speed: np.ndarray
+    key: np.ndarray
+    offset: np.ndarray
+    first: np.ndarray
+    count: np.ndarray
+
+
+def _inverse_table(pieces: Sequence[_Piece], sampled: np.ndarray) -> _InverseTable:
+    n = len(pieces)
+    count = np.zeros(n, dtype=int)
+    offset = np.zeros(n)
+    first = np.zeros(n, dtype=int)
+    if sampled.size == 0:
+        return _InverseTable(_EMPTY, _EMPTY, _EMPTY, _EMPTY, offset, first, count)
+    count[sampled] = [pieces[i].s.size for i in sampled]
+    last = np.array([abs(float(pieces[i].s[-1])) if pieces[i].s.size else 0.0 for i in sampled])
+    offset[sampled] = np.concatenate([[0.0], np.cumsum(last + 1.0)[:-1]])
+    first[sampled] = np.concatenate([[0], np.cumsum(count[sampled])[:-1]])
+    s = np.concatenate([pieces[i].s for i in sampled])
+    key = np.repeat(offset[sampled], count[sampled]) + s
+    return _InverseTable(
+        np.concatenate([pieces[i].u for i in sampled]),
+        s,
+        np.concatenate([pieces[i].speed for i in sampled]),
+        key,
+        offset,
+        first,
+        count,
+    )
+
+
+def _parameters(model: _Model, pid: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Own parameters at local arc lengths ``s``: on PH pieces the root of ``S(t) = s``
-    (Newton in the bracket of two samples, to :data:`INVERSE_XTOL`), elsewhere ``s``."""
+    (Newton in the bracket of two samples, to :data:`INVERSE_XTOL`), elsewhere ``s``.
+
+    All queries at once: one search in the model's sample keys finds every bracket; cubic
+    Hermite interpolation of ``t(s)`` (slopes ``1 / sigma`` at the samples) starts Newton
+    within ``~h**4`` of the root, so one or two steps reach rounding."""
+    sp, tab = model.sampler, model.inverse
     out = np.array(s, dtype=float)
     m = np.flatnonzero(sp.code[pid] == _PH)
     if m.size == 0:
         return out
-    a, b, va, vb, target, guess = (np.empty(m.size) for _ in range(6))
     ids = pid[m]
-    for i in np.unique(ids):
-        w = np.flatnonzero(ids == i)
-        pc = pieces[i]
-        ss = np.clip(s[m[w]], pc.s[0], pc.s[-1])
-        k = np.clip(np.searchsorted(pc.s, ss, side="right") - 1, 0, pc.s.size - 2)
-        a[w], b[w] = pc.u[k], pc.u[k + 1]
-        va[w], vb[w] = pc.s[k] - ss, pc.s[k + 1] - ss
-        target[w] = ss
-        # Cubic Hermite interpolation of t(s) (slopes 1 / sigma at the samples) starts
-        # Newton within ~h^4 of the root: one step then reaches rounding.
-        hs = pc.s[k + 1] - pc.s[k]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = np.where(hs > 0.0, (ss - pc.s[k]) / hs, 0.0)
-        h00, h10 = (1.0 + 2.0 * x) * (1.0 - x) ** 2, x * (1.0 - x) ** 2
-        h01, h11 = x * x * (3.0 - 2.0 * x), x * x * (x - 1.0)
-        guess[w] = (
-            h00 * pc.u[k] + h01 * pc.u[k + 1] + hs * (h10 / pc.speed[k] + h11 / pc.speed[k + 1])
-        )
-    t = np.where(va == 0.0, a, b)
+    lo, n = tab.first[ids], tab.count[ids]
+    hi = lo + np.maximum(n - 2, 0)
+    ss = np.minimum(np.maximum(s[m], tab.s[lo]), tab.s[lo + n - 1])
+    k = np.clip(np.searchsorted(tab.key, tab.offset[ids] + ss, side="right") - 1, lo, hi)
+    # The keys round the arc lengths: step onto the neighbour where that crossed a sample.
+    k = np.where((tab.s[k] > ss) & (k > lo), k - 1, k)
+    k = np.where((tab.s[k + 1] < ss) & (k < hi), k + 1, k)
+    sa, sb, ua, ub = tab.s[k], tab.s[k + 1], tab.u[k], tab.u[k + 1]
+    va, vb = sa - ss, sb - ss
+    hs = sb - sa
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(hs > 0.0, (ss - sa) / hs, 0.0)
+    h00, h10 = (1.0 + 2.0 * x) * (1.0 - x) ** 2, x * (1.0 - x) ** 2
+    h01, h11 = x * x * (3.0 - 2.0 * x), x * x * (x - 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        guess = h00 * ua + h01 * ub + hs * (h10 / tab.speed[k] + h11 / tab.speed[k + 1])
+    t = np.where(va == 0.0, ua, ub)
     solve = np.flatnonzero((va != 0.0) & (vb != 0.0))
     if solve.size:
-        sid = ids[solve]
-
-        def fun(x: np.ndarray, idx: np.ndarray):
-            j = sid[idx]
-            d = np.einsum("nk,nkd->nd", _bernstein(x, 4), sp.hodo[j])
-            value = np.einsum("nk,nk->n", _bernstein(x, 5), sp.s_coef[j]) - target[solve[idx]]
-            return value, np.hypot(d[:, 0], d[:, 1]), value
-
-        t[solve] = _newton(
-            fun, a[solve], b[solve], va[solve], vb[solve], INVERSE_XTOL, guess[solve]
-        )[0]
+        t[solve] = _inverse_newton(sp, ids[solve], ss[solve], ua[solve], ub[solve], guess[solve])
     out[m] = t
+    return out
+
+
+def _inverse_newton(
+    sp: _Sampler, ids: np.ndarray, target: np.ndarray, a: np.ndarray, b: np.ndarray, x0
+) -> np.ndarray:
+    """Roots of ``S(t) - target`` on PH pieces ``ids`` in brackets ``[a, b]`` (``S`` is
+    increasing: negative at ``a``, positive at ``b``) by Newton's method from ``x0`` with
+    bisection when a step leaves the bracket; stops at steps below :data:`INVERSE_XTOL`
+    (``t`` is in ``[0, 1]``) and returns the last evaluated iterate (as :func:`_newton`).
+
+    A first step ``d`` from a close start is final when quadratic convergence already puts
+    its result within :data:`INVERSE_XTOL` / :data:`INVERSE_CERTIFY_MARGIN` of the root:
+    the next error is ``|S''| d**2 / (2 S')`` to first order, so the step that the second
+    evaluation would compute is below the stopping tolerance and that evaluation is
+    skipped."""
+    a, b = a.copy(), b.copy()
+    x = np.where(np.isfinite(x0) & (x0 >= a) & (x0 <= b), x0, 0.5 * (a + b))
+    out = x.copy()
+    coef, w = sp.s_coef[ids], sp.w[ids]
+    act = np.arange(x.size)
+    for rnd in range(MAX_ITERATIONS):
+        xi = x[act]
+        v = np.einsum("nk,nk->n", _bernstein(xi, 5), coef[act]) - target[act]
+        u = 1.0 - xi
+        ww = w if rnd == 0 else w[act]
+        z = ww[:, 0] * (u * u) + ww[:, 1] * (2.0 * u * xi) + ww[:, 2] * (xi * xi)
+        dv = z.real**2 + z.imag**2
+        out[act] = xi
+        below = v < 0.0
+        ai = np.where(below, xi, a[act])
+        bi = np.where(below, b[act], xi)
+        a[act], b[act] = ai, bi
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = v / dv
+        new = xi - step
+        done = (v == 0.0) | (np.abs(step) <= INVERSE_XTOL) | (bi - ai <= INVERSE_XTOL)
+        inside = np.isfinite(new) & (new > ai) & (new < bi)
+        if rnd == 0:
+            # sigma' = 2 Re(conj(w) w'): the curvature of S that bounds the next error.
+            dz = 2.0 * ((ww[:, 1] - ww[:, 0]) * u + (ww[:, 2] - ww[:, 1]) * xi)
+            slope = 2.0 * np.abs((np.conj(z) * dz).real)
+            with np.errstate(invalid="ignore"):
+                certain = (
+                    inside
+                    & ~done
+                    & (INVERSE_CERTIFY_MARGIN * slope * step * step <= 2.0 * dv * INVERSE_XTOL)
+                )
+            out[certain] = new[certain]
+            done |= certain
+        x[act] = np.where(inside, new, 0.5 * (ai + bi))
+        act = act[~done]
+        if act.size == 0:
+            break
     return out
 
 
@@ -1338,6 +1453,176 @@ def _ph_peaks(
     return out
 
 
+def _unit_roots_batch(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Real roots in ``[0, 1]`` of polynomials with ascending coefficients ``coef``
+    ``(K, d + 1)``, as eigenvalues of their companion matrices (one batched solve per
+    degree).
+
+    Leading coefficients below :data:`PH_DEGREE_DROP_RTOL` of a row's largest are rounding
+    of a cancellation (the degree has dropped) and are left out.  Returns ``roots``
+    ``(K, d)`` (``nan`` for a root that is not real or not in ``[0, 1]``) and ``ok``
+    ``(K,)``, False for non-finite coefficients.
+    """
+    from planner.curves.ph import ROOT_IMAG_TOL
+
+    k, d = coef.shape[0], coef.shape[1] - 1
+    scale = np.abs(coef).max(axis=1, initial=0.0)
+    ok = np.isfinite(scale)
+    big = np.abs(coef) > PH_DEGREE_DROP_RTOL * scale[:, None]
+    degree = np.where(big.any(axis=1), d - np.argmax(big[:, ::-1], axis=1), 0)
+    real = np.full((k, d), np.nan)
+    for deg in np.unique(degree[ok & (degree > 0)]):
+        rows = np.flatnonzero(ok & (degree == deg))
+        c = coef[rows, : deg + 1]
+        comp = np.zeros((rows.size, deg, deg))
+        comp[:, np.arange(1, deg), np.arange(deg - 1)] = 1.0
+        comp[:, 0, :] = -c[:, deg - 1 :: -1] / c[:, deg : deg + 1]
+        ev = np.linalg.eigvals(comp)
+        real[rows, :deg] = np.where(np.abs(ev.imag) <= ROOT_IMAG_TOL, ev.real, np.nan)
+    with np.errstate(invalid="ignore"):
+        inside = (real > -1e-9) & (real < 1.0 + 1e-9)
+    return np.where(inside, np.clip(real, 0.0, 1.0), np.nan), ok
+
+
+def _ph_power_forms(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ascending power-basis coefficients of ``q = Im(conj(w) w')`` ``(K, 3)`` and of
+    ``sigma = |w|**2`` ``(K, 5)`` for preimages ``w`` ``(K, 3)`` (the forms of
+    :func:`planner.curves.ph.curvature_critical_parameters`, vectorised; root locations
+    only, values are evaluated in Bernstein form)."""
+    a = w[:, 0]
+    b = 2.0 * (w[:, 1] - w[:, 0])
+    c = w[:, 0] - 2.0 * w[:, 1] + w[:, 2]
+    ac, bc = np.conj(a), np.conj(b)
+    q = np.column_stack([(ac * b).imag, 2.0 * (ac * c).imag, (bc * c).imag])
+    s = np.column_stack(
+        [
+            np.abs(a) ** 2,
+            2.0 * (ac * b).real,
+            np.abs(b) ** 2 + 2.0 * (ac * c).real,
+            2.0 * (bc * c).real,
+            np.abs(c) ** 2,
+        ]
+    )
+    return q, s
+
+
+def _ph_sigma(sp: _Sampler, pid: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Parametric speed ``|w(t)|**2`` of PH pieces ``pid`` at ``t`` (Bernstein form)."""
+    w = sp.w[pid]
+    u = 1.0 - t
+    z = w[:, 0] * (u * u) + w[:, 1] * (2.0 * u * t) + w[:, 2] * (t * t)
+    return z.real**2 + z.imag**2
+
+
+def _ph_speed_peaks(sp: _Sampler, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``max sigma`` on ``[0, 1]`` of PH pieces ``ids`` (at the ends or a root of the cubic
+    ``sigma'``; ``inf`` where the roots are not available), the roots themselves ``(K, 3)``
+    (``nan`` padded) and whether they are available ``(K,)``."""
+    _, s = _ph_power_forms(sp.w[ids])
+    roots, ok = _unit_roots_batch(s[:, 1:] * np.arange(1.0, 5.0))
+    t = np.column_stack([np.zeros(ids.size), np.ones(ids.size), roots])
+    pid = np.repeat(ids, t.shape[1])
+    sig = _ph_sigma(sp, pid, np.nan_to_num(t.reshape(-1))).reshape(t.shape)
+    peak = np.where(np.isnan(t), -np.inf, sig).max(axis=1)
+    return np.where(ok, peak, np.inf), np.where(ok[:, None], roots, np.nan), ok
+
+
+def _ph_kabs(sp: _Sampler, pid: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``|kappa|`` of PH pieces ``pid`` at ``t`` from the control points (the arithmetic of
+    the samples)."""
+    d = np.einsum("nk,nkd->nd", _bernstein(t, 4), sp.hodo[pid])
+    a = np.einsum("nk,nkd->nd", _bernstein(t, 3), sp.accel[pid])
+    sig2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+    return np.abs(d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
+
+
+def _ph_exact_peaks(
+    sp: _Sampler,
+    ids: np.ndarray,
+    slow: np.ndarray,
+    slow_ok: np.ndarray,
+    samples: Mapping[int, tuple[np.ndarray, np.ndarray, _PieceEval]],
+) -> dict[int, tuple[np.ndarray, np.ndarray, float]]:
+    """Every critical point of ``kappa`` of the PH pieces ``ids`` in closed form.
+
+    ``kappa = 2 q / sigma**2`` with ``q`` of degree 2 and ``sigma`` of degree 4, so
+    ``kappa'`` vanishes where ``q' sigma - 2 q sigma'`` (degree 5) does: its real roots in
+    ``[0, 1]``, the ends and the stationary points ``slow`` of ``sigma`` are the knots
+    between which ``kappa`` is monotone, so ``max |kappa|`` and every stretch above a limit
+    are exact on them (no sampling, no refinement).  Returns ``{piece: (local arc lengths,
+    |kappa|, max |kappa|)}`` for the pieces where that holds; a piece is left out (and
+    analysed from its samples instead) when its degree drops, when it comes to a stop
+    (``w = 0`` to :data:`~planner.curves.ph.STATIONARY_RTOL`, unbounded curvature), or when
+    its sampled curvature is not monotone between the computed critical points (a root
+    lost by the eigenvalue solver; rounding below :data:`PH_MONOTONE_RTOL` of the largest
+    ``|kappa|`` aside).
+    """
+    from planner.curves.ph import STATIONARY_RTOL
+
+    w = sp.w[ids]
+    q, s = _ph_power_forms(w)
+    (q0, q1, q2), (s0, s1, s2, s3, s4) = q.T, s.T
+    crit = np.column_stack(
+        [
+            q1 * s0 - 2.0 * q0 * s1,
+            2.0 * q2 * s0 - q1 * s1 - 4.0 * q0 * s2,
+            -3.0 * q1 * s2 - 6.0 * q0 * s3,
+            -2.0 * q2 * s2 - 5.0 * q1 * s3 - 8.0 * q0 * s4,
+            -4.0 * q2 * s3 - 7.0 * q1 * s4,
+            -6.0 * q2 * s4,
+        ]
+    )
+    roots, ok = _unit_roots_batch(crit)
+    # A stop of the curve sits at a minimum of sigma: no curvature bound there.
+    k = ids.size
+    sig_slow = np.where(
+        np.isnan(slow),
+        np.inf,
+        _ph_sigma(sp, np.repeat(ids, slow.shape[1]), np.nan_to_num(slow.reshape(-1))).reshape(
+            slow.shape
+        ),
+    )
+    stop = sig_slow.min(axis=1, initial=np.inf) <= STATIONARY_RTOL * np.abs(w).sum(axis=1) ** 2
+    ok &= slow_ok & ~stop
+    t = np.column_stack([np.zeros(k), np.ones(k), roots, slow])
+    t = np.sort(np.where(np.isnan(t), np.inf, t), axis=1)
+    out: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+    for row in np.flatnonzero(ok):
+        i = int(ids[row])
+        tt = t[row][np.isfinite(t[row])]
+        u, _s, ev = samples[i]
+        kappa = ev.kappa
+        # Between consecutive critical points the samples must be monotone in kappa.
+        r = roots[row][np.isfinite(roots[row])]
+        r.sort()
+        left = np.searchsorted(r, u[:-1], side="right")
+        right = np.searchsorted(r, u[1:], side="left")
+        free = left == right
+        dk = np.diff(kappa)
+        noise = PH_MONOTONE_RTOL * float(np.abs(kappa).max(initial=0.0))
+        up = free & (dk > noise)
+        down = free & (dk < -noise)
+        if up.any() and down.any():
+            seen_up = np.zeros(r.size + 1, dtype=bool)
+            seen_down = np.zeros(r.size + 1, dtype=bool)
+            seen_up[left[up]] = True
+            seen_down[left[down]] = True
+            if (seen_up & seen_down).any():
+                continue
+        pk = _ph_kabs(sp, np.full(tt.size, i), tt)
+        if not np.all(np.isfinite(pk)):
+            continue
+        out[i] = (tt, pk, max(float(np.abs(kappa).max(initial=0.0)), float(pk.max())))
+    if out:
+        pid = np.concatenate([np.full(v[0].size, i) for i, v in out.items()])
+        ps = _arc_lengths(sp, pid, np.concatenate([v[0] for v in out.values()]))
+        start = 0
+        for i, (tt, pk, bound) in list(out.items()):
+            out[i] = (ps[start : start + tt.size], pk, bound)
+            start += tt.size
+    return out
+
+
 def _speed_acc(code: int, kappa_bound: float, d1, d2, kappa) -> dict[str, np.ndarray]:
     """``speed = |dp/du|`` and ``acc``, a bound of ``|d2p/du2|`` at samples: measured on PH
     pieces, ``|kappa|`` on clothoids (linear curvature: its ends bound every interval), the
@@ -1350,7 +1635,9 @@ def _speed_acc(code: int, kappa_bound: float, d1, d2, kappa) -> dict[str, np.nda
     return {"speed": ones, "acc": np.full(d1.shape[0], kappa_bound)}
 
 
-def _bounding_discs(segments: Sequence[Any], code: np.ndarray, sp: _Sampler):
+def _bounding_discs(
+    segments: Sequence[Any], code: np.ndarray, sp: _Sampler, last: Mapping[int, np.ndarray]
+):
     """Discs ``(P, 2)``, ``(P,)`` containing each sampled piece: the chord's midpoint with
     radius half the length (``|p - p0| <= s`` and ``|p - p1| <= L - s``), for PH pieces the
     smaller of that and the disc around the control points' box (the convex hull property)."""
@@ -1359,8 +1646,10 @@ def _bounding_discs(segments: Sequence[Any], code: np.ndarray, sp: _Sampler):
     radius = np.full(n, np.inf)
     for i in np.flatnonzero(code >= 0):
         seg = segments[i]
-        a, b = seg.start, seg.end
-        center[i] = (0.5 * (a.x + b.x), 0.5 * (a.y + b.y))
+        a = seg.start
+        # A clothoid's end point is its last sample (the same Fresnel arithmetic).
+        bx, by = last[int(i)] if int(i) in last else (seg.end.x, seg.end.y)
+        center[i] = (0.5 * (a.x + bx), 0.5 * (a.y + by))
         radius[i] = 0.5 * float(seg.length)
         if code[i] == _PH:
             cp = sp.cp[i]
@@ -1422,6 +1711,11 @@ def _build_model(
     accel_max = np.zeros(len(segments))
     jerk_max = np.zeros(len(segments))
     own: dict[int, np.ndarray] = {}
+    ph_ids = np.flatnonzero(code == _PH)
+    if ph_ids.size:
+        # The exact largest speed spaces the samples (the hull bound can be 2-4 times it).
+        speed_peak, slow, slow_ok = _ph_speed_peaks(sp, ph_ids)
+        peak_of = dict(zip(ph_ids.tolist(), speed_peak.tolist(), strict=True))
     for i in fast:
         seg = segments[i]
         if code[i] == _PH:
@@ -1432,7 +1726,7 @@ def _build_model(
             accel_max[i] = float(np.hypot(*sp.accel[i].T).max())
             # The third derivative is quadratic, control points 60 x third differences.
             jerk_max[i] = float(np.hypot(*(60.0 * np.diff(sp.cp[i], 3, axis=0)).T).max())
-            own[i] = _uniform(speed_max[i], 1.0, spacing)
+            own[i] = _uniform(min(speed_max[i], peak_of[int(i)]), 1.0, spacing)
         else:
             accel_max[i] = max(abs(seg.kappa0), abs(seg.kappa1))
             own[i] = _uniform(lengths[i], lengths[i], spacing)
@@ -1467,19 +1761,20 @@ def _build_model(
             best = max(best, float(np.abs(kappa).max()))
         elif code[i] >= 0:
             best = max(best, float(np.abs(samples[i][2].kappa).max()))
-    if need_kappa:
-        for i in np.flatnonzero(code == _PH):
-            u, s, ev = _consistent(sp, i, *samples[i])
-            samples[i] = (u, s, ev)
-    level = min(best, kappa_level)
     ph_peaks: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
-    ph_ids = np.flatnonzero(code == _PH)
     if need_kappa and ph_ids.size:
-        items = [
-            (int(i), samples[i][0], samples[i][1], np.abs(samples[i][2].kappa)) for i in ph_ids
-        ]
-        for i, res in zip(ph_ids, _ph_peaks(sp, items, level), strict=True):
-            ph_peaks[int(i)] = res
+        # Closed-form critical points; pieces where they are not available are sampled
+        # consistently and their sampled peaks refined.
+        ph_peaks = _ph_exact_peaks(sp, ph_ids, slow, slow_ok, samples)
+        for i in ph_ids:
+            if int(i) not in ph_peaks:
+                samples[i] = _consistent(sp, i, *samples[i])
+    level = min(best, kappa_level)
+    rest = [int(i) for i in ph_ids if int(i) not in ph_peaks] if need_kappa else []
+    if rest:
+        items = [(i, samples[i][0], samples[i][1], np.abs(samples[i][2].kappa)) for i in rest]
+        for i, res in zip(rest, _ph_peaks(sp, items, level), strict=True):
+            ph_peaks[i] = res
     pieces = []
     for i, (seg, length) in enumerate(zip(segments, lengths, strict=True)):
         ends = {
@@ -1487,7 +1782,6 @@ def _build_model(
             "offset": float(offsets[i]),
             "length": length,
             "start": seg.start,
-            "end": seg.end,
         }
         if code[i] < 0:
             k = abs(seg.curvature_value) if isinstance(seg, Arc) else 0.0
@@ -1557,7 +1851,8 @@ def _build_model(
         )
     lines, arcs = _tables(pieces)
     codes = {"line": 0, "arc": 1, "sampled": 2}
-    bound_c, bound_r = _bounding_discs(segments, code, sp)
+    last = {int(i): samples[i][2].xy[-1] for i in fast if code[i] == _CLOTHOID}
+    bound_c, bound_r = _bounding_discs(segments, code, sp, last)
     sampled = np.flatnonzero(code >= 0)
     counts = [pieces[i].s.size for i in sampled]
     model = _Model(
@@ -1590,6 +1885,7 @@ def _build_model(
             np.concatenate([pieces[i].s for i in sampled]) if counts else _EMPTY,
             [chunk_ends.get(int(i)) for i in sampled],
         ),
+        _inverse_table(pieces, sampled),
     )
     return replace(model, grid_poses=_model_poses(model, grid_s))
 
@@ -1659,7 +1955,7 @@ def _locate(model: _Model, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _local_eval(model: _Model, pid: np.ndarray, local: np.ndarray, second: bool) -> _PieceEval:
     """Sampled pieces ``pid`` at local arc lengths (mapped to their own parameters)."""
-    u = _parameters(model.pieces, model.sampler, pid, local)
+    u = _parameters(model, pid, local)
     return _evaluate_pieces(model.sampler, pid, u, second)
 
 
@@ -2714,6 +3010,14 @@ def _pair_conflicts(knots: _Knots, evaluate: Evaluate, a: _Flight, b: _Flight):
 
 
 def _curvature_max(model: _Model, kappa_max: float) -> CurvatureMax:
+    best_k, best_s = _curvature_peak(model)
+    return CurvatureMax(
+        float(best_k), float(best_k / kappa_max), float(best_s), _point_at(model, best_s)
+    )
+
+
+def _curvature_peak(model: _Model) -> tuple[float, float]:
+    """``max |kappa|`` of a model and the arc length where it is first attained."""
     best_k, best_s = 0.0, 0.0
     for piece in model.pieces:
         if piece.kind == "line":
@@ -2727,9 +3031,7 @@ def _curvature_max(model: _Model, kappa_max: float) -> CurvatureMax:
         for k, s in candidates:
             if k > best_k:
                 best_k, best_s = k, piece.offset + s
-    return CurvatureMax(
-        float(best_k), float(best_k / kappa_max), float(best_s), _point_at(model, best_s)
-    )
+    return best_k, best_s
 
 
 def _curvature_runs(model: _Model, limit: float) -> list[_Run]:
@@ -3077,7 +3379,8 @@ def _waypoint_violations(model: _Model, uav: Any) -> list[Violation]:
             )
         )
 
-    ends = _model_poses(model, np.array([0.0, model.length]))
+    at_ends = model.grid_s.size == 2 and model.grid_s[0] == 0.0 and model.grid_s[1] == model.length
+    ends = model.grid_poses if at_ends else _model_poses(model, np.array([0.0, model.length]))
 
     def check_end(index: int, s: float, which: str) -> None:
         wp = waypoints[index]
@@ -3112,6 +3415,16 @@ def _waypoint_violations(model: _Model, uav: Any) -> list[Violation]:
         tols = WAYPOINT_POSITION_TOLERANCE * np.maximum(1.0, np.hypot(pts[:, 0], pts[:, 1]))
         near = _nearest(model, pts, tols)
         profiles = _circle_profiles(model, pts, tols, 0.0, near=near, exact_runs=False)
+        all_visits = sorted(
+            {
+                run.x
+                for wp, prof in zip(inner, profiles, strict=True)
+                if wp.heading is not None
+                for run in prof.runs
+            }
+        )
+        pose_of = {x: n for n, x in enumerate(all_visits)}
+        run_poses = None
         s_prev = 0.0
         for k, (wp, prof, tol) in enumerate(zip(inner, profiles, tols, strict=True), start=1):
             visits = [run.x for run in prof.runs if run.x >= s_prev]
@@ -3138,9 +3451,12 @@ def _waypoint_violations(model: _Model, uav: Any) -> list[Violation]:
                     f"{closest.value + tol:.3g} at s = {closest.s:.9g}{order}",
                 )
                 continue
-            poses = _model_poses(model, np.array(visits))
             chosen = 0
             if wp.heading is not None:
+                # The poses of every visit of every waypoint with a heading, in one batch.
+                if run_poses is None:
+                    run_poses = _model_poses(model, np.array(all_visits))
+                poses = np.array([run_poses[pose_of[v]] for v in visits])
                 errs = np.abs(wrap_angle(poses[:, 2] - wp.heading))
                 ok = np.flatnonzero(errs <= WAYPOINT_HEADING_TOLERANCE)
                 if ok.size:
@@ -3289,7 +3605,7 @@ def verify(scenario: Any, plan: Any, *, include_unmapped: bool = True) -> Report
     for uav in flying:
         model, speed, kappa_max = models[uav.id], float(uav.speed), float(uav.kappa_max)
         violations += _continuity_violations(model, uav.id, speed)
-        max_ratio = max(max_ratio, _curvature_max(model, kappa_max).ratio)
+        max_ratio = max(max_ratio, float(_curvature_peak(model)[0] / kappa_max))
         violations += _curvature_violations(model, uav.id, speed, kappa_max)
         violations += _waypoint_violations(model, uav)
 

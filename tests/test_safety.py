@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import example, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 from scipy.special import erf
@@ -457,6 +457,107 @@ def test_ph_curvature_maximum_matches_its_critical_points(h0, dx, dy, h1, f0, f1
     got = safety.curvature_profile_max(curve, 0.1)
     assert got.curvature == pytest.approx(curve.max_curvature, rel=REFINED)
     assert got.ratio == pytest.approx(curve.max_curvature / 0.1, rel=REFINED)
+
+
+def _exact_kappa_slope_root(w: tuple[complex, complex, complex], lo: float, hi: float) -> float:
+    """A root of d kappa / dt of the PH quintic with preimage ``w`` in ``[lo, hi]`` by
+    bisection in exact rational arithmetic on ``Im(conj(w) w'')|w|**2 - 4 Im(conj(w) w')
+    Re(conj(w) w')`` (the numerator of ``kappa'`` up to a positive factor), evaluated from
+    ``w(t)`` itself: independent of the verifier's power forms and of floating rounding."""
+    from fractions import Fraction
+
+    wr = [(Fraction(z.real), Fraction(z.imag)) for z in w]
+
+    def numerator(t: Fraction) -> Fraction:
+        u = 1 - t
+        b = [u * u, 2 * u * t, t * t]
+        db = [-2 * u, 2 * u - 2 * t, 2 * t]
+        x, y = (
+            sum(c * z[0] for c, z in zip(b, wr, strict=True)),
+            sum(c * z[1] for c, z in zip(b, wr, strict=True)),
+        )
+        dx, dy = (
+            sum(c * z[0] for c, z in zip(db, wr, strict=True)),
+            sum(c * z[1] for c, z in zip(db, wr, strict=True)),
+        )
+        ddx = 2 * (wr[0][0] - 2 * wr[1][0] + wr[2][0])
+        ddy = 2 * (wr[0][1] - 2 * wr[1][1] + wr[2][1])
+        q, dq = x * dy - y * dx, x * ddy - y * ddx
+        sigma, dsigma = x * x + y * y, 2 * (x * dx + y * dy)
+        return dq * sigma - 2 * q * dsigma
+
+    a, b = Fraction(lo), Fraction(hi)
+    fa = numerator(a)
+    assert fa * numerator(b) <= 0
+    for _ in range(70):
+        m = (a + b) / 2
+        fm = numerator(m)
+        if (fm > 0) == (fa > 0):
+            a, fa = m, fm
+        else:
+            b = m
+    return float((a + b) / 2)
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    st.floats(-1.0, 1.0),
+    st.floats(5.0, 40.0),
+    st.floats(-20.0, 20.0),
+    st.floats(-1.5, 1.5),
+    st.floats(0.5, 1.5),
+    st.floats(0.5, 1.5),
+)
+def test_ph_curvature_peak_is_located_exactly(h0, dx, dy, h1, f0, f1):
+    """The largest |kappa| of a PH quintic and where it is: at an end or at a root of
+    d kappa / dt found by exact bisection (a sampled-and-refined peak is only located to
+    ~1e-8 of its sample bracket)."""
+    chord = math.hypot(dx, dy)
+    curve = ph.quintic_hermite(
+        Pose(0.0, 0.0, h0), Pose(dx, dy, h1), speeds=(f0 * chord, f1 * chord)
+    )
+    t = np.linspace(0.0, 1.0, 20_001)
+    k = np.abs(curve.curvature_at(t))
+    i = int(np.argmax(k))
+    got = safety.curvature_profile_max(curve, 0.1)
+    if 0 < i < t.size - 1:
+        t_star = _exact_kappa_slope_root(curve.preimage, float(t[i - 1]), float(t[i + 1]))
+    else:
+        t_star = float(t[i])
+    s_star = float(curve.arc_length(np.array([t_star]))[0])
+    k_star = float(np.abs(curve.curvature_at(np.array([t_star])))[0])
+    # Where is ill-posed when another local maximum (symmetric data) or the whole curve
+    # (a straight one) comes within rounding of the largest.
+    peaks = np.flatnonzero(
+        np.concatenate([[True], k[1:] > k[:-1]]) & np.concatenate([k[:-1] >= k[1:], [True]])
+    )
+    top = np.sort(k[peaks])[::-1]
+    assume(top[0] > 1e-6 and (top.size == 1 or top[0] - top[1] > 1e-6 * top[0]))
+    assert got.curvature == pytest.approx(k_star, rel=EXACT)
+    assert got.s == pytest.approx(s_star, rel=EXACT, abs=EXACT * max(1.0, curve.length))
+
+
+def test_symmetric_ph_quintic_with_a_vanishing_leading_coefficient():
+    """w0, w1, w2 on one line make the quintic numerator of kappa' lose its leading term;
+    its peaks are still exact (against exact bisection of kappa')."""
+    w = (1.0 + 0.0j, 1.0 + 0.5j, 1.0 + 1.5j)
+    curve = ph.PHQuintic(*w)
+    t = np.linspace(0.0, 1.0, 20_001)
+    k = np.abs(curve.curvature_at(t))
+    i = int(np.argmax(k))
+    assert 0 < i < t.size - 1
+    t_star = _exact_kappa_slope_root(w, float(t[i - 1]), float(t[i + 1]))
+    got = safety.curvature_profile_max(curve, 0.1)
+    k_star = float(np.abs(curve.curvature_at(np.array([t_star])))[0])
+    assert got.curvature == pytest.approx(k_star, rel=EXACT)
+    assert got.s == pytest.approx(float(curve.arc_length(np.array([t_star]))[0]), rel=EXACT)
+    # The stretch above a limit just under the peak ends where |kappa| crosses it.
+    limit = 0.999 * k_star
+    (excess,) = safety.curvature_excess(curve, limit, tolerance=0.0)
+    ends = np.array([excess.start, excess.end])
+    assert np.abs(curve.curvature(ends)) == pytest.approx([limit, limit], rel=BOUNDARY)
+    inside = np.linspace(excess.start, excess.end, 101)[1:-1]
+    assert np.all(np.abs(curve.curvature(inside)) > limit)
 
 
 def test_clothoid_maximum_at_its_end():
