@@ -636,6 +636,19 @@ def _clothoid_knobs(i: int, leg: Any, kappa_max: float, cap: float) -> list[_Kno
             what = word if word is not None else f"shortest word {p.word}"
             return f"leg {i} ({what}): turn curvature {k0:.6g} -> {k0 / x:.6g}"
 
+        def measure_many(xs: np.ndarray, word: str | None = word) -> tuple[np.ndarray, np.ndarray]:
+            # The peak from_limits-built per sample, which may differ from _cc_geometry's
+            # in the last bit: lengths agree to ~1e-16, far inside the scan's use.
+            n = len(xs)
+            s = clothoid.cc_lengths_and_turning_at(
+                np.tile(start.to_array(), (n, 1)),
+                np.tile(end.to_array(), (n, 1)),
+                k0 / xs,
+                sigma,
+                word=word,
+            )
+            return s.length, s.turning
+
         knobs.append(
             _Knob(
                 i,
@@ -646,6 +659,7 @@ def _clothoid_knobs(i: int, leg: Any, kappa_max: float, cap: float) -> list[_Kno
                 measure,
                 build,
                 describe,
+                measure_many,
             )
         )
     return knobs
@@ -890,7 +904,14 @@ def _joint_candidates(
             parts = [k.measure(x) for k in group]
             return math.fsum(p[0] for p in parts), math.fsum(p[1] for p in parts)
 
-        joint = _Knob(-1, name, group[0].how, min(lo, 1.0), hi, measure, _no_build, _no_build)
+        many = None
+        if all(k.measure_many is not None for k in group):
+
+            def many(xs: np.ndarray, group: list[_Knob] = group) -> tuple[np.ndarray, np.ndarray]:
+                parts = [k.measure_many(xs) for k in group]  # type: ignore[misc]
+                return sum(p[0] for p in parts), sum(p[1] for p in parts)
+
+        joint = _Knob(-1, name, group[0].how, min(lo, 1.0), hi, measure, _no_build, _no_build, many)
         need = math.fsum(current[k.leg] for k in group) + deficit
         sc = _scan(joint, need, -math.inf)
         for x in sc.roots(need, tol):
@@ -1145,8 +1166,21 @@ class _Detours:
 
             y, turn = both_many(ds) if measured is None else measured
             return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, both_many)
-        rows = np.array([both(float(v)) for v in ds])
-        return _DetourScan(i, side, both, waypoint, turn_at, ds, rows[:, 0], rows[:, 1])
+        geo = _cc_geometry(self.peak(i), self.sigma)
+
+        def cc_both_many(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            # Both legs of every offset in one batch: the same numbers as cc_words per leg.
+            n = len(dv)
+            w = np.column_stack([mid.x + dv * nx, mid.y + dv * ny, np.full(n, heading)])
+            s = clothoid.cc_lengths_and_turning(
+                np.concatenate([np.tile(a.to_array(), (n, 1)), w]),
+                np.concatenate([w, np.tile(b.to_array(), (n, 1))]),
+                geo,
+            )
+            return s.length[:n] + s.length[n:], s.turning[:n] + s.turning[n:]
+
+        y, turn = cc_both_many(ds)
+        return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, cc_both_many)
 
     def _scan_dubins_batch(self, turn_at: float) -> None:
         """Every free leg's scans on both sides at ``turn_at`` in two vectorised calls: one
