@@ -10,7 +10,9 @@ planar scenario, every path family and both repairs (``curvature``, ``waypoint``
 * the floor and pass/fail: two-UAV scenarios within 10 ms per family, the five-UAV ellipse
   field within 50 ms per family;
 * each UAV's length stage by stage (initial -> flyable -> safe -> equal length), and for
-  ``two_uav_ph`` the chapter's reference sequence next to ours.
+  ``two_uav_ph`` the chapter's reference sequence next to ours;
+* two more rows: the five-UAV field with clothoids at the chapter's setting (sharpness
+  bound :data:`CHAPTER_SHARPNESS_FACTOR` kappa_max^2, the ``setting`` column).
 
 The best of N is the run least disturbed by the rest of the machine.  Exit status 1 when a
 case misses its floor, 0 otherwise (feasibility is reported, not judged here: the tests
@@ -39,6 +41,12 @@ FLOORS_S = {"two_uav_polygons": 10e-3, "two_uav_ph": 10e-3, "five_uav_ellipses":
 CHAPTER_PH_SEQUENCE = ((35.96, 35.92), (40.69, 37.13), (42.57, 41.12), (42.57, 42.57))
 CHAPTER_PH_SCENARIO = "two_uav_ph"
 
+#: The chapter's five-UAV clothoid case runs at a sharpness bound of this many kappa_max^2
+#: (at the default kappa_max^2 no CC turn into UAV5's pose 1 clears obstacle 14; see
+#: tests/test_chapter_scenarios.py): its rows are timed at that setting too.
+CHAPTER_CLOTHOID_SCENARIO = "five_uav_ellipses"
+CHAPTER_SHARPNESS_FACTOR = 2.0
+
 #: Runs per timing: the best is reported.
 RUNS = 15
 QUICK_RUNS = 3
@@ -62,6 +70,7 @@ class Result:
     floor_s: float
     runs: int
     error: str = ""
+    setting: str = ""  # options other than the defaults, as printed
 
     @property
     def passed(self) -> bool:
@@ -106,22 +115,41 @@ def best_time(
     return Timing(best, done, value)
 
 
-def run_case(scenario: Any, family: str, method: str, runs: int) -> Result:
+def run_case(
+    scenario: Any,
+    family: str,
+    method: str,
+    runs: int,
+    options: dict[str, Any] | None = None,
+    setting: str = "",
+) -> Result:
     from planner.workbench.api import plan
     from planner.workbench.registry import DEFAULT_REGISTRY
 
     function = DEFAULT_REGISTRY.resolve(method, family).load()
     floor = FLOORS_S[scenario.name]
+    opts = options or {}
     try:
-        alone = best_time(lambda: function(scenario, family), runs)
+        alone = best_time(lambda: function(scenario, family, **opts), runs)
         # The method is warm now: planner.plan needs no warm-up of its own.
-        total = best_time(lambda: plan(scenario, family=family, method=method), runs, warm_up=False)
+        total = best_time(
+            lambda: plan(scenario, family=family, method=method, **opts), runs, warm_up=False
+        )
     except Exception as exc:  # a bug in the method: report it and go on with the others
         error = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
         nan = float("nan")
-        return Result(scenario.name, family, method, None, nan, nan, floor, 0, error)
+        return Result(scenario.name, family, method, None, nan, nan, floor, 0, error, setting)
     return Result(
-        scenario.name, family, method, total.value, alone.best_s, total.best_s, floor, alone.runs
+        scenario.name,
+        family,
+        method,
+        total.value,
+        alone.best_s,
+        total.best_s,
+        floor,
+        alone.runs,
+        "",
+        setting,
     )
 
 
@@ -137,6 +165,7 @@ def _timing_table(results: list[Result]) -> str:
             "scenario",
             "family",
             "method",
+            "setting",
             "status",
             "feasible",
             "rounds",
@@ -152,7 +181,17 @@ def _timing_table(results: list[Result]) -> str:
         p = r.plan
         if r.error:
             rows.append(
-                (r.scenario, r.family, r.method, "error", *("-",) * 5, _ms(r.floor_s), "FAIL", "-")
+                (
+                    r.scenario,
+                    r.family,
+                    r.method,
+                    r.setting or "default",
+                    "error",
+                    *("-",) * 5,
+                    _ms(r.floor_s),
+                    "FAIL",
+                    "-",
+                )
             )
             continue
         rows.append(
@@ -160,6 +199,7 @@ def _timing_table(results: list[Result]) -> str:
                 r.scenario,
                 r.family,
                 r.method,
+                r.setting or "default",
                 str(p.status),
                 str(p.report.feasible),
                 str(p.rounds),
@@ -181,8 +221,9 @@ def _stage_lines(r: Result) -> list[str]:
     if r.error:
         return [f"{r.scenario} / {r.family} / {r.method}: raised {r.error}"]
     stages = " -> ".join(st.name for st in p.history)
+    setting = f", {r.setting}" if r.setting else ""
     lines = [
-        f"{r.scenario} / {r.family} / {r.method} ({stages}):",
+        f"{r.scenario} / {r.family} / {r.method}{setting} ({stages}):",
         f"  ours:    {stage_sequence(p)}",
     ]
     if r.scenario == CHAPTER_PH_SCENARIO:
@@ -213,6 +254,19 @@ def main(argv: list[str] | None = None) -> int:
         for family in FAMILIES:
             for method in METHODS:
                 results.append(run_case(scenario, family, method, runs))
+    chapter = load_builtin(CHAPTER_CLOTHOID_SCENARIO)
+    sigma = CHAPTER_SHARPNESS_FACTOR * chapter.defaults.kappa_max**2
+    for method in METHODS:
+        results.append(
+            run_case(
+                chapter,
+                "clothoid",
+                method,
+                runs,
+                {"sharpness_max": sigma},
+                f"sharpness {CHAPTER_SHARPNESS_FACTOR:g} kappa^2",
+            )
+        )
 
     print(f"cooperative heuristic, best of {runs} runs: the method alone; planner.plan with verify")
     print(_timing_table(results))
