@@ -548,3 +548,164 @@ def test_five_uav_ellipses_clothoid_repairs(uav_id):
     assert rep.rounds >= 1
     if uav_id == "UAV3":
         assert {a.reason.split(" ")[1] for a in rep.added} & {"0", "1", "2"}
+
+
+# ------------------------------------------------------------ the Dubins candidate screen
+
+#: Dense samples of a Dubins path for the independent distance check (scenario units):
+#: between samples the distance (1-Lipschitz in arc length) cannot dip more than half this
+#: below them.
+DUBINS_SAMPLE_SPACING = 1e-3
+#: Sampled positions (the path's own pose evaluation) and the screen's closed forms agree to
+#: the rounding of coordinates of size ~1e2, ~1e-13; this is far above it.
+DUBINS_ROUNDING_TOL = 1e-9
+
+
+def _random_dubins_case(rng: np.random.Generator):
+    """Two poses, a minimum radius, a hugging radius and a few circles, some near the poses
+    and some far (so that the reach bound prunes)."""
+    a = Pose(*rng.uniform(-20.0, 20.0, 2), rng.uniform(-math.pi, math.pi))
+    b = Pose(*rng.uniform(-20.0, 20.0, 2), rng.uniform(-math.pi, math.pi))
+    kappa = rng.uniform(0.1, 1.0)
+    rho_w = (1.0 / kappa) * rng.uniform(0.5, 3.0)
+    k = int(rng.integers(1, 8))
+    centres = np.vstack([rng.uniform(-25.0, 25.0, (k, 2)), rng.uniform(-200.0, 200.0, (k, 2))])
+    radii = np.concatenate([rng.uniform(0.5, 8.0, k), rng.uniform(0.5, 20.0, k)])
+    return a, b, kappa, rho_w, centres, radii
+
+
+def _sampled_distances_to(path, centres) -> np.ndarray:
+    n = max(2, math.ceil(path.length / DUBINS_SAMPLE_SPACING))
+    p = path.poses(np.linspace(0.0, path.length, n + 1))
+    return np.min(np.hypot(p[:, None, 0] - centres[:, 0], p[:, None, 1] - centres[:, 1]), axis=0)
+
+
+def test_dubins_candidate_distances_are_the_screens_and_dense_samples_bound_them():
+    from planner.heuristics.waypoint import (
+        _clearances,
+        _dubins_candidates,
+        _dubins_distances,
+        _dubins_path,
+    )
+
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        a, b, kappa, rho_w, centres, radii = _random_dubins_case(rng)
+        builder = LegBuilder("dubins", kappa)
+        wrap = "L" if rng.random() < 0.5 else "R"
+        cands = _dubins_candidates(builder, a, b, wrap, rho_w, bool(rng.random() < 0.5))
+        circles = list(range(len(radii)))
+        got = _dubins_distances([(a, c, circles) for c in cands], *centres.T.tolist())
+        for c, d in zip(cands, got, strict=True):
+            path = _dubins_path(a, c)
+            assert path.length == c[0]
+            # Bit for bit the per-path screen (which the verifier's hits are checked against).
+            assert np.array_equal(np.array(d) - radii, _clearances(path, centres, radii))
+            sampled = _sampled_distances_to(path, centres)
+            assert np.all(np.array(d) <= sampled + DUBINS_ROUNDING_TOL)
+            assert np.all(
+                sampled <= np.array(d) + 0.5 * DUBINS_SAMPLE_SPACING + DUBINS_ROUNDING_TOL
+            )
+
+
+def _reference_choice(builder, a, b, own, centres, radii, wrap, rho_w, at_end):
+    """The documented rule, judged on every candidate (built with the public Dubins API)
+    against every circle: shortest first, the first clear of every circle wins, else the
+    least (enters own, other circles entered, length), the first of equal keys."""
+    from planner.curves import dubins
+    from planner.heuristics.waypoint import _clearances
+
+    rmin = 1.0 / builder.kappa_max
+    cands = list(dubins.candidates(a, b, rmin))
+    if rho_w > rmin:
+        for word in dubins.WORDS:
+            if (word[-1] if at_end else word[0]) != wrap:
+                continue
+            rr = [rmin] * (2 if word[1] == "S" else 3)
+            rr[-1 if at_end else 0] = rho_w
+            try:
+                cands.append(dubins.path(a, b, word, tuple(rr)))
+            except ValueError:
+                pass
+    cands.sort(key=lambda p: p.length)
+    tol = CLEARANCE_TOLERANCE * np.maximum(1.0, radii)
+    best = None
+    for p in cands:
+        g = _clearances(p, centres, radii)
+        hit = g < -tol
+        mine = int(np.count_nonzero(hit[own]))
+        key = (mine != 0, int(np.count_nonzero(hit)) - mine, p.length)
+        if best is None or key < best[0]:
+            best = (key, p, float(np.min(g[own])))
+        if best[0][:2] == (False, 0):
+            break
+    return best
+
+
+def test_dubins_choice_is_the_rule_judged_on_every_candidate_and_circle():
+    from planner.heuristics.waypoint import _choose_leg, _Screen
+
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        a, b, kappa, rho_w, centres, radii = _random_dubins_case(rng)
+        builder = LegBuilder("dubins", kappa)
+        own = [int(rng.integers(0, len(radii)))]
+        wrap = "L" if rng.random() < 0.5 else "R"
+        at_end = bool(rng.random() < 0.5)
+        got = _choose_leg(builder, a, b, own, _Screen(centres, radii), wrap, rho_w, at_end)
+        key, path, own_gap = _reference_choice(
+            builder, a, b, own, centres, radii, wrap, rho_w, at_end
+        )
+        assert got.leg.path.word == path.word
+        assert got.leg.path.radii == path.radii and got.leg.path.lengths == path.lengths
+        assert (not got.clear_own, got.others) == key[:2]
+        assert got.own_gap == own_gap
+
+
+def _best_margin(builder, a, w, b, obstacles, j, r, rho_w) -> float:
+    """The clearance to obstacle ``j`` of the legs the documented rule chooses into and out
+    of ``w`` (every candidate judged against every circle), by the verifier's arithmetic."""
+    circles = [o.safety_circle for o in obstacles]
+    centres = np.array([c.center for c in circles])
+    radii = np.array([c.radius + r for c in circles])
+    cx, cy = centres[j]
+    # The legs turn around the centre on its side of the waypoint's heading.
+    left = math.cos(w.heading) * (cy - w.y) - math.sin(w.heading) * (cx - w.x)
+    wrap = "L" if left > 0.0 else "R"
+    gaps = []
+    for p, q, at_end in ((a, w, True), (w, b, False)):
+        _, path, _ = _reference_choice(builder, p, q, [j], centres, radii, wrap, rho_w, at_end)
+        gaps.append(min_clearance(path, obstacles[j], r).distance)
+    return min(gaps)
+
+
+def test_dubins_waypoint_moved_outward_is_the_smallest_offset_that_clears():
+    # two_uav_ph, UAV2: through the chapter's waypoint the shortest leg out of it cuts the
+    # circle, so the waypoint moves outward until a leg (RLR) clears; just below that offset
+    # the leg chosen is again one that cuts deeply, so the clearance jumps there.
+    from planner.heuristics.waypoint import OUTWARD_TOLERANCE
+
+    sc = load_builtin("two_uav_ph")
+    uav = sc.uavs[1]
+    builder = LegBuilder("dubins", uav.kappa_max)
+    poses = waypoint_poses(uav)[0]
+    rep = repair_with_waypoints(uav.id, poses, builder, sc.obstacles, uav.safety_radius)
+    _check_clear_and_flyable(rep, sc.obstacles, uav.safety_radius, uav.kappa_max)
+    (wp,) = rep.waypoints
+    assert wp.moved_outward > 0.0 and "smallest offset that clears" in wp.note
+    obstacle = sc.obstacles[wp.obstacle_index]
+    c = obstacle.safety_circle
+    centre, rho = np.array(c.center), c.radius + uav.safety_radius
+    u = (wp.pose.position - centre) / (rho + wp.moved_outward)
+    a, b = rep.poses[0], rep.poses[2]
+
+    def margin(s: float) -> float:
+        p = centre + s * u
+        w = Pose(float(p[0]), float(p[1]), wp.pose.heading)
+        return _best_margin(builder, a, w, b, sc.obstacles, wp.obstacle_index, uav.safety_radius, s)
+
+    s = rho + wp.moved_outward
+    assert margin(s) >= -_clearance_tol(rho)  # clears (tangency allowed)
+    # The documented guarantee: within OUTWARD_TOLERANCE * rho of the smallest clearing
+    # offset, so that far closer in the legs chosen still cut the circle.
+    assert margin(s - OUTWARD_TOLERANCE * rho) < -_clearance_tol(rho)

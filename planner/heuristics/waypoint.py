@@ -55,10 +55,13 @@ Choices this module makes where the chapter is silent (each is recorded in the w
     with the bounds of :data:`CURVATURE_LADDER`.
 
   Candidates are ranked flyable first, then clear of the obstacle being repaired, then
-  entering the fewest other inflated circles, then the shortest.  Dubins candidates are
-  all built (they are closed forms) and the first fully clear one in length order is taken;
-  clothoid and PH candidates are built tightest bound first and the first fully clear one
-  ends the search.  Obstacles a new leg still hits are left to later rounds.
+  entering the fewest other inflated circles, then the shortest.  Dubins candidates'
+  lengths are all computed (closed forms) and they are judged in length order, the first
+  fully clear one ending the search (only the circles that a path of the candidate's
+  length could reach are measured: a point of a path of length ``L`` from ``a`` to ``b``
+  lies in the ellipse ``|p - a| + |p - b| <= L``); clothoid and PH candidates are built
+  tightest bound first and the first fully clear one ends the search (each one built and
+  judged once per repair).  Obstacles a new leg still hits are left to later rounds.
 * **The other candidate**: when the chapter's side gives no pair of flyable legs clear of
   the obstacle, the waypoint on the other side is tried too and the better pair taken.
 * **Adjusting a waypoint** (step (vii) of the chapter's loop, "adjust the waypoint and
@@ -165,6 +168,17 @@ LENGTH_TIE_TOLERANCE = 1e-9
 PUSH_RULES = ("cluster", "inside")
 
 _TAU = 2.0 * math.pi
+#: numpy's and math's ``hypot`` and ``arctan2`` differ in the last bit now and then; a
+#: decision made with one is taken as the other's only when it holds by this much,
+#: relative (far above ulps, far below any tolerance).
+_ROUNDING_MARGIN = 1e-12
+#: The reach bound of a Dubins candidate (:class:`_DubinsLeg`) is relaxed by this,
+#: relative: the path's pieces and their lengths agree with its end poses to ~1e-12
+#: (dubins.FEASIBILITY_TOLERANCE), its distances to rounding.
+_BOUND_SLACK = 1e-9
+#: Dubins candidates of a leg are judged in rounds of this many (the last: all the rest):
+#: the first clear one ends the search, and it is mostly the first or second.
+_DUBINS_ROUNDS = (1, 1, 10)
 
 
 # --------------------------------------------------------------------------------------
@@ -292,6 +306,7 @@ def _push_past_cluster(
     j0: int,
     centres: np.ndarray,
     radii: np.ndarray,
+    labels: np.ndarray | None = None,
 ) -> tuple[float, list[int]]:
     """Distance ``s >= start`` along the ray at which the line through the ray point along
     the chord (orthogonal to ``direction``) supports every circle of the clusters involved.
@@ -301,7 +316,8 @@ def _push_past_cluster(
     closed form; it lies beyond the ray's exit from circle ``k``, so the point ends clear of
     every circle of those clusters.
     """
-    labels = _cluster_labels(centres, radii)
+    if labels is None:
+        labels = _cluster_labels(centres, radii)
     members = labels == labels[j0]
     support = (centres - centre) @ direction + radii
     s = start
@@ -376,9 +392,15 @@ def intermediate_waypoint(
 
 
 def _construct(
-    hit: ObstacleHit, centres: np.ndarray, radii: np.ndarray, push: str, forced: str
+    hit: ObstacleHit,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    push: str,
+    forced: str,
+    labels: np.ndarray | None = None,
 ) -> IntermediateWaypoint:
-    """:func:`intermediate_waypoint` on checked arguments, the inflated circles given."""
+    """:func:`intermediate_waypoint` on checked arguments, the inflated circles (and,
+    optionally, their :func:`_cluster_labels`) given."""
     j0 = hit.obstacle_index
     centre = np.array(hit.circle.center, dtype=float)
     rho = float(hit.circle.radius)
@@ -428,7 +450,7 @@ def _construct(
     s, pushed = rho, []
     if len(radii) > 1:
         if push == "cluster":
-            s, pushed = _push_past_cluster(centre, direction, rho, j0, centres, radii)
+            s, pushed = _push_past_cluster(centre, direction, rho, j0, centres, radii, labels)
         else:
             others = [(j, centres[j], float(radii[j])) for j in range(len(radii)) if j != j0]
             s, pushed = _push_outward(centre, direction, rho, others)
@@ -538,7 +560,9 @@ def _pieces(path: Any) -> list[tuple]:
     return out
 
 
-def _sampled_distances(seg: Any, px: np.ndarray, py: np.ndarray, radii: np.ndarray) -> np.ndarray:
+def _sampled_distances(
+    seg: Any, px: np.ndarray, py: np.ndarray, radii: np.ndarray, smallest: float | None = None
+) -> np.ndarray:
     """Distances ``(K,)`` from points to a sampled piece (a PH quintic, ...).
 
     Samples at spacing ``h <= min rho / SCREEN_SAMPLES_PER_RADIUS``.  The distance is
@@ -549,7 +573,7 @@ def _sampled_distances(seg: Any, px: np.ndarray, py: np.ndarray, radii: np.ndarr
     waypoint slightly sharper than its circle); the others are clear for certain.
     """
     length = float(seg.length)
-    spacing = float(np.min(radii)) / SCREEN_SAMPLES_PER_RADIUS
+    spacing = (float(np.min(radii)) if smallest is None else smallest) / SCREEN_SAMPLES_PER_RADIUS
     n = max(SCREEN_MIN_SAMPLES, math.ceil(length / spacing))
     grid = np.linspace(0.0, length, n + 1)
     pts = seg.poses(grid)
@@ -591,6 +615,7 @@ def _clothoid_distances(
     radii: np.ndarray,
     exact: np.ndarray,
     known: np.ndarray,
+    smallest: float | None = None,
 ) -> np.ndarray:
     """Distances ``(K,)`` from the centres to a set of clothoids and the other pieces of
     the path, whose distances ``known`` ``(K,)`` are given, by branch and bound.
@@ -619,7 +644,7 @@ def _clothoid_distances(
     par = np.array([[e.start.x, e.start.y, e.start.heading, e.kappa0, e.sharpness] for e in elems])
     lengths = np.array([float(e.length) for e in elems])
     kb = np.maximum(np.abs(par[:, 3]), np.abs(par[:, 3] + par[:, 4] * lengths))
-    spacing = float(np.min(radii)) / SCREEN_SAMPLES_PER_RADIUS
+    spacing = (float(np.min(radii)) if smallest is None else smallest) / SCREEN_SAMPLES_PER_RADIUS
     n = np.maximum(SCREEN_MIN_CLOTHOID_INTERVALS, np.ceil(lengths / spacing)).astype(int)
     eid = np.repeat(np.arange(e_count), n)
     first = np.cumsum(n) - n
@@ -668,12 +693,20 @@ def _clothoid_distances(
 
 
 def _clearances(
-    path: Any, centres: np.ndarray, radii: np.ndarray, exact: Sequence[int] = ()
+    path: Any,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    exact: Sequence[int] = (),
+    smallest: float | None = None,
 ) -> np.ndarray:
     """``min |p - c_k| - rho_k`` ``(K,)`` along ``path`` for every circle: exact on lines and
     arcs, by branch and bound on clothoids (:func:`_clothoid_distances`; to
     :data:`SCREEN_PRECISION` for the circles ``exact``, elsewhere to what decides a hit),
-    sampled and refined (:func:`_sampled_distances`) on other pieces."""
+    sampled and refined (:func:`_sampled_distances`) on other pieces.
+
+    Sampled pieces are cut at a spacing set by the smallest radius, ``smallest`` when given
+    (that of a larger set of circles of which these are some: every circle's value is then
+    the one it has among all of them, each being resolved on its own)."""
     px, py = centres[:, 0], centres[:, 1]
     best = np.full(len(radii), np.inf)
     clothoids = []
@@ -686,12 +719,12 @@ def _clearances(
             clothoids.append(piece[1])
             continue
         else:
-            d = _sampled_distances(piece[1], px, py, radii)
+            d = _sampled_distances(piece[1], px, py, radii, smallest)
         best = np.minimum(best, d)
     if clothoids:
         mask = np.zeros(len(radii), dtype=bool)
         mask[list(exact)] = True
-        best = _clothoid_distances(clothoids, px, py, radii, mask, best)
+        best = _clothoid_distances(clothoids, px, py, radii, mask, best, smallest)
     return best - radii
 
 
@@ -702,7 +735,69 @@ class _Screen:
     def __init__(self, centres: np.ndarray, radii: np.ndarray) -> None:
         self.centres, self.radii = centres, radii
         self.tol = CLEARANCE_TOLERANCE * np.maximum(1.0, radii)
+        # As Python floats, for the scalar Dubins screen.
+        self.px, self.py = centres[:, 0].tolist(), centres[:, 1].tolist()
+        self.radii_list, self.tol_list = radii.tolist(), self.tol.tolist()
+        self._distances: dict[tuple[float, float], list[float]] = {}
+        self.smallest = float(np.min(radii)) if len(radii) else 1.0
+        self._outside = (-self.tol + _ROUNDING_MARGIN * np.maximum(1.0, radii)).tolist()
         self._cache: dict[int, tuple[Any, np.ndarray]] = {}
+        self._hits: dict[int, tuple[Any, list[ObstacleHit]]] = {}
+        # Judged clothoid / PH candidates by (start, end, curvature bound, own obstacles);
+        # the builders are deterministic, so a leg asked for again is the same leg.
+        self.choices: dict[tuple, Any] = {}
+        self.labels = _cluster_labels(centres, radii) if len(radii) else np.zeros(0, dtype=int)
+
+    def distances(self, pose: Pose) -> list[float]:
+        """``|c_k - p|`` for every centre (:mod:`math`), of a pose's position, kept for the
+        repair (the end poses of a waypoint's legs are asked again and again)."""
+        key = (pose.x, pose.y)
+        got = self._distances.get(key)
+        if got is None:
+            got = [
+                math.hypot(x - pose.x, y - pose.y) for x, y in zip(self.px, self.py, strict=True)
+            ]
+            self._distances[key] = got
+        return got
+
+    def reach(self, a: Pose, b: Pose) -> list[float]:
+        """``|c - a| + |c - b| - 2 rho`` for every circle, less a rounding slack
+        (:data:`_BOUND_SLACK`): no path from ``a`` to ``b`` shorter than this enters the
+        circle (see :class:`_DubinsLeg`)."""
+        da, db = self.distances(a), self.distances(b)
+        return [
+            u + v - 2.0 * r - _BOUND_SLACK * (1.0 + u + v)
+            for u, v, r in zip(da, db, self.radii_list, strict=True)
+        ]
+
+    def outside(self, point: np.ndarray) -> bool:
+        """Whether ``point`` is outside every circle by more than the clearance tolerance
+        (as :func:`_push_outward` judges it) with a margin far beyond the rounding in which
+        numpy's and :mod:`math`'s distances may differ, so that a point this finds outside
+        is one that :func:`_push_outward` would leave where it is."""
+        x, y = float(point[0]), float(point[1])
+        return all(
+            math.hypot(cx - x, cy - y) - r >= lim
+            for cx, cy, r, lim in zip(self.px, self.py, self.radii_list, self._outside, strict=True)
+        )
+
+    def hits(self, leg: Any, obstacles: Sequence[Any], r: float) -> list[ObstacleHit]:
+        """The leg's obstacle hits by the verifier (:func:`obstacle_hits`), obstacle indices
+        into ``obstacles``, asked only for the obstacles that :meth:`gaps` does not find
+        clear by a margin; each leg asked once (a leg kept from round to round is the same
+        object, and the obstacles and ``r`` are the repair's)."""
+        got = self._hits.get(id(leg))
+        if got is not None and got[0] is leg:
+            return got[1]
+        near = np.flatnonzero(self.gaps(leg) < -SCREEN_MARGIN * self.tol)
+        out = []
+        if near.size:
+            out = [
+                replace(h, obstacle_index=int(near[h.obstacle_index]))
+                for h in obstacle_hits(leg, [obstacles[j] for j in near], r)
+            ]
+        self._hits[id(leg)] = (leg, out)
+        return out
 
     def gaps(self, leg: Any) -> np.ndarray:
         got = self._cache.get(id(leg))
@@ -727,19 +822,15 @@ def _current_hits(
     hits: list[ObstacleHit] = []
     offset = 0.0
     for leg in legs:
-        g = screen.gaps(leg)
-        near = np.flatnonzero(g < -SCREEN_MARGIN * screen.tol)
-        if near.size:
-            for h in obstacle_hits(leg, [obstacles[j] for j in near], r):
-                hits.append(
-                    replace(
-                        h,
-                        obstacle_index=int(near[h.obstacle_index]),
-                        entry_s=h.entry_s + offset,
-                        exit_s=h.exit_s + offset,
-                        deepest_s=h.deepest_s + offset,
-                    )
+        for h in screen.hits(leg, obstacles, r):
+            hits.append(
+                replace(
+                    h,
+                    entry_s=h.entry_s + offset,
+                    exit_s=h.exit_s + offset,
+                    deepest_s=h.deepest_s + offset,
                 )
+            )
         offset += float(leg.length)
     hits.sort(key=lambda h: (h.entry_s, h.obstacle_index))
     return tuple(hits)
@@ -765,28 +856,250 @@ class _Choice:
 
 def _dubins_candidates(
     builder: LegBuilder, a: Pose, b: Pose, wrap: str, rho_w: float, at_end: bool
-) -> list[tuple[Leg, str]]:
-    """Every Dubins word at the minimum radius, and every word whose arc next to the
-    waypoint turns toward the centre with that arc's radius ``rho_w`` (when larger),
-    shortest first."""
+) -> list[tuple]:
+    """Every Dubins word at the minimum radius (what :func:`planner.curves.dubins.candidates`
+    returns), and every word whose arc next to the waypoint turns toward the centre with that
+    arc's radius ``rho_w`` (when larger), shortest first (ties: the minimum-radius words
+    first, in the order of ``candidates``, then the hugging ones in the order of ``WORDS``).
+
+    Each candidate is ``(length, word, radii, lengths, hugging)`` (``hugging``: the radius
+    ``rho_w`` of a hugging word, 0 for the others); its path is
+    :func:`_dubins_path` of it, built only for the candidate chosen.  The piece lengths are
+    those of :mod:`planner.curves.dubins`'s closed forms, without its argument checks (the
+    poses and radii are valid) and without formatting why a word cannot join the poses
+    (most hugging CCC words cannot).
+    """
     from planner.curves import dubins
 
     rmin = 1.0 / builder.kappa_max
-    out = [(Leg(p, True), f"{p.word} at the minimum radius") for p in dubins.candidates(a, b, rmin)]
+    out = []
+    for i, p in enumerate(dubins._all_pieces(a, b, rmin)):
+        if p[0] != math.inf:
+            out.append(
+                (p[0] + p[1] + p[2], 0, i, dubins.WORDS[i], (rmin,) * (3 if i >= 4 else 2), p, 0.0)
+            )
     if rho_w > rmin:
-        for word in dubins.WORDS:
-            letter = word[-1] if at_end else word[0]
-            if letter != wrap:
+        for i, word in enumerate(dubins.WORDS):
+            if (word[-1] if at_end else word[0]) != wrap:
                 continue
             radii = [rmin] * (2 if word[1] == "S" else 3)
             radii[-1 if at_end else 0] = rho_w
-            try:
-                p = dubins.path(a, b, word, tuple(radii))
-            except ValueError:
-                continue  # the word cannot join the poses with these radii
-            out.append((Leg(p, True), f"{word} hugging the inflated circle (radius {rho_w:.6g})"))
-    out.sort(key=lambda item: item[0].path.length)
+            radii_t = tuple(radii)
+            p = dubins._pieces(word, a, b, radii_t)
+            if p[0] != math.inf:  # else the word cannot join the poses with these radii
+                out.append((p[0] + p[1] + p[2], 1, i, word, radii_t, p, rho_w))
+    out.sort(key=lambda c: c[:3])
+    return [(c[0], c[3], c[4], c[5], c[6]) for c in out]
+
+
+def _dubins_path(start: Pose, cand: tuple) -> Any:
+    """The Dubins path of a candidate of :func:`_dubins_candidates` from ``start``."""
+    from planner.curves import dubins
+
+    return dubins._trusted(start, cand[1], cand[2], cand[3])
+
+
+def _dubins_how(cand: tuple) -> str:
+    """What a Dubins candidate is, for the plan's history."""
+    if cand[4]:
+        return f"{cand[1]} hugging the inflated circle (radius {cand[4]:.6g})"
+    return f"{cand[1]} at the minimum radius"
+
+
+def _dubins_distances(
+    jobs: Sequence[tuple[Pose, tuple, Sequence[int]]], px: list[float], py: list[float]
+) -> list[list[float]]:
+    """For each ``(start, candidate, circles)`` of ``jobs``, the distances from the Dubins
+    path to the centres ``circles`` (indices into ``px``, ``py``), each equal bit for bit to
+    what :func:`_clearances` computes (before subtracting the radius).
+
+    The scalars of every piece and the arithmetic of every (piece, centre) pair are those of
+    :func:`_pieces`, :func:`_line_distances` and :func:`_arc_distances`, in :mod:`math`,
+    except where :mod:`math`'s last bit may differ from numpy's: every ``hypot`` is numpy's,
+    for all pairs of all jobs in one call, and so is an ``arctan2`` whose :mod:`math` value
+    is within :data:`_ROUNDING_MARGIN` of deciding otherwise whether the centre's polar angle
+    lies within an arc's sweep.  For a few pairs this is far cheaper than numpy arrays per
+    piece.
+    """
+    hx: list[float] = []
+    hy: list[float] = []
+    # Per (job, circle): the distance known so far and the hypot slots still to resolve:
+    # (index, subtract) for |hypot - subtract|, (index, None) for the nearer of two ends.
+    slots: list[list] = []
+    for start, cand, circles in jobs:
+        x, y, h = start.x, start.y, start.heading
+        word, radii, lengths = cand[1], cand[2], cand[3]
+        arc_radii = radii if len(radii) == 3 else (radii[0], math.inf, radii[1])
+        pieces = []
+        for letter, radius, length in zip(word, arc_radii, lengths, strict=True):
+            if letter == "S":
+                dx, dy = math.cos(h), math.sin(h)
+                pieces.append((None, x, y, dx, dy, length))
+                x, y = x + length * dx, y + length * dy
+                continue
+            k = (1.0 if letter == "L" else -1.0) / radius
+            sn, cs = math.sin(h), math.cos(h)
+            ox, oy = x - sn / k, y + cs / k
+            turn = abs(k) * length
+            sgn = 1.0 if k > 0 else -1.0
+            phi0 = h - sgn * 0.5 * math.pi
+            phi1 = phi0 + sgn * turn
+            a = 1.0 / abs(k)
+            ex, ey = ox + a * math.cos(phi1), oy + a * math.sin(phi1)
+            pieces.append((a, x, y, ox, oy, turn, sgn, phi0, ex, ey))
+            h1 = h + k * length
+            x, y = x + (math.sin(h1) - sn) / k, y - (math.cos(h1) - cs) / k
+            h = h1
+        for j in circles:
+            cx, cy = px[j], py[j]
+            known = math.inf
+            todo = []
+            for pc in pieces:
+                if pc[0] is None:
+                    _, x, y, dx, dy, length = pc
+                    wx, wy = cx - x, cy - y
+                    t = wx * dx + wy * dy
+                    if t <= 0.0:
+                        todo.append((len(hx), 0.0))
+                        hx.append(wx)
+                        hy.append(wy)
+                    elif t >= length:
+                        todo.append((len(hx), 0.0))
+                        hx.append(wx - length * dx)
+                        hy.append(wy - length * dy)
+                    else:
+                        d = abs(wx * dy - wy * dx)
+                        if d < known:
+                            known = d
+                    continue
+                a, x, y, ox, oy, turn, sgn, phi0, ex, ey = pc
+                rx, ry = cx - ox, cy - oy
+                psi = (sgn * (math.atan2(ry, rx) - phi0)) % _TAU
+                if (
+                    abs(psi - turn) <= _ROUNDING_MARGIN * _TAU
+                    or psi <= _ROUNDING_MARGIN * _TAU
+                    or psi >= _TAU * (1.0 - _ROUNDING_MARGIN)
+                ):
+                    psi = float(np.mod(sgn * (np.arctan2(ry, rx) - phi0), _TAU))
+                if psi <= turn or (rx == 0.0 and ry == 0.0):
+                    todo.append((len(hx), a))
+                    hx.append(rx)
+                    hy.append(ry)
+                else:
+                    todo.append((len(hx), None))
+                    hx.extend((cx - x, cx - ex))
+                    hy.extend((cy - y, cy - ey))
+            slots.append([known, todo])
+    hyp = np.hypot(hx, hy).tolist() if hx else []
+    out = []
+    it = iter(slots)
+    for _, _, circles in jobs:
+        best = []
+        for _ in circles:
+            known, todo = next(it)
+            for i, sub in todo:
+                if sub is None:
+                    d = min(hyp[i], hyp[i + 1])
+                else:
+                    d = abs(hyp[i] - sub)
+                if d < known:
+                    known = d
+            best.append(known)
+        out.append(best)
     return out
+
+
+class _DubinsLeg:
+    """The candidates of one Dubins leg ``a -> b`` (:func:`_dubins_candidates`) judged as
+    :func:`_choose_leg` judges them: in turn, shortest first; the first clear of every circle
+    cannot be beaten; without one, the least key (clear of ``own``, then fewest other circles
+    entered, then shortest; the first of equal keys).  A few at a time, measured together
+    with other legs' (:func:`_dubins_choose`).
+
+    Only the obstacles ``own`` and the circles that a path as long as the candidate could
+    reach are measured: a point ``p`` of a path of length ``L`` from ``a`` to ``b`` has
+    ``|p - a| + |p - b| <= L``, so a circle with ``|c - a| + |c - b| - 2 rho >= L`` is not
+    entered (``|p - c| >= rho``); ``reach`` holds that bound less a rounding slack
+    (:data:`_BOUND_SLACK`).
+    """
+
+    __slots__ = ("a", "best", "best_key", "best_own", "cands", "next", "others", "own", "reach")
+
+    def __init__(self, a: Pose, cands: list[tuple], own: list[int], reach: list[float]) -> None:
+        self.a, self.cands, self.own, self.reach = a, cands, own, reach
+        self.others = [j for j in range(len(reach)) if j not in own]
+        self.next = 0
+        self.best = -1
+        self.best_key: tuple = ()
+        self.best_own = (0, 0.0)  # (own circles entered, own gap) of the best
+
+    @property
+    def done(self) -> bool:
+        return self.next >= len(self.cands) or self.best_key[:3] == (False, False, 0)
+
+    def jobs(self, count: int) -> list[tuple[Pose, tuple, list[int]]]:
+        out = []
+        for c in self.cands[self.next : self.next + count]:
+            bound = c[0] * (1.0 + _BOUND_SLACK)
+            out.append((self.a, c, self.own + [j for j in self.others if self.reach[j] < bound]))
+        return out
+
+    def take(
+        self, jobs: list[tuple], dist: list[list[float]], radii: list[float], tol: list[float]
+    ) -> None:
+        n_own = len(self.own)
+        for (_, c, circles), d in zip(jobs, dist, strict=True):
+            gaps = [d[m] - radii[j] for m, j in enumerate(circles)]
+            hit = [g < -tol[j] for g, j in zip(gaps, circles, strict=True)]
+            mine = sum(hit[:n_own])
+            key = (False, mine != 0, sum(hit) - mine, c[0])
+            i = self.next
+            self.next += 1
+            if not self.best_key or key < self.best_key:
+                self.best, self.best_key = i, key
+                self.best_own = (mine, min(gaps[:n_own]))
+            if self.best_key[:3] == (False, False, 0):
+                break
+
+    def choice(self) -> _Choice:
+        if self.best < 0:  # not met: LSL and RSR join any two poses
+            raise ValueError(f"no Dubins word joins {self.a} to its end pose")
+        c = self.cands[self.best]
+        mine, own_gap = self.best_own
+        leg = Leg(_dubins_path(self.a, c), True)
+        return _Choice(leg, _dubins_how(c), mine == 0, self.best_key[2], own_gap)
+
+
+def _dubins_choose(legs: list[_DubinsLeg], screen: _Screen) -> list[_Choice]:
+    """Judge the candidates of every leg in rounds (:data:`_DUBINS_ROUNDS`), each round's
+    candidates of all legs measured together (:func:`_dubins_distances`)."""
+    for count in _DUBINS_ROUNDS:
+        pending = [leg for leg in legs if not leg.done]
+        if not pending:
+            break
+        jobs = [leg.jobs(count) for leg in pending]
+        dist = _dubins_distances([j for js in jobs for j in js], screen.px, screen.py)
+        start = 0
+        for leg, js in zip(pending, jobs, strict=True):
+            leg.take(js, dist[start : start + len(js)], screen.radii_list, screen.tol_list)
+            start += len(js)
+    return [leg.choice() for leg in legs]
+
+
+def _dubins_leg(
+    builder: LegBuilder,
+    screen: _Screen,
+    a: Pose,
+    b: Pose,
+    own: list[int],
+    wrap: str,
+    rho_w: float,
+    at_end: bool,
+) -> _DubinsLeg:
+    """The leg ``a -> b`` to be judged, with the reach bound of every circle (see
+    :class:`_DubinsLeg`; :mod:`math`'s distances, the bound having a slack)."""
+    cands = _dubins_candidates(builder, a, b, wrap, rho_w, at_end)
+    return _DubinsLeg(a, cands, own, screen.reach(a, b))
 
 
 def _bounded_leg(builder: LegBuilder, a: Pose, b: Pose, kappa: float) -> Leg:
@@ -825,16 +1138,29 @@ def _choose_leg(
     own = list(own)
 
     def judge(leg: Leg, how: str) -> _Choice:
-        g = _clearances(leg.path, screen.centres, screen.radii, own)
-        hit = g < -screen.tol
-        mine = int(np.count_nonzero(hit[own]))
+        # Only the obstacles own and the circles a path this long can reach (see
+        # _DubinsLeg) are measured; the others are not entered.
+        bound = float(leg.path.length) * (1.0 + _BOUND_SLACK)
+        sub = own + [j for j in others if reach[j] < bound]
+        g = _clearances(
+            leg.path,
+            screen.centres[sub],
+            screen.radii[sub],
+            range(len(own)),
+            screen.smallest,
+        )
+        hit = g < -screen.tol[sub]
+        mine = int(np.count_nonzero(hit[: len(own)]))
         return _Choice(
-            leg, how, mine == 0, int(np.count_nonzero(hit)) - mine, float(np.min(g[own]))
+            leg, how, mine == 0, int(np.count_nonzero(hit)) - mine, float(np.min(g[: len(own)]))
         )
 
     if builder.family == "dubins":
-        cands = _dubins_candidates(builder, a, b, wrap, rho_w, at_end)
+        leg = _dubins_leg(builder, screen, a, b, own, wrap, rho_w, at_end)
+        return _dubins_choose([leg], screen)[0]
     else:
+        reach = screen.reach(a, b)
+        others = [j for j in range(len(reach)) if j not in own]
         # Built lazily, tightest bound first (shortest, as a rule); the first leg that is
         # flyable and clear of every circle ends the search.
         kappas = [builder.kappa_max] + [
@@ -842,31 +1168,31 @@ def _choose_leg(
         ]
         tried: list[_Choice] = []
         for kappa in kappas:
-            try:
-                leg = _bounded_leg(builder, a, b, kappa)
-            except ValueError:
-                continue  # no leg of the family within this bound: not a candidate
-            how = (
-                f"{builder.family} leg at kappa_max"
-                if kappa == builder.kappa_max
-                else f"{builder.family} leg with curvature bound {kappa:.6g}"
-            )
-            tried.append(judge(leg, how))
+            # The searches of a repair ask for the same legs again and again (the rounds
+            # revisit a hit's waypoint lines): each is built and judged once.
+            key = (a, b, kappa, tuple(own))
+            if key in screen.choices:
+                choice = screen.choices[key]
+            else:
+                try:
+                    leg = _bounded_leg(builder, a, b, kappa)
+                except ValueError:
+                    leg = None  # no leg of the family within this bound: not a candidate
+                how = (
+                    f"{builder.family} leg at kappa_max"
+                    if kappa == builder.kappa_max
+                    else f"{builder.family} leg with curvature bound {kappa:.6g}"
+                )
+                choice = None if leg is None else judge(leg, how)
+                screen.choices[key] = choice
+            if choice is None:
+                continue
+            tried.append(choice)
             if tried[-1].key[:3] == (False, False, 0):
                 break
         if not tried:
             raise ValueError(f"no {builder.family} leg joins {a} to {b}")
         return min(tried, key=lambda c: c.key)
-    best: _Choice | None = None
-    for leg, how in cands:
-        choice = judge(leg, how)
-        if best is None or choice.key < best.key:
-            best = choice
-        if best.key[:3] == (False, False, 0):
-            break  # candidates come shortest first: this one cannot be beaten
-    if best is None:  # unreachable: the family's shortest leg always builds
-        raise RuntimeError("no candidate leg was built")
-    return best
 
 
 @dataclass(frozen=True)
@@ -915,19 +1241,37 @@ class _Line:
     wrap: str
 
 
+def _waypoint_at(line: _Line, s: float, screen: _Screen) -> tuple[float, list[int], Pose]:
+    """The waypoint asked for at ``s`` on ``line``, moved on out of any inflated circle it
+    lands in (:func:`_push_outward`): its distance along the line, the circles that moved
+    it, and its pose."""
+    s_w, pushed = s, []
+    if not screen.outside(line.centre + s * line.direction):
+        others = [(q, screen.centres[q], float(r)) for q, r in enumerate(screen.radii)]
+        s_w, pushed = _push_outward(line.centre, line.direction, s, others)
+    p = line.centre + s_w * line.direction
+    return s_w, pushed, Pose(float(p[0]), float(p[1]), line.heading)
+
+
 def _through(builder: LegBuilder, line: _Line, s: float, screen: _Screen) -> _Through | None:
     """The waypoint at ``s`` on ``line`` (moved on out of any inflated circle it lands in) and
     the best legs through it; None when it coincides with an end pose or no leg builds."""
-    others = [(q, screen.centres[q], float(screen.radii[q])) for q in range(len(screen.radii))]
-    s_w, pushed = _push_outward(line.centre, line.direction, s, others)
-    p = line.centre + s_w * line.direction
-    w = Pose(float(p[0]), float(p[1]), line.heading)
+    s_w, pushed, w = _waypoint_at(line, s, screen)
     scale = COINCIDENT_TOLERANCE * max(1.0, math.hypot(w.x, w.y))
     if any(math.hypot(q.x - w.x, q.y - w.y) <= scale for q in (line.a, line.b)):
         return None
     try:
-        into = _choose_leg(builder, line.a, w, line.own, screen, line.wrap, s_w, True)
-        out = _choose_leg(builder, w, line.b, line.own, screen, line.wrap, s_w, False)
+        if builder.family == "dubins":
+            # Both legs' candidates judged in one evaluation.
+            own = list(line.own)
+            legs = [
+                _dubins_leg(builder, screen, line.a, w, own, line.wrap, s_w, True),
+                _dubins_leg(builder, screen, w, line.b, own, line.wrap, s_w, False),
+            ]
+            into, out = _dubins_choose(legs, screen)
+        else:
+            into = _choose_leg(builder, line.a, w, line.own, screen, line.wrap, s_w, True)
+            out = _choose_leg(builder, w, line.b, line.own, screen, line.wrap, s_w, False)
     except ValueError:
         return None
     return _Through(s, s_w, w, into, out, tuple(pushed))
@@ -1199,7 +1543,7 @@ def _insert_options(
                 break
             side = "left" if chapter_side == "right" else "right"
         try:
-            wp = _construct(hit, screen.centres, screen.radii, push, side)
+            wp = _construct(hit, screen.centres, screen.radii, push, side, screen.labels)
         except ValueError as exc:
             return out, str(exc)
         w = wp.pose
@@ -1412,8 +1756,8 @@ def repair_with_waypoints(
     if push not in PUSH_RULES:
         raise ValueError(f"push must be one of {list(PUSH_RULES)}, got {push!r}")
     centres, radii = _inflated(obstacles, r)
-    labels = _cluster_labels(centres, radii) if len(radii) else np.zeros(0, dtype=int)
     screen = _Screen(centres, radii)
+    labels = screen.labels
 
     built = [builder.build(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)]
     legs = [leg.path for leg in built]
