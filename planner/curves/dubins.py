@@ -39,9 +39,10 @@ vectorised over batches of pose pairs.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -76,8 +77,11 @@ _INF = math.inf
 _INFEASIBLE = (_INF, _INF, _INF)
 _TURN = {"L": 1, "R": -1}
 _WORD_INDEX = {w: i for i, w in enumerate(WORDS)}
-#: Turn directions of the pieces of each word (the straight of a CSC word gets 0).
-_DIRECTIONS = {w: tuple(_TURN.get(c, 0) for c in w) for w in WORDS}
+#: Turn directions of the pieces of each word: +1 left, -1 right, 0 the straight of a CSC
+#: word (read-only).
+WORD_DIRECTIONS: Mapping[str, tuple[int, ...]] = MappingProxyType(
+    {w: tuple(_TURN.get(c, 0) for c in w) for w in WORDS}
+)
 
 
 def _is_ccc(word: str) -> bool:
@@ -154,6 +158,12 @@ def _as_pose(name: str, pose: Any) -> Pose:
 
 # --------------------------------------------------------------------------------------
 # Scalar closed forms (math module: this is the hot path of shortest())
+#
+# Public for the repairs' inner loops, which measure thousands of words: no input checks
+# and no exceptions (an infeasible word has infinite lengths); the caller passes valid,
+# finite values.  ``dx, dy`` is the end position minus the start's, ``h0, h1`` the
+# headings and ``sn0, cs0, sn1, cs1`` their sines and cosines, ``d1, d2`` turn directions
+# (+1 left, -1 right).
 # --------------------------------------------------------------------------------------
 
 
@@ -163,7 +173,7 @@ def _sweep(angle: float) -> float:
     return 0.0 if a > _SNAP else a
 
 
-def _csc(
+def csc_pieces(
     d1: int,
     d2: int,
     dx: float,
@@ -177,7 +187,8 @@ def _csc(
     r1: float,
     r2: float,
 ) -> tuple[float, float, float]:
-    """Piece lengths of a CSC word, or ``_INFEASIBLE`` (infinite lengths)."""
+    """Piece lengths ``(arc, straight, arc)`` of the CSC word ``d1 S d2`` with radii ``r1``,
+    ``r2``; all ``inf`` when it does not exist."""
     # Circle centres relative to the start position (keeps coordinates small).
     big_dx = dx - d2 * r2 * sn1 + d1 * r1 * sn0
     big_dy = dy + d2 * r2 * cs1 - d1 * r1 * cs0
@@ -230,7 +241,7 @@ def _ccc_triangle(
     )
 
 
-def _ccc(
+def ccc_pieces(
     d: int,
     dx: float,
     dy: float,
@@ -244,7 +255,8 @@ def _ccc(
     r2: float,
     r3: float,
 ) -> tuple[float, float, float]:
-    """Piece lengths of the shorter of a CCC word's two paths, or ``_INFEASIBLE``."""
+    """Piece lengths of the shorter of the two paths of the CCC word ``d (-d) d`` with radii
+    ``r1, r2, r3``; all ``inf`` when it does not exist."""
     dist, phi, c1, eps = _ccc_triangle(d, dx, dy, sn0, cs0, sn1, cs1, r1, r2, r3)
     if dist <= eps:
         if abs(r1 - r3) <= eps:
@@ -276,21 +288,24 @@ def _ccc(
     return short if sum(short) < sum(long) else long
 
 
-def _pieces(word: str, start: Pose, end: Pose, radii: tuple[float, ...]) -> tuple[float, ...]:
+def word_pieces(word: str, start: Pose, end: Pose, radii: tuple[float, ...]) -> tuple[float, ...]:
+    """Piece lengths of ``word`` (one of :data:`WORDS`) from ``start`` to ``end`` with arc
+    radii ``radii`` (two for CSC, three for CCC); all ``inf`` when the word does not exist.
+    Unchecked (see the section notes); :func:`path` is the checked constructor."""
     h0, h1 = start.heading, end.heading
     dx, dy = end.x - start.x, end.y - start.y
     sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
-    d1, d2, d3 = _DIRECTIONS[word]
+    d1, d2, d3 = WORD_DIRECTIONS[word]
     if d2 == 0:
-        return _csc(d1, d3, dx, dy, h0, h1, sn0, cs0, sn1, cs1, radii[0], radii[1])
-    return _ccc(d1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, radii[0], radii[1], radii[2])
+        return csc_pieces(d1, d3, dx, dy, h0, h1, sn0, cs0, sn1, cs1, radii[0], radii[1])
+    return ccc_pieces(d1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, radii[0], radii[1], radii[2])
 
 
 def _why_infeasible(word: str, start: Pose, end: Pose, radii: tuple[float, ...]) -> str:
     dx, dy = end.x - start.x, end.y - start.y
     sn0, cs0 = math.sin(start.heading), math.cos(start.heading)
     sn1, cs1 = math.sin(end.heading), math.cos(end.heading)
-    d1, d2, d3 = _DIRECTIONS[word]
+    d1, d2, d3 = WORD_DIRECTIONS[word]
     if d2 == 0:
         r1, r2 = radii
         dist = math.hypot(dx - d3 * r2 * sn1 + d1 * r1 * sn0, dy + d3 * r2 * cs1 - d1 * r1 * cs0)
@@ -387,7 +402,9 @@ class DubinsPath:
         """The three pieces as :class:`Line` / :class:`Arc`, each starting where the last ends."""
         pieces: list[Line | Arc] = []
         pose = self.start
-        for d, r, length in zip(_DIRECTIONS[self.word], self.arc_radii, self.lengths, strict=True):
+        for d, r, length in zip(
+            WORD_DIRECTIONS[self.word], self.arc_radii, self.lengths, strict=True
+        ):
             piece: Line | Arc = Line(pose, length) if d == 0 else Arc(pose, d / r, length)
             pieces.append(piece)
             pose = piece.end
@@ -430,11 +447,12 @@ class DubinsPath:
 register_segment("dubins", DubinsPath.from_dict)
 
 
-def _trusted(
+def path_from_pieces(
     start: Pose, word: str, radii: tuple[float, ...], lengths: tuple[float, float, float]
 ) -> DubinsPath:
-    """A DubinsPath from values valid by construction, skipping ``__post_init__``'s checks
-    (they would be a third of the cost of :func:`shortest`)."""
+    """A DubinsPath from values valid by construction (e.g. :func:`word_pieces` of the same
+    poses, word and radii), skipping ``__post_init__``'s checks: they would be a third of the
+    cost of :func:`shortest`.  Unchecked: wrong values make a wrong path."""
     p = object.__new__(DubinsPath)
     object.__setattr__(p, "start", start)
     object.__setattr__(p, "word", word)
@@ -492,26 +510,28 @@ def path(
                 raise ValueError(
                     f"radii[{i}] of word {word!r} is {r!r}, below the minimum radius {rmin!r}"
                 )
-    pieces = _pieces(word, start, end, radii_t)
+    pieces = word_pieces(word, start, end, radii_t)
     if pieces[0] == _INF:
         raise ValueError(
             f"word {word!r} cannot connect {start} to {end} with radii {radii_t}: "
             f"{_why_infeasible(word, start, end, radii_t)}"
         )
-    return _trusted(start, word, radii_t, pieces)  # type: ignore[arg-type]
+    return path_from_pieces(start, word, radii_t, pieces)  # type: ignore[arg-type]
 
 
-def _all_pieces(start: Pose, end: Pose, r: float) -> list[tuple[float, float, float]]:
+def all_word_pieces(start: Pose, end: Pose, r: float) -> list[tuple[float, float, float]]:
+    """:func:`word_pieces` of every word of :data:`WORDS`, in that order, at one radius
+    ``r`` (unchecked)."""
     h0, h1 = start.heading, end.heading
     dx, dy = end.x - start.x, end.y - start.y
     sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
     return [
-        _csc(1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
-        _csc(1, -1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
-        _csc(-1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
-        _csc(-1, -1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
-        _ccc(-1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r, r),
-        _ccc(1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r, r),
+        csc_pieces(1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
+        csc_pieces(1, -1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
+        csc_pieces(-1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
+        csc_pieces(-1, -1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
+        ccc_pieces(-1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r, r),
+        ccc_pieces(1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r, r),
     ]
 
 
@@ -526,9 +546,11 @@ def candidates(
     start = _as_pose("start", start)
     end = _as_pose("end", end)
     r = _check_radius("radius", radius)
-    found = [(sum(p), i, p) for i, p in enumerate(_all_pieces(start, end, r)) if p[0] != _INF]
+    found = [(sum(p), i, p) for i, p in enumerate(all_word_pieces(start, end, r)) if p[0] != _INF]
     found.sort()
-    return tuple(_trusted(start, WORDS[i], (r,) * (3 if i >= 4 else 2), p) for _, i, p in found)
+    return tuple(
+        path_from_pieces(start, WORDS[i], (r,) * (3 if i >= 4 else 2), p) for _, i, p in found
+    )
 
 
 def shortest(
@@ -544,11 +566,11 @@ def shortest(
     best_i = 0
     best_len = _INF
     best: tuple[float, float, float] = _INFEASIBLE
-    for i, p in enumerate(_all_pieces(start, end, r)):
+    for i, p in enumerate(all_word_pieces(start, end, r)):
         total = p[0] + p[1] + p[2]
         if total < best_len:
             best_i, best_len, best = i, total, p
-    return _trusted(start, WORDS[best_i], (r,) * (3 if best_i >= 4 else 2), best)
+    return path_from_pieces(start, WORDS[best_i], (r,) * (3 if best_i >= 4 else 2), best)
 
 
 def shortest_with_radii(
@@ -605,7 +627,7 @@ def shortest_with_radii(
     best_word, best_len = "", _INF
     best: tuple[float, ...] = _INFEASIBLE
     for word in WORDS:
-        pieces = _pieces(word, start, end, csc if word[1] == "S" else ccc)
+        pieces = word_pieces(word, start, end, csc if word[1] == "S" else ccc)
         total = pieces[0] + pieces[1] + pieces[2]
         if total < best_len:
             best_word, best_len, best = word, total, pieces
@@ -613,7 +635,7 @@ def shortest_with_radii(
         raise ValueError(
             f"no Dubins word joins {start} to {end} with radii (first, middle, last arc) {ccc}"
         )
-    return _trusted(start, best_word, csc if best_word[1] == "S" else ccc, best)  # type: ignore[arg-type]
+    return path_from_pieces(start, best_word, csc if best_word[1] == "S" else ccc, best)  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------------------

@@ -473,11 +473,13 @@ def _cut_back(
 # (word index in dubins.WORDS, first turn, last turn) of the CSC words; (index, first turn)
 # of the CCC words.  ``dubins.shortest_with_radii`` compares the words in this order.
 _CSC_WORDS = tuple(
-    (i, dubins._DIRECTIONS[w][0], dubins._DIRECTIONS[w][2])
+    (i, dubins.WORD_DIRECTIONS[w][0], dubins.WORD_DIRECTIONS[w][2])
     for i, w in enumerate(dubins.WORDS)
     if w[1] == "S"
 )
-_CCC_WORDS = tuple((i, dubins._DIRECTIONS[w][0]) for i, w in enumerate(dubins.WORDS) if w[1] != "S")
+_CCC_WORDS = tuple(
+    (i, dubins.WORD_DIRECTIONS[w][0]) for i, w in enumerate(dubins.WORDS) if w[1] != "S"
+)
 #: A trial skips work on a circle only when a bound clears it by this share of the problem's
 #: scale (``1 + |c| + rho + |a - c| + |b - c|``): far more than the rounding of any quantity
 #: involved (~1e-15 of that scale; the Dubins end point may sit up to 1e-10 of the path's
@@ -561,7 +563,7 @@ class _DubinsMeter:
         csc = self._csc.get((r1, r3))
         if csc is None:
             csc = [
-                dubins._csc(d1, d3, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r3)
+                dubins.csc_pieces(d1, d3, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r3)
                 for _, d1, d3 in _CSC_WORDS
             ]
             self._csc[(r1, r3)] = csc
@@ -572,10 +574,10 @@ class _DubinsMeter:
             if total < best_len:
                 best_i, best_len, best = i, total, p
         # The end circles are at least |b - a| - r1 - r3 apart, and a CCC word needs them
-        # within r1 + 2 r2 + r3: a long leg has none (dubins._ccc would say infeasible).
+        # within r1 + 2 r2 + r3: a long leg has none (dubins.ccc_pieces would say infeasible).
         if self._gap <= 2.0 * (r1 + r2 + r3) * (1.0 + _CULL_SLACK):
             for i, d in _CCC_WORDS:
-                p = dubins._ccc(d, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r2, r3)
+                p = dubins.ccc_pieces(d, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r2, r3)
                 total = p[0] + p[1] + p[2]
                 if total < best_len:
                     best_i, best_len, best = i, total, p
@@ -588,11 +590,13 @@ class _DubinsMeter:
         or ``None`` when it cannot join the poses."""
         dx, dy, h0, h1, sn0, cs0, sn1, cs1 = self._args
         radii = tuple(1.0 / v for v in k)
-        d = dubins._DIRECTIONS[dubins.WORDS[index]]
+        d = dubins.WORD_DIRECTIONS[dubins.WORDS[index]]
         if d[1] == 0:
-            p = dubins._csc(d[0], d[2], dx, dy, h0, h1, sn0, cs0, sn1, cs1, radii[0], radii[1])
+            p = dubins.csc_pieces(
+                d[0], d[2], dx, dy, h0, h1, sn0, cs0, sn1, cs1, radii[0], radii[1]
+            )
         else:
-            p = dubins._ccc(d[0], dx, dy, h0, h1, sn0, cs0, sn1, cs1, *radii)
+            p = dubins.ccc_pieces(d[0], dx, dy, h0, h1, sn0, cs0, sn1, cs1, *radii)
         if p[0] == _INF:
             return None
         return self.measure(index, radii, p)
@@ -604,7 +608,7 @@ class _DubinsMeter:
         ev = self._cache.get(key)
         if ev is None:
             # Valid by construction: lengths from dubins' own closed forms.
-            path = dubins._trusted(self.start, dubins.WORDS[index], radii, tuple(lengths))
+            path = dubins.path_from_pieces(self.start, dubins.WORDS[index], radii, tuple(lengths))
             ev = _screen_dubins(self, path)
             if ev.cleared:
                 ev = _measure_dubins(path, self.circles)

@@ -873,7 +873,7 @@ def _dubins_candidates(
 
     rmin = 1.0 / builder.kappa_max
     out = []
-    for i, p in enumerate(dubins._all_pieces(a, b, rmin)):
+    for i, p in enumerate(dubins.all_word_pieces(a, b, rmin)):
         if p[0] != math.inf:
             out.append(
                 (p[0] + p[1] + p[2], 0, i, dubins.WORDS[i], (rmin,) * (3 if i >= 4 else 2), p, 0.0)
@@ -885,7 +885,7 @@ def _dubins_candidates(
             radii = [rmin] * (2 if word[1] == "S" else 3)
             radii[-1 if at_end else 0] = rho_w
             radii_t = tuple(radii)
-            p = dubins._pieces(word, a, b, radii_t)
+            p = dubins.word_pieces(word, a, b, radii_t)
             if p[0] != math.inf:  # else the word cannot join the poses with these radii
                 out.append((p[0] + p[1] + p[2], 1, i, word, radii_t, p, rho_w))
     out.sort(key=lambda c: c[:3])
@@ -896,7 +896,7 @@ def _dubins_path(start: Pose, cand: tuple) -> Any:
     """The Dubins path of a candidate of :func:`_dubins_candidates` from ``start``."""
     from planner.curves import dubins
 
-    return dubins._trusted(start, cand[1], cand[2], cand[3])
+    return dubins.path_from_pieces(start, cand[1], cand[2], cand[3])
 
 
 def _dubins_how(cand: tuple) -> str:
