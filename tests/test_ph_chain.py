@@ -471,3 +471,126 @@ def test_batch_evaluation_agrees_with_leg_by_leg() -> None:
                 ref = np.asarray(getattr(problem, k))
                 assert v.shape == ref.shape, k
                 np.testing.assert_allclose(v, ref, rtol=BATCH_RTOL, atol=BATCH_RTOL, err_msg=k)
+
+
+# --------------------------------------------------------------------------------------
+# tangent contacts at poses, the reach of a stretch, best attempts
+
+#: A pose on an inflated circle (radius 9 + 1 about (20, 10)) with its heading along it;
+#: kappa_max 0.15 > 1 / 10, so a flyable leg can still bend into the circle at the pose
+#: (the continuous chain does).  Other stages place waypoints on circles like this.
+CONTACT_POSES = (Pose(0.0, 8.0, -0.6), Pose(20.0, 0.0, 0.0), Pose(40.0, 8.0, 0.6))
+CONTACT_CENTER = (20.0, 10.0)
+CONTACT_KAPPA = 0.15
+#: A reach solved to REACH_FTOL is within ~1e-5 relative of its local optimum.
+REACH_RTOL = 1e-5
+
+
+@pytest.mark.parametrize("radius", [9.0, float(np.nextafter(9.0, 10.0))])
+def test_clear_and_stretch_through_a_tangent_contact_pose(radius: float) -> None:
+    # The second radius puts the pose inside the inflated circle by one ulp, as rounding
+    # leaves a waypoint placed on a circle: a contact, not a hit no speeds can clear.
+    r = 1.0
+    rho = radius + r
+    obstacles = [Circle(CONTACT_CENTER, radius)]
+    chain = pc.continuous_chain(CONTACT_POSES, CONTACT_KAPPA)
+    depth = rho - min(refined_min_distance(leg, CONTACT_CENTER) for leg in chain.legs)
+    assert depth > 1e-3  # it bends into the circle next to the pose
+    hits = pc.leg_hits(chain.legs, obstacles, r)
+    assert {h.leg for h in hits} == {0, 1}
+    assert min(h.clearance for h in hits) == pytest.approx(-depth, rel=1e-7)
+    safe = pc.clear_by_speeds(chain, CONTACT_KAPPA, obstacles, r)
+    assert safe.ok and safe.cleared, safe.reason
+    assert pc.leg_hits(safe.legs, obstacles, r) == ()
+    assert_passes_through(safe, CONTACT_POSES)
+    assert_clear(safe, obstacles, r)
+    assert_continuous(safe)
+    assert_flyable(safe, CONTACT_KAPPA)
+    target = 1.01 * safe.length
+    out = pc.stretch_by_speeds(safe, target, CONTACT_KAPPA, obstacles, r)
+    assert out.ok, out.reason
+    assert abs(out.length - target) <= LENGTH_RTOL * target
+    assert_clear(out, obstacles, r)
+    assert_continuous(out)
+    assert_flyable(out, CONTACT_KAPPA)
+
+
+def test_contact_rows_batch_agrees_with_leg_by_leg() -> None:
+    """The contact rows (end curvature toward the centre of a circle through a pose) are
+    the same in the vectorised and the leg-by-leg evaluation."""
+    rng = np.random.default_rng(11)
+    chain = pc.continuous_chain(CONTACT_POSES, CONTACT_KAPPA)
+    legs, x = pc._legs_of(chain, CONTACT_KAPPA)
+    circle = (complex(*CONTACT_CENTER), 10.0)
+    problem = pc._Problem(legs, x, [0, 1], CONTACT_KAPPA, True, [[circle], [circle]])
+    assert len(problem.contacts) == 2
+    for _ in range(3):
+        y = problem.pack(x + rng.normal(scale=0.3, size=x.shape))
+        problem._evaluate_batch(y, b"batch")
+        batch = (problem.ineq.copy(), problem.ineq_jac.copy())
+        problem._key = None
+        problem._evaluate_legwise(y, b"")
+        np.testing.assert_allclose(batch[0], problem.ineq, rtol=BATCH_RTOL, atol=BATCH_RTOL)
+        np.testing.assert_allclose(batch[1], problem.ineq_jac, rtol=BATCH_RTOL, atol=BATCH_RTOL)
+        # The contact rows themselves, against the curvature at the pose from the curves.
+        xs = problem.unpack(y)
+        k1 = float(legs[0].curve(xs[0]).curvature_at(1.0)[0])
+        k0 = float(legs[1].curve(xs[1]).curvature_at(0.0)[0])
+        want = sorted(((1.0 - pc.FLYABLE_MARGIN) / 10.0 - k) / CONTACT_KAPPA for k in (k1, k0))
+        np.testing.assert_allclose(sorted(problem.ineq[-2:]), want, rtol=1e-9, atol=1e-12)
+
+
+def test_stretch_out_of_reach_returns_the_reach() -> None:
+    # Twice its length is far out of reach of the S-curve's leg: the answer is the longest
+    # flyable, clear leg the search finds, at least the longest of a grid of speeds
+    # around the start (an independent brute force), not the input unchanged.
+    kappa, r = 0.08, 1.0
+    chain = pc.continuous_chain(list(S_CURVE), kappa)
+    target = 2.0 * chain.length
+    out = pc.stretch_by_speeds(chain, target, kappa, S_CURVE_OBSTACLES, r)
+    assert not out.ok
+    assert "out of reach" in out.reason
+    assert_flyable(out, kappa)
+    assert_clear(out, S_CURVE_OBSTACLES, r)
+    legs, x = pc._legs_of(chain, kappa)
+    center = S_CURVE_OBSTACLES[0].center
+    rho = S_CURVE_OBSTACLES[0].radius + r
+    samples = np.linspace(0.0, 1.0, 2001)
+    best = chain.length
+    for d0 in np.linspace(-1.0, 1.5, 26):
+        for d1 in np.linspace(-1.0, 1.5, 26):
+            c = legs[0].curve(x[0] + np.array([d0, d1]))
+            if c.max_curvature > kappa:
+                continue
+            if np.min(np.hypot(*(c.point(samples) - np.asarray(center)).T)) < rho:
+                continue
+            best = max(best, c.length)
+    assert best > chain.length  # the grid does find longer flyable, clear legs
+    assert out.length >= best * (1.0 - REACH_RTOL)
+    assert out.length < target
+
+
+def test_stretch_out_of_reach_keeps_continuity() -> None:
+    chain = pc.continuous_chain(MULTI_POSES, 0.2)
+    out = pc.stretch_by_speeds(chain, 1.5 * chain.length, 0.2)
+    assert not out.ok
+    assert "out of reach" in out.reason
+    assert out.length > chain.length
+    assert_passes_through(out, MULTI_POSES)
+    assert_continuous(out)
+    assert_flyable(out, 0.2)
+
+
+def test_clear_failure_is_flyable_and_continuous() -> None:
+    # A circle across the second leg that its speeds cannot bend around even alone (its
+    # ends' curvatures free): the chain is returned flyable and continuous, with the hit.
+    kappa_max, r = 0.2, 1.0
+    obstacles = [Circle((30.0, 2.5), 6.0)]
+    chain = pc.continuous_chain(MULTI_POSES, kappa_max)
+    out = pc.clear_by_speeds(chain, kappa_max, obstacles, r)
+    assert not out.ok and not out.cleared
+    assert "leg 1 cannot clear its obstacles even alone" in out.reason
+    assert obstacle_hits(out.path, obstacles, r)
+    assert_passes_through(out, MULTI_POSES)
+    assert_continuous(out)
+    assert_flyable(out, kappa_max)

@@ -40,7 +40,8 @@ Obstacle detection
     obstacle (a PH leg's distance to a circle centre has polynomial critical points; public
     as :func:`leg_hits`), not the sampled :func:`planner.safety.obstacle_conflicts` (about
     7 ms per call on a PH leg, the whole budget of a two-UAV heuristic); the workbench's
-    ``verify`` remains the judge.
+    ``verify`` remains the judge, and as in ``verify`` a contact within its rounding
+    allowance (:data:`CONTACT_TOL`) is no hit: other stages place waypoints on circles.
 
 Results
     Every stage returns a :class:`PHChain`, never ``None``: ``cleared`` is the clearance of
@@ -69,6 +70,7 @@ import numpy as np
 from planner.curves import ph
 from planner.curves.path import Chain
 from planner.geometry import Pose
+from planner.safety import CLEARANCE_TOLERANCE
 
 # ---------------------------------------------------------------------------------------
 # tolerances and limits
@@ -85,7 +87,20 @@ LENGTH_RTOL = 1e-9
 FLYABLE_MARGIN = 1e-7
 #: Likewise the optimiser enforces ``|r - c| >= (1 + margin) rho`` for an inflated circle of
 #: radius ``rho``, so the result clears it exactly (``verify`` tolerates 1e-9 overlaps only).
+#: Near a pose that lies within the margin of a circle (a waypoint placed on it) the bound
+#: is the pose's own distance instead: no speeds move a pose, and the margin there could
+#: never be met.
 CLEARANCE_MARGIN = 1e-7
+#: A leg cuts an inflated circle when it comes closer than ``rho`` by more than this times
+#: ``max(1, rho)``: the verifier's own rounding allowance
+#: (:data:`planner.safety.CLEARANCE_TOLERANCE`), so that a waypoint placed on a circle by
+#: another stage (``|pose - c| = rho`` to ~1e-15) is a contact, not a hit nobody can clear.
+CONTACT_TOL = CLEARANCE_TOLERANCE
+#: A pose on a circle counts as a tangent contact when the sine of its heading's angle to
+#: the circle is at most this: other stages place such poses with the heading along the
+#: circle to rounding (~1e-16); a leg leaving at a larger angle inward enters the circle
+#: at least ``sin**2 / (2 (kappa_max + 1 / rho))`` deep whatever its speeds.
+CONTACT_SINE = 1e-9
 #: Speeds are searched in ``[SPEED_MIN, SPEED_MAX] * scale`` with ``scale = max(chord,
 #: 1 / kappa_max)`` (as :func:`planner.curves.ph.shortest_flyable`): below, the end tangents
 #: no longer shape the curve; above, every branch loops far longer than the chord.
@@ -124,6 +139,16 @@ RESTARTS = 2
 #: converging runs on the chapter's cases take 7-15 iterations.
 NLP_FTOL = 1e-10
 NLP_MAXITER = 50
+#: When the reach of a stretch misses its target, one plain run of the equality NLP with
+#: this many iterations confirms it (converging runs take 7-15, above).
+CONFIRM_MAXITER = 20
+#: It runs when the reach misses the target by at most ``CONFIRM_RTOL`` (relative; a
+#: third of the span of flyable lengths one branch typically offers, module notes), or
+#: ``CONFIRM_RTOL_LEGS`` without continuity, where it is one NLP in every leg's speeds (a
+#: second or more on many legs among many circles, mostly line searches) and each leg's
+#: own reach, two variables, has been searched alone.  Farther off, the reach stands.
+CONFIRM_RTOL = 0.05
+CONFIRM_RTOL_LEGS = 0.01
 #: An elastic run stops when over this many iterations its slack fell by at most
 #: ``STALL_SLACK`` and its objective by at most ``STALL_RTOL`` relative: on the chapter's
 #: infeasible cases the slack stays put from the first iterations while the objective
@@ -144,6 +169,26 @@ POLISH_STEPS = 6
 #: The polish stops once every equality residual (relative: lengths over the target,
 #: curvature gaps over kappa_max) is below this, far inside the 1e-9 the project asks for.
 POLISH_TOL = 1e-14
+#: The reach of a stretch (the chain nearest the target, :func:`_reach`) decides only
+#: whether the target is clearly out of reach: a reach within ``REACH_RTOL`` of the target
+#: goes to the equality NLP as if within reach, so its NLPs stop at ``REACH_FTOL``.  The
+#: objective is ``REACH_WEIGHT`` times the squared relative shortfall (at most 0.04 for a
+#: step of ``REACH_PULL``, below the elastic penalty's scale); a step changing it by less
+#: than ``REACH_FTOL`` moves the length by under 1e-5 relative at a shortfall of
+#: ``REACH_RTOL``, a hundredth of it.  (Where the optimum sits curvature peaks trade
+#: places and SLSQP creeps: 20-30 iterations to 1e-10.)
+REACH_RTOL = 1e-3
+REACH_FTOL = 1e-6
+REACH_WEIGHT = 100.0
+#: A reach pulls the length by steps of at most this fraction (then again from there, at
+#: most ``REACH_PULLS`` times, far more than the few percent flyable speeds span): the
+#: objective's gradient stays O(1), so SLSQP's first quasi-Newton steps stay near.
+REACH_PULL = 0.02
+REACH_PULLS = 40
+#: A chain on the curvature bound (a previous stage's optimum) violates the bound less
+#: the margin by rounding; its reach starts with a plain run, not an elastic one (whose
+#: slack a maximised length can drive far off).  1e-12 is ten thousand times rounding.
+REACH_START_TOL = 1e-12
 #: Grid (per unit of log speed) of the bracket scan of :func:`stretch_by_speeds` along a
 #: scaling direction; brackets are then refined by ``brentq`` to ``BRENT_XTOL``.
 STRETCH_GRID_PER_UNIT = 24
@@ -306,6 +351,29 @@ def _check_poses(poses: Any) -> tuple[Pose, ...]:
 def _check_chain(chain: Any) -> None:
     if not isinstance(chain, PHChain):
         raise ValueError(f"chain must be a PHChain, got {type(chain).__name__}")
+
+
+def _contact_sides(leg: _Leg, center: complex, rho: float) -> list[tuple[int, float]]:
+    """``(end, side)`` for each end of ``leg`` (0: start, 1: end) whose pose lies on the
+    circle (within :data:`CONTACT_TOL` inside, :data:`CLEARANCE_MARGIN` outside) with the
+    heading along it (within :data:`CONTACT_SINE`); ``side`` is +1 when the centre is to the
+    left of the heading (a left turn bends toward it), else -1."""
+    out = []
+    for end, p, heading in ((0, leg.p0, leg.start.heading), (1, leg.p0 + leg.dp, leg.end.heading)):
+        d = abs(p - center)
+        if not (_clear_radius(rho) <= d <= (1.0 + CLEARANCE_MARGIN) * rho):
+            continue
+        cross = (cmath.exp(-1j * heading) * (center - p)).imag / d
+        across = (cmath.exp(-1j * heading) * (center - p)).real / d
+        if abs(across) <= CONTACT_SINE:
+            out.append((end, 1.0 if cross > 0.0 else -1.0))
+    return out
+
+
+def _clear_radius(rho: float) -> float:
+    """The least distance from a circle's centre that counts as clear of it
+    (:data:`CONTACT_TOL`)."""
+    return rho - CONTACT_TOL * max(1.0, rho)
 
 
 def _circles(obstacles: Sequence[Any], safety_radius: float) -> list[tuple[complex, float]]:
@@ -686,7 +754,9 @@ def _distances(
     form = _distance_form(cp)
     for center, rho in circles:
         rho2 = rho * rho
-        bound = ((1.0 + CLEARANCE_MARGIN) * rho) ** 2
+        # The ends are the poses, fixed: the margin applies where the speeds can move the
+        # curve, and never asks for more than a pose's own distance.
+        bound = min((1.0 + CLEARANCE_MARGIN) * rho, abs(cp[0] - center), abs(cp[5] - center)) ** 2
         rows = []
         for t in (0.0, 1.0, *_distance_critical(form, cp[0] - center)):
             bern = _bernstein5(t)
@@ -939,7 +1009,13 @@ def _batch_distances(
     diff = np.einsum("pkj,pj->pk", bern, cp) - centers[:, None]
     cd = np.conjugate(diff)
     rho2 = (rhos * rhos)[:, None]
-    bound = (((1.0 + CLEARANCE_MARGIN) * rhos) ** 2)[:, None]
+    bound = (
+        np.minimum(
+            (1.0 + CLEARANCE_MARGIN) * rhos,
+            np.minimum(np.abs(cp[:, 0] - centers), np.abs(cp[:, 5] - centers)),
+        )
+        ** 2
+    )[:, None]
     rows = np.stack(
         [
             (diff.real * diff.real + diff.imag * diff.imag - bound) / rho2,
@@ -979,6 +1055,10 @@ class _Problem:
         ``x``, the least change); else the objective is the total length.
     elastic : bool
         Relax every inequality by a slack ``z >= 0`` penalised by :data:`ELASTIC_PENALTY`.
+    reach : float or None
+        Without a target: instead of the total length, minimise the squared shortfall of
+        the total from ``reach`` (above or below the length at ``x``, on that side; zero
+        once passed), the search for how near a stretch can get (:func:`_reach`).
     """
 
     def __init__(
@@ -991,8 +1071,10 @@ class _Problem:
         circles: list[list[tuple[complex, float]]],
         target: float | None = None,
         elastic: bool = False,
+        reach: float | None = None,
     ) -> None:
         self.legs = legs
+        self.reach = reach
         self.x_ref = np.array(x, dtype=float)
         self.free = list(free)
         self.kappa_max = kappa_max
@@ -1043,6 +1125,17 @@ class _Problem:
             (r, position[j + 1]) for r, j in enumerate(self.joints) if j + 1 in position
         ]
         self.length_scale = sum(leg.chord for leg in legs)
+        self._reach_from = _total(legs, self.x_ref) if reach is not None else 0.0
+        # Poses on a circle with the heading along it: the distance is stationary there to
+        # second order, its rows carry no gradient, and what keeps the leg out is its end
+        # curvature toward the centre, at most 1 / rho (osculating circle inside the
+        # obstacle's): one more row each, (col, end, sign toward the centre, rho).
+        self.contacts = [
+            (2 * k, end, side, rho)
+            for k, i in enumerate(self.free)
+            for center, rho in circles[i]
+            for end, side in _contact_sides(legs[i], center, rho)
+        ]
         self.nx = 2 * len(self.free)
         self._key: bytes | None = None
 
@@ -1083,9 +1176,9 @@ class _Problem:
         # objective
         g = np.zeros(nv)
         if self.target is None:
-            self.f = (self.fixed_length + free_length) / self.length_scale
-            if nf:
-                g[: self.nx] = st["length_grad"].reshape(-1) / self.length_scale
+            total = self.fixed_length + free_length
+            grad = st["length_grad"].reshape(-1) if nf else np.zeros(0)
+            self.f, g[: self.nx] = self._length_objective(total, grad)
         else:
             dx = (x - self.x_ref)[self.free_index].reshape(-1)
             self.f = float(dx @ dx)
@@ -1133,11 +1226,44 @@ class _Problem:
         index = np.arange(vals.size)
         jac[index, self.row_col] = rows[:, 1]
         jac[index, self.row_col + 1] = rows[:, 2]
+        if self.contacts:
+            ends = {0: (st["k0"], st["k0_grad"]), 1: (st["k1"], st["k1_grad"])}
+            vals, jac = self._with_contacts(
+                vals,
+                jac,
+                [(c, e, s, r, *(v[c // 2] for v in ends[e])) for c, e, s, r in self.contacts],
+            )
         if self.elastic:
             vals = vals + y[-1]
             jac[:, -1] = 1.0
         self.ineq, self.ineq_jac = vals, jac
         self._key = key
+
+    def _length_objective(self, total: float, grad: np.ndarray) -> tuple[float, np.ndarray]:
+        """The objective and its gradient from the total length and its gradient: the
+        length over the chords, or the squared relative shortfall from :attr:`reach` (a
+        least-squares pull that stops at the reach, where a maximised length drives SLSQP's
+        quasi-Newton steps far off into loops)."""
+        if self.reach is None:
+            return total / self.length_scale, grad / self.length_scale
+        side = 1.0 if self.reach >= self._reach_from else -1.0
+        short = max(0.0, side * (self.reach - total)) / self.reach
+        return (
+            REACH_WEIGHT * short * short,
+            (-2.0 * REACH_WEIGHT * side * short / self.reach) * grad,
+        )
+
+    def _with_contacts(
+        self, vals: np.ndarray, jac: np.ndarray, rows: list[tuple[Any, ...]]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``vals``, ``jac`` with the contact rows ``(1 - m) / rho - side kappa_end >= 0``
+        (over ``kappa_max``) appended, from ``(col, end, side, rho, kappa, gradient)``."""
+        extra = np.zeros((len(rows), jac.shape[1]))
+        values = np.empty(len(rows))
+        for r, (c, _, side, rho, kappa, grad) in enumerate(rows):
+            values[r] = ((1.0 - FLYABLE_MARGIN) / rho - side * kappa) / self.kappa_max
+            extra[r, c : c + 2] = -side * np.asarray(grad) / self.kappa_max
+        return np.concatenate([vals, values]), np.concatenate([jac, extra])
 
     def _evaluate_legwise(self, y: np.ndarray, key: bytes) -> None:
         """One leg at a time in Python complex arithmetic: faster than the numpy batch
@@ -1151,10 +1277,13 @@ class _Problem:
         nv = self.nx + (1 if self.elastic else 0)
         # objective
         if self.target is None:
-            self.f = sum(st.length for st in states.values()) / self.length_scale
-            g = np.zeros(nv)
+            grad = np.zeros(self.nx)
             for i in self.free:
-                g[col[i] : col[i] + 2] = states[i].length_grad / self.length_scale
+                grad[col[i] : col[i] + 2] = states[i].length_grad
+            g = np.zeros(nv)
+            self.f, g[: self.nx] = self._length_objective(
+                sum(st.length for st in states.values()), grad
+            )
         else:
             dx = (x - self.x_ref)[self.free].reshape(-1)
             self.f = float(dx @ dx)
@@ -1198,6 +1327,14 @@ class _Problem:
         for k, (c, _, g0, g1) in enumerate(rows):
             jac[k, c] = g0
             jac[k, c + 1] = g1
+        if self.contacts:
+            leg_at = {2 * k: i for k, i in enumerate(self.free)}
+            contact_rows = []
+            for c, e, side, rho in self.contacts:
+                st = states[leg_at[c]]
+                kappa, grad = (st.k0, st.k0_grad) if e == 0 else (st.k1, st.k1_grad)
+                contact_rows.append((c, e, side, rho, kappa, grad))
+            vals, jac = self._with_contacts(vals, jac, contact_rows)
         if self.elastic:
             vals = vals + y[-1]
             jac[:, -1] = 1.0
@@ -1247,7 +1384,9 @@ class _Solved:
     message: str
 
 
-def _slsqp(problem: _Problem, y0: np.ndarray) -> tuple[np.ndarray, int, str]:
+def _slsqp(
+    problem: _Problem, y0: np.ndarray, ftol: float = NLP_FTOL, maxiter: int = NLP_MAXITER
+) -> tuple[np.ndarray, int, str]:
     """SLSQP from ``y0``; an elastic run stops early once it stalls (:data:`STALL_ITERATIONS`)."""
     from scipy.optimize import minimize
 
@@ -1271,7 +1410,7 @@ def _slsqp(problem: _Problem, y0: np.ndarray) -> tuple[np.ndarray, int, str]:
         method="SLSQP",
         bounds=problem.bounds(),
         constraints=problem.constraints(),
-        options={"ftol": NLP_FTOL, "maxiter": NLP_MAXITER},
+        options={"ftol": ftol, "maxiter": maxiter},
         callback=stall if problem.elastic else None,
     )
     y = res.x if np.all(np.isfinite(res.x)) else y0
@@ -1304,9 +1443,12 @@ def _infeasibility(problem: _Problem, y: np.ndarray) -> float:
     return max(v, float(np.max(np.abs(problem.eq)))) if problem.eq.size else v
 
 
-def _solve(problem: _Problem, x0: np.ndarray) -> _Solved:
+def _solve(
+    problem: _Problem, x0: np.ndarray, ftol: float = NLP_FTOL, start_tol: float = 0.0
+) -> _Solved:
     """SLSQP from ``x0`` (elastic if ``x0`` violates an inequality or the plain run ends
     infeasible), each run followed by the Newton polish.  ``problem`` must not be elastic.
+    A start violating an inequality by at most ``start_tol`` runs plain first.
 
     Of the start and the runs' results the least infeasible (then the best objective) is
     returned, so a run that fails (SLSQP can end on a failed line search far off) never
@@ -1317,8 +1459,8 @@ def _solve(problem: _Problem, x0: np.ndarray) -> _Solved:
     iterations = 0
     message = ""
     y_from = y_start
-    if problem.violation(y_start) == 0.0:
-        y, iterations, message = _slsqp(problem, y_start)
+    if problem.violation(y_start) <= start_tol:
+        y, iterations, message = _slsqp(problem, y_start, ftol)
         y = _polish(problem, y)
         if _infeasibility(problem, y) <= SLACK_TOL:
             return _Solved(problem.unpack(y), iterations, 0.0, message)
@@ -1328,7 +1470,7 @@ def _solve(problem: _Problem, x0: np.ndarray) -> _Solved:
     elastic.elastic = True
     elastic._key = None
     y, it, message = _slsqp(
-        elastic, elastic.pack(problem.unpack(y_from), problem.violation(y_from))
+        elastic, elastic.pack(problem.unpack(y_from), problem.violation(y_from)), ftol
     )
     iterations += it
     tried.append(_polish(problem, y[:-1]))
@@ -1362,7 +1504,7 @@ def _clearance(
             if _hull_gap(cp, center) >= rho:
                 continue
             d, _ = _min_distance(cp, center)
-            if d < rho:
+            if d < _clear_radius(rho):
                 out.append((i, j, d - rho))
     return out
 
@@ -1378,7 +1520,8 @@ class LegHit:
     obstacle_index : int
         Index of the obstacle in the sequence given.
     clearance : float
-        ``min_t |r(t) - c| - (R + r) < 0`` (exact, from the critical points).
+        ``min_t |r(t) - c| - (R + r)``, below ``-CONTACT_TOL * max(1, R + r)`` (exact, from
+        the critical points).
     """
 
     leg: int
@@ -1394,7 +1537,8 @@ def leg_hits(
     The closed-form test the stages use: ``min_t |r(t) - c|`` over the critical points of
     ``|r(t) - c|**2`` (real roots of a degree-9 polynomial), the ends and a guard grid,
     against ``R + safety_radius``; a fraction of the cost of the sampled
-    :func:`planner.safety.obstacle_conflicts`.
+    :func:`planner.safety.obstacle_conflicts`.  A contact within the verifier's rounding
+    allowance (:data:`CONTACT_TOL` times ``max(1, R + r)``) is not a hit, as in ``verify``.
 
     Parameters
     ----------
@@ -1505,15 +1649,28 @@ def _violation(
     """How far log speeds ``x`` are from a flyable (continuous, clear) chain, 0 when they
     give one: curvature excess over ``kappa_max``, joint gaps over ``kappa_max`` and
     clearance deficits over ``rho``, summed (exact, from the critical points)."""
+    v, deficits = _violation_parts(legs, x, kappa_max, continuity, circles)
+    for d in deficits:
+        v += d
+    return v
+
+
+def _violation_parts(
+    legs: Sequence[_Leg],
+    x: np.ndarray,
+    kappa_max: float,
+    continuity: bool,
+    circles: Sequence[tuple[complex, float]] = (),
+) -> tuple[float, list[float]]:
+    """:func:`_violation` in two parts: the flyability (and continuity) violation, and each
+    clearance deficit over ``rho``."""
     curves = _curves(legs, x)
     v = sum(max(0.0, _max_abs_curvature(c) / kappa_max - 1.0) for c in curves)
     if continuity:
         gap = _gap(curves)
         if gap > CONTINUITY_RTOL * kappa_max:
             v += gap / kappa_max
-    for _, j, depth in _clearance(curves, circles):
-        v += -depth / circles[j][1]
-    return v
+    return v, [-depth / circles[j][1] for _, j, depth in _clearance(curves, circles)]
 
 
 # ---------------------------------------------------------------------------------------
@@ -1662,7 +1819,7 @@ def _inside_poses(
         (i, j)
         for i, p in enumerate(poses)
         for j, (center, rho) in enumerate(circles)
-        if abs(complex(p.x, p.y) - center) < rho
+        if abs(complex(p.x, p.y) - center) < _clear_radius(rho)
     ]
 
 
@@ -1703,17 +1860,25 @@ def clear_by_speeds(
     """The PH safety-circle step: change the speeds of the legs that cut an obstacle's
     inflated safety circle until the path clears every one.
 
-    A leg hits obstacle ``j`` when ``min_t |r(t) - c_j| < R_j + safety_radius`` (exact, from
-    the critical points of ``|r(t) - c|**2``).  If a pose lies inside an inflated circle
-    nothing can clear it (reported).  Otherwise one NLP in the log speeds: minimise the
-    total length (for a chain that was the shortest flyable one, the least length change)
-    subject to ``|kappa| <= kappa_max`` and the clearance of every nearby circle at every
-    critical point, plus curvature continuity at the joints when the chain was
-    continuous.  The legs that vary are the hit ones, or every leg of a continuous chain
-    (with its neighbours fixed an interior leg would have both end curvatures fixed and no
-    freedom left).  Circles the new curve moves onto are added and the NLP re-solved, up to
-    :data:`MAX_CLEAR_ROUNDS` times; if that fails, the NLP is restarted from the hit legs'
-    speeds scaled by :data:`RESTART_FACTORS` (the best of those starts first).
+    A leg hits obstacle ``j`` when ``min_t |r(t) - c_j| < R_j + safety_radius`` by more than
+    :data:`CONTACT_TOL` (exact, from the critical points of ``|r(t) - c|**2``).  If a pose
+    lies inside an inflated circle nothing can clear it (reported).  Otherwise NLPs in the
+    log speeds: minimise the total length (for a chain that was the shortest flyable one,
+    the least length change) subject to ``|kappa| <= kappa_max`` and the clearance of every
+    nearby circle at every critical point (at a pose on a circle with the heading along
+    it: the end curvature toward the centre at most ``1 / rho``), plus curvature
+    continuity at the joints when the chain was continuous.  Circles the new curve moves
+    onto are added and the NLP re-solved, up to :data:`MAX_CLEAR_ROUNDS` times; if that
+    fails, the NLP is restarted from the hit legs' speeds scaled by
+    :data:`RESTART_FACTORS` (the best of those starts first).
+
+    Without continuity the legs are independent: each hit leg is its own two-variable
+    problem.  A continuous chain is one NLP in every leg (with its neighbours fixed an
+    interior leg would have both end curvatures fixed and no freedom left); if it fails,
+    each hit leg is cleared alone (joints free, a relaxation): a leg that cannot be even so
+    ends the search, else continuity is restored from there, then from the restarts.  Of
+    the attempts the best is returned: flyable (and continuous) first, then the least
+    clearance deficit, then the shortest.
 
     Parameters
     ----------
@@ -1790,45 +1955,120 @@ def clear_by_speeds(
                 break
         return xs
 
-    scores: dict[bytes, tuple[float, float]] = {}
+    scores: dict[bytes, tuple[float, float, float, float]] = {}
 
-    def score(xs: np.ndarray) -> tuple[float, float]:
-        key = xs.tobytes()
+    def parts(sub: list[_Leg], xs: np.ndarray, joined: bool) -> tuple[float, float, float, float]:
+        """(violation, flyability violation, clearance deficit, length): the first is
+        :func:`_violation` (restarts are ranked by it), the others pick the best attempt,
+        flyable (and continuous) first."""
+        key = xs.tobytes() + bytes([len(sub), joined])
         if key not in scores:
-            scores[key] = (_violation(legs, xs, k, continuous, circles), _total(legs, xs))
+            fly, deficits = _violation_parts(sub, xs, k, joined, circles)
+            v = fly
+            for d in deficits:
+                v += d
+            scores[key] = (v, fly, sum(deficits), _total(sub, xs))
         return scores[key]
 
+    def score(xs: np.ndarray) -> tuple[float, float]:
+        v, _, _, length = parts(legs, xs, continuous)
+        return (v, length)
+
+    def rank(xs: np.ndarray) -> tuple[float, float, float]:
+        return parts(legs, xs, continuous)[1:]
+
+    def clear_leg(i: int) -> np.ndarray:
+        """Leg ``i`` alone (its ends' curvatures free): the shortest flyable speeds clear of
+        every circle found, from its own, then from the restarts; ``(2,)``."""
+        nonlocal iterations, rounds
+        sub = [legs[i]]
+
+        def alone(start: np.ndarray) -> np.ndarray:
+            nonlocal iterations, rounds
+            xs = start
+            for _ in range(MAX_CLEAR_ROUNDS):
+                rounds += 1
+                problem = _Problem(
+                    sub, xs, [0], k, False, [[circles[j] for j in sorted(per_leg[i])]]
+                )
+                solved = _solve(problem, xs)
+                iterations += solved.iterations
+                xs = solved.x
+                new = {j for _, j, _ in _clearance(_curves(sub, xs), circles)} - per_leg[i]
+                if not new:
+                    break
+                per_leg[i] |= new
+            return xs
+
+        def leg_score(xs: np.ndarray) -> tuple[float, float]:
+            v, _, _, length = parts(sub, xs, False)
+            return (v, length)
+
+        def leg_rank(xs: np.ndarray) -> tuple[float, float, float]:
+            return parts(sub, xs, False)[1:]
+
+        best = alone(x[i : i + 1])
+        if leg_score(best)[0] > 0.0:
+            for xs in sorted(_restarts(sub, x[i : i + 1], [0]), key=leg_score)[:RESTARTS]:
+                got = alone(xs)
+                if leg_rank(got) < leg_rank(best):
+                    best = got
+                if leg_score(best)[0] == 0.0:
+                    break
+        return best[0]
+
     hit_legs = sorted({i for i, _, _ in hits})
-    best = attempt(x)
-    if score(best)[0] > 0.0 and continuous:
-        # Clear the hit legs alone first (joints free: a small, robust problem), then
-        # restore continuity from that clear start.
-        alone = _Problem(
-            legs, x, hit_legs, k, False, [[circles[j] for j in sorted(s)] for s in per_leg]
-        )
-        solved = _solve(alone, x)
-        iterations += solved.iterations
-        got = attempt(solved.x)
-        if score(got) < score(best):
-            best = got
-    if score(best)[0] > 0.0:
-        starts = sorted(_restarts(legs, x, hit_legs), key=score)
-        for xs in starts[:RESTARTS]:
-            got = attempt(xs)
-            if score(got) < score(best):
-                best = got
-            if score(best)[0] == 0.0:
-                break
+    if not continuous:
+        # The legs are independent (no joint constraint): each hit leg is its own
+        # two-variable problem, restarted alone if it fails.
+        best = x.copy()
+        for i in hit_legs:
+            best[i] = clear_leg(i)
+        blocked: list[int] = []
+    else:
+        best = attempt(x)
+        blocked = []
+        if score(best)[0] > 0.0:
+            # Each hit leg alone (joints free: a relaxation, small and robust): a leg that
+            # cannot be cleared even so settles it; otherwise continuity is restored from
+            # the legs' clear speeds, then from the restarts.
+            alone_x = x.copy()
+            for i in hit_legs:
+                alone_x[i] = clear_leg(i)
+                if parts([legs[i]], alone_x[i : i + 1], False)[2] > 0.0:
+                    blocked.append(i)
+                    break
+            if blocked:
+                best = min((best, x), key=rank)
+            else:
+                got = attempt(alone_x)
+                if rank(got) < rank(best):
+                    best = got
+        if score(best)[0] > 0.0 and not blocked:
+            starts = sorted(_restarts(legs, x, hit_legs), key=score)
+            for xs in starts[:RESTARTS]:
+                got = attempt(xs)
+                if rank(got) < rank(best):
+                    best = got
+                if score(best)[0] == 0.0:
+                    break
     curves = _curves(legs, best)
     hits = _clearance(curves, circles)
     out = _with(_chain(chain.poses, curves, k), cleared=not hits)
     problems = _shortfalls(out, k, continuous, hits)
-    varied = ", ".join(str(i) for i in sorted(free))
+    varied = ", ".join(str(i) for i in (sorted(free) if continuous else hit_legs))
     if problems:
+        alone = (
+            f"leg {blocked[0]} cannot clear its obstacles even alone (joints free); "
+            if blocked
+            else ""
+        )
         return _with(
             out,
             ok=False,
-            reason="no speeds clear the obstacles within the bounds: the best found has "
+            reason="no speeds clear the obstacles within the bounds: "
+            + alone
+            + "the best found has "
             + "; ".join(problems)
             + f" (legs {varied} varied, {rounds} solves, {iterations} SLSQP iterations)",
         )
@@ -1848,9 +2088,132 @@ def _acceptable(
         return False
     cp = _control_points(leg.p0, *st.w)
     return all(
-        _hull_gap(cp, center) >= rho or _min_distance(cp, center)[0] >= rho
+        _hull_gap(cp, center) >= rho or _min_distance(cp, center)[0] >= _clear_radius(rho)
         for center, rho in circles
     )
+
+
+def _extreme(
+    legs: list[_Leg],
+    x: np.ndarray,
+    free: list[int],
+    kappa_max: float,
+    continuous: bool,
+    circles: Sequence[tuple[complex, float]],
+    reach: float,
+) -> np.ndarray:
+    """The flyable, clear (and, if ``continuous``, curvature-continuous) chain nearest in
+    total length to ``reach`` on its side that the NLP finds from ``x`` varying the legs
+    ``free`` (:class:`_Problem` with ``reach``).
+
+    The pull goes by steps of at most :data:`REACH_PULL` of the length (a far reach would
+    throw SLSQP's first steps deep into unflyable speeds), each from the last step's
+    result, until a step falls short of its aim.  In each step the circles near each leg's
+    curve are imposed first; any circle a solution cuts is added and the step solved again
+    (at most :data:`MAX_CLEAR_ROUNDS` times)."""
+    near = _near_circles(_curves(legs, x), circles)
+    xs = x
+    for _ in range(REACH_PULLS):
+        start = xs
+        total = _total(legs, start)
+        side = 1.0 if reach > total else -1.0
+        aim = reach if abs(reach - total) <= REACH_PULL * total else total * (1 + side * REACH_PULL)
+        for _ in range(MAX_CLEAR_ROUNDS):
+            problem = _Problem(
+                legs,
+                start,
+                free,
+                kappa_max,
+                continuous,
+                [[circles[j] for j in sorted(near[i])] for i in range(len(legs))],
+                reach=aim,
+            )
+            xs = _solve(problem, start, REACH_FTOL, REACH_START_TOL).x
+            grown = False
+            for i, j, _ in _clearance(_curves(legs, xs), circles):
+                if i in free and j not in near[i]:
+                    near[i].add(j)
+                    grown = True
+            if not grown:
+                break
+        if aim == reach or side * (aim - _total(legs, xs)) > REACH_RTOL * aim:
+            break
+    return xs
+
+
+def _meets(
+    legs: Sequence[_Leg],
+    x: np.ndarray,
+    kappa_max: float,
+    continuous: bool,
+    circles: Sequence[tuple[complex, float]],
+    target: float,
+) -> bool:
+    """The length is ``target`` (to :data:`LENGTH_RTOL`) and the chain flyable, clear and
+    (if ``continuous``) continuous, exactly."""
+    return abs(_total(legs, x) - target) <= LENGTH_RTOL * target and (
+        _violation(legs, x, kappa_max, continuous, circles) == 0.0
+    )
+
+
+def _attempt_rank(
+    legs: Sequence[_Leg],
+    x: np.ndarray,
+    kappa_max: float,
+    continuous: bool,
+    circles: Sequence[tuple[complex, float]],
+    target: float,
+) -> tuple[float, float, float]:
+    """A failed stretch's attempts ranked: flyability (continuity) violation, clearance
+    deficit, then the distance of the length from ``target``."""
+    fly, deficits = _violation_parts(legs, x, kappa_max, continuous, circles)
+    return (fly, sum(deficits), abs(_total(legs, x) - target))
+
+
+def _reach(
+    legs: list[_Leg],
+    x: np.ndarray,
+    kappa_max: float,
+    continuous: bool,
+    circles: Sequence[tuple[complex, float]],
+    target: float,
+) -> np.ndarray | None:
+    """The chain of log speeds nearest ``target`` in length among the flyable, clear (and,
+    if ``continuous``, continuous) ones found (the longest for a target above the current
+    length, else the shortest), or ``None`` when the target is within reach.
+
+    Without continuity the legs are coupled only through the total, so the extreme chain is
+    each leg's extreme alone (two variables each), pulled toward its length plus what the
+    chain still lacks; the legs are solved in turn and the search stops (``None``) as soon
+    as the chain passes the target.  With continuity it is one NLP.  Like the equality NLP
+    it replaces, the search is local (from ``x``; the scalar stretches before it scan
+    whole lines of the box).  Within :data:`REACH_RTOL` of the target the reach does not
+    decide: ``None``, for the equality NLP to settle."""
+    total = _total(legs, x)
+    side = 1.0 if target > total else -1.0
+    near = target * (1.0 - side * REACH_RTOL)
+
+    def within(xr: np.ndarray) -> bool:
+        return side * (_total(legs, xr) - near) >= 0.0
+
+    def better(a: np.ndarray, b: np.ndarray, sub: list[_Leg], joined: bool) -> np.ndarray:
+        # The NLP's result, unless its exact check fails where the start's passes.
+        va = _violation(sub, a, kappa_max, joined, circles)
+        return a if va == 0.0 or va <= _violation(sub, b, kappa_max, joined, circles) else b
+
+    if continuous:
+        xr = _extreme(legs, x, list(range(len(legs))), kappa_max, True, circles, target)
+        xr = better(xr, x, legs, True)
+        return None if within(xr) else xr
+    xr = x.copy()
+    for i, leg in enumerate(legs):
+        # Lengths are at least the chord: a leg asked for less is asked for its shortest.
+        cap = max(leg.length_at(*x[i]) + target - _total(legs, xr), leg.chord)
+        xi = _extreme([leg], x[i : i + 1], [0], kappa_max, False, circles, cap)
+        xr[i] = better(xi, x[i : i + 1], [leg], False)[0]
+        if within(xr):
+            return None
+    return xr
 
 
 #: Scalar speed scalings tried by :func:`stretch_by_speeds`: unit directions in the log
@@ -1976,6 +2339,15 @@ def stretch_by_speeds(
     NLP, the least change of log speeds subject to the length, continuity, curvature and
     clearance, its equalities then solved to rounding by Newton steps.
 
+    Before that NLP, the *reach*: the flyable, clear (continuous) chain nearest the target
+    length (the longest for a stretch, the shortest for a shrink; without continuity leg
+    by leg, two variables each).  If it passes the target the NLP runs as above; if it
+    falls short by more than :data:`REACH_RTOL`, only a short confirming run of the NLP
+    (:data:`CONFIRM_MAXITER`, when the shortfall is within :data:`CONFIRM_RTOL`, or
+    :data:`CONFIRM_RTOL_LEGS` without continuity) may still meet it, and otherwise the
+    answer is the best attempt: flyable, clear and continuous first (the reach, the
+    confirming run or the input), then the nearest in length.
+
     Parameters
     ----------
     chain : PHChain
@@ -2030,6 +2402,7 @@ def stretch_by_speeds(
                     break
             if steps:
                 break
+    reach = None if steps else _reach(legs, x, k, continuous, circles, target)
     if steps:
         step = min(steps, key=lambda s: s.cost)
         new_x, how = step.x, step.how
@@ -2044,20 +2417,38 @@ def stretch_by_speeds(
             [[circles[j] for j in sorted(near[i])] for i in range(n)],
             target=target,
         )
-        solved = _solve(problem, x)
-        new_x = solved.x
+        if reach is None:
+            solved = _solve(problem, x)
+            new_x, iterations = solved.x, solved.iterations
+        elif (
+            abs(_total(legs, reach) - target)
+            <= (CONFIRM_RTOL if continuous else CONFIRM_RTOL_LEGS) * target
+        ):
+            # Even the chain nearest the target the reach found misses it.  The reach is
+            # local, and the equality NLP can step to another region where the length is
+            # met: one plain run of it, as long as converging runs take, confirms.
+            y, iterations, _ = _slsqp(problem, problem.pack(x), NLP_FTOL, CONFIRM_MAXITER)
+            new_x = problem.unpack(_polish(problem, y))
+        else:
+            new_x, iterations = reach, 0
         how = (
             f"the least change of log speeds with the length as an equality "
-            f"({solved.iterations} SLSQP iterations, Newton polish)"
+            f"({iterations} SLSQP iterations, Newton polish)"
         )
-        reached = abs(_total(legs, new_x) - target) <= LENGTH_RTOL * target
-        if not continuous and not (reached and _violation(legs, new_x, k, False, circles) == 0.0):
-            # Out of reach on the legs' own branches: a leg's other Hermite solutions at its
-            # speeds are other curve families (with loops, typically far longer).
-            switched = _other_branches(chain, legs, x, target, k, circles)
-            if switched is not None:
-                legs, step = switched
-                new_x, how = step.x, step.how
+        if not _meets(legs, new_x, k, continuous, circles, target):
+            if reach is not None:
+                # The best attempt: flyable, clear (continuous) first, then nearest.
+                new_x, how = min(
+                    ((reach, "the reach"), (new_x, how), (x, "speeds unchanged")),
+                    key=lambda c: _attempt_rank(legs, c[0], k, continuous, circles, target),
+                )
+            if not continuous:
+                # Out of reach on the legs' own branches: a leg's other Hermite solutions
+                # at its speeds are other curve families (with loops, typically far longer).
+                switched = _other_branches(chain, legs, x, target, k, circles)
+                if switched is not None:
+                    legs, step = switched
+                    new_x, how = step.x, step.how
     curves = _curves(legs, new_x)
     hits = _clearance(curves, circles)
     out = _with(_chain(chain.poses, curves, k), cleared=not hits)
