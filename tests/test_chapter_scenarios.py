@@ -266,6 +266,7 @@ FEASIBLE_AT_DEFAULTS = (
     ("five_uav_ellipses", "dubins", "curvature"),
     ("five_uav_ellipses", "dubins", "waypoint"),
     pytest.param("five_uav_ellipses", "ph", "waypoint", marks=pytest.mark.slow),
+    pytest.param("five_uav_ellipses", "ph", "curvature", marks=pytest.mark.slow),
 )
 
 

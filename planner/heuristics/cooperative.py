@@ -348,14 +348,16 @@ def _ph_continuous_if_clear(uav_id: str, track: _Track, cfg: _Config) -> tuple[_
     """PH legs re-fitted curvature-continuous through the new poses, when that stays safe."""
     from planner.heuristics import conflicts, ph_chain
 
-    fly = ph_chain.continuous_chain(track.poses, cfg.kappa[uav_id])
-    if not fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE:
+    kappa = cfg.kappa[uav_id]
+    fly = ph_chain.continuous_chain(track.poses, kappa)
+    if not (fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)):
         return track, f"{uav_id}: legs through the added waypoints kept (no continuous chain)"
     if conflicts.obstacle_hits(fly.path, cfg.obstacles, cfg.radius[uav_id]):
         cleared = ph_chain.clear_by_speeds(
             fly, cfg.kappa[uav_id], cfg.obstacles, cfg.radius[uav_id]
         )
-        if not cleared.cleared:
+        # ok: clear and still flyable and continuous (clear alone may have given those up).
+        if not cleared.ok:
             return track, f"{uav_id}: legs through the added waypoints kept (continuous chain hits)"
         fly = cleared
     return replace(track, legs=tuple(fly.path.segments), path=fly.path, chain=fly), ""
@@ -370,12 +372,14 @@ def _by_curvature_once(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track
         fly = track.chain
         if fly is None or tuple(fly.poses) != track.poses:
             fly = ph_chain.continuous_chain(track.poses, kappa)
-        if not conflicts.obstacle_hits(fly.path, cfg.obstacles, r):
+        good = fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)
+        if good and not conflicts.obstacle_hits(fly.path, cfg.obstacles, r):
             new = replace(track, legs=tuple(fly.path.segments), path=fly.path, chain=fly)
             return new, True, "", 0
         res = ph_chain.clear_by_speeds(fly, kappa, cfg.obstacles, r)
         new = replace(track, legs=tuple(res.path.segments), path=res.path, chain=res)
-        return new, bool(res.cleared), res.reason, 1
+        # ok, not cleared: a clear chain beyond kappa_max or with a curvature jump is no repair.
+        return new, bool(res.ok), res.reason, 1
     from planner.heuristics import curvature
 
     res = curvature.repair_with_curvature(
