@@ -263,6 +263,9 @@ FEASIBLE_AT_DEFAULTS = (
     ("two_uav_ph", "clothoid", "waypoint"),
     ("two_uav_ph", "ph", "curvature"),
     ("two_uav_ph", "ph", "waypoint"),
+    ("two_uav_polygons", "clothoid", "waypoint"),
+    ("two_uav_polygons", "ph", "curvature"),
+    ("two_uav_polygons", "ph", "waypoint"),
     ("five_uav_ellipses", "dubins", "curvature"),
     ("five_uav_ellipses", "dubins", "waypoint"),
     pytest.param("five_uav_ellipses", "ph", "waypoint", marks=pytest.mark.slow),
@@ -275,3 +278,18 @@ def test_cases_feasible_at_defaults_stay_feasible(plans, name, family, method):
     plan = plans(name, family, method)
     assert plan.status is Status.FEASIBLE, stage_table(plan) + f"\n{plan.reason}"
     assert verify(load_builtin(name), plan).feasible
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_two_uav_polygons_ph_raises_the_arrival_for_a_loop(plans, method):
+    # UAV2's PH path cannot be stretched by the +10 to UAV1's length in this cluttered field
+    # (no shape between an S-bend and a loop); the arrival is raised so that its loop fits,
+    # and UAV1 is stretched to that as well.
+    plan = plans("two_uav_polygons", "ph", method)
+    assert plan.status is Status.FEASIBLE, stage_table(plan) + f"\n{plan.reason}"
+    note = stage(plan, "equal length").note
+    assert "common arrival raised" in note and "UAV2: could not be stretched" in note
+    safe = stage(plan, "safe").lengths
+    lengths = plan.lengths
+    assert min(lengths.values()) > max(safe.values())  # beyond the old reference
+    assert_equal_lengths(plan)

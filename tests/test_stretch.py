@@ -577,3 +577,24 @@ def test_clothoid_detour_at_zero_offset_is_the_leg() -> None:
         scan = detours.scan(0, side)
         assert scan.d[0] == 0.0
         assert abs(scan.y[0] - leg.length) <= 1e-9 * leg.length
+
+
+def test_smallest_loop_gain_is_the_net_of_the_tightest_full_turn() -> None:
+    from planner.heuristics.stretch import smallest_loop_gain
+
+    assert smallest_loop_gain("dubins", 0.25) == pytest.approx(2.0 * math.pi / 0.25, rel=1e-15)
+    # A CC full turn at the bounds, built independently: its length less the straight ahead
+    # it replaces (it ends on its start's line, with the start heading).
+    kappa, sigma = 0.25, 0.25**2
+    top = min(kappa, math.sqrt(2.0 * math.pi * sigma))
+    loop = clothoid.cc_turn(Pose(0.0, 0.0, 0.0), 2.0 * math.pi, 1, top, sigma)
+    assert abs(loop.end.y) < 1e-9 and abs(wrap_angle(loop.end.heading)) < 1e-9
+    net = loop.length - loop.end.x
+    assert smallest_loop_gain("clothoid", kappa) == pytest.approx(net, rel=1e-9)
+    assert smallest_loop_gain("clothoid", kappa, 2.0 * sigma) < net  # sharper: tighter
+    from planner.heuristics.legs import PH_FOLLOW_RATIOS
+
+    ratio = PH_FOLLOW_RATIOS[0]
+    assert smallest_loop_gain("ph", 0.25) == pytest.approx(2.0 * math.pi / (ratio * 0.25))
+    with pytest.raises(ValueError, match="kappa_max"):
+        smallest_loop_gain("dubins", 0.0)

@@ -151,6 +151,20 @@ CURVATURE_FALLBACK_RULE = (
     "are recorded in the history"
 )
 
+#: What happens when a UAV cannot be stretched to the reference length.
+RAISED_ARRIVAL_RULE = (
+    "when a UAV cannot be stretched to the reference length (no stretch of its paths reaches "
+    "it: bounded-curvature paths through tight turns may have no length between a shape "
+    "change and a loop), the common arrival is raised to the latest at which every such UAV "
+    "has its safe length plus its smallest loop, and every UAV, the reference included, is "
+    "stretched to it; UAVs that then cannot be raise it once more the same way; if one still "
+    "cannot be, the plan is infeasible with every reason"
+)
+
+#: How many times :data:`RAISED_ARRIVAL_RULE` may raise the arrival: once for the UAVs that
+#: could not be stretched, once more for those that then cannot reach the raised length.
+MAX_ARRIVAL_RAISES = 2
+
 #: What happens when a stretched path hits an obstacle its safe path cleared.
 STRETCH_HIT_RULE = (
     "an obstacle hit by a stretched path first keeps the safe leg it lies in as it is in the "
@@ -619,15 +633,16 @@ def _stretch_all(
     rnd: int,
     frozen: Mapping[str, set[tuple[Pose, Pose]]],
     done: dict[str, tuple[Any, ...]] | None = None,
-) -> tuple[dict[str, _Track], list[str], list[str]]:
-    """Step (v): every non-reference path stretched to its target; (tracks, notes, failures).
+) -> tuple[dict[str, _Track], list[str], dict[str, str]]:
+    """Step (v): every non-reference path stretched to its target; (tracks, notes, failure
+    reason per UAV that could not be stretched).
 
     ``done`` keeps each UAV's last stretch by what it was made from (safe track, target,
     kept legs): a UAV the last round did not adjust gets the same stretch again without
     recomputing it (the stretch is deterministic)."""
     out: dict[str, _Track] = {}
     notes: list[str] = []
-    failures: list[str] = []
+    failures: dict[str, str] = {}
     done = {} if done is None else done
     for u, track in safe.items():
         if u == ref:
@@ -641,8 +656,63 @@ def _stretch_all(
             out[u], note, failure = _stretch_one(u, track, targets[u], cfg, rnd, key[2])
             done[u] = (*key, (out[u], note, failure))
         notes += [note] if note else []
-        failures += [failure] if failure else []
+        if failure:
+            failures[u] = failure
     return out, notes, failures
+
+
+def _stretch_raised(
+    safe: Mapping[str, _Track],
+    targets: Mapping[str, float],
+    failed: dict[str, str],
+    cfg: _Config,
+    rnd: int,
+    frozen: Mapping[str, set[tuple[Pose, Pose]]],
+    done: dict[str, tuple[Any, ...]],
+) -> tuple[dict[str, _Track], list[str], dict[str, float]] | None:
+    """:data:`RAISED_ARRIVAL_RULE`: (tracks, notes, targets) of the first raised arrival at
+    which every UAV is stretched; None when none is (the reasons are added to ``failed``'s
+    first entry)."""
+    first = next(iter(failed))
+    why = dict(failed)
+    current = dict(targets)
+    for _ in range(MAX_ARRIVAL_RAISES):
+        raised = _raised_targets(safe, list(why), current, cfg)
+        if not raised:
+            return None
+        out, notes, fails = _stretch_all(safe, raised, "", cfg, rnd, frozen, done)
+        u0 = next(iter(raised))
+        change = (
+            f"common arrival raised from {max(v / cfg.speed[u] for u, v in current.items()):.9g}"
+            f" to {raised[u0] / cfg.speed[u0]:.9g}"
+        )
+        if not fails:
+            note = f"{change}: " + "; ".join(why.values()) + " (a loop fits beyond that)"
+            return out, [note, *notes], raised
+        failed[first] += f"; with the {change}: " + "; ".join(fails.values())
+        why, current = fails, raised
+    return None
+
+
+def _raised_targets(
+    safe: Mapping[str, _Track], failed: Sequence[str], targets: Mapping[str, float], cfg: _Config
+) -> dict[str, float]:
+    """:data:`RAISED_ARRIVAL_RULE`: every UAV's target for the common arrival at which each
+    UAV in ``failed`` has room for its smallest loop ({} when that is no later)."""
+    from planner.heuristics.stretch import smallest_loop_gain
+
+    arrival = max(targets[u] / cfg.speed[u] for u in targets)
+    raised = max(
+        (
+            float(safe[u].path.length)
+            + smallest_loop_gain(cfg.family, cfg.kappa[u], cfg.sharpness.get(u))
+        )
+        / cfg.speed[u]
+        for u in failed
+    )
+    if not raised > arrival:
+        return {}
+    return {u: cfg.speed[u] * raised for u in safe}
 
 
 # --------------------------------------------------------------------------------------
@@ -1028,6 +1098,7 @@ def cooperative_plan(
         "chosen_headings": {},
         "separation_rule": SEPARATION_RULE,
         "stretch_hit_rule": STRETCH_HIT_RULE,
+        "raised_arrival_rule": RAISED_ARRIVAL_RULE,
         "detour_rule": DETOUR_RULE,
         "adjustment_rule": ADJUSTMENT_RULE,
     }
@@ -1113,12 +1184,19 @@ def cooperative_plan(
             final, stretch_notes, stretch_fail = _stretch_all(
                 tracks, targets, ref, cfg, rounds, frozen, stretched
             )
+            if stretch_fail:
+                raised = _stretch_raised(
+                    tracks, targets, stretch_fail, cfg, rounds, frozen, stretched
+                )
+                if raised is not None:
+                    final, stretch_notes, targets = raised
+                    ref, stretch_fail = "", {}
         else:
             ref, targets = "", {u: float(t.path.length) for u, t in tracks.items()}
-            final, stretch_fail = dict(tracks), []
+            final, stretch_fail = dict(tracks), {}
         if failures or stretch_fail:
             status = Status.INFEASIBLE
-            reason = "; ".join([*failures, *stretch_fail])
+            reason = "; ".join([*failures, *stretch_fail.values()])
             break
         # (vi) re-check.
         from planner.heuristics import conflicts
@@ -1243,6 +1321,7 @@ __all__ = [
     "LENGTH_TOLERANCE",
     "REPAIRS",
     "SEPARATION_RULE",
+    "RAISED_ARRIVAL_RULE",
     "STRETCH_HIT_RULE",
     "cooperative_plan",
     "curvature_method",

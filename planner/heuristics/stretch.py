@@ -1534,6 +1534,27 @@ def stretch_to_length(
     )
 
 
+def smallest_loop_gain(family: str, kappa_max: float, sharpness_max: float | None = None) -> float:
+    """The least length a loop of one full turn adds to a path of ``family`` (its net:
+    the loop's length less the straight it replaces, :class:`_LoopMaker`).
+
+    Dubins: the circle at the minimum radius, ``2 pi / kappa_max``.  Clothoid: the CC turn of
+    a full turn at the bounds (``sharpness_max`` default ``kappa_max**2``).  PH: the loop of
+    the Dubins guide at the first guide ratio of :data:`PH_GUIDE_RULE`, which its PH pieces
+    follow.
+    """
+    from planner.heuristics.legs import PH_FOLLOW_RATIOS, default_sharpness_max
+
+    check_family(family)
+    kappa = positive_number("kappa_max", kappa_max)
+    if family == "ph":
+        return _LoopMaker("dubins", PH_FOLLOW_RATIOS[0] * kappa, math.nan).net_min(1)
+    if family == "dubins":
+        return _LoopMaker("dubins", kappa, math.nan).net_min(1)
+    sigma = default_sharpness_max(kappa) if sharpness_max is None else sharpness_max
+    return _LoopMaker("clothoid", kappa, positive_number("sharpness_max", sigma)).net_min(1)
+
+
 def _failure(family: str, target: float, total: float, maker: Any) -> str:
     what = "radii" if family == "dubins" else "turn curvature"
     return (
