@@ -1,12 +1,14 @@
 """Clothoids, G1 Hermite fitting and CC paths against quadrature, hand geometry and Dubins."""
 
 import dataclasses
+import decimal
 import math
 import warnings
+from decimal import Decimal
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import IntegrationWarning, quad
 
@@ -43,6 +45,22 @@ from planner.geometry import Pose, wrap_angle
 QUADRATURE_TOLERANCE = 1e-10
 #: Every family promises its end pose to 1e-9 (scaled by max(1, extent) for positions).
 END_POSE_TOLERANCE = 1e-9
+#: Unit roundoff of doubles.
+U = 2.0**-53
+#: A G1 clothoid that nearly closes into a circle (length ``L`` >> chord) cannot end nearer
+#: than ~``U L`` to its target, whatever the algorithm: rounding ``kappa0`` to a double turns
+#: the deflection (~2 pi) by up to ``2 pi U``, which moves the end by the radius ``L / 2 pi``
+#: times that, ``U L``, along its tangent (one ulp of ``kappa0`` or of the length moves it
+#: ~``2 U L``).  Twice that single rounding; the fits reach <= 0.99 ``U L`` on 20000 seeded
+#: near-full circles.  Fits that do not nearly close have ``L`` of the chord's order, where
+#: this is ~1e-16 of the chord, far inside END_POSE_TOLERANCE.
+PARAMETER_ROUNDING = 2.0 * U
+#: A clothoid's computed end against the exact end of its own (double) parameters: a few
+#: roundings of the coordinates (observed <= 20 U max(1, |coordinates|)), also where the
+#: end nearly returns to the start and the integral cancels to ~1e-16 of the length.
+EVALUATION_TOLERANCE = 64.0 * U
+#: ``X_0 + i Y_0`` near its zeros ``(a, b) = (0, 2 k pi)``, relative to its (small) size.
+CLOSING_RELATIVE_TOLERANCE = 64.0 * U
 #: Curvature bounds may be exceeded by rounding only (``kappa0 + sigma L`` on the bound).
 LIMIT_SLACK = 1e-12
 #: Curvature at joints of a CC path must agree to rounding.
@@ -75,6 +93,71 @@ def quad_fresnel(a: float, b: float, c: float) -> complex:
         re = quad(lambda t: math.cos(0.5 * a * t * t + b * t + c), 0.0, 1.0, **kw)[0]
         im = quad(lambda t: math.sin(0.5 * a * t * t + b * t + c), 0.0, 1.0, **kw)[0]
     return complex(re, im)
+
+
+#: Digits of the high-precision reference (the sums below cancel at most ~5 digits).
+REFERENCE_DIGITS = 60
+#: pi to 64 digits (a constant of nature, not an output of the code under test).
+DEC_PI = Decimal("3.141592653589793238462643383279502884197169399375105820974944592307816")
+
+
+def dec_exp_i(x: Decimal) -> tuple[Decimal, Decimal]:
+    """``(cos x, sin x)`` by the Taylor series of ``exp(i x)`` after reduction by 2 pi."""
+    two_pi = 2 * DEC_PI
+    x -= two_pi * (x / two_pi).to_integral_value()
+    re, im = Decimal(1), Decimal(0)
+    tr, ti = Decimal(1), Decimal(0)
+    k = 0
+    tiny = Decimal(10) ** -(REFERENCE_DIGITS + 2)
+    while abs(tr) + abs(ti) > tiny:
+        k += 1
+        tr, ti = -ti * x / k, tr * x / k
+        re += tr
+        im += ti
+    return re, im
+
+
+def dec_fresnel(a: Decimal, b: Decimal) -> tuple[Decimal, Decimal]:
+    """``int_0^1 exp(i (a t^2 / 2 + b t)) dt`` as the double series
+    ``sum_{n, j} (i a / 2)^n / n! (i b)^j / j! / (2 n + j + 1)`` (each exponential's own
+    Taylor series, integrated term by term): converges for every ``a``, ``b``, absolutely."""
+    tiny = Decimal(10) ** -(REFERENCE_DIGITS + 2)
+    re, im = Decimal(0), Decimal(0)
+    cr, ci = Decimal(1), Decimal(0)  # (i a / 2)^n / n!
+    n = 0
+    while True:
+        sr, si = Decimal(0), Decimal(0)
+        tr, ti = Decimal(1), Decimal(0)  # (i b)^j / j!
+        j = 0
+        while True:
+            sr += tr / (2 * n + j + 1)
+            si += ti / (2 * n + j + 1)
+            j += 1
+            tr, ti = -ti * b / j, tr * b / j
+            if j > abs(b) and abs(tr) + abs(ti) < tiny:
+                break
+        re += cr * sr - ci * si
+        im += cr * si + ci * sr
+        n += 1
+        cr, ci = -ci * a / (2 * n), cr * a / (2 * n)
+        if n > abs(a) and abs(cr) + abs(ci) < tiny:
+            return re, im
+
+
+def exact_end(c: Clothoid) -> tuple[Decimal, Decimal]:
+    """The end position of the clothoid of exactly ``c``'s double parameters."""
+    with decimal.localcontext() as ctx:
+        ctx.prec = REFERENCE_DIGITS
+        length = Decimal(c.length)
+        fr, fi = dec_fresnel(Decimal(c.sharpness) * length * length, Decimal(c.kappa0) * length)
+        co, si = dec_exp_i(Decimal(c.start.heading))
+        x = Decimal(c.start.x) + length * (co * fr - si * fi)
+        y = Decimal(c.start.y) + length * (si * fr + co * fi)
+    return x, y
+
+
+def exact_distance(x: Decimal, y: Decimal, px: float, py: float) -> float:
+    return math.hypot(float(x - Decimal(px)), float(y - Decimal(py)))
 
 
 def pose_error(a: Pose, b: Pose) -> tuple[float, float]:
@@ -185,7 +268,9 @@ def test_poses_do_not_depend_on_the_other_points_requested():
             0.2,
             0.04,
         )
-        for path in (c, p):
+        # A nearly closed circle: its points near the end take the closing band's series.
+        loop = g1_hermite(Pose(0.0, 0.0, 0.0), Pose(-1.0, 0.0, rng.uniform(1e-9, 1e-6)))
+        for path in (c, p, loop):
             s = np.sort(rng.uniform(0.0, path.length, 23))
             full = path.poses(s)
             for i in range(s.size):
@@ -319,21 +404,132 @@ coordinate = st.floats(-50.0, 50.0)
 angle = st.floats(-math.pi, math.pi)
 
 
+def g1_position_bound(chord: float, length: float) -> float:
+    """END_POSE_TOLERANCE of the chord plus the rounding floor of a nearly closed circle."""
+    return END_POSE_TOLERANCE * max(1.0, chord) + PARAMETER_ROUNDING * length
+
+
 @settings(max_examples=150, deadline=None)
 @given(x0=coordinate, y0=coordinate, h0=angle, x1=coordinate, y1=coordinate, h1=angle)
+# Nearly closed circles found by unseeded runs (end errors 3e-8 and 4e-5 through chord 1,
+# from the Gauss rule's cancellation in Clothoid.end).
+@example(x0=0.0, y0=0.0, h0=0.0, x1=-1.0, y1=0.0, h1=1.192092896e-07)
+@example(x0=0.0, y0=0.0, h0=0.0, x1=-1.0, y1=0.0, h1=1e-10)
 def test_g1_reaches_end_pose(x0, y0, h0, x1, y1, h1):
     chord = math.hypot(x1 - x0, y1 - y0)
     assume(chord > 1e-3)
     start, end = Pose(x0, y0, h0), Pose(x1, y1, h1)
     fit = fit_g1(start, end)
     dist, dh = pose_error(fit.clothoid.end, end)
-    assert dist < END_POSE_TOLERANCE * max(1.0, chord)
+    assert dist < g1_position_bound(chord, fit.clothoid.length)
     assert dh < END_POSE_TOLERANCE
     assert fit.iterations <= MAX_NEWTON_STEPS
     assert fit.clothoid.start == start
     # The end heading is reached by the clothoid's own turning, not by wrapping: it is the
     # solution whose normalised headings lie in (-pi, pi], so it turns by less than 3 pi.
     assert abs(fit.clothoid.deflection) < 3.0 * math.pi
+
+
+def near_full_circle(
+    x0: float, y0: float, log_chord: float, direction: float, log_gap: float, split: float
+) -> tuple[Pose, Pose, float]:
+    """A pose pair whose G1 clothoid nearly closes: normalised headings ``pi - split gap``
+    and ``-pi + (1 - split) gap`` (a clockwise turn of ``2 pi - gap``, the radius
+    ``~chord / gap``); a negative ``log_gap`` mirrors it (counter-clockwise)."""
+    chord = 10.0**log_chord
+    x1, y1 = x0 + chord * math.cos(direction), y0 + chord * math.sin(direction)
+    phi = math.atan2(y1 - y0, x1 - x0)
+    gap = 10.0 ** -abs(log_gap)
+    turn = 1.0 if log_gap > 0.0 else -1.0
+    h0 = math.remainder(phi + turn * (math.pi - split * gap), 2.0 * math.pi)
+    h1 = math.remainder(phi - turn * (math.pi - (1.0 - split) * gap), 2.0 * math.pi)
+    return Pose(x0, y0, h0), Pose(x1, y1, h1), math.hypot(x1 - x0, y1 - y0)
+
+
+def check_near_full_circle(start: Pose, end: Pose, chord: float) -> None:
+    """The fit's end pose within the bound, and both halves of it separately against the
+    high-precision end of the fitted parameters: the evaluation (Clothoid.end) to a few
+    roundings of the coordinates, the fit (the parameters) to the rounding floor."""
+    c = fit_g1(start, end).clothoid
+    got = c.end
+    dist, dh = pose_error(got, end)
+    assert dist < g1_position_bound(chord, c.length)
+    assert dh < END_POSE_TOLERANCE
+    x, y = exact_end(c)
+    coords = max(1.0, abs(start.x), abs(start.y), abs(end.x), abs(end.y))
+    assert exact_distance(x, y, got.x, got.y) < EVALUATION_TOLERANCE * coords
+    assert exact_distance(x, y, end.x, end.y) < g1_position_bound(chord, c.length)
+
+
+@pytest.mark.parametrize(
+    ("start", "end"),
+    [
+        (Pose(0.0, 0.0, 0.0), Pose(-1.0, 0.0, 1.192092896e-07)),  # found by hypothesis
+        (Pose(0.0, 0.0, 0.0), Pose(-1.0, 0.0, 1e-10)),  # radius 1e10
+        (Pose(0.0, 0.0, 0.0), Pose(-1.0, 0.0, -3e-12)),  # counter-clockwise, radius 3e11
+        (Pose(3.0, -2.0, 0.0), Pose(2.999, -2.0, 1e-6)),  # chord 1e-3, radius 1e3
+        (  # chord 100 at an angle, radius 1e14
+            Pose(-40.0, 30.0, 1.0),
+            Pose(-40.0 - 100.0 * math.cos(1.0), 30.0 - 100.0 * math.sin(1.0), 1.0 + 1e-12),
+        ),
+        (Pose(0.0, 0.0, 0.0), Pose(-1.0, 0.0, 1e-3)),  # a loop, not ill-conditioned
+    ],
+)
+def test_g1_near_full_circle_regressions(start, end):
+    check_near_full_circle(start, end, math.hypot(end.x - start.x, end.y - start.y))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    x0=coordinate,
+    y0=coordinate,
+    log_chord=st.floats(-3.0, 2.0),
+    direction=angle,
+    log_gap=st.one_of(st.floats(6.0, 12.0), st.floats(-12.0, -6.0)),
+    split=st.floats(0.0, 1.0),
+)
+def test_g1_near_full_circles(x0, y0, log_chord, direction, log_gap, split):
+    """End headings within 1e-12..1e-6 of a full turn, tiny to huge radii."""
+    start, end, chord = near_full_circle(x0, y0, log_chord, direction, log_gap, split)
+    check_near_full_circle(start, end, chord)
+
+
+@pytest.mark.parametrize(("a", "b", "c"), [case for case in FRESNEL_CASES if abs(case[0]) < 50])
+def test_high_precision_reference_matches_quadrature(a, b, c):
+    """The reference the closing tests trust, against the independent quadrature."""
+    with decimal.localcontext() as ctx:
+        ctx.prec = REFERENCE_DIGITS
+        fr, fi = dec_fresnel(Decimal(a), Decimal(b))
+        co, si = dec_exp_i(Decimal(c))
+        z = complex(float(co * fr - si * fi), float(si * fr + co * fi))
+    assert abs(z - quad_fresnel(a, b, c)) < QUADRATURE_TOLERANCE
+
+
+@pytest.mark.parametrize("a", [0.0, 1e-14, -3e-9, 1e-4, -0.05, 0.2, -0.24])
+@pytest.mark.parametrize(
+    "b",
+    [
+        2.0 * math.pi,
+        2.0 * math.pi + 3e-14,
+        -2.0 * math.pi + 1e-11,
+        2.0 * math.pi - 1e-7,
+        -2.0 * math.pi - 1e-3,
+        2.0 * math.pi + 0.9,
+        -2.0 * math.pi + 0.99,
+        4.0 * math.pi - 2e-9,  # two turns: the far path's series
+        -6.0 * math.pi + 1e-5,
+    ],
+)
+def test_generalized_fresnel_near_closed_circles_is_relatively_accurate(a, b):
+    """Near the zeros ``(0, 2 k pi)`` the integral is small (down to ~1e-17 here): to a few
+    ulps of itself, against the high-precision series."""
+    z = generalized_fresnel(a, b)[0]
+    with decimal.localcontext() as ctx:
+        ctx.prec = REFERENCE_DIGITS
+        fr, fi = dec_fresnel(Decimal(a), Decimal(b))
+        size = float((fr * fr + fi * fi).sqrt())
+        err = float(((Decimal(z.real) - fr) ** 2 + (Decimal(z.imag) - fi) ** 2).sqrt())
+    assert err <= CLOSING_RELATIVE_TOLERANCE * size
 
 
 @settings(max_examples=60, deadline=None)
@@ -1014,6 +1210,7 @@ def test_cc_path_trusted_construction_passes_the_checked_constructor():
             assert e.end == f.end
             if isinstance(e, Clothoid):
                 assert e._rate == f._rate
+                assert e._gauss == f._gauss
 
 
 def test_turn_families_are_read_only():

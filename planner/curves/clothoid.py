@@ -101,6 +101,11 @@ SERIES_A_THRESHOLD = 0.25
 SERIES_A_THRESHOLD_SCALAR = 0.1
 #: Series are summed until the next term is below this (absolute; the sums are <= 1).
 _SERIES_CUTOFF = 1e-18
+#: ``|X_0 + i Y_0| / |a|`` is at least ``1 / (2 pi k)^2`` near ``(a, b) = (0, 2 k pi)`` (the
+#: ``a`` term ``i a M_2 / 2``'s imaginary part, which ``M_0`` cannot cancel); a little less
+#: to cover the curvature of the band's edges (the minimum over the band, ``0.02534``, sits
+#: at ``1 / (4 pi^2)`` itself).
+_CLOSED_FLOOR = 0.025
 
 #: Gauss-Legendre rule for ``X_0 + i Y_0`` where the phase ``phi(tau) = a tau^2 / 2 + b tau``
 #: turns slowly: used when ``max(|b|, |a + b|)`` (the largest ``|phi'|`` on ``[0, 1]``) is at
@@ -116,10 +121,24 @@ _SERIES_CUTOFF = 1e-18
 #: keeps a path's poses bit-identical to its elements' own.
 GAUSS_NODES = 16
 GAUSS_RATE_LIMIT = 8.0
+#: ... except near the only zeros of ``X_0 + i Y_0``, ``(a, b) = (0, +-2 pi)`` (a closed
+#: circle; a clothoid with ``a != 0`` never closes: without an inflection its osculating
+#: circles nest, with one it is the simple Euler spiral).  There the integral is small while
+#: the rule's terms are ``O(1)``, so it keeps only ``~eps`` absolutely: ``~eps * s`` in
+#: position, ``3e-8`` for the G1 fit from ``(0, 0, 0)`` to ``(-1, 0, 1.19e-7)`` (a circle of
+#: radius ``8.4e6`` through a chord of ``1``).  Points with ``|a| < SERIES_A_THRESHOLD`` and
+#: ``|b|`` within this of ``2 pi`` take the moment series instead, whose ``M_0`` has the
+#: cancelling ``sin(b / 2)`` from ``b / 2`` reduced by ``pi`` in double-length arithmetic
+#: (``b = kappa0 s`` as the exact product of the two doubles), which keeps ``X_0 + i Y_0``
+#: to a few ulps *relative*.  Outside the band ``|X_0 + i Y_0| >= 0.0066`` (on a dense grid
+#: of the rate limit's ``(a, b)``), where the rule's ``~10 eps`` absolute error is ``1e-13``
+#: of the chord at most.
+CLOSING_MARGIN = 1.0
 
 #: Newton on ``g(A)`` stops when ``|g| <=`` this times ``X_0 = r / L``.  ``L g`` is the end's
 #: offset from the chord, so the end position is then right to ``1e-12 * r``, well inside
-#: the 1e-9 promised for every family's end pose.
+#: the 1e-9 promised for every family's end pose.  (A nearly closed circle, ``L >> r``, has
+#: a further floor ``~eps L / 2`` that no clothoid of doubles escapes: see :func:`fit_g1`.)
 NEWTON_TOLERANCE = 1e-12
 #: ... or when a Newton step changes ``A`` by less than this (relative, floor 1): ``g`` is
 #: then at its rounding level, which may sit above the tolerance for long looping clothoids.
@@ -177,6 +196,10 @@ PEAK_FRACTIONS: tuple[float, ...] = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3)
 PEAK_RATIOS: tuple[float, ...] = (4.5, 3.2, 2.2, 1.5, 1.0, 0.6, 0.35)
 
 _INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
+#: ``pi - math.pi`` (the tail of pi as a double-double), for reductions by multiples of pi.
+_PI_LO = 1.2246467991473532e-16
+#: Veltkamp's splitting constant ``2^27 + 1``: ``x`` splits exactly into two 26-bit halves.
+_SPLITTER = 134217729.0
 #: Turn families kept by :func:`_peak_family` (one per pair of limits in use).
 _FAMILY_CACHE_SIZE = 64
 
@@ -213,11 +236,49 @@ def _check_positive(name: str, value: Any) -> float:
 # --------------------------------------------------------------------------------------
 
 
-def _moments(b: np.ndarray, mmax: int) -> np.ndarray:
-    """``M_m(b) = int_0^1 tau^m exp(i b tau) d tau`` for ``m = 0..mmax``: ``(mmax+1, N)``."""
+def _product_error(x: np.ndarray, y: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``x y - p`` exactly for ``p = fl(x y)`` (Dekker's two-product; numpy has no fma).
+
+    Zero where a split overflows (``|x|`` or ``|y|`` beyond ~1e300), which only drops a
+    correction below the rounding of ``p``."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        cx = _SPLITTER * x
+        xh = cx - (cx - x)
+        xl = x - xh
+        cy = _SPLITTER * y
+        yh = cy - (cy - y)
+        yl = y - yh
+        err = ((xh * yh - p) + xh * yl + xl * yh) + xl * yl
+    return np.where(np.isfinite(err), err, 0.0)
+
+
+def _closing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Points near a closed circle, where the Gauss rule cancels (:data:`CLOSING_MARGIN`)."""
+    return (np.abs(a) < SERIES_A_THRESHOLD) & (np.abs(np.abs(b) - _TWO_PI) < CLOSING_MARGIN)
+
+
+def _moments(b: np.ndarray, mmax: int, b_lo: np.ndarray | None = None) -> np.ndarray:
+    """``M_m(b) = int_0^1 tau^m exp(i b tau) d tau`` for ``m = 0..mmax``: ``(mmax+1, N)``.
+
+    ``b_lo`` (optional, same shape) is the tail of a double-double ``b + b_lo``.  It only
+    enters ``M_0``, through ``b``'s distance to the nearest ``2 k pi`` (``k != 0``): near
+    those zeros of ``M_0`` is the one place where ``b``'s rounding shows."""
     out = np.empty((mmax + 1, b.size), dtype=complex)
     half = 0.5 * b
     out[0] = np.exp(1j * half) * np.sinc(half / math.pi)
+    turns = np.rint(b / _TWO_PI)
+    far = turns != 0.0
+    if far.any():
+        # M_0 = exp(i b / 2) sin(b / 2) / (b / 2) = exp(i d) sin(d) / (b / 2) with
+        # d = b / 2 - k pi, k = round(b / 2 pi): sin(b / 2) is small near b = 2 k pi and
+        # only d carries it.  k pi = p + p_err exactly, and b / 2 - p is exact (Sterbenz:
+        # b / 2 is within pi / 2 of k pi), so d keeps its relative accuracy.
+        k, hb = turns[far], half[far]
+        p = k * math.pi
+        d = ((hb - p) - _product_error(k, np.full_like(k, math.pi), p)) - k * _PI_LO
+        if b_lo is not None:
+            d += 0.5 * b_lo[far]
+        out[0, far] = np.exp(1j * d) * (np.sin(d) / hb)
     if mmax == 0:
         return out
     absb = np.abs(b)
@@ -254,12 +315,12 @@ def _moments(b: np.ndarray, mmax: int) -> np.ndarray:
     return out
 
 
-def _series_terms(amax: float) -> int:
-    """Highest ``n`` such that the series in ``a`` is truncated below ``_SERIES_CUTOFF``."""
+def _series_terms(amax: float, cutoff: float = _SERIES_CUTOFF) -> int:
+    """Highest ``n`` such that the series in ``a`` is truncated below ``cutoff``."""
     n, bound = 0, 1.0
     while True:
         bound *= 0.5 * amax / (n + 1)
-        if bound < _SERIES_CUTOFF:
+        if bound < cutoff:
             return n
         n += 1
 
@@ -282,18 +343,21 @@ _GAUSS_CHUNK = 4096
 _QUARTER_TURN = (0.0, 0.5 * math.pi)
 
 
-def _fresnel0(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``X_0 + i Y_0`` at ``c = 0`` for 1-D float arrays of equal size: ``(N,)`` complex."""
+def _fresnel0(a: np.ndarray, b: np.ndarray, b_lo: np.ndarray | None = None) -> np.ndarray:
+    """``X_0 + i Y_0`` at ``c = 0`` for 1-D float arrays of equal size: ``(N,)`` complex.
+
+    ``b_lo``: optional tail of ``b`` as a double-double (see :func:`_moments`)."""
     out = np.empty(a.size, dtype=complex)
     if a.size == 0:
         return out
     quick = np.maximum(np.abs(b), np.abs(a + b)) <= GAUSS_RATE_LIMIT
+    quick &= ~_closing(a, b)
     if quick.all():
         return _gauss(a, b)
     if quick.any():
         out[quick] = _gauss(a[quick], b[quick])
     slow = ~quick
-    out[slow] = _fresnel_far(a[slow], b[slow])
+    out[slow] = _fresnel_far(a[slow], b[slow], None if b_lo is None else b_lo[slow])
     return out
 
 
@@ -321,15 +385,23 @@ def generalized_fresnel(a: ArrayLike, b: ArrayLike, c: ArrayLike = 0.0) -> np.nd
     return _fresnel0(a.ravel(), b.ravel()) * np.exp(1j * c.ravel())
 
 
-def _fresnel_far(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _fresnel_far(a: np.ndarray, b: np.ndarray, b_lo: np.ndarray | None = None) -> np.ndarray:
     """``X_0 + i Y_0`` at ``c = 0`` beyond the Gauss rules: the moment series for small
     ``|a|``, the Fresnel form otherwise (see the module notes)."""
     out = np.empty(a.size, dtype=complex)
     small = np.abs(a) < SERIES_A_THRESHOLD
     if small.any():
         asm, bsm = a[small], b[small]
-        nmax = _series_terms(float(np.max(np.abs(asm))))
-        mom = _moments(bsm, 2 * nmax)
+        amax = float(np.max(np.abs(asm)))
+        cutoff = _SERIES_CUTOFF
+        turns = float(np.max(np.abs(np.rint(bsm / _TWO_PI))))
+        if turns > 0.0 and amax > 0.0:
+            # Near b = 2 k pi the sum is small, |X_0 + i Y_0| >= |a| / (2 pi k)^2 (to first
+            # order in (a, b - 2 k pi); 0.0253 |a| over the closing band for k = 1): the
+            # absolute cutoff becomes a relative one.
+            cutoff *= min(1.0, _CLOSED_FLOOR * amax / (turns * turns))
+        nmax = _series_terms(amax, cutoff)
+        mom = _moments(bsm, 2 * nmax, None if b_lo is None else b_lo[small])
         total = mom[0].copy()
         coef = np.ones(asm.size, dtype=complex)
         for n in range(1, nmax + 1):
@@ -452,6 +524,20 @@ def _phase_rate(kappa0: float, sharpness: float, length: float) -> float:
     return length * max(abs(kappa0), abs(kappa0 + sharpness * length))
 
 
+def _gauss_serves(kappa0: float, sharpness: float, length: float, rate: float) -> bool:
+    """Whether the Gauss rule serves every point of the clothoid: its phase rate is within
+    :data:`GAUSS_RATE_LIMIT` and no point is in the closing band (:func:`_closing`).  Both
+    ``|b| = |kappa0| s`` and ``|a| = |sharpness| s^2`` grow with ``s``, so the band is met
+    iff ``|b|`` passes ``2 pi - CLOSING_MARGIN``, at ``s1``, with ``|a(s1)|`` still small."""
+    if rate > GAUSS_RATE_LIMIT:
+        return False
+    edge = _TWO_PI - CLOSING_MARGIN
+    return not (
+        abs(kappa0) * length > edge
+        and abs(sharpness) * (edge * edge) < SERIES_A_THRESHOLD * (kappa0 * kappa0)
+    )
+
+
 @dataclass(frozen=True)
 class _GaussTable:
     """Rows of :func:`_gauss_poses` for ``M`` elements (clothoids, arcs, lines)."""
@@ -521,7 +607,10 @@ def _clothoid_poses(
     s: np.ndarray, x0: float, y0: float, theta0: float, kappa0: float, sharpness: float
 ) -> np.ndarray:
     """Poses ``(N, 3)`` of any clothoid (the general :func:`_fresnel0` path)."""
-    z = _fresnel0(sharpness * s * s, kappa0 * s) * (s * cmath.exp(1j * theta0))
+    k = np.full_like(s, kappa0)
+    b = k * s
+    # b's rounding error: near a closed circle it is as large as the position itself.
+    z = _fresnel0(sharpness * s * s, b, _product_error(k, s, b)) * (s * cmath.exp(1j * theta0))
     out = np.empty((s.size, 3))
     out[:, 0] = x0 + z.real
     out[:, 1] = y0 + z.imag
@@ -563,7 +652,9 @@ class Clothoid:
             raise ValueError(f"Clothoid.length must be finite and >= 0, got {self.length!r}")
         object.__setattr__(self, "length", length)
         # Not a field: derived, so equality and serialisation ignore it.
-        object.__setattr__(self, "_rate", _phase_rate(self.kappa0, self.sharpness, length))
+        rate = _phase_rate(self.kappa0, self.sharpness, length)
+        object.__setattr__(self, "_rate", rate)
+        object.__setattr__(self, "_gauss", _gauss_serves(self.kappa0, self.sharpness, length, rate))
 
     @property
     def kappa1(self) -> float:
@@ -587,9 +678,21 @@ class Clothoid:
 
     def poses(self, s: ArrayLike) -> np.ndarray:
         s = _arc_lengths(s, self.length)
-        if self._rate <= GAUSS_RATE_LIMIT:
+        if self._gauss:
             return _gauss_poses(s, self._table, _ONE)
         start = self.start
+        if self._rate <= GAUSS_RATE_LIMIT:
+            # Nearly closing: only the points in the closing band leave the rule (the rest
+            # keep its bits, which do not depend on the other points requested).
+            band = _closing(self.sharpness * s * s, self.kappa0 * s)
+            if not band.all():
+                out = np.empty((s.size, 3))
+                out[~band] = _gauss_poses(s[~band], self._table, _ONE)
+                if band.any():
+                    out[band] = _clothoid_poses(
+                        s[band], start.x, start.y, start.heading, self.kappa0, self.sharpness
+                    )
+                return out
         return _clothoid_poses(s, start.x, start.y, start.heading, self.kappa0, self.sharpness)
 
     @cached_property
@@ -678,6 +781,14 @@ def fit_g1(start: Pose, end: Pose) -> G1Fit:
     The clothoid is the one whose normalised headings relative to the chord are wrapped to
     ``(-pi, pi]`` (Bertolazzi & Frego's unique solution).  Raises ``ValueError`` when the two
     positions coincide (no chord) or, should Newton fail, naming both poses.
+
+    Accuracy: the clothoid's end is ``end`` to ``1e-12`` of the chord ``r`` plus the rounding
+    of its parameters to doubles.  That rounding is below ``1e-15 r`` unless the clothoid
+    nearly closes into a circle (normalised headings within ``gap`` of ``pi`` and ``-pi``:
+    ``L ~ 2 pi r / gap``): rounding ``kappa0`` turns its deflection by up to ``2 pi eps / 2``,
+    which moves the end by the radius ``L / 2 pi`` times that along its tangent, ``eps L / 2``
+    (``1.6e-9`` for ``r = 1`` and ``gap = 1.2e-7``, ``0.27`` for ``gap = 1e-15``).  A unit step of
+    ``kappa0`` or ``length`` moves it as far, so no clothoid of doubles does much better.
     """
     _check_pose("start", start)
     _check_pose("end", end)
@@ -1216,7 +1327,9 @@ class _Layout:
             st = e.start
             if isinstance(e, Clothoid):
                 params.append((st.x, st.y, st.heading, e.kappa0, e.sharpness))
-                rates.append(e._rate)
+                # The element's own choice (its closing band too), so that the path's
+                # poses are its elements' poses bit for bit.
+                rates.append(e._rate if e._gauss else math.inf)
             elif isinstance(e, Arc):
                 params.append((st.x, st.y, st.heading, e.curvature_value, 0.0))
                 rates.append(abs(e.curvature_value) * e.length)
@@ -1532,7 +1645,13 @@ def _new_clothoid(start: Pose, kappa0: float, sharpness: float, length: float) -
         return Clothoid(start, kappa0, sharpness, length)
     rate = _phase_rate(kappa0, sharpness, length)
     return _new(
-        Clothoid, start=start, kappa0=kappa0, sharpness=sharpness, length=length, _rate=rate
+        Clothoid,
+        start=start,
+        kappa0=kappa0,
+        sharpness=sharpness,
+        length=length,
+        _rate=rate,
+        _gauss=_gauss_serves(kappa0, sharpness, length, rate),
     )
 
 
@@ -1540,7 +1659,7 @@ def _clothoid_end(c: Clothoid) -> Pose:
     """``c.end``, cached on ``c``: :func:`_gauss_poses`' one-point branch at ``s = length``
     with the phases formed directly (the same operations, so the same bits)."""
     length = c.length
-    if c._rate > GAUSS_RATE_LIMIT:
+    if not c._gauss:
         return c.end
     st = c.start
     th = st.heading
