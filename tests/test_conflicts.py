@@ -235,3 +235,35 @@ def test_pair_screen_never_drops_a_pair_that_comes_within_reach() -> None:
             screened += 1
             assert lower > reach
     assert screened >= 10  # the screen does drop pairs
+
+
+def test_obstacle_hits_after_the_screen_are_the_verifiers() -> None:
+    # The screen only drops obstacles it proves clear: the hits are those the verifier finds
+    # with every obstacle, same indices and same entry and exit, on lines/arcs, clothoids and
+    # PH quintics near many circles.
+    from planner.curves import clothoid, dubins, ph
+    from planner.safety import obstacle_conflicts
+
+    rng = np.random.default_rng(21)
+    checked = hits_seen = 0
+    for k in range(45):
+        a = Pose(*rng.uniform(0, 30, 2), float(rng.uniform(-3, 3)))
+        b = Pose(*rng.uniform(0, 30, 2), float(rng.uniform(-3, 3)))
+        if k % 3 == 0:
+            path = dubins.shortest(a, b, 3.0)
+        elif k % 3 == 1:
+            path = clothoid.cc_path(a, b, 0.3, 0.09)
+        else:
+            path = ph.quintic_hermite(a, b)
+        obstacles = [
+            Circle(tuple(rng.uniform(-5, 35, 2)), float(rng.uniform(0.5, 4))) for _ in range(12)
+        ]
+        r = float(rng.uniform(0.2, 1.5))
+        got = obstacle_hits(path, obstacles, r)
+        want = obstacle_conflicts(path, obstacles, r)
+        assert sorted((h.obstacle_index, h.entry_s, h.exit_s) for h in got) == sorted(
+            (c.obstacle_index, c.start, c.end) for c in want
+        )
+        checked += 1
+        hits_seen += len(got)
+    assert checked == 45 and hits_seen >= 10

@@ -449,7 +449,7 @@ def test_screen_agrees_with_dense_sampling_of_clothoid_paths():
     """The repair's clearance screen on continuous-curvature paths against dense samples:
     where it reports a clearance it is attained (never above the sampled minimum by more
     than its precision), and a circle it calls clear is not entered."""
-    from planner.heuristics.waypoint import SCREEN_PRECISION, _clearances
+    from planner.heuristics.clearance import SCREEN_PRECISION, clearances
 
     rng = np.random.default_rng(20110)
     for _ in range(40):
@@ -463,7 +463,7 @@ def test_screen_agrees_with_dense_sampling_of_clothoid_paths():
         # Half the circles nearly tangent to the path, where the screen must resolve it.
         radii = np.where(np.arange(10) < 5, dist * rng.uniform(0.99, 1.01, 10), 5.0)
         sampled = dist - radii
-        gaps = _clearances(path, centres, radii, exact=range(5))
+        gaps = clearances(path, centres, radii, exact=range(5))
         tol = CLEARANCE_TOLERANCE * np.maximum(1.0, radii)
         # Exact circles: the true minimum lies in [gap - precision, gap] and below sampled.
         assert np.all(gaps[:5] <= sampled[:5] + SCREEN_PRECISION * np.maximum(1.0, radii[:5]))
@@ -581,8 +581,8 @@ def _sampled_distances_to(path, centres) -> np.ndarray:
 
 
 def test_dubins_candidate_distances_are_the_screens_and_dense_samples_bound_them():
+    from planner.heuristics.clearance import clearances
     from planner.heuristics.waypoint import (
-        _clearances,
         _dubins_candidates,
         _dubins_distances,
         _dubins_path,
@@ -600,7 +600,7 @@ def test_dubins_candidate_distances_are_the_screens_and_dense_samples_bound_them
             path = _dubins_path(a, c)
             assert path.length == c[0]
             # Bit for bit the per-path screen (which the verifier's hits are checked against).
-            assert np.array_equal(np.array(d) - radii, _clearances(path, centres, radii))
+            assert np.array_equal(np.array(d) - radii, clearances(path, centres, radii))
             sampled = _sampled_distances_to(path, centres)
             assert np.all(np.array(d) <= sampled + DUBINS_ROUNDING_TOL)
             assert np.all(
@@ -613,7 +613,7 @@ def _reference_choice(builder, a, b, own, centres, radii, wrap, rho_w, at_end):
     against every circle: shortest first, the first clear of every circle wins, else the
     least (enters own, other circles entered, length), the first of equal keys."""
     from planner.curves import dubins
-    from planner.heuristics.waypoint import _clearances
+    from planner.heuristics.clearance import clearances
 
     rmin = 1.0 / builder.kappa_max
     cands = list(dubins.candidates(a, b, rmin))
@@ -631,7 +631,7 @@ def _reference_choice(builder, a, b, own, centres, radii, wrap, rho_w, at_end):
     tol = CLEARANCE_TOLERANCE * np.maximum(1.0, radii)
     best = None
     for p in cands:
-        g = _clearances(p, centres, radii)
+        g = clearances(p, centres, radii)
         hit = g < -tol
         mine = int(np.count_nonzero(hit[own]))
         key = (mine != 0, int(np.count_nonzero(hit)) - mine, p.length)

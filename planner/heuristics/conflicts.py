@@ -124,7 +124,16 @@ def obstacle_hits(
     ValueError
         On a bad path, obstacle or safety radius (from :func:`planner.safety.obstacle_conflicts`).
     """
-    conflicts = obstacle_conflicts(path, obstacles, safety_radius)
+    obstacles = list(obstacles)
+    near = _not_screened_clear(path, obstacles, safety_radius)
+    if near is None:
+        conflicts = obstacle_conflicts(path, obstacles, safety_radius)
+        index = list(range(len(obstacles)))
+    elif not near:
+        return ()
+    else:
+        conflicts = obstacle_conflicts(path, [obstacles[j] for j in near], safety_radius)
+        index = near
     if not conflicts:
         return ()
     r = float(safety_radius)
@@ -135,7 +144,7 @@ def obstacle_hits(
         sc = c.obstacle.safety_circle
         hits.append(
             ObstacleHit(
-                obstacle_index=int(c.obstacle_index),
+                obstacle_index=int(index[c.obstacle_index]),
                 obstacle=c.obstacle,
                 circle=Circle(sc.center, sc.radius + r),
                 entry_s=float(c.start),
@@ -149,6 +158,29 @@ def obstacle_hits(
         )
     hits.sort(key=lambda h: (h.entry_s, h.obstacle_index))
     return tuple(hits)
+
+
+def _not_screened_clear(path: Path, obstacles: list[Any], safety_radius: float) -> list[int] | None:
+    """Indices of the obstacles the clearance screen does not find clear of ``path`` (by
+    :data:`~planner.heuristics.clearance.SCREEN_MARGIN` of the verifier's tolerance); the
+    verifier decides those.  None when the screen does not apply (bad input: the verifier
+    then says what is wrong)."""
+    from planner.heuristics.clearance import SCREEN_MARGIN, clearances
+
+    if not obstacles:
+        return []
+    try:
+        r = float(safety_radius)
+        if not (math.isfinite(r) and r > 0.0) or not float(path.length) > 0.0:
+            return None
+        circles = [o.safety_circle for o in obstacles]
+        centres = np.array([c.center for c in circles], dtype=float).reshape(-1, 2)
+        radii = np.array([c.radius for c in circles], dtype=float) + r
+        gaps = clearances(path, centres, radii)
+    except (AttributeError, TypeError, ValueError):
+        return None
+    tol = SCREEN_MARGIN * CLEARANCE_TOLERANCE * np.maximum(1.0, radii)
+    return [int(j) for j in np.flatnonzero(~(gaps >= -tol))]
 
 
 @dataclass(frozen=True, eq=False)

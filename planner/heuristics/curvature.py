@@ -52,7 +52,7 @@ Detection and speed
     form, and only for the leg being changed against the obstacles near it: lines and arcs
     by their exact distance to a point; clothoids by branch and bound on a rigorous
     Taylor bound (``|p(s) - p(m) - (s - m) t(m)| <= kappa (s - m)^2 / 2``), all pieces and
-    circles of a leg at once (:func:`planner.heuristics.waypoint._clearances`), to a
+    circles of a leg at once (:func:`planner.heuristics.clearance.clearances`), to a
     quarter of the verifier's tolerance; obstacles that no leg of the curvature range can
     reach are culled once per leg (every Dubins leg with radii ``<= r0`` lies within
     ``4 r0`` of the segment between its poses), a clothoid leg by the ellipse
@@ -395,13 +395,13 @@ def _evaluate_elements(path: Any, circles: _Circles) -> _Eval:
 
     Circles that the ellipse bound keeps out of reach get that bound; the others their
     clearance, exact on lines and arcs and by the batched branch and bound of
-    :func:`planner.heuristics.waypoint._clearances` on the clothoids (all circles and
+    :func:`planner.heuristics.clearance.clearances` on the clothoids (all circles and
     clothoid pieces at once, resolved to a quarter of the verifier's tolerance: far below
     :data:`HIT_TOLERANCE`, so the decisions match the exact ones, and fine enough for the
     cut-back's root-finder)."""
     if path is None:
         return _no_path(circles)
-    from planner.heuristics.waypoint import _clearances
+    from planner.heuristics.clearance import clearances
 
     a, b, length = path.start, path.end, float(path.length)
     clearance = [0.0] * len(circles.index)
@@ -415,7 +415,7 @@ def _evaluate_elements(path: Any, circles: _Circles) -> _Eval:
     if near:
         centres = np.array([[circles.cx[k], circles.cy[k]] for k in near])
         radii = np.array([circles.rho[k] for k in near])
-        gaps = _clearances(path, centres, radii, exact=range(len(near)))
+        gaps = clearances(path, centres, radii, exact=range(len(near)))
         for k, g in zip(near, gaps, strict=True):
             clearance[k] = float(g)
     return _make_eval(path, clearance, [_EMPTY] * len(clearance), circles)

@@ -794,7 +794,7 @@ class _Obstacles:
         """Total penetration depth of ``legs`` into the inflated circles (0 when clear).
 
         A leg of lines, arcs and clothoids (Dubins and CC legs and their loops) is judged by
-        the repairs' clearance screen (:func:`planner.heuristics.waypoint._clearances`:
+        the repairs' clearance screen (:func:`planner.heuristics.clearance.clearances`:
         closed form on lines and arcs, branch and bound on clothoids to what decides a hit),
         the depth being the circle's radius minus the distance.  Other legs are decided on
         dense samples where that is rigorous -- every point of a leg is within half a sample
@@ -839,13 +839,13 @@ class _Obstacles:
     def _screened_margins(self, leg: Any) -> np.ndarray | None:
         """``min |p - c| - rho`` ``(M,)`` for a leg of lines, arcs and clothoids (None for
         other legs)."""
-        from planner.heuristics.waypoint import _clearances
+        from planner.heuristics.clearance import clearances
 
         if not isinstance(leg, dubins.DubinsPath | clothoid.CCPath) and not all(
             isinstance(e, Line | Arc | clothoid.Clothoid) for e in flatten(leg)
         ):
             return None
-        return _clearances(leg, self.centers, self.radii)
+        return clearances(leg, self.centers, self.radii)
 
 
 def _detect(path: Any, obstacles: list[Any], safety_radius: float) -> tuple[Any, ...]:

@@ -1,0 +1,296 @@
+"""Clearance screens: the distance from a path to many circles at once, for the repairs.
+
+The intermediate-waypoint and safety-circle repairs and the stretch judge thousands of
+candidate legs against every inflated obstacle circle.  :func:`clearances` gives each
+circle's ``min |p - c| - rho`` along a path: exact (closed form) on lines and arcs,
+vectorised over circles; on clothoids by a batched branch and bound on a rigorous distance
+bound, resolved to :data:`SCREEN_PRECISION` where asked and elsewhere to what decides a hit
+(inside by more than :data:`SCREEN_MARGIN` of the verifier's tolerance, or not); other
+pieces (PH quintics) sampled and refined.  Decisions near the verifier's threshold are left
+to the verifier (:func:`planner.safety.obstacle_conflicts`): a screen only says which
+circles are certainly clear.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from planner.curves.path import Arc, Chain, Line, flatten
+from planner.safety import CLEARANCE_TOLERANCE
+
+#: Sampled pieces (clothoids, PH quintics) are screened at this many samples (clothoids:
+#: intervals) per (smallest) inflated radius; near misses are refined, so this only sets how
+#: much of the piece is certain at once.
+SCREEN_SAMPLES_PER_RADIUS = 8
+#: ... and at least this many samples per sampled piece other than a clothoid ...
+SCREEN_MIN_SAMPLES = 16
+#: ... and at least this many intervals per clothoid (a clothoid's distance bound is tight
+#: from the start: its slack is quadratic in the interval).
+SCREEN_MIN_CLOTHOID_INTERVALS = 2
+#: Near misses on sampled pieces are refined by at most this many rounds of this many points
+#: per bracket, each shrinking it by a factor of 8 (on clothoids the bound's slack by 64):
+#: after 8 rounds the bracket is ~1e-7 of a sample spacing, and since the distance is
+#: stationary at an interior minimum its value is then exact to rounding.
+SCREEN_ZOOM_ROUNDS = 8
+SCREEN_ZOOM_POINTS = 9
+#: Clothoid intervals are cut into this many per round of their branch and bound (the
+#: bound's slack shrinks by its square, ~1e-3: three rounds from a first slack of ~1e-2 reach
+#: the precision; the points of a round cost one Fresnel evaluation together).
+SCREEN_CLOTHOID_PARTS = 32
+#: A path whose screened clearance to every inflated circle is at least this fraction of the
+#: verifier's tolerance below zero is clear without asking the verifier; anything closer to
+#: the threshold is decided by the verifier's own arithmetic.
+SCREEN_MARGIN = 0.5
+#: Clothoid distances are resolved by branch and bound to this times ``max(1, rho)`` where
+#: it matters (a quarter of the verifier's tolerance: the screen then never contradicts it
+#: by more than rounding).
+SCREEN_PRECISION = 0.25 * CLEARANCE_TOLERANCE
+
+_TAU = 2.0 * math.pi
+
+
+def line_distances(
+    px: np.ndarray, py: np.ndarray, x: float, y: float, h: float, length: float
+) -> np.ndarray:
+    """Distances ``(K,)`` from points to the segment of ``length`` from ``(x, y)`` along ``h``."""
+    dx, dy = math.cos(h), math.sin(h)
+    wx, wy = px - x, py - y
+    t = wx * dx + wy * dy
+    return np.where(
+        t <= 0.0,
+        np.hypot(wx, wy),
+        np.where(
+            t >= length, np.hypot(wx - length * dx, wy - length * dy), np.abs(wx * dy - wy * dx)
+        ),
+    )
+
+
+def arc_distances(
+    px: np.ndarray, py: np.ndarray, x: float, y: float, h: float, k: float, length: float
+) -> np.ndarray:
+    """Distances ``(K,)`` from points to the arc of signed curvature ``k`` and ``length``
+    from ``(x, y)`` with heading ``h``: radial where a point's polar angle is within the
+    sweep, else the nearer end (as :func:`planner.geometry.min_distance_to_arc`)."""
+    ox, oy = x - math.sin(h) / k, y + math.cos(h) / k
+    a = 1.0 / abs(k)
+    rx, ry = px - ox, py - oy
+    rp = np.hypot(rx, ry)
+    turn = abs(k) * length
+    sgn = 1.0 if k > 0 else -1.0
+    # The start's polar angle about the centre is the heading turned back by a right angle.
+    phi0 = h - sgn * 0.5 * math.pi
+    psi = np.mod(sgn * (np.arctan2(ry, rx) - phi0), _TAU)
+    phi1 = phi0 + sgn * turn
+    ex, ey = ox + a * math.cos(phi1), oy + a * math.sin(phi1)
+    ends = np.minimum(np.hypot(px - x, py - y), np.hypot(px - ex, py - ey))
+    # At the centre every point of the arc is at distance a.
+    return np.where((psi <= turn) | (rp == 0.0), np.abs(rp - a), ends)
+
+
+def path_pieces(path: Any) -> list[tuple]:
+    """The path as ``("S", x, y, h, length)``, ``("C", x, y, h, k, length)``,
+    ``("K", clothoid)`` and ``("P", piece)`` (sampled) tuples.  Dubins paths are walked with
+    :mod:`math`, without building element objects (this screens every candidate word)."""
+    if hasattr(path, "word") and hasattr(path, "arc_radii"):
+        out: list[tuple] = []
+        x, y, h = path.start.x, path.start.y, path.start.heading
+        for letter, radius, length in zip(path.word, path.arc_radii, path.lengths, strict=True):
+            if letter == "S":
+                out.append(("S", x, y, h, length))
+                x, y = x + length * math.cos(h), y + length * math.sin(h)
+                continue
+            k = (1.0 if letter == "L" else -1.0) / radius
+            out.append(("C", x, y, h, k, length))
+            h1 = h + k * length
+            x, y = x + (math.sin(h1) - math.sin(h)) / k, y - (math.cos(h1) - math.cos(h)) / k
+            h = h1
+        return out
+    if isinstance(path, Chain):
+        return [p for seg in path.segments for p in path_pieces(seg)]
+    from planner.curves.clothoid import Clothoid
+
+    out = []
+    for piece in flatten(path):
+        st = piece.start
+        if isinstance(piece, Line):
+            out.append(("S", st.x, st.y, st.heading, piece.length))
+        elif isinstance(piece, Arc):
+            out.append(("C", st.x, st.y, st.heading, piece.curvature_value, piece.length))
+        elif isinstance(piece, Clothoid):
+            if piece.length > 0.0:
+                out.append(("K", piece))
+        else:
+            out.append(("P", piece))
+    return out
+
+
+def _sampled_distances(
+    seg: Any, px: np.ndarray, py: np.ndarray, radii: np.ndarray, smallest: float | None = None
+) -> np.ndarray:
+    """Distances ``(K,)`` from points to a sampled piece (a PH quintic, ...).
+
+    Samples at spacing ``h <= min rho / SCREEN_SAMPLES_PER_RADIUS``.  The distance is
+    1-Lipschitz in arc length, so between samples it cannot fall more than ``h / 2`` below
+    them: every sampled local minimum within ``h / 2`` of a circle is refined between its
+    neighbours by :data:`SCREEN_ZOOM_ROUNDS` rounds of a finer grid (all such brackets in
+    one evaluation per round), which finds a shallow dip between samples (a turn into a
+    waypoint slightly sharper than its circle); the others are clear for certain.
+    """
+    length = float(seg.length)
+    spacing = (float(np.min(radii)) if smallest is None else smallest) / SCREEN_SAMPLES_PER_RADIUS
+    n = max(SCREEN_MIN_SAMPLES, math.ceil(length / spacing))
+    grid = np.linspace(0.0, length, n + 1)
+    pts = seg.poses(grid)
+    dist = np.hypot(pts[:, None, 0] - px, pts[:, None, 1] - py)  # (n + 1, K)
+    d = dist.min(axis=0)
+    padded = np.pad(dist, ((1, 1), (0, 0)), constant_values=np.inf)
+    local = (dist <= padded[:-2]) & (dist <= padded[2:]) & (dist - radii < 0.5 * length / n)
+    idx, circle = np.nonzero(local)
+    if idx.size == 0:
+        return d
+    lo, hi = grid[np.maximum(idx - 1, 0)], grid[np.minimum(idx + 1, n)]
+    u = np.linspace(0.0, 1.0, SCREEN_ZOOM_POINTS)
+    rows = np.arange(idx.size)
+    for _ in range(SCREEN_ZOOM_ROUNDS):
+        t = lo[:, None] + (hi - lo)[:, None] * u
+        q = seg.poses(t.ravel())[:, :2].reshape(idx.size, SCREEN_ZOOM_POINTS, 2)
+        dz = np.hypot(q[..., 0] - px[circle, None], q[..., 1] - py[circle, None])
+        m = np.argmin(dz, axis=1)
+        np.minimum.at(d, circle, dz[rows, m])
+        lo = t[rows, np.maximum(m - 1, 0)]
+        hi = t[rows, np.minimum(m + 1, SCREEN_ZOOM_POINTS - 1)]
+    return d
+
+
+def _clothoid_poses(par: np.ndarray, eid: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Positions and headings at local arc lengths ``u`` of the clothoids ``par[eid]`` (rows
+    ``x0, y0, theta0, kappa0, sharpness``), all in one generalised Fresnel evaluation."""
+    from planner.curves.clothoid import generalized_fresnel
+
+    x0, y0, h0, k0, sg = par[eid].T
+    z = generalized_fresnel(sg * u * u, k0 * u, h0)
+    return x0 + u * z.real, y0 + u * z.imag, h0 + u * (k0 + 0.5 * sg * u)
+
+
+def _clothoid_distances(
+    elems: list[Any],
+    px: np.ndarray,
+    py: np.ndarray,
+    radii: np.ndarray,
+    exact: np.ndarray,
+    known: np.ndarray,
+    smallest: float | None = None,
+) -> np.ndarray:
+    """Distances ``(K,)`` from the centres to a set of clothoids and the other pieces of
+    the path, whose distances ``known`` ``(K,)`` are given, by branch and bound.
+
+    Each clothoid is cut into intervals of length ``<= min rho / SCREEN_SAMPLES_PER_RADIUS``
+    (at least :data:`SCREEN_MIN_CLOTHOID_INTERVALS`).  About an interval's midpoint ``m``
+    (half-width ``w``) the clothoid stays within ``kappa_b w^2 / 2`` of its tangent segment
+    ``p(m) +- w t(m)`` (``kappa_b`` the largest ``|curvature|`` on the clothoid, since
+    ``|p(m + t) - p(m) - t t(m)| <= kappa_b t^2 / 2``), so the distance to that segment
+    minus the slack bounds the interval from below and the midpoint's distance bounds the
+    minimum from above.  An interval is cut into :data:`SCREEN_CLOTHOID_PARTS` (the slack
+    shrinks by their square), at most :data:`SCREEN_ZOOM_ROUNDS` times, while it could hold
+    a distance below the best midpoint by more than :data:`SCREEN_PRECISION`
+    ``* max(1, rho)`` and, unless the circle is in ``exact``, while it also decides
+    something: it could lie inside the circle by more than ``SCREEN_MARGIN`` times the
+    verifier's tolerance, and no midpoint is yet inside by more than the tolerance (a
+    certain hit).  All intervals of all clothoids and circles are evaluated together, one
+    Fresnel evaluation per round.
+
+    The result ``d_k`` is attained by a point of the clothoids, so the true minimum is at
+    most ``d_k``; it is at least ``d_k -`` the precision, or, for a circle not in
+    ``exact``, it is certainly below ``rho_k -`` the tolerance (``d_k`` is then too) or at
+    least ``rho_k -`` the margin.
+    """
+    e_count = len(elems)
+    par = np.array([[e.start.x, e.start.y, e.start.heading, e.kappa0, e.sharpness] for e in elems])
+    lengths = np.array([float(e.length) for e in elems])
+    kb = np.maximum(np.abs(par[:, 3]), np.abs(par[:, 3] + par[:, 4] * lengths))
+    spacing = (float(np.min(radii)) if smallest is None else smallest) / SCREEN_SAMPLES_PER_RADIUS
+    n = np.maximum(SCREEN_MIN_CLOTHOID_INTERVALS, np.ceil(lengths / spacing)).astype(int)
+    eid = np.repeat(np.arange(e_count), n)
+    first = np.cumsum(n) - n
+    w = 0.5 * lengths / n
+    u = (np.arange(eid.size) - first[eid] + 0.5) * (2.0 * w[eid])
+    x, y, h = _clothoid_poses(par, eid, u)
+    ex, ey = x[:, None] - px, y[:, None] - py  # (N, K)
+    dist = np.hypot(ex, ey)
+    c, s = np.cos(h)[:, None], np.sin(h)[:, None]
+    wi = w[eid][:, None]
+    t = np.clip(-(ex * c + ey * s), -wi, wi)
+    lower = np.hypot(ex + t * c, ey + t * s) - 0.5 * (kb[eid][:, None] * wi * wi)
+    best = np.minimum(known, dist.min(axis=0))  # (K,)
+    scale = np.maximum(1.0, radii)
+    prec = SCREEN_PRECISION * scale
+    inside = radii - SCREEN_MARGIN * CLEARANCE_TOLERANCE * scale
+    certain = radii - CLEARANCE_TOLERANCE * scale
+
+    def wanted(lb: np.ndarray, k: np.ndarray) -> np.ndarray:
+        keep = lb < best[k] - prec[k]
+        return keep & (exact[k] | ((lb < inside[k]) & (best[k] >= certain[k])))
+
+    rows, k = np.nonzero(wanted(lower, np.broadcast_to(np.arange(len(radii)), lower.shape)))
+    e = eid[rows]
+    lo = np.maximum(u[rows] - w[e], 0.0)
+    hi = np.minimum(u[rows] + w[e], lengths[e])
+    parts = SCREEN_CLOTHOID_PARTS
+    frac = (np.arange(parts) + 0.5) / parts
+    for _ in range(SCREEN_ZOOM_ROUNDS):
+        if e.size == 0:
+            break
+        half = 0.5 * (hi - lo) / parts
+        uu = (lo[:, None] + (hi - lo)[:, None] * frac).ravel()
+        ee, kk, ww = np.repeat(e, parts), np.repeat(k, parts), np.repeat(half, parts)
+        x, y, h = _clothoid_poses(par, ee, uu)
+        ex, ey = x - px[kk], y - py[kk]
+        dist = np.hypot(ex, ey)
+        np.minimum.at(best, kk, dist)
+        c, s = np.cos(h), np.sin(h)
+        t = np.clip(-(ex * c + ey * s), -ww, ww)
+        lb = np.hypot(ex + t * c, ey + t * s) - 0.5 * kb[ee] * ww * ww
+        keep = wanted(lb, kk)
+        e, k = ee[keep], kk[keep]
+        lo, hi = uu[keep] - ww[keep], uu[keep] + ww[keep]
+    return best
+
+
+def clearances(
+    path: Any,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    exact: Sequence[int] = (),
+    smallest: float | None = None,
+) -> np.ndarray:
+    """``min |p - c_k| - rho_k`` ``(K,)`` along ``path`` for every circle: exact on lines and
+    arcs, by branch and bound on clothoids (:func:`_clothoid_distances`; to
+    :data:`SCREEN_PRECISION` for the circles ``exact``, elsewhere to what decides a hit),
+    sampled and refined (:func:`_sampled_distances`) on other pieces.
+
+    Sampled pieces are cut at a spacing set by the smallest radius, ``smallest`` when given
+    (that of a larger set of circles of which these are some: every circle's value is then
+    the one it has among all of them, each being resolved on its own)."""
+    px, py = centres[:, 0], centres[:, 1]
+    best = np.full(len(radii), np.inf)
+    clothoids = []
+    for piece in path_pieces(path):
+        if piece[0] == "S":
+            d = line_distances(px, py, *piece[1:])
+        elif piece[0] == "C":
+            d = arc_distances(px, py, *piece[1:])
+        elif piece[0] == "K":
+            clothoids.append(piece[1])
+            continue
+        else:
+            d = _sampled_distances(piece[1], px, py, radii, smallest)
+        best = np.minimum(best, d)
+    if clothoids:
+        mask = np.zeros(len(radii), dtype=bool)
+        mask[list(exact)] = True
+        best = _clothoid_distances(clothoids, px, py, radii, mask, best, smallest)
+    return best - radii
