@@ -478,6 +478,7 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
     if not isinstance(leg, dubins.DubinsPath):
         return []
     start, end, word, radii = leg.start, leg.end, leg.word, tuple(leg.radii)
+    ccc = word[1] != "S"
     knobs = []
     groups = [("radii", tuple(range(len(radii))))]
     groups += [(f"arc {k + 1}", (k,)) for k in range(len(radii))]
@@ -489,11 +490,15 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
             return tuple(max(r_min, x * r) if k in which else r for k, r in enumerate(radii))
 
         def measure(x: float, radii_at: Callable = radii_at) -> tuple[float, float]:
-            try:
-                p = dubins.path(start, end, word, radii_at(x))
-            except ValueError:
+            # The unchecked kernel (the radii are valid by construction): the same numbers
+            # as dubins.path(...).length and its turning, without building the path.
+            radii = radii_at(x)
+            a, b, c = dubins.word_pieces(word, start, end, radii)
+            if a == math.inf:
                 return math.inf, math.inf
-            return p.length, _dubins_turning(p)
+            arcs = radii if ccc else (radii[0], math.inf, radii[1])
+            turning = sum(p / r for p, r in zip((a, b, c), arcs, strict=True) if r != math.inf)
+            return a + b + c, turning
 
         def build(x: float, radii_at: Callable = radii_at) -> Any:
             return dubins.path(start, end, word, radii_at(x), min_radius=r_min)
