@@ -29,7 +29,8 @@ a scenario at once:
     safe paths (with equal speeds, the longest safe path);
 (v) **stretch** every other path to arrive with it
     (:func:`planner.heuristics.stretch.stretch_to_length`, exact to
-    :data:`LENGTH_TOLERANCE` relative; where it cannot, :data:`DETOUR_RULE`);
+    :data:`LENGTH_TOLERANCE` relative; where it cannot, :data:`DETOUR_RULE`, and where no
+    length between a shape change and a loop exists, :data:`RAISED_ARRIVAL_RULE`);
 (vi) **re-check**: obstacles (:func:`planner.heuristics.conflicts.obstacle_hits`) and
     inter-UAV conflicts in time (:func:`planner.heuristics.conflicts.separation_hits`);
 (vii) **adjust** and repeat from (iii): an obstacle hit created by stretching gets an
@@ -1058,8 +1059,9 @@ def cooperative_plan(
         ``round_limit``, with ``reason``; ``options``: ``repair``, ``max_rounds``,
         ``curvature_ratio`` (None for the waypoint repair), ``sharpness_max`` (clothoid, per
         UAV), ``free_heading_rule``, ``chosen_headings``, and the rules the loop follows:
-        ``separation_rule``, ``stretch_hit_rule``, ``detour_rule``, ``adjustment_rule`` and
-        (curvature) ``curvature_fallback_rule``.
+        ``separation_rule``, ``stretch_hit_rule``, ``raised_arrival_rule``, ``detour_rule``,
+        ``adjustment_rule``, (curvature) ``curvature_fallback_rule`` and (PH)
+        ``ph_leg_rule``, ``ph_stretch_rule``.
 
     Raises
     ------
