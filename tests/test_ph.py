@@ -1041,3 +1041,206 @@ def test_direct_slsqp_driver_reproduces_scipy_minimize() -> None:
                     )
                     runs.append(res.x)
             assert np.array_equal(runs[0], runs[1]), (s, elastic, runs)
+
+
+def test_direct_slsqp_on_model_reproduces_the_wrapped_problems() -> None:
+    """ph._slsqp_on_model writes the model's values straight into SLSQP's buffers; its
+    iterates must be those of ph._slsqp on the same problems as callables (which the test
+    above ties to scipy.optimize.minimize), bit for bit: plain, elastic and least-curved."""
+    start, end, kappa_max = SLIVER_CASE
+    p0 = complex(start.x, start.y)
+    dp = complex(end.x, end.y) - p0
+    family = ph._HermiteFamily(p0, dp, start.heading, end.heading, max(abs(dp), 1 / kappa_max))
+    scan = ph._scan(family, kappa_max, math.log(ph.SPEED_MIN), math.log(ph.SPEED_MAX))
+    for s in ph._starts(scan)[:4]:
+        x0 = scan.grid[[s.i, s.j]]
+        for problem, y0 in (
+            (ph._PLAIN, x0),
+            (ph._ELASTIC, np.append(x0, 0.5)),
+            (ph._LEAST, np.append(x0, 2.0)),
+        ):
+            runs = []
+            for direct in (True, False):
+                model = ph._BranchModel(
+                    family, ph._BRANCHES[s.branch][0], complex(scan.root[s.branch, s.i, s.j]), 0.07
+                )
+                if direct:
+                    runs.append(ph._slsqp_on_model(model, y0, problem))
+                else:
+                    runs.append(ph._slsqp(*ph._wrapped_problem(model, y0, problem)))
+            assert np.array_equal(runs[0], runs[1]), (s, problem, runs)
+
+
+# ---------------------------------------------------------------------------------------
+# the Newton (SQP) refinement of shortest_flyable
+
+#: Second differences with this step (log speeds) of values exact to ~1e-14 relative:
+#: truncation ~h**2 |f''''| ~ 1e-6 and rounding ~1e-14 / h**2 ~ 1e-8, relative to the
+#: largest entry of the Hessian compared.
+HESSIAN_FD_STEP = 1e-3
+HESSIAN_RTOL = 1e-4
+#: A local maximum of |kappa| is searched for within this distance in t of the model's
+#: critical point (peaks are further apart than that on the curves used).
+PEAK_WINDOW = 0.05
+
+
+def reference_length(curve: ph.PHQuintic) -> float:
+    """Arc length by Gauss quadrature of the speed from the control points (exact: the
+    speed of a PH quintic is a quartic polynomial)."""
+    return float(speed_from_cp(curve.control_points, GAUSS_X) @ GAUSS_W)
+
+
+def reference_peak(curve: ph.PHQuintic, t_star: float) -> float:
+    """``|kappa|`` at its local maximum near ``t_star`` (at an end: at the end), from the
+    control points, by bounded scalar maximisation."""
+    cp = curve.control_points
+    if t_star in (0.0, 1.0):
+        return float(abs(curvature_from_cp(cp, np.array([t_star]))[0]))
+    res = minimize_scalar(
+        lambda t: -abs(float(curvature_from_cp(cp, np.array([t]))[0])),
+        bounds=(max(0.0, t_star - PEAK_WINDOW), min(1.0, t_star + PEAK_WINDOW)),
+        method="bounded",
+        options={"xatol": 1e-13},
+    )
+    return -float(res.fun)
+
+
+def newton_models() -> list[tuple[ph._BranchModel, float, float]]:
+    """Branch models of random pose pairs, at random log speeds."""
+    rng = np.random.default_rng(11)
+    out = []
+    for start, end, kappa_max in [SLIVER_CASE, *THIN_CASES[:2], *random_flyable_cases()[:4]]:
+        p0 = complex(start.x, start.y)
+        dp = complex(end.x, end.y) - p0
+        family = ph._HermiteFamily(p0, dp, start.heading, end.heading, max(abs(dp), 1 / kappa_max))
+        for k in range(4):
+            x0, x1 = rng.uniform(-2.0, 1.5, 2)
+            ref = 1.0 + 0.5j
+            out.append((ph._BranchModel(family, ph._BRANCHES[k][0], ref, kappa_max), x0, x1))
+    return out
+
+
+def test_newton_second_derivatives_match_finite_differences() -> None:
+    """The Hessians of the length and of each curvature peak (an envelope: interior peaks
+    move with the speeds) against second differences of values computed independently from
+    the control points."""
+    h = HESSIAN_FD_STEP
+    compared = 0
+    for model, x0, x1 in newton_models():
+        _, _, peaks = model.second_order(x0, x1)
+        _, hl, peaks = model.second_order(x0, x1, [p[3] for p in peaks])
+
+        def values(y0: float, y1: float, model=model, peaks=peaks) -> np.ndarray:
+            curve = model.curve((y0, y1))
+            out = [reference_length(curve) / model.family.scale]
+            out += [reference_peak(curve, p[3]) / model.kappa_max for p in peaks]
+            return np.array(out)
+
+        f = {
+            (i, j): values(x0 + i * h, x1 + j * h)
+            for i, j in [
+                (0, 0),
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (-1, -1),
+                (1, -1),
+                (-1, 1),
+            ]
+        }
+        d00 = (f[1, 0] - 2.0 * f[0, 0] + f[-1, 0]) / h**2
+        d11 = (f[0, 1] - 2.0 * f[0, 0] + f[0, -1]) / h**2
+        d01 = (f[1, 1] - f[1, -1] - f[-1, 1] + f[-1, -1]) / (4.0 * h**2)
+        got = [hl] + [p[4:] for p in peaks]
+        for k, (g00, g01, g11) in enumerate(got):
+            want = np.array([d00[k], d01[k], d11[k]])
+            if k and peaks[k - 1][0] >= 1e5:
+                continue  # a stop: no curvature to differentiate
+            tol = HESSIAN_RTOL * max(1.0, float(np.max(np.abs(want))))
+            np.testing.assert_allclose([g00, g01, g11], want, rtol=0, atol=tol)
+            compared += 1
+    assert compared > 40
+
+
+def test_qp_step_solves_the_two_variable_qp() -> None:
+    """Against SciPy's SLSQP on the same strictly convex QPs with linear inequalities."""
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        m = rng.normal(size=(2, 2))
+        h = m @ m.T + 0.05 * np.eye(2)
+        g = rng.normal(size=2)
+        rows = [
+            (*rng.normal(size=2), float(rng.uniform(-0.5, 1.0))) for _ in range(rng.integers(0, 5))
+        ]
+        a = np.array([r[:2] for r in rows]).reshape(-1, 2)
+        b = np.array([r[2] for r in rows])
+
+        def model(d: np.ndarray, g=g, h=h) -> float:
+            return float(g @ d + 0.5 * d @ h @ d)
+
+        res = minimize(
+            model,
+            np.zeros(2),
+            jac=lambda d, g=g, h=h: g + h @ d,
+            method="SLSQP",
+            constraints=[{"type": "ineq", "fun": lambda d, a=a, b=b: b - a @ d}] if rows else [],
+            options={"ftol": 1e-14, "maxiter": 200},
+        )
+        feasible_ref = res.success and (not rows or np.all(a @ res.x <= b + 1e-9))
+        step = ph._qp_step((g[0], g[1]), (h[0, 0], h[0, 1], h[1, 1]), rows)
+        if step is None:
+            # Only an empty feasible set (or a degenerate one) leaves no step.
+            assert not feasible_ref
+            continue
+        d = np.array(step[:2])
+        assert not rows or np.all(a @ d <= b + 1e-9 * (1.0 + np.abs(b)))
+        if feasible_ref:
+            assert model(d) <= model(res.x) + 1e-9
+        # KKT: stationarity with the reported multipliers on the active rows.
+        residual = g + h @ d + sum(lam * a[k] for k, lam in zip(step[2], step[3], strict=True))
+        np.testing.assert_allclose(residual, 0.0, atol=1e-9)
+        assert all(lam >= 0.0 for lam in step[3])
+
+
+#: Neighbourhood (log speeds) sampled around a Newton optimum, and samples per axis.
+LOCAL_RADIUS = 0.02
+LOCAL_SAMPLES = 9
+#: Lengths within this (relative) of the optimum's are rounding apart (closed-form lengths
+#: agree to ~1e-15; the optimum is converged to ~1e-12 in log speeds).
+LOCAL_LENGTH_RTOL = 1e-10
+
+
+def test_newton_optima_are_flyable_and_locally_shortest() -> None:
+    """A converged Newton refinement meets the bound (independent exact maximum curvature)
+    and no point of its neighbourhood on the branch that is flyable with the refinement's
+    own margin is shorter."""
+    checked = 0
+    for start, end, kappa_max in [SLIVER_CASE, *random_flyable_cases()[:6]]:
+        p0 = complex(start.x, start.y)
+        dp = complex(end.x, end.y) - p0
+        family = ph._HermiteFamily(p0, dp, start.heading, end.heading, max(abs(dp), 1 / kappa_max))
+        scan = ph._scan(family, kappa_max, math.log(ph.SPEED_MIN), math.log(ph.SPEED_MAX))
+        for s in ph._starts(scan)[:2]:
+            root = complex(scan.root[s.branch, s.i, s.j])
+            model = ph._BranchModel(family, ph._BRANCHES[s.branch][0], root, kappa_max)
+            x = ph._kkt_newton(model, scan.grid[[s.i, s.j]])
+            if not isinstance(x, np.ndarray):
+                continue
+            curve = model.curve(x)
+            cp = curve.control_points[:, 0] + 1j * curve.control_points[:, 1]
+            assert exact_max_abs_curvature(cp) <= kappa_max
+            offsets = np.linspace(-LOCAL_RADIUS, LOCAL_RADIUS, LOCAL_SAMPLES)
+            for d0 in offsets:
+                for d1 in offsets:
+                    near = model.curve(x + np.array([d0, d1]))
+                    if near.length >= curve.length * (1.0 - LOCAL_LENGTH_RTOL):
+                        continue
+                    ncp = near.control_points[:, 0] + 1j * near.control_points[:, 1]
+                    ratio = exact_max_abs_curvature(ncp) / kappa_max
+                    assert ratio > 1.0 - ph.NEWTON_MARGIN, (start, end, x, d0, d1)
+            checked += 1
+    assert checked >= 6

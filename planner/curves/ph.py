@@ -906,67 +906,92 @@ class _Scan:
     root: np.ndarray
 
 
+@lru_cache(maxsize=4)
+def _scan_constants(lo: float, hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scan's grid of log speeds and its power-basis matrices at the sample parameters
+    (read-only)."""
+    t = np.linspace(0.0, 1.0, SCAN_SAMPLES)
+    return (
+        _frozen(np.linspace(lo, hi, SCAN_GRID)),
+        _frozen(np.vander(t, 3, increasing=True)),
+        _frozen(np.vander(t, 5, increasing=True)),
+    )
+
+
 def _scan(family: _HermiteFamily, kappa_max: float, lo: float, hi: float) -> _Scan:
     """Curvature and length on a log-spaced grid of speeds, all branches at once.
 
     ``q = Im(conj(w) w')`` and ``sigma = |w|**2`` are formed per candidate in power form and
-    evaluated at the sample parameters by one matrix product each.
+    evaluated at the sample parameters by one matrix product each.  What does not depend on
+    the branch (the speeds, ``w0``, the square root per sign of ``w2`` and the length's
+    terms without ``w1``) is formed once, per grid axis where it depends on one speed only;
+    the branches are stacked in the arrays' first axis.
     """
-    grid = np.linspace(lo, hi, SCAN_GRID)
-    x = np.stack(np.meshgrid(grid, grid, indexing="ij"), axis=-1).reshape(-1, 2)
-    t = np.linspace(0.0, 1.0, SCAN_SAMPLES)
-    vq = np.vander(t, 3, increasing=True)
-    vs = np.vander(t, 5, increasing=True)
-    shape = (len(_BRANCHES), SCAN_GRID, SCAN_GRID)
-    ratio = np.empty(shape)
-    length = np.empty(shape)
-    root = np.empty(shape, dtype=complex)
+    n = SCAN_GRID
+    grid, vq, vs = _scan_constants(lo, hi)
+    shape = (len(_BRANCHES), n, n)
     # The speeds, w0 and the square root (one per sign of w2) are shared by the branches;
     # each branch takes the root on its side (_HermiteFamily), the imaginary part deciding
     # exactly on the dividing line so that the two sides always give the two distinct roots.
-    sa = family.scale * np.exp(x[..., 0])
-    sb = family.scale * np.exp(x[..., 1])
-    w0 = np.sqrt(sa) * cmath.exp(0.5j * family.h0)
-    sqrt_b = np.sqrt(sb)
+    speeds = family.scale * np.exp(grid)
+    sa = speeds[:, None]
+    sb = speeds[None, :]
+    w0_axis = np.sqrt(speeds) * cmath.exp(0.5j * family.h0)
+    w0 = np.broadcast_to(w0_axis[:, None], (n, n)).reshape(-1)
+    sqrt_b = np.sqrt(speeds)
     half1 = cmath.exp(0.5j * family.h1)
-    chord_term = 120.0 * family.dp - 15.0 * (
-        sa * cmath.exp(1j * family.h0) + sb * cmath.exp(1j * family.h1)
-    )
+    chord_term = (
+        120.0 * family.dp - 15.0 * (sa * cmath.exp(1j * family.h0) + sb * cmath.exp(1j * family.h1))
+    ).reshape(-1)
+    w0_norm = np.abs(w0) ** 2
     radicals = {}
     for w2_sign in {b[0] for b in _BRANCHES}:
-        w2 = w2_sign * sqrt_b * half1
+        w2_axis = w2_sign * sqrt_b * half1
+        w2 = np.broadcast_to(w2_axis[None, :], (n, n)).reshape(-1)
         radicals[w2_sign] = (w2, np.sqrt(chord_term + 10.0 * w0 * w2))
-    for k, (w2_sign, side) in enumerate(_BRANCHES):
-        w2, r = radicals[w2_sign]
-        rel = r * side
-        flip = (rel.real < 0.0) | ((rel.real == 0.0) & (rel.imag < 0.0))
-        r = np.where(flip, -r, r)
-        w1 = -0.75 * (w0 + w2) + 0.25 * r
-        a = w0
-        b = 2.0 * (w1 - w0)
-        c = w0 - 2.0 * w1 + w2
-        ab = np.conjugate(a) * b
-        ac = np.conjugate(a) * c
-        bc = np.conjugate(b) * c
-        q = vq @ np.stack([ab.imag, 2.0 * ac.imag, bc.imag])
-        sigma = vs @ np.stack(
-            [
-                np.abs(a) ** 2,
-                2.0 * ab.real,
-                np.abs(b) ** 2 + 2.0 * ac.real,
-                2.0 * bc.real,
-                np.abs(c) ** 2,
-            ]
+    # (branch, cell) arrays.
+    w2 = np.stack([radicals[w2_sign][0] for w2_sign, _ in _BRANCHES])
+    r = np.stack([radicals[w2_sign][1] * side for w2_sign, side in _BRANCHES])
+    flip = (r.real < 0.0) | ((r.real == 0.0) & (r.imag < 0.0))
+    sides = np.array([side for _, side in _BRANCHES])[:, None]
+    r = np.where(flip, -r, r) * sides
+    w1 = -0.75 * (w0 + w2) + 0.25 * r
+    a = w0
+    b = 2.0 * (w1 - w0)
+    c = w0 - 2.0 * w1 + w2
+    ab = np.conjugate(a) * b
+    ac = np.conjugate(a) * c
+    bc = np.conjugate(b) * c
+    coefficients_q = np.empty((len(_BRANCHES), 3, n * n))
+    coefficients_q[:, 0] = ab.imag
+    np.multiply(ac.imag, 2.0, out=coefficients_q[:, 1])
+    coefficients_q[:, 2] = bc.imag
+    q = vq @ coefficients_q
+    coefficients_s = np.empty((len(_BRANCHES), 5, n * n))
+    coefficients_s[:, 0] = w0_norm
+    np.multiply(ab.real, 2.0, out=coefficients_s[:, 1])
+    coefficients_s[:, 2] = np.abs(b) ** 2 + 2.0 * ac.real
+    np.multiply(bc.real, 2.0, out=coefficients_s[:, 3])
+    coefficients_s[:, 4] = np.abs(c) ** 2
+    sigma = vs @ coefficients_s
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # In place: these (branches, SCAN_SAMPLES, SCAN_GRID**2) arrays dominate the scan.
+        np.multiply(sigma, sigma, out=sigma)
+        np.divide(q, sigma, out=q)
+        kappa = np.abs(q, out=q).max(axis=1) * 2.0
+    ratio = np.where(np.isnan(kappa), np.inf, kappa).reshape(shape) / kappa_max
+    # _length_array, its terms added in its order.
+    length = (
+        (
+            w0_norm
+            + (w0 * np.conjugate(w1)).real
+            + (2.0 * np.abs(w1) ** 2 + (w0 * np.conjugate(w2)).real) / 3.0
+            + (w1 * np.conjugate(w2)).real
+            + np.abs(w2) ** 2
         )
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # In place: these (SCAN_SAMPLES, SCAN_GRID**2) arrays dominate the scan.
-            np.multiply(sigma, sigma, out=sigma)
-            np.divide(q, sigma, out=q)
-            kappa = np.abs(q, out=q).max(axis=0) * 2.0
-        ratio[k] = np.where(np.isnan(kappa), np.inf, kappa).reshape(shape[1:]) / kappa_max
-        length[k] = _length_array(w0, w1, w2).reshape(shape[1:])
-        root[k] = r.reshape(shape[1:])
-    return _Scan(grid, ratio, length, root)
+        / 5.0
+    ).reshape(shape)
+    return _Scan(grid, ratio, length, r.reshape(shape))
 
 
 @dataclass(frozen=True)
@@ -979,6 +1004,19 @@ class _Start:
     j: int
 
 
+def _neighbourhood_minimum(a: np.ndarray) -> np.ndarray:
+    """Minimum over each cell's 3 x 3 neighbourhood in the last two axes (cells beyond the
+    edge left out: ``scipy.ndimage.minimum_filter`` with ``mode="nearest"``, whose
+    replicated edge cells change no minimum), by shifted views."""
+    rows = a.copy()
+    np.minimum(rows[..., 1:, :], a[..., :-1, :], out=rows[..., 1:, :])
+    np.minimum(rows[..., :-1, :], a[..., 1:, :], out=rows[..., :-1, :])
+    out = rows.copy()
+    np.minimum(out[..., 1:], rows[..., :-1], out=out[..., 1:])
+    np.minimum(out[..., :-1], rows[..., 1:], out=out[..., :-1])
+    return out
+
+
 def _starts(scan: _Scan) -> list[_Start]:
     """Starting points of the refinement, shortest first.
 
@@ -989,17 +1027,14 @@ def _starts(scan: _Scan) -> list[_Start]:
     maximum curvature).  A start within ``BASIN_CELLS`` (Chebyshev) of a shorter one on the
     same branch is dropped: the two share a basin.
     """
-    from scipy import ndimage
-
     n = SCAN_GRID
     ratio, length = scan.ratio, scan.length
     near = ratio <= NEAR_RATIO
     found = np.zeros(ratio.shape, dtype=bool)
     for mask in (ratio <= 1.0, near):
         masked = np.where(mask, length, np.inf)
-        low = ndimage.minimum_filter(masked, size=(1, 3, 3), mode="nearest")
-        found |= mask & (masked <= low)
-    found |= near & (ratio <= ndimage.minimum_filter(ratio, size=(1, 3, 3), mode="nearest"))
+        found |= mask & (masked <= _neighbourhood_minimum(masked))
+    found |= near & (ratio <= _neighbourhood_minimum(ratio))
     # Shortest first, ties by (branch, flat index); a start blocks its basin's cells.
     cells = np.flatnonzero(found)
     cells = cells[np.lexsort((cells, length.reshape(-1)[cells]))]
@@ -1023,14 +1058,16 @@ def _starts(scan: _Scan) -> list[_Start]:
 
 class _BranchModel:
     """Length and curvature peaks on one branch as functions of ``x = log(speeds / scale)``,
-    with exact gradients, for SLSQP.
+    with exact gradients, for SLSQP, and exact Hessians (:meth:`second_order`) for the
+    Newton refinement.
 
     The curvature constraint is the exact one: ``|kappa| / kappa_max`` at every local
     maximum of ``|kappa|`` on ``[0, 1]`` (among the critical points of ``kappa`` and the
     ends), sorted in decreasing order and padded with zeros to ``PEAK_SLOTS``.  Sorting keeps
     each component continuous where peaks trade places.  By the envelope theorem a peak's
     gradient is the partial derivative at fixed ``t``.  Evaluations are cached for the last
-    ``x`` (SLSQP asks for objective, constraints and their gradients at the same point).
+    ``x`` (SLSQP asks for objective, constraints and their gradients at the same point);
+    they are plain Python floats, arrays are only built on request.
     """
 
     def __init__(
@@ -1045,6 +1082,7 @@ class _BranchModel:
         self.u2 = w2_sign * cmath.exp(0.5j * family.h1)
         self.lo, self.hi = math.log(SPEED_MIN), math.log(SPEED_MAX)
         self._key: tuple[float, float] | None = None
+        self._arrays: tuple[np.ndarray, np.ndarray] | None = None
 
     def _evaluate(self, x: np.ndarray) -> None:
         x0 = min(max(float(x[0]), self.lo), self.hi)
@@ -1071,32 +1109,56 @@ class _BranchModel:
         else:
             g10 = g11 = complex(math.inf, 0.0)
         self.preimage = (w0, w1, w2)
+        self._radical = (a, b, root, g0, g10, g11, g2)
         c0, c1, c2 = w0.conjugate(), w1.conjugate(), w2.conjugate()
         # Length = Re-linear in the preimage coefficients: d L = Re(sum_k A_k d w_k).
         a0 = (2.0 * c0 + c1 + c2 / 3.0) / 5.0
         a1 = (c0 + 4.0 * c1 / 3.0 + c2) / 5.0
         a2 = (c0 / 3.0 + c1 + 2.0 * c2) / 5.0
         self.length = _length(w0, w1, w2) / f.scale
-        self.length_gradient = np.array(
-            [(a0 * g0 + a1 * g10).real / f.scale, (a1 * g11 + a2 * g2).real / f.scale]
+        self.length_gradient = (
+            (a0 * g0 + a1 * g10).real / f.scale,
+            (a1 * g11 + a2 * g2).real / f.scale,
         )
         ts = sorted({0.0, 1.0, *_critical_parameter_list(w0, w1, w2)})
-        # (kappa, ratio, d ratio / d x0, d ratio / d x1) at each candidate parameter.
-        rows: list[tuple[float, float, float, float]] = []
+        kappa_max = self.kappa_max
+        # kappa at each candidate parameter; the gradients only at the peaks.
+        kappas: list[float] = []
         for t in ts:
+            u = 1.0 - t
+            w = (u * u) * w0 + (2.0 * u * t) * w1 + (t * t) * w2
+            sigma = w.real * w.real + w.imag * w.imag
+            if sigma == 0.0:
+                kappas.append(math.inf)
+                continue
+            dw = (-2.0 * u) * w0 + (2.0 * (u - t)) * w1 + (2.0 * t) * w2
+            kappa = 2.0 * (w.conjugate() * dw).imag / (sigma * sigma)
+            kappas.append(kappa if math.isfinite(kappa) else math.inf)
+        # kappa is monotone between consecutive critical points: a candidate is a local
+        # maximum of |kappa| when it is a local extremum of kappa of the matching sign.
+        peaks = []
+        last = len(kappas) - 1
+        for i, kappa in enumerate(kappas):
+            if kappa >= 0.0:
+                peak = (i == 0 or kappa >= kappas[i - 1]) and (i == last or kappa >= kappas[i + 1])
+            else:
+                peak = (i == 0 or kappa <= kappas[i - 1]) and (i == last or kappa <= kappas[i + 1])
+            if not (peak or not math.isfinite(kappa)):
+                continue
+            t = ts[i]
             u = 1.0 - t
             b0, b1, b2 = u * u, 2.0 * u * t, t * t
             e0, e1, e2 = -2.0 * u, 2.0 * (u - t), 2.0 * t
             w = b0 * w0 + b1 * w1 + b2 * w2
+            sigma = w.real * w.real + w.imag * w.imag
+            if sigma == 0.0:
+                peaks.append((_STATIONARY_RATIO, 0.0, 0.0, t))
+                continue
             dw = e0 * w0 + e1 * w1 + e2 * w2
             w_x0 = b0 * g0 + b1 * g10
             w_x1 = b1 * g11 + b2 * g2
             dw_x0 = e0 * g0 + e1 * g10
             dw_x1 = e1 * g11 + e2 * g2
-            sigma = w.real * w.real + w.imag * w.imag
-            if sigma == 0.0:
-                rows.append((math.inf, _STATIONARY_RATIO, 0.0, 0.0))
-                continue
             cw, cdw = w.conjugate(), dw.conjugate()
             s2 = sigma * sigma
             kappa = 2.0 * (cw * dw).imag / s2
@@ -1111,26 +1173,22 @@ class _BranchModel:
                 - 4.0 * kappa * sigma * (cw * w_x1).real
             )
             if not (math.isfinite(kappa) and math.isfinite(k0) and math.isfinite(k1)):
-                rows.append((math.inf, _STATIONARY_RATIO, 0.0, 0.0))
+                peaks.append((_STATIONARY_RATIO, 0.0, 0.0, t))
                 continue
-            s = math.copysign(1.0, kappa) / (self.kappa_max * s2)
-            rows.append((kappa, abs(kappa) / self.kappa_max, s * k0, s * k1))
-        # kappa is monotone between consecutive critical points: a candidate is a local
-        # maximum of |kappa| when it is a local extremum of kappa of the matching sign.
-        peaks = []
-        for i, row in enumerate(rows):
-            kappa = row[0]
-            nbrs = [rows[j][0] for j in (i - 1, i + 1) if 0 <= j < len(rows)]
-            if not math.isfinite(kappa) or (
-                all(kappa >= v for v in nbrs) if kappa >= 0.0 else all(kappa <= v for v in nbrs)
-            ):
-                peaks.append(row[1:])
+            s = math.copysign(1.0, kappa) / (kappa_max * s2)
+            peaks.append((abs(kappa) / kappa_max, s * k0, s * k1, t))
         peaks.sort(key=lambda p: -p[0])
-        peaks = peaks[:PEAK_SLOTS] + [(0.0, 0.0, 0.0)] * (PEAK_SLOTS - len(peaks))
-        values = np.array(peaks)
-        self.ratios = values[:, 0]
-        self.ratio_gradients = values[:, 1:]
+        del peaks[PEAK_SLOTS:]
+        self.peaks = peaks
+        self._arrays = None
         self._key = (x0, x1)
+
+    def _peak_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._arrays is None:
+            pad = [(0.0, 0.0, 0.0, 0.0)] * (PEAK_SLOTS - len(self.peaks))
+            values = np.array(self.peaks + pad)
+            self._arrays = values[:, 0], values[:, 1:3]
+        return self._arrays
 
     def objective(self, x: np.ndarray) -> float:
         """Length / scale."""
@@ -1139,17 +1197,83 @@ class _BranchModel:
 
     def objective_gradient(self, x: np.ndarray) -> np.ndarray:
         self._evaluate(x)
-        return self.length_gradient
+        return np.array(self.length_gradient)
 
     def peak_ratios(self, x: np.ndarray) -> np.ndarray:
         """``(PEAK_SLOTS,)`` peak values of ``|kappa| / kappa_max``, decreasing."""
         self._evaluate(x)
-        return self.ratios
+        return self._peak_arrays()[0]
 
     def peak_gradients(self, x: np.ndarray) -> np.ndarray:
         """``(PEAK_SLOTS, 2)`` gradients of :meth:`peak_ratios`."""
         self._evaluate(x)
-        return self.ratio_gradients
+        return self._peak_arrays()[1]
+
+    def top_ratio(self, x: np.ndarray) -> float:
+        """The largest peak of ``|kappa| / kappa_max`` (0 without peaks)."""
+        self._evaluate(x)
+        return self.peaks[0][0] if self.peaks else 0.0
+
+    def second_order(
+        self, x0: float, x1: float, wanted: Sequence[float] = ()
+    ) -> tuple[
+        tuple[float, float],
+        tuple[float, float, float],
+        list[tuple[float, float, float, float, float, float, float]],
+    ]:
+        """For :func:`_kkt_newton`: the length's gradient and Hessian ``(h00, h01, h11)``
+        (per scale) and the peaks of at least :data:`NEWTON_PEAK_FLOOR` as ``(ratio,
+        d0, d1, t, h00, h01, h11)``, largest first.  A peak's Hessian is only formed if it
+        is within :data:`NEWTON_MATCH` in ``t`` of a parameter in ``wanted`` (those with a
+        multiplier); others get zeros."""
+        self._evaluate((x0, x1))
+        w0, w1, w2 = self.preimage
+        a, b, root, g0, g10, g11, g2 = self._radical
+        f = self.family
+        # Second derivatives of the coefficients: w0 ~ exp(x0 / 2), w2 ~ exp(x1 / 2), and
+        # w1 = -3/4 (w0 + w2) + root / 4 with root**2 = R, so
+        # root_ij = R_ij / (2 root) - R_i R_j / (4 root**3).
+        w02 = w0 * w2
+        r_0 = -15.0 * a * self.e0 + 5.0 * w02
+        r_1 = -15.0 * b * self.e1 + 5.0 * w02
+        r_00 = -15.0 * a * self.e0 + 2.5 * w02
+        r_11 = -15.0 * b * self.e1 + 2.5 * w02
+        r_01 = 2.5 * w02
+        inv1 = 1.0 / (2.0 * root)
+        inv3 = 1.0 / (4.0 * root * root * root)
+        w1_00 = -0.1875 * w0 + 0.25 * (r_00 * inv1 - r_0 * r_0 * inv3)
+        w1_01 = 0.25 * (r_01 * inv1 - r_0 * r_1 * inv3)
+        w1_11 = -0.1875 * w2 + 0.25 * (r_11 * inv1 - r_1 * r_1 * inv3)
+        # L = Re(sum_kl M_kl w_k conj(w_l)), so with A_k = 2 sum_l M_kl conj(w_l) (the
+        # gradient's weights) L_ij = Re(sum_k w_k,ij A_k) + 2 Re(sum_kl M_kl w_k,i
+        # conj(w_l,j)); M = [[1, 1/2, 1/6], [1/2, 2/3, 1/2], [1/6, 1/2, 1]] / 5.
+        c0, c1, c2 = w0.conjugate(), w1.conjugate(), w2.conjugate()
+        a0 = (2.0 * c0 + c1 + c2 / 3.0) / 5.0
+        a1 = (c0 + 4.0 * c1 / 3.0 + c2) / 5.0
+        a2 = (c0 / 3.0 + c1 + 2.0 * c2) / 5.0
+        cg0, cg10, cg11, cg2 = g0.conjugate(), g10.conjugate(), g11.conjugate(), g2.conjugate()
+        m00 = (g0 * (cg0 + 0.5 * cg10) + g10 * (0.5 * cg0 + 2.0 * cg10 / 3.0)).real / 5.0
+        m01 = (g0 * (0.5 * cg11 + cg2 / 6.0) + g10 * (2.0 * cg11 / 3.0 + 0.5 * cg2)).real / 5.0
+        m11 = (g11 * (2.0 * cg11 / 3.0 + 0.5 * cg2) + g2 * (0.5 * cg11 + cg2)).real / 5.0
+        hl = (
+            ((0.25 * w0 * a0).real + (w1_00 * a1).real + 2.0 * m00) / f.scale,
+            ((w1_01 * a1).real + 2.0 * m01) / f.scale,
+            ((w1_11 * a1).real + (0.25 * w2 * a2).real + 2.0 * m11) / f.scale,
+        )
+        c = (w0, w1, w2)
+        c_x = ((g0, g10), (g11, g2))
+        c_xx = (w1_00, w1_01, w1_11)
+        out = []
+        for ratio, d0, d1, t in self.peaks:
+            if ratio < NEWTON_PEAK_FLOOR:
+                break
+            if ratio == _STATIONARY_RATIO or not any(abs(t - tw) <= NEWTON_MATCH for tw in wanted):
+                out.append((ratio, d0, d1, t, 0.0, 0.0, 0.0))
+                continue
+            kappa, h00, h01, h11 = _envelope_hessian(t, c, c_x, c_xx, 0.0 < t < 1.0)
+            s = math.copysign(1.0, kappa) / self.kappa_max
+            out.append((ratio, d0, d1, t, s * h00, s * h01, s * h11))
+        return self.length_gradient, hl, out
 
     def curve(self, x: np.ndarray) -> PHQuintic:
         self._evaluate(x)
@@ -1260,20 +1384,505 @@ def _slsqp(
     return x if np.all(np.isfinite(x)) else y0
 
 
-def _shortest_on_branch(model: _BranchModel, x0: np.ndarray, elastic: bool) -> PHQuintic:
-    """Least length subject to the exact curvature constraint on one branch, from ``x0``.
+#: The Newton refinement (:func:`_kkt_newton`) stops after a step in log speeds this short,
+#: or once the error its quadratic convergence leaves (``~ step**3 / previous step**2``,
+#: for steps below ``NEWTON_QUADRATIC``) is below ``NEWTON_RESIDUAL``: lengths then agree
+#: with the optimum's to ~1e-13 (gradients are O(0.1) per scale), peaks with the bound to
+#: far inside the margin.
+NEWTON_XTOL = 1e-7
+NEWTON_QUADRATIC = 1e-3
+NEWTON_RESIDUAL = 1e-12
+#: A run that after a step of at most ``NEWTON_SAME_STEP`` is within ``NEWTON_SAME`` (log
+#: speeds, and in ``w1`` relative to the preimage) of an optimum found before on its branch
+#: is taken to converge there and stopped: converging runs contracted from 0.03 to 6e-4 in
+#: one step, and starts seven times further apart are already taken to share a basin
+#: (:data:`CONVERGED_CELLS`).
+NEWTON_SAME = 0.05
+NEWTON_SAME_STEP = 0.5
+#: It gives up (the SLSQP path takes over) after this many steps, or after
+#: ``NEWTON_PATIENCE`` steps at a point whose largest peak is still above
+#: ``NEWTON_HOPELESS`` times the bound: mostly starts with no flyable optimum nearby (on
+#: infeasible pairs every run ends so), where the steps left would be wasted.
+NEWTON_MAXITER = 20
+NEWTON_PATIENCE = 6
+NEWTON_HOPELESS = 1.03
+#: The bound the refinement enforces is ``(1 - NEWTON_MARGIN) kappa_max``: it converges to
+#: rounding (~1e-15), so the margin only has to cover the rounding between its peak values
+#: and :attr:`PHQuintic.max_curvature`'s (the same formula, evaluated apart), not an
+#: optimiser's tolerance (:data:`FLYABLE_MARGIN`).
+NEWTON_MARGIN = 1e-10
+#: Steps longer than this (log speeds) are checked against the l1 merit function, whose
+#: penalty on the bound starts at ``NEWTON_PENALTY`` (the multipliers are O(0.01) to O(1)
+#: in these units) and is kept at twice the largest multiplier seen; shorter steps are in
+#: Newton's quadratic regime and taken as they are (a merit test there would only see the
+#: second-order rise of the violation along a curved bound).
+NEWTON_LOCAL = 0.1
+NEWTON_PENALTY = 1.0
+#: Nonconvex steps allowed per run.
+NEWTON_SHIFTS = 1
+#: Added to the shifted Hessian of a nonconvex model (per scale, whose Hessians are O(0.01)
+#: to O(1)).
+NEWTON_SHIFT = 1e-3
+#: The trust region (log speeds, a box) starts at this half-width, ~3 scan cells, and
+#: grows to at most ``NEWTON_MAX_RADIUS``.
+NEWTON_MAX_STEP = 0.5
+NEWTON_MAX_RADIUS = 2.0
+#: Peaks below this ratio are left out of the model: a step cannot make them active.
+NEWTON_PEAK_FLOOR = 0.5
+#: Slack (relative to O(1) terms) in judging a linearised constraint, a multiplier's sign
+#: or a curvature: the peaks' gradients carry rounding of ~1e-13.
+NEWTON_SLACK = 1e-9
+#: A multiplier is carried to the next step's peak within this distance in ``t`` (peaks
+#: move by less per step in the quadratic regime, and are further apart).
+NEWTON_MATCH = 0.05
 
-    ``elastic`` relaxes the constraint by a penalised slack ``z >= 0`` (variables
-    ``(x0, x1, z)``), so that SLSQP starts feasible from any ``x0``; with an exact penalty
-    the slack is zero at a flyable optimum.
+
+def _envelope_hessian(
+    t: float,
+    c: tuple[complex, complex, complex],
+    c_x: tuple[tuple[complex, complex], tuple[complex, complex]],
+    c_xx: tuple[complex, complex, complex],
+    moving: bool,
+) -> tuple[float, float, float, float]:
+    """``kappa`` at ``t`` and the Hessian ``(h00, h01, h11)`` in ``x`` of the peak there.
+
+    ``c = (w0, w1, w2)``; ``c_x = ((w0_x0, w1_x0), (w1_x1, w2_x1))`` (``w0`` depends on
+    ``x0`` only, ``w2`` on ``x1`` only); ``c_xx = (w1_x0x0, w1_x0x1, w1_x1x1)`` (and
+    ``w0_x0x0 = w0 / 4``, ``w2_x1x1 = w2 / 4``).  With ``N = Im(conj(w) w')`` and
+    ``sigma = |w|**2``, ``kappa = 2 N / sigma**2``, whose second partial derivatives in
+    ``p, q`` (among ``t, x0, x1``) are
+
+        2 N_pq / sigma**2 - 4 (N_p sigma_q + N_q sigma_p + N sigma_pq) / sigma**3
+        + 12 N sigma_p sigma_q / sigma**4,
+
+    ``N`` and ``sigma`` being bilinear in ``w`` and its derivatives (``w`` is quadratic in
+    ``t``).  A peak at an interior critical point moves with ``x`` (``moving``,
+    ``kappa_t = 0``): by the implicit function theorem the Hessian of ``kappa(t*(x), x)``
+    is ``kappa_xx - kappa_xt kappa_tx / kappa_tt``; at an end ``t`` is fixed.
+    """
+    w0, w1, w2 = c
+    (g0, g10), (g11, g2) = c_x
+    h00_1, h01_1, h11_1 = c_xx
+    u = 1.0 - t
+    b0, b1, b2 = u * u, 2.0 * u * t, t * t
+    e0, e1, e2 = -2.0 * u, 2.0 * (u - t), 2.0 * t
+    w = b0 * w0 + b1 * w1 + b2 * w2
+    wt = e0 * w0 + e1 * w1 + e2 * w2
+    wtt = 2.0 * w0 - 4.0 * w1 + 2.0 * w2
+    wa = b0 * g0 + b1 * g10
+    wb = b1 * g11 + b2 * g2
+    wta = e0 * g0 + e1 * g10
+    wtb = e1 * g11 + e2 * g2
+    waa = 0.25 * b0 * w0 + b1 * h00_1
+    wab = b1 * h01_1
+    wbb = b1 * h11_1 + 0.25 * b2 * w2
+    wtaa = 0.25 * e0 * w0 + e1 * h00_1
+    wtab = e1 * h01_1
+    wtbb = e1 * h11_1 + 0.25 * e2 * w2
+    cw = w.conjugate()
+    cwa = wa.conjugate()
+    cwb = wb.conjugate()
+    n = (cw * wt).imag
+    sigma = w.real * w.real + w.imag * w.imag
+    n_a = (cwa * wt + cw * wta).imag
+    n_b = (cwb * wt + cw * wtb).imag
+    s_a = 2.0 * (cw * wa).real
+    s_b = 2.0 * (cw * wb).real
+    n_aa = (waa.conjugate() * wt + 2.0 * cwa * wta + cw * wtaa).imag
+    n_ab = (wab.conjugate() * wt + cwa * wtb + cwb * wta + cw * wtab).imag
+    n_bb = (wbb.conjugate() * wt + 2.0 * cwb * wtb + cw * wtbb).imag
+    s_aa = 2.0 * ((cwa * wa).real + (cw * waa).real)
+    s_ab = 2.0 * ((cwb * wa).real + (cw * wab).real)
+    s_bb = 2.0 * ((cwb * wb).real + (cw * wbb).real)
+    i1 = 1.0 / sigma
+    i2 = i1 * i1
+    i3 = i2 * i1
+    n12 = 12.0 * n * i2 * i2
+    h00 = 2.0 * n_aa * i2 - 4.0 * (2.0 * n_a * s_a + n * s_aa) * i3 + n12 * s_a * s_a
+    h01 = 2.0 * n_ab * i2 - 4.0 * (n_a * s_b + n_b * s_a + n * s_ab) * i3 + n12 * s_a * s_b
+    h11 = 2.0 * n_bb * i2 - 4.0 * (2.0 * n_b * s_b + n * s_bb) * i3 + n12 * s_b * s_b
+    if moving:
+        cwt = wt.conjugate()
+        n_t = (cw * wtt).imag
+        s_t = 2.0 * (cw * wt).real
+        n_tt = (cwt * wtt).imag
+        s_tt = 2.0 * ((cwt * wt).real + (cw * wtt).real)
+        n_ta = (cwa * wtt + cw * (2.0 * g0 - 4.0 * g10)).imag
+        n_tb = (cwb * wtt + cw * (2.0 * g2 - 4.0 * g11)).imag
+        s_ta = 2.0 * ((cwt * wa).real + (cw * wta).real)
+        s_tb = 2.0 * ((cwt * wb).real + (cw * wtb).real)
+        k_tt = 2.0 * n_tt * i2 - 4.0 * (2.0 * n_t * s_t + n * s_tt) * i3 + n12 * s_t * s_t
+        if k_tt != 0.0:
+            k_ta = 2.0 * n_ta * i2 - 4.0 * (n_t * s_a + n_a * s_t + n * s_ta) * i3 + n12 * s_t * s_a
+            k_tb = 2.0 * n_tb * i2 - 4.0 * (n_t * s_b + n_b * s_t + n * s_tb) * i3 + n12 * s_t * s_b
+            h00 -= k_ta * k_ta / k_tt
+            h01 -= k_ta * k_tb / k_tt
+            h11 -= k_tb * k_tb / k_tt
+    return 2.0 * n * i2, h00, h01, h11
+
+
+def _qp_step(
+    g: tuple[float, float],
+    h: tuple[float, float, float],
+    rows: list[tuple[float, float, float]],
+) -> tuple[float, float, list[int], list[float]] | None:
+    """The step of the SQP model: ``min g.d + d'Hd/2`` subject to ``a_k . d <= b_k`` for
+    ``rows = [(a_k0, a_k1, b_k)]``, in two variables.
+
+    Solved by enumerating the active sets of at most two rows (a KKT point of the QP has no
+    more in two variables, nondegenerate); a candidate counts if it is feasible, its
+    multipliers are >= 0 and the model is convex on the subspace it is free in.  Of those,
+    the one of least model value; with ``H`` positive definite the first is the solution
+    (a KKT point of a strictly convex QP is its minimiser).  Returns
+    ``(d0, d1, active, multipliers)``, or None.
+    """
+    g0, g1 = g
+    h00, h01, h11 = h
+    tol = NEWTON_SLACK
+    slack = [b + tol * (1.0 + abs(b)) for _, _, b in rows]
+    det = h00 * h11 - h01 * h01
+    convex = h00 > 0.0 and det > 0.0
+
+    def feasible(d0: float, d1: float, skip0: int, skip1: int) -> bool:
+        for k, (a0, a1, _) in enumerate(rows):
+            if a0 * d0 + a1 * d1 > slack[k] and k != skip0 and k != skip1:
+                return False
+        return True
+
+    best: tuple[float, float, float, list[int], list[float]] | None = None
+
+    def offer(d0: float, d1: float, active: list[int], lam: list[float]) -> bool:
+        # True once the answer is known (the convex case).
+        nonlocal best
+        q = g0 * d0 + g1 * d1 + 0.5 * (h00 * d0 * d0 + 2.0 * h01 * d0 * d1 + h11 * d1 * d1)
+        if math.isfinite(q) and (best is None or q < best[0]):
+            best = (q, d0, d1, active, lam)
+        return convex and best is not None
+
+    if convex:
+        d0 = -(h11 * g0 - h01 * g1) / det
+        d1 = -(h00 * g1 - h01 * g0) / det
+        if feasible(d0, d1, -1, -1) and offer(d0, d1, [], []):
+            return d0, d1, [], []
+    for k, (a0, a1, b) in enumerate(rows):
+        na2 = a0 * a0 + a1 * a1
+        if not na2 > 0.0:
+            continue
+        na = math.sqrt(na2)
+        u0, u1 = -a1 / na, a0 / na
+        curv = u0 * (h00 * u0 + h01 * u1) + u1 * (h01 * u0 + h11 * u1)
+        if not curv > tol:
+            continue
+        p0, p1 = a0 * b / na2, a1 * b / na2
+        s = -(u0 * (g0 + h00 * p0 + h01 * p1) + u1 * (g1 + h01 * p0 + h11 * p1)) / curv
+        d0, d1 = p0 + s * u0, p1 + s * u1
+        lam = -(a0 * (g0 + h00 * d0 + h01 * d1) + a1 * (g1 + h01 * d0 + h11 * d1)) / na2
+        if (
+            lam >= -tol * (1.0 + abs(lam))
+            and feasible(d0, d1, k, -1)
+            and offer(d0, d1, [k], [max(lam, 0.0)])
+        ):
+            return d0, d1, [k], [max(lam, 0.0)]
+    for k in range(len(rows)):
+        ak0, ak1, bk = rows[k]
+        nk = math.hypot(ak0, ak1)
+        for m in range(k + 1, len(rows)):
+            am0, am1, bm = rows[m]
+            det = ak0 * am1 - ak1 * am0
+            if not abs(det) > 1e-12 * nk * math.hypot(am0, am1):
+                continue
+            d0 = (bk * am1 - ak1 * bm) / det
+            d1 = (ak0 * bm - bk * am0) / det
+            r0 = -(g0 + h00 * d0 + h01 * d1)
+            r1 = -(g1 + h01 * d0 + h11 * d1)
+            # r = lk a_k + lm a_m
+            lk = (r0 * am1 - am0 * r1) / det
+            lm = (ak0 * r1 - ak1 * r0) / det
+            if (
+                lk >= -tol * (1.0 + abs(lk))
+                and lm >= -tol * (1.0 + abs(lm))
+                and feasible(d0, d1, k, m)
+                and offer(d0, d1, [k, m], [max(lk, 0.0), max(lm, 0.0)])
+            ):
+                return d0, d1, [k, m], [max(lk, 0.0), max(lm, 0.0)]
+    if best is None:
+        return None
+    return best[1], best[2], best[3], best[4]
+
+
+def _onto_bound(peaks: Sequence[tuple[float, ...]], bound: float) -> tuple[float, float] | None:
+    """The least-norm step putting the linearised peaks ``(ratio, d0, d1, ...)`` (one or
+    two) at ``bound``; None if their gradients are degenerate."""
+    if len(peaks) == 2:
+        (ra, a0, a1, *_), (rb, b0, b1, *_) = peaks
+        det = a0 * b1 - a1 * b0
+        if abs(det) > 1e-12 * math.hypot(a0, a1) * math.hypot(b0, b1):
+            va, vb = bound - ra, bound - rb
+            return (va * b1 - a1 * vb) / det, (a0 * vb - va * b0) / det
+    ratio, a0, a1, *_ = peaks[0]
+    n2 = a0 * a0 + a1 * a1
+    if not n2 > 0.0:
+        return None
+    return a0 * (bound - ratio) / n2, a1 * (bound - ratio) / n2
+
+
+def _known_index(
+    model: _BranchModel, x0: float, x1: float, known: Sequence[tuple[float, float, complex]]
+) -> int | None:
+    """The index in ``known`` of an optimum within :data:`NEWTON_SAME` of the model's
+    current point ``(x0, x1)`` (log speeds, and ``w1`` relative to the preimage), or None."""
+    w0, w1, w2 = model.preimage
+    size = abs(w0) + abs(w1) + abs(w2)
+    for index, (k0, k1, k_w1) in enumerate(known):
+        if max(abs(x0 - k0), abs(x1 - k1)) <= NEWTON_SAME and abs(w1 - k_w1) <= NEWTON_SAME * size:
+            return index
+    return None
+
+
+def _kkt_newton(
+    model: _BranchModel, x_start: np.ndarray, known: Sequence[tuple[float, float, complex]] = ()
+) -> np.ndarray | None | int:
+    """A local minimiser of the length subject to the exact curvature bound on one branch,
+    by SQP with exact second derivatives (Newton's method on the KKT conditions, the
+    active set chosen by the QP of each step) in a trust region, from ``x_start``.
+
+    At a corner (two peaks at the bound) the step is Newton's on "both peaks at the bound"
+    and needs first derivatives only; along one active peak it is Newton's on "peak at the
+    bound, length stationary along it", with the Hessian of the Lagrangian (the length's
+    and the peak envelope's, :func:`_envelope_hessian`).  The multipliers of a step are
+    carried to the next by the peaks' parameters.  Steps longer than
+    :data:`NEWTON_LOCAL` must lower the l1 merit ``length + penalty * violation`` (the
+    penalty above the multipliers seen), or the region shrinks.
+
+    Returns the log speeds; or None if the run does not converge within
+    :data:`NEWTON_MAXITER` steps, is still far above the bound after
+    :data:`NEWTON_PATIENCE`, or a step's QP has no solution; or the index in ``known``
+    (``(x0, x1, w1)`` of optima found on this branch) of an optimum the run has come within
+    :data:`NEWTON_SAME` of (:data:`NEWTON_SAME_STEP`).
+    """
+    lo, hi = model.lo, model.hi
+    bound = 1.0 - NEWTON_MARGIN
+    x0 = min(max(float(x_start[0]), lo), hi)
+    x1 = min(max(float(x_start[1]), lo), hi)
+    carried: list[tuple[float, float]] = []  # (t, multiplier) of the last step's active peaks
+    shifted = 0
+    previous = math.inf
+    radius = NEWTON_MAX_STEP
+    penalty = NEWTON_PENALTY
+    g, hl, peaks = model.second_order(x0, x1)
+    length = model.length
+    for iteration in range(NEWTON_MAXITER):
+        if iteration >= NEWTON_PATIENCE and (peaks[0][0] if peaks else 0.0) > NEWTON_HOPELESS:
+            return None  # still far above the bound: no flyable optimum nearby
+        h00, h01, h11 = hl
+        rows = []
+        for ratio, a0, a1, t, ph00, ph01, ph11 in peaks:
+            rows.append((a0, a1, bound - ratio))
+            if carried:
+                dt, lam = min((abs(t - tc), lam) for tc, lam in carried)
+                if dt <= NEWTON_MATCH:
+                    h00 += lam * ph00
+                    h01 += lam * ph01
+                    h11 += lam * ph11
+        n_peaks = len(rows)
+        # Box edges within reach of a step.
+        if x0 - lo < 2.0 * radius:
+            rows.append((-1.0, 0.0, x0 - lo))
+        if hi - x0 < 2.0 * radius:
+            rows.append((1.0, 0.0, hi - x0))
+        if x1 - lo < 2.0 * radius:
+            rows.append((0.0, -1.0, x1 - lo))
+        if hi - x1 < 2.0 * radius:
+            rows.append((0.0, 1.0, hi - x1))
+        step = _qp_step(g, (h00, h01, h11), rows)
+        if step is None or max(abs(step[0]), abs(step[1])) > radius:
+            # The region's edges, where the model's step leaves it (or has none: it is not
+            # convex).
+            region = [(1.0, 0.0, radius), (-1.0, 0.0, radius), (0.0, 1.0, radius)]
+            step = _qp_step(g, (h00, h01, h11), [*rows, *region, (0.0, -1.0, radius)]) or step
+        if step is None:
+            # Degenerate: once, a step of the model shifted to positive definite.
+            shifted += 1
+            if shifted > NEWTON_SHIFTS:
+                return None
+            low = 0.5 * (h00 + h11) - math.hypot(0.5 * (h00 - h11), h01)
+            shift = max(0.0, -low) + 0.5 * (abs(h00) + abs(h11)) + NEWTON_SHIFT
+            step = _qp_step(g, (h00 + shift, h01, h11 + shift), rows)
+            if step is None:
+                return None
+        d0, d1, active, lams = step
+        size = max(abs(d0), abs(d1))
+        if size > radius:
+            d0 *= radius / size
+            d1 *= radius / size
+            size = radius
+        peak_lams = [lam for k, lam in zip(active, lams, strict=True) if k < n_peaks]
+        penalty = max(penalty, 2.0 * max(peak_lams, default=0.0))
+        t0 = min(max(x0 + d0, lo), hi)
+        t1 = min(max(x1 + d1, lo), hi)
+        # Quadratic convergence: the error left after this step is ~ size**3 / previous**2;
+        # below NEWTON_RESIDUAL the step is the last (the caller evaluates the curve there).
+        if size <= NEWTON_XTOL or (
+            size <= NEWTON_QUADRATIC and size**3 <= NEWTON_RESIDUAL * previous**2
+        ):
+            return np.array([t0, t1])
+        step_carried = [
+            (peaks[k][3], lam) for k, lam in zip(active, lams, strict=True) if k < n_peaks
+        ]
+        wanted = [t for t, _ in step_carried]
+        trial = model.second_order(t0, t1, wanted)
+        if known and size <= NEWTON_SAME_STEP:
+            same = _known_index(model, t0, t1, known)
+            if same is not None:
+                return same
+        if size > NEWTON_LOCAL:
+            merit = length + penalty * (max(0.0, peaks[0][0] - bound) if peaks else 0.0)
+            tp = trial[2]
+            if not model.length + penalty * (max(0.0, tp[0][0] - bound) if tp else 0.0) < merit:
+                # Second-order correction: back onto the bound of the peaks the step made
+                # active (least-norm), where a long step along a curved bound overshoots.
+                n_active = sum(1 for k in active if k < n_peaks)
+                correction = None
+                if n_active and tp and tp[0][0] > bound:
+                    correction = _onto_bound(tp[: min(n_active, 2)], bound)
+                if correction is not None and max(map(abs, correction)) <= size:
+                    t0 = min(max(t0 + correction[0], lo), hi)
+                    t1 = min(max(t1 + correction[1], lo), hi)
+                    trial = model.second_order(t0, t1, wanted)
+                    tp = trial[2]
+                    violation = max(0.0, tp[0][0] - bound) if tp else 0.0
+                    if not model.length + penalty * violation < merit:
+                        correction = None
+                if correction is None:
+                    radius = 0.25 * size
+                    continue
+        if size >= 0.9 * radius:
+            radius = min(2.0 * radius, NEWTON_MAX_RADIUS)
+        carried = step_carried
+        x0, x1 = t0, t1
+        g, hl, peaks = trial
+        length = model.length
+        previous = size
+    return None
+
+
+#: The problems :func:`_slsqp_on_model` runs on a branch: least length (variables ``x``),
+#: least length with a penalised slack on the bound (``(x, z)``), least curvature
+#: (``(x, z)``, minimise ``z`` subject to every peak ``<= z``).
+_PLAIN, _ELASTIC, _LEAST = 0, 1, 2
+
+
+def _slsqp_on_model(model: _BranchModel, y0: np.ndarray, problem: int) -> np.ndarray:
+    """:func:`_slsqp` on one of the branch problems, the model's values written straight
+    into the kernel's buffers (no per-call wrappers: they cost as much as an evaluation).
+
+    The same arithmetic as the wrapped problems of :func:`_shortest_on_branch` and
+    :func:`_least_curved_on_branch`, hence bit for bit the same iterates.
     """
     lo, hi = math.log(SPEED_MIN), math.log(SPEED_MAX)
     bound = 1.0 - FLYABLE_MARGIN
-    if not elastic:
-        x = _slsqp(
+    kernel = _slsqp_kernel()
+    if kernel is None:
+        return _slsqp(*_wrapped_problem(model, y0, problem))
+    n = 2 if problem == _PLAIN else 3
+    m = PEAK_SLOTS
+    lower = np.array([lo, lo, 0.0][:n])
+    upper = np.array([hi, hi, math.inf][:n])
+    x = np.clip(np.asarray(y0, dtype=float).reshape(-1), lower, upper)
+    state = {
+        "acc": FLYABLE_FTOL,
+        "alpha": 0.0,
+        "f0": 0.0,
+        "gs": 0.0,
+        "h1": 0.0,
+        "h2": 0.0,
+        "h3": 0.0,
+        "h4": 0.0,
+        "t": 0.0,
+        "t0": 0.0,
+        "tol": 10.0 * FLYABLE_FTOL,
+        "exact": 0,
+        "inconsistent": 0,
+        "reset": 0,
+        "iter": 0,
+        "itermax": int(FLYABLE_MAXITER),
+        "line": 0,
+        "m": m,
+        "meq": 0,
+        "mode": 0,
+        "n": n,
+    }
+    indices = np.zeros(m + 2 * n + 2, dtype=np.int32)
+    size = n * (n + 1) // 2 + 3 * m * n + 9 * m + 8 * n * n + 35 * n + 28
+    buffer = np.zeros(size, dtype=np.float64)
+    xl = lower.copy()
+    xu = np.where(np.isfinite(upper), upper, np.nan)
+    mult = np.zeros(m + 2 * n + 2, dtype=np.float64)
+    c = np.zeros((m, n), dtype=np.float64, order="F")
+    d = np.zeros(m, dtype=np.float64)
+    g = np.zeros(n, dtype=np.float64)
+    slots = range(m)
+
+    def values() -> float:
+        # The objective and the constraint values at x.
+        model._evaluate(x)
+        peaks = model.peaks
+        if problem == _PLAIN:
+            shift = bound
+            fx = model.length
+        else:
+            z = x[2]
+            fx = model.length + ELASTIC_PENALTY * z if problem == _ELASTIC else float(z)
+            shift = bound + z if problem == _ELASTIC else z
+        for k in slots:
+            d[k] = shift - (peaks[k][0] if k < len(peaks) else 0.0)
+        return float(fx)
+
+    def gradients() -> None:
+        model._evaluate(x)
+        peaks = model.peaks
+        if problem == _LEAST:
+            g[0] = g[1] = 0.0
+            g[2] = 1.0
+        else:
+            g[0], g[1] = model.length_gradient
+            if problem == _ELASTIC:
+                g[2] = ELASTIC_PENALTY
+        for k in slots:
+            if k < len(peaks):
+                c[k, 0] = -peaks[k][1]
+                c[k, 1] = -peaks[k][2]
+            else:
+                c[k, 0] = c[k, 1] = -0.0
+            if n == 3:
+                c[k, 2] = 1.0
+
+    fx = values()
+    gradients()
+    while True:
+        kernel(state, fx, g, c, d, x, mult, xl, xu, buffer, indices)
+        mode = state["mode"]
+        if mode == 1:
+            fx = values()
+        elif mode == -1:
+            gradients()
+        else:
+            break
+    return x if np.all(np.isfinite(x)) else np.asarray(y0, dtype=float)
+
+
+def _wrapped_problem(
+    model: _BranchModel, y0: np.ndarray, problem: int
+) -> tuple[Any, Any, np.ndarray, list[tuple[float, float | None]], dict[str, Any]]:
+    """The branch problems as callables for :func:`_slsqp` (SciPy's ``minimize`` form)."""
+    lo, hi = math.log(SPEED_MIN), math.log(SPEED_MAX)
+    bound = 1.0 - FLYABLE_MARGIN
+    ones = np.ones((PEAK_SLOTS, 1))
+    if problem == _PLAIN:
+        return (
             model.objective,
             model.objective_gradient,
-            x0,
+            y0,
             [(lo, hi), (lo, hi)],
             {
                 "type": "ineq",
@@ -1281,21 +1890,43 @@ def _shortest_on_branch(model: _BranchModel, x0: np.ndarray, elastic: bool) -> P
                 "jac": lambda x: -model.peak_gradients(x),
             },
         )
-        return _restored(model, x)
-    ones = np.ones((PEAK_SLOTS, 1))
-    y0 = np.append(x0, max(0.0, float(model.peak_ratios(x0)[0]) - bound))
-    y = _slsqp(
-        lambda y: model.objective(y[:2]) + ELASTIC_PENALTY * y[2],
-        lambda y: np.append(model.objective_gradient(y[:2]), ELASTIC_PENALTY),
+    if problem == _ELASTIC:
+        return (
+            lambda y: model.objective(y[:2]) + ELASTIC_PENALTY * y[2],
+            lambda y: np.append(model.objective_gradient(y[:2]), ELASTIC_PENALTY),
+            y0,
+            [(lo, hi), (lo, hi), (0.0, None)],
+            {
+                "type": "ineq",
+                "fun": lambda y: bound + y[2] - model.peak_ratios(y[:2]),
+                "jac": lambda y: np.hstack([-model.peak_gradients(y[:2]), ones]),
+            },
+        )
+    return (
+        lambda y: y[2],
+        lambda y: np.array([0.0, 0.0, 1.0]),
         y0,
         [(lo, hi), (lo, hi), (0.0, None)],
         {
             "type": "ineq",
-            "fun": lambda y: bound + y[2] - model.peak_ratios(y[:2]),
+            "fun": lambda y: y[2] - model.peak_ratios(y[:2]),
             "jac": lambda y: np.hstack([-model.peak_gradients(y[:2]), ones]),
         },
     )
-    return _restored(model, y[:2])
+
+
+def _shortest_on_branch(model: _BranchModel, x0: np.ndarray, elastic: bool) -> PHQuintic:
+    """Least length subject to the exact curvature constraint on one branch, from ``x0``.
+
+    ``elastic`` relaxes the constraint by a penalised slack ``z >= 0`` (variables
+    ``(x0, x1, z)``), so that SLSQP starts feasible from any ``x0``; with an exact penalty
+    the slack is zero at a flyable optimum.
+    """
+    bound = 1.0 - FLYABLE_MARGIN
+    if not elastic:
+        return _restored(model, _slsqp_on_model(model, x0, _PLAIN))
+    y0 = np.append(x0, max(0.0, model.top_ratio(x0) - bound))
+    return _restored(model, _slsqp_on_model(model, y0, _ELASTIC)[:2])
 
 
 def _restored(model: _BranchModel, x: np.ndarray) -> PHQuintic:
@@ -1305,10 +1936,11 @@ def _restored(model: _BranchModel, x: np.ndarray) -> PHQuintic:
     bound = 1.0 - FLYABLE_MARGIN
     x = np.clip(np.asarray(x, dtype=float), lo, hi)
     for _ in range(RESTORE_STEPS):
+        top = model.top_ratio(x)
+        if top <= bound or top > 1.0 + RESTORE_RATIO:
+            break
         r = model.peak_ratios(x)
         over = r > bound
-        if not np.any(over) or r[0] > 1.0 + RESTORE_RATIO:
-            break
         step = np.linalg.lstsq(model.peak_gradients(x)[over], bound - r[over], rcond=None)[0]
         x = np.clip(x + step, lo, hi)
     return model.curve(x)
@@ -1318,35 +1950,62 @@ def _least_curved_on_branch(model: _BranchModel, x0: np.ndarray) -> np.ndarray:
     """Log speeds of least ``max |kappa|`` on one branch from ``x0``: minimise ``z`` subject
     to every curvature peak ``<= z``."""
     lo, hi = math.log(SPEED_MIN), math.log(SPEED_MAX)
-    ones = np.ones((PEAK_SLOTS, 1))
-    y = _slsqp(
-        lambda y: y[2],
-        lambda y: np.array([0.0, 0.0, 1.0]),
-        np.append(x0, float(model.peak_ratios(x0)[0])),
-        [(lo, hi), (lo, hi), (0.0, None)],
-        {
-            "type": "ineq",
-            "fun": lambda y: y[2] - model.peak_ratios(y[:2]),
-            "jac": lambda y: np.hstack([-model.peak_gradients(y[:2]), ones]),
-        },
-    )
+    y = _slsqp_on_model(model, np.append(x0, model.top_ratio(x0)), _LEAST)
     return np.clip(y[:2], lo, hi)
 
 
+#: The guard samples of a curve are computed on their own here and among the other
+#: candidates in :attr:`PHQuintic.max_curvature`; vectorised loops may round the same
+#: formula differently by an ulp or so, far below this.
+GUARD_RTOL = 1e-12
+
+
 class _Candidates:
-    """The shortest flyable and the least-curved curves :func:`shortest_flyable` has seen."""
+    """The shortest flyable and the least-curved curves :func:`shortest_flyable` has seen.
+
+    The exact maximum curvature (the costliest check) is only computed for a curve that
+    would be the new shortest, and for the least-curved search only when nothing flew.
+    """
 
     def __init__(self, kappa_max: float, chord: float) -> None:
         self.kappa_max = kappa_max
         self.chord = chord
         self.best: PHQuintic | None = None
-        self.least: PHQuintic | None = None
+        self.seen: list[PHQuintic] = []
+
+    def flyable(self, curve: PHQuintic) -> bool:
+        """``curve.max_curvature <= kappa_max``, the exact check; skipped when the guard
+        samples already exceed the bound by more than :data:`GUARD_RTOL` (the exact maximum
+        includes them, computed by the same formula)."""
+        if "max_curvature" not in curve.__dict__:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                guard = np.abs(_curvature(curve.w0, curve.w1, curve.w2, _GUARD_T))
+            if np.any(guard > self.kappa_max * (1.0 + GUARD_RTOL)):
+                return False
+        return curve.max_curvature <= self.kappa_max
 
     def consider(self, curve: PHQuintic) -> None:
-        if self.least is None or curve.max_curvature < self.least.max_curvature:
-            self.least = curve
-        if curve.max_curvature <= self.kappa_max and curve.length < self.best_length:
+        self.seen.append(curve)
+        if curve.length < self.best_length and self.flyable(curve):
             self.best = curve
+
+    def consider_all(self, curves: Sequence[PHQuintic]) -> None:
+        """:meth:`consider` each in turn; the shortest are checked first (the same outcome:
+        the shortest flyable one, ties to the earliest)."""
+        self.seen.extend(curves)
+        for k in sorted(range(len(curves)), key=lambda k: curves[k].length):
+            if curves[k].length < self.best_length and self.flyable(curves[k]):
+                self.best = curves[k]
+                break
+
+    @property
+    def least(self) -> PHQuintic | None:
+        """The first curve seen of least maximum curvature."""
+        least = None
+        for curve in self.seen:
+            if least is None or curve.max_curvature < least.max_curvature:
+                least = curve
+        return least
 
     @property
     def best_length(self) -> float:
@@ -1382,11 +2041,16 @@ def shortest_flyable(
        length among the sampled-flyable and among the near-flyable points (sampled ratio
        ``<= NEAR_RATIO``), and local minima of the sampled ratio.  The last catch flyable
        sets thinner than a grid cell, which contain no scan point at all.
-    3. Starts are refined shortest first by SLSQP on their branch, with the exact curvature
+    3. Starts are refined shortest first on their branch, with the exact curvature
        constraint (every local maximum of ``|kappa|``, from the critical points, with
-       analytic gradients): plain from a sampled-flyable start, elastic (penalised slack)
-       otherwise or when the plain run ends outside the bound.  A fit counts only if its
-       exact :attr:`PHQuintic.max_curvature` meets the bound; the shortest is kept.  Starts
+       analytic derivatives): by trust-region SQP with exact second derivatives
+       (:func:`_kkt_newton`: Newton's method on the KKT conditions, quadratically
+       convergent on corners and along one active peak); a run that comes close to an
+       optimum found before on its branch is stopped there.  If that run does not converge
+       (or its fit would be the shortest but fails the exact check), SLSQP from the start:
+       plain from a sampled-flyable start, elastic (penalised slack) otherwise or when the
+       plain run ends outside the bound.  A fit counts only if its exact
+       :attr:`PHQuintic.max_curvature` meets the bound; the shortest is kept.  Starts
        longer than ``(1 + BASIN_PRUNE)`` times the best fit are skipped, all once a fit is
        as short as the chord, and at most ``MAX_REFINEMENTS`` are refined; once a fit is
        flyable, a start within ``CONVERGED_CELLS`` of where an earlier refinement on its
@@ -1429,8 +2093,7 @@ def shortest_flyable(
     # box (speeds of 0.05 / kappa_max and more leave no straight solution when the chord
     # is much shorter than the turn radius).
     if chord > 0.0:
-        for curve in quintic_hermite_solutions(start, end, (chord, chord)):
-            found.consider(curve)
+        found.consider_all(quintic_hermite_solutions(start, end, (chord, chord)))
         if found.optimal():
             return found.fit()
     scan = _scan(family, kappa_max, math.log(SPEED_MIN), math.log(SPEED_MAX))
@@ -1442,6 +2105,9 @@ def shortest_flyable(
     # (branch, log speeds) of every refined fit: a later start this close to one on its
     # branch lies in a basin already descended.
     converged: list[tuple[int, float, float]] = []
+    # (branch, log speeds, w1) of the Newton optima (converged, flyable by the model): later
+    # Newton runs heading there are stopped.
+    optima: list[tuple[int, float, float, complex]] = []
     for s in _starts(scan)[:MAX_REFINEMENTS]:
         if found.optimal() or s.length > min((1.0 + BASIN_PRUNE) * found.best_length, longest):
             break
@@ -1453,13 +2119,29 @@ def shortest_flyable(
             continue
         model = model_at(s.branch, s.i, s.j)
         curve = None
-        if scan.ratio[s.branch, s.i, s.j] <= 1.0:
-            curve = _shortest_on_branch(model, x0, elastic=False)
-        if curve is None or curve.max_curvature > kappa_max:
-            curve = _shortest_on_branch(model, x0, elastic=True)
+        x = _kkt_newton(model, x0, [(c0, c1, w1) for k, c0, c1, w1 in optima if k == s.branch])
+        if isinstance(x, int):
+            continue  # descending into a basin already refined
+        newton = False
+        if x is not None:
+            # Converged to rounding: on the bound to ~1e-15, far inside the margin.  Only a
+            # curve that would be the shortest needs its exact check now (consider); one
+            # that fails it is left to the SLSQP path.
+            curve = model.curve(x)
+            newton = True
+            if curve.length < found.best_length and curve.max_curvature > kappa_max:
+                curve, newton = None, False
+        if not newton:
+            if scan.ratio[s.branch, s.i, s.j] <= 1.0:
+                curve = _shortest_on_branch(model, x0, elastic=False)
+            if curve is None or curve.max_curvature > kappa_max:
+                curve = _shortest_on_branch(model, x0, elastic=True)
         found.consider(curve)
         sp = curve.speeds
-        converged.append((s.branch, math.log(sp[0] / family.scale), math.log(sp[1] / family.scale)))
+        c0, c1 = math.log(sp[0] / family.scale), math.log(sp[1] / family.scale)
+        converged.append((s.branch, c0, c1))
+        if newton:
+            optima.append((s.branch, float(x[0]), float(x[1]), curve.w1))
 
     if found.best is None and longest == math.inf:
         chosen: list[tuple[int, int, int]] = []
