@@ -1213,6 +1213,47 @@ def test_cc_path_trusted_construction_passes_the_checked_constructor():
                 assert e._gauss == f._gauss
 
 
+#: Limits of the joint test: the scenarios' default (ratio kappa^2 / sigma = 1), ratio 4.5
+#: (elementary turns up to their limit), near-Dubins turns (ratio 0.025) and ratio 20
+#: (peaks with no full turn below a full circle).
+JOINT_LIMITS = [(0.1, 0.01), (0.3, 0.02), (0.5, 10.0), (1.0, 0.05)]
+
+
+def test_cc_path_joints_are_the_pieces_recomputed_one_by_one():
+    """cc_path and cc_word_path compute the clothoid ends a word needs in one evaluation;
+    rebuilding the path piece by piece with the checked constructors, each piece starting at
+    the previous rebuilt piece's own end, must give every element's start bit for bit."""
+    rng = np.random.default_rng(29)
+    kinds = set()
+    for i in range(240):
+        kappa, sigma = JOINT_LIMITS[i % len(JOINT_LIMITS)]
+        start = Pose(*rng.uniform(0.0, 8.0 / kappa, 2), rng.uniform(-3.0, 3.0))
+        end = Pose(*rng.uniform(0.0, 8.0 / kappa, 2), rng.uniform(-3.0, 3.0))
+        paths = [cc_path(start, end, kappa, sigma)]
+        for word in ("LSR", "RLR", None):
+            try:
+                paths.append(cc_word_path(start, end, word, kappa * 0.7, sigma))
+            except ValueError:
+                pass
+        for p in paths:
+            q = p.start
+            assert q == start
+            for e in p.elements:
+                assert e.start == q
+                if isinstance(e, Clothoid):
+                    f = Clothoid(q, e.kappa0, e.sharpness, e.length)
+                    kinds.add("clothoid")
+                elif isinstance(e, Arc):
+                    f = Arc(q, e.curvature_value, e.length)
+                    kinds.add("arc")
+                else:
+                    f = Line(q, e.length)
+                    kinds.add("line")
+                q = f.end
+            assert p.end == q
+    assert kinds == {"clothoid", "arc", "line"}
+
+
 def test_turn_families_are_read_only():
     geo = CCTurnGeometry.from_limits(0.1, 0.01)
     with pytest.raises(ValueError):

@@ -963,6 +963,18 @@ class CCTurnGeometry:
         # Derived from the (frozen) fields, so computed once per geometry.
         return _TurnFamily.of(self)
 
+    @cached_property
+    def _turn_phases(self) -> np.ndarray:
+        """``(4, n + 1)`` Gauss phases less the start heading of a full turn's clothoids
+        (:func:`_clothoid_end`'s ``length (kappa0 tau + length sharpness tau^2 / 2)``): the
+        first and second clothoid of a left turn, then of a right turn."""
+        sigma, lc = self.sharpness_max, self.clothoid_length
+        rows = []
+        for sign in (1.0, -1.0):
+            for k0, sharp in ((0.0, sign * sigma), (0.0 + sign * sigma * lc, -sign * sigma)):
+                rows.append(lc * (k0 * _TAU + lc * (sharp * _HALF_TAU_SQ)))
+        return _constant(rows)
+
     def turn_elements(
         self,
         start: Pose,
@@ -1040,6 +1052,7 @@ class _TurnFamily:
         two_r = 2.0 * radius
         derived = {
             "min_deflection": self.kappa * self.clothoid_length,
+            "two_lc": 2.0 * self.clothoid_length,
             "two_cx": 2.0 * cx,
             # Centre offsets of left (row 0) and right (row 1) turns, normal to the heading.
             "side_cy": _LEFT_RIGHT * cy,
@@ -1085,6 +1098,11 @@ class _TurnFamily:
             np.array([float(geo.mu)]),
         )
 
+    @cached_property
+    def _geometries(self) -> tuple[CCTurnGeometry, ...]:
+        # Shared, so that each peak's geometry keeps its caches (_turn_phases) across calls.
+        return tuple(self.geometry(j) for j in range(self.kappa.size))
+
     def geometry(self, j: int) -> CCTurnGeometry:
         return CCTurnGeometry(
             float(self.kappa[j]),
@@ -1114,9 +1132,7 @@ class _TurnFamily:
         elementary = feasible & ~full
         sigma = np.where(elementary, sigma, np.inf)
         half = np.where(elementary, half, np.inf)
-        length = np.where(
-            full, 2.0 * self.clothoid_length + (deflection - dmin) / self.kappa, 2.0 * half
-        )
+        length = np.where(full, self.two_lc + (deflection - dmin) / self.kappa, 2.0 * half)
         length = np.where(deflection == 0.0, self.two_cx, length)
         return length, sigma, half
 
@@ -1204,9 +1220,11 @@ class CCPath:
         """A path built by :func:`_build` (its invariants hold by construction), without
         re-checking them."""
         chain = object.__new__(Chain)
-        lengths = np.array([float(e.length) for e in elements])
-        offsets = np.concatenate([[0.0], np.cumsum(lengths)])
-        chain.__dict__.update(segments=elements, offsets=offsets)
+        # np.cumsum's sequential sums, in Python (a numpy call costs more than the sums).
+        offsets = [0.0]
+        for i, e in enumerate(elements):
+            offsets.append(float(e.length) if i == 0 else offsets[-1] + float(e.length))
+        chain.__dict__.update(segments=elements, offsets=np.array(offsets))
         return _new(
             cls,
             elements=elements,
@@ -1731,9 +1749,130 @@ def _turn_pieces(
     return [first, second], None
 
 
+def _build_batched(
+    start: Pose, plan: _Plan, geo: CCTurnGeometry
+) -> tuple[Clothoid | Arc | Line, ...] | None:
+    """:func:`_build` with every clothoid end the word needs from one Gauss evaluation.
+
+    Headings never depend on positions: each piece's end heading is its start heading plus
+    its own turning (wrapped as :func:`_clothoid_end` and :func:`_new_arc` wrap it), so all
+    of them are known before any position.  The clothoid ends' Gauss sums then depend only on
+    their start headings and are evaluated together (``np.dot`` reduces each row alone: the
+    bits of the one-clothoid evaluation; a full turn's phases less the heading are the
+    geometry's constants), and the positions follow piece by piece in the operations of
+    :func:`_new_line`, :func:`_new_arc` and :func:`_clothoid_end`.  Returns None when a piece
+    leaves the trusted path (an elementary turn without a pair, a clothoid past the Gauss
+    rule, a non-finite value): :func:`_build` then builds the word."""
+    # Pieces as (kind, curvature or kappa0, sharpness, length, phase row): kind 0 line,
+    # 1 arc, 2 clothoid; the row of geo._turn_phases for a full turn's clothoid, else -1.
+    steps: list[tuple[int, float, float, float, int]] = []
+    letters = plan.word.replace("S", "")
+    elementary = plan.elementary or (None,) * len(letters)
+    sigma, lc, kappa = geo.sharpness_max, geo.clothoid_length, geo.kappa_max
+    dmin = geo.min_deflection
+    for i, (letter, defl, elem) in enumerate(
+        zip(letters, plan.deflections, elementary, strict=True)
+    ):
+        sign = 1.0 if letter == "L" else -1.0
+        if defl == 0.0:
+            steps.append((0, 0.0, 0.0, 2.0 * geo.center_x, -1))
+        elif defl >= dmin:
+            row = 0 if letter == "L" else 2
+            steps.append((2, 0.0, sign * sigma, lc, row))
+            arc_length = (defl - dmin) / kappa
+            if arc_length > 0.0:
+                steps.append((1, sign * kappa, 0.0, arc_length, -1))
+            steps.append((2, 0.0 + sign * sigma * lc, -sign * sigma, lc, row + 1))
+        else:
+            if elem is None or not elem.feasible:
+                return None
+            sharp, half = sign * elem.sharpness, elem.half_length
+            steps.append((2, 0.0, sharp, half, -1))
+            steps.append((2, 0.0 + sharp * half, -sharp, half, -1))
+        if i == 0 and len(letters) < len(plan.word):
+            steps.append((0, 0.0, 0.0, plan.straight, -1))
+    # Start headings of every piece, and the clothoids whose ends the next piece needs.
+    headings = [start.heading]
+    ends: list[int] = []
+    rates: list[float] = []
+    last = len(steps) - 1
+    for i, (kind, k0, sharp, length, _) in enumerate(steps):
+        if not (math.isfinite(k0) and math.isfinite(sharp) and 0.0 <= length < math.inf):
+            return None
+        h = headings[-1]
+        if kind == 0:
+            headings.append(h)
+            rates.append(0.0)
+            continue
+        if kind == 1:
+            if k0 == 0.0:
+                return None
+            h = h + k0 * length
+            rates.append(0.0)
+        else:
+            rate = _phase_rate(k0, sharp, length)
+            if not _gauss_serves(k0, sharp, length, rate):
+                return None
+            rates.append(rate)
+            if i < last:
+                ends.append(i)
+            h = h + length * (k0 + length * (sharp * 0.5))
+        headings.append(math.pi - (math.pi - h) % _TWO_PI)
+    sums: list[list[float]] = [[], []]
+    if ends:
+        th = [headings[i] for i in ends]
+        shift = np.array(
+            [[[t - _QUARTER_TURN[0]] for t in th], [[t - _QUARTER_TURN[1]] for t in th]]
+        )
+        rows = [steps[i][4] for i in ends]
+        if min(rows) >= 0:
+            inner = geo._turn_phases[rows]
+        else:
+            k0s, sharps, lengths = np.array([[steps[i][j] for i in ends] for j in (1, 2, 3)])[
+                :, :, None
+            ]
+            inner = lengths * (k0s * _TAU + lengths * (sharps * _HALF_TAU_SQ))
+        sums = np.dot(np.cos(shift + inner), _WEIGHTS).tolist()
+    pieces: list[Clothoid | Arc | Line] = []
+    q = start
+    e = 0
+    for i, (kind, k0, sharp, length, _) in enumerate(steps):
+        h0 = q.heading
+        if kind == 0:
+            pieces.append(_new(Line, start=q, length=length))
+            q = _pose(q.x + length * math.cos(h0), q.y + length * math.sin(h0), h0)
+        elif kind == 1:
+            pieces.append(_new(Arc, start=q, curvature_value=k0, length=length))
+            h = h0 + k0 * length
+            q = _pose(
+                q.x + (math.sin(h) - math.sin(h0)) / k0,
+                q.y - (math.cos(h) - math.cos(h0)) / k0,
+                headings[i + 1],
+            )
+        else:
+            c = _new(
+                Clothoid,
+                start=q,
+                kappa0=k0,
+                sharpness=sharp,
+                length=length,
+                _rate=rates[i],
+                _gauss=True,
+            )
+            pieces.append(c)
+            if e < len(ends) and ends[e] == i:
+                q = _pose(q.x + length * sums[0][e], q.y + length * sums[1][e], headings[i + 1])
+                c.__dict__["end"] = q
+                e += 1
+    return _merge(pieces)
+
+
 def _build(start: Pose, plan: _Plan, geo: CCTurnGeometry) -> tuple[Clothoid | Arc | Line, ...]:
     if plan.word == "S":
         return (_new_line(start, plan.straight)[0],)
+    built = _build_batched(start, plan, geo)
+    if built is not None:
+        return built
     pieces: list[Clothoid | Arc | Line] = []
     q: Pose | None = start
     turns = [ch for ch in plan.word if ch != "S"]
@@ -2107,8 +2246,17 @@ def cc_word_path(
     _check_pose("end", end)
     if word is not None and word not in _WORD_ORDER:
         raise ValueError(f"word must be one of {', '.join(WORDS)} or None, got {word!r}")
-    geo = CCTurnGeometry.from_limits(kappa, sharpness)
-    plan = _shortest_plan(_candidates(start, end, geo), word)
+    fam = _single_family(
+        _check_positive("kappa_max", kappa), _check_positive("sharpness_max", sharpness)
+    )
+    geo = fam._geometries[0]
+    # _shortest_plan over the table's plans: the least finite length of the word (of any
+    # word, ties exactly to the earlier one), read off the one-peak table directly.
+    table = _word_table(start, end, fam)
+    lengths = [v if math.isfinite(v) else math.inf for v in table.lengths[:, 0].tolist()]
+    rows = range(len(WORDS)) if word is None else (_WORD_ORDER[word],)
+    best = min(rows, key=lambda w: (lengths[w], w))
+    plan = table.plan(best, 0) if math.isfinite(lengths[best]) else None
     if plan is None:
         raise ValueError(
             f"no CC word {word or ''} joins {start} to {end} with peak curvature {kappa!r} "
@@ -2159,6 +2307,13 @@ def _peak_family(kappa_max: float, sharpness_max: float) -> _TurnFamily:
     limits (its arrays are read-only), memoised because the heuristics plan hundreds of
     legs under the same limits and the family costs about as much as a word table."""
     return _TurnFamily.from_peaks(cc_peak_curvatures(kappa_max, sharpness_max), sharpness_max)
+
+
+@lru_cache(maxsize=_FAMILY_CACHE_SIZE)
+def _single_family(kappa: float, sharpness: float) -> _TurnFamily:
+    """The one-peak family of ``CCTurnGeometry.from_limits(kappa, sharpness)`` (its very
+    construction), memoised like :func:`_peak_family` for :func:`cc_word_path`."""
+    return _TurnFamily.from_peaks(np.array([kappa]), sharpness)
 
 
 def _table(
@@ -2212,5 +2367,5 @@ def cc_path(start: Pose, end: Pose, kappa_max: float, sharpness_max: float) -> C
             f"cc_path: no CC word joins {start} to {end} with kappa_max {kappa_max!r} and "
             f"sharpness_max {sharpness_max!r}"
         )
-    geo = fam.geometry(best.peak)
+    geo = fam._geometries[best.peak]
     return CCPath._trusted(_build(start, best, geo), best.word, float(kappa_max), fam.sharpness)
