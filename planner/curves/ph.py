@@ -437,20 +437,37 @@ def curvature_critical_parameters(w0: complex, w1: complex, w2: complex) -> np.n
     return np.array(_critical_parameter_list(w0, w1, w2), dtype=float)
 
 
+def curvature_critical_coefficients(q: Sequence[Any], s: Sequence[Any]) -> tuple[Any, ...]:
+    """Ascending power-basis coefficients of ``q' sigma - 2 q sigma'``, whose roots in
+    ``[0, 1]`` are where ``kappa = 2 q / sigma**2`` of a planar PH quintic is stationary.
+
+    Parameters
+    ----------
+    q : sequence of 3 floats or arrays
+        Ascending coefficients of ``q = Im(conj(w) w')``.
+    s : sequence of 5 floats or arrays
+        Ascending coefficients of ``sigma = |w|**2``.
+
+    Returns
+    -------
+    tuple of 6
+        Elementwise in the inputs (floats, or arrays of one shape): one formula for the
+        scalar search here and the batched ones of the PH chain and the verifier.
+    """
+    (q0, q1, q2), (s0, s1, s2, s3, s4) = q, s
+    return (
+        q1 * s0 - 2.0 * q0 * s1,
+        2.0 * q2 * s0 - q1 * s1 - 4.0 * q0 * s2,
+        -3.0 * q1 * s2 - 6.0 * q0 * s3,
+        -2.0 * q2 * s2 - 5.0 * q1 * s3 - 8.0 * q0 * s4,
+        -4.0 * q2 * s3 - 7.0 * q1 * s4,
+        -6.0 * q2 * s4,
+    )
+
+
 def _critical_parameter_list(w0: complex, w1: complex, w2: complex) -> list[float]:
     """:func:`curvature_critical_parameters` as a list."""
-    (q0, q1, q2), (s0, s1, s2, s3, s4) = _power_forms(w0, w1, w2)
-    # Ascending coefficients of q' sigma - 2 q sigma'.
-    return _unit_root_list(
-        [
-            q1 * s0 - 2.0 * q0 * s1,
-            2.0 * q2 * s0 - q1 * s1 - 4.0 * q0 * s2,
-            -3.0 * q1 * s2 - 6.0 * q0 * s3,
-            -2.0 * q2 * s2 - 5.0 * q1 * s3 - 8.0 * q0 * s4,
-            -4.0 * q2 * s3 - 7.0 * q1 * s4,
-            -6.0 * q2 * s4,
-        ]
-    )
+    return _unit_root_list(list(curvature_critical_coefficients(*_power_forms(w0, w1, w2))))
 
 
 def _max_abs_curvature_at(w0: complex, w1: complex, w2: complex) -> tuple[float, float]:

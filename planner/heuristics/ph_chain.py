@@ -911,15 +911,7 @@ def _batch_peaks(st: dict[str, np.ndarray], kappa_max: float) -> np.ndarray:
     s3 = 2.0 * (bc * pc_).real
     s4 = pc_.real**2 + pc_.imag**2
     coefficients = np.stack(
-        [
-            q1 * s0 - 2.0 * q0 * s1,
-            2.0 * q2 * s0 - q1 * s1 - 4.0 * q0 * s2,
-            -3.0 * q1 * s2 - 6.0 * q0 * s3,
-            -2.0 * q2 * s2 - 5.0 * q1 * s3 - 8.0 * q0 * s4,
-            -4.0 * q2 * s3 - 7.0 * q1 * s4,
-            -6.0 * q2 * s4,
-        ],
-        axis=1,
+        ph.curvature_critical_coefficients((q0, q1, q2), (s0, s1, s2, s3, s4)), axis=1
     )
     roots, valid = _batch_roots(coefficients, False, ph._unit_roots)
     t = np.concatenate([np.zeros((m, 1)), np.ones((m, 1)), roots], axis=1)
