@@ -400,7 +400,9 @@ def test_clothoid_rejects_arc_lengths_out_of_range():
 # G1 Hermite interpolation
 # --------------------------------------------------------------------------------------
 
-coordinate = st.floats(-50.0, 50.0)
+#: Subnormal coordinates (below ~2.2e-308) carry fewer than 53 significant bits: relative
+#: checks cannot hold at them, and they are no geometry any UAV flies.
+coordinate = st.floats(-50.0, 50.0, allow_subnormal=False)
 angle = st.floats(-math.pi, math.pi)
 
 
@@ -1048,10 +1050,15 @@ def cc_path_excess_bound(kappa: float, sigma: float) -> float:
     return max(2.0 * turn + 2.0 * math.hypot(cx, cy) - 2.0 * cx, 3.0 * turn)
 
 
+#: End coordinates for the cc_path length bounds: as for ``coordinate``, nothing that the
+#: test's scaling (down to a tenth of the radius) makes subnormal.
+cc_offset = st.floats(-60.0, 60.0).filter(lambda v: v == 0.0 or abs(v) >= 1e-290)
+
+
 @settings(max_examples=60, deadline=None)
 @given(
-    x1=st.floats(-60.0, 60.0),
-    y1=st.floats(-60.0, 60.0),
+    x1=cc_offset,
+    y1=cc_offset,
     h0=angle,
     h1=angle,
     log_kappa=st.floats(-1.5, 0.5),
