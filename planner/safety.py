@@ -45,7 +45,9 @@ Every path is split into its primitive segments (:func:`planner.curves.path.flat
   positions are mapped to arc length by the closed-form ``S(t)``.  Clothoids are
   evaluated by one batched call of the generalised Fresnel integrals for all pieces.
   Where arc length is given (the common time grid of the separation check) ``t(s)`` is
-  Newton's method on ``S(t) - s`` in the bracket of two samples.
+  Newton's method on ``S(t) - s`` in the bracket of two samples.  A handful of points (a
+  Newton step, a reported point) is evaluated point by point in plain floats with the
+  same operations as the batched evaluation.
 * **Pruning.**  Sampled pieces are cut into chunks of :data:`CHUNK_INTERVALS` samples, each
   with a disc that contains it; an obstacle is measured against a chunk only when that
   disc could reach the level of interest.
@@ -68,6 +70,7 @@ Conventions
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -497,6 +500,12 @@ class _Sampler:
     clo: np.ndarray
     w: np.ndarray
 
+    @cached_property
+    def rows(self) -> dict[int, tuple]:
+        """Plain-float rows of PH pieces for the few-point paths, filled by
+        :func:`_ph_row` on first use of each piece."""
+        return {}
+
 
 @dataclass(frozen=True)
 class _Chunks:
@@ -534,6 +543,8 @@ def _make_chunks(
 ) -> _Chunks:
     """Chunks between consecutive ``ends`` (local sample indices) of each sampled piece,
     :func:`_chunk_ends` where None."""
+    if counts and min(counts) >= 1 and all(e is None for e in ends):
+        return _uniform_chunks(sampled, counts, xy, s)
     piece, lo, hi, base, first = [], [], [], [], []
     offset = 0
     for i, n, e in zip(sampled, counts, ends, strict=True):
@@ -550,6 +561,40 @@ def _make_chunks(
         return _Chunks(z, z, z, np.zeros((0, CHUNK_INTERVALS + 1), dtype=int), z, _EMPTY2, _EMPTY)
     lo_a, hi_a = np.concatenate(lo), np.concatenate(hi)
     start = np.concatenate(base) + lo_a
+    return _chunk_discs(
+        np.array(piece, dtype=int), lo_a, hi_a, start, np.array(first, dtype=int), xy, s
+    )
+
+
+def _uniform_chunks(
+    sampled: np.ndarray, counts: Sequence[int], xy: np.ndarray, s: np.ndarray
+) -> _Chunks:
+    """:func:`_make_chunks` with :func:`_chunk_ends` for every piece, all pieces at once:
+    chunk ``c`` of a piece with ``n > 1`` samples spans ``16 c .. min(16 (c + 1), n - 1)``
+    (for ``CHUNK_INTERVALS = 16``), a piece with one sample has one chunk ``0 .. 0``."""
+    n = np.asarray(counts, dtype=int)
+    per = np.where(n > 1, -(-(n - 1) // CHUNK_INTERVALS), 1)
+    first = np.concatenate([[0], np.cumsum(per)[:-1]]).astype(int)
+    owner = np.repeat(np.arange(n.size), per)
+    lo = (np.arange(owner.size) - first[owner]) * CHUNK_INTERVALS
+    hi = np.minimum(lo + CHUNK_INTERVALS, n[owner] - 1)
+    base = np.concatenate([[0], np.cumsum(n)[:-1]]).astype(int)
+    return _chunk_discs(
+        np.asarray(sampled, dtype=int)[owner], lo, hi, base[owner] + lo, first, xy, s
+    )
+
+
+def _chunk_discs(
+    piece: np.ndarray,
+    lo_a: np.ndarray,
+    hi_a: np.ndarray,
+    start: np.ndarray,
+    first: np.ndarray,
+    xy: np.ndarray,
+    s: np.ndarray,
+) -> _Chunks:
+    """Chunks from their pieces, local sample ranges ``lo_a .. hi_a`` and first samples
+    ``start`` in the concatenated samples, with their bounding discs."""
     take = start[:, None] + np.minimum(np.arange(CHUNK_INTERVALS + 1), (hi_a - lo_a)[:, None])
     pts = xy[take]
     center = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
@@ -557,15 +602,7 @@ def _make_chunks(
     gap = np.diff(s[take], axis=1).max(axis=1, initial=0.0)
     radius = spread.max(axis=1) + 0.5 * gap
     scale = np.maximum(1.0, np.hypot(center[:, 0], center[:, 1]) + radius)
-    return _Chunks(
-        np.array(piece, dtype=int),
-        lo_a,
-        hi_a,
-        take,
-        np.array(first, dtype=int),
-        center,
-        radius + BOUND_SLACK * scale,
-    )
+    return _Chunks(piece, lo_a, hi_a, take, first, center, radius + BOUND_SLACK * scale)
 
 
 @dataclass(frozen=True)
@@ -575,11 +612,11 @@ class _Model:
     ``grid_poses[k]`` is the pose at ``grid_s[k]``; for :func:`verify` the grid is the
     UAV's positions at the common sample times.  ``kind_code`` (0 line, 1 arc, 2 sampled),
     start poses and curvatures ``(P,)`` evaluate lines and arcs without a call per piece.
-    ``bound_c`` ``(P, 2)`` and ``bound_r`` ``(P,)`` are discs that contain each sampled
-    piece (pruning of far obstacles); ``sampler`` evaluates the sampled pieces.  The
-    samples of the sampled pieces (``sampled``, in order) are also concatenated in
-    ``sample_xy`` ``(N, 2)`` and ``sample_s`` ``(N,)``, piece ``k`` from ``sample_start[k]``,
-    and cut into ``chunks`` with their bounding discs.
+    ``sampler`` evaluates the sampled pieces.  The samples of the sampled pieces
+    (``sampled``, in order) are also concatenated in ``sample_xy`` ``(N, 2)`` and
+    ``sample_s`` ``(N,)``, piece ``k`` from ``sample_start[k]``, and cut into ``chunks``
+    with their bounding discs (on first use, between the local sample indices
+    ``chunk_ends[k]`` or :func:`_chunk_ends` where None).
     """
 
     path: Any
@@ -599,13 +636,55 @@ class _Model:
     kappa_bounds: np.ndarray
     sampler: _Sampler
     sampled: np.ndarray
-    bound_c: np.ndarray
-    bound_r: np.ndarray
     sample_xy: np.ndarray
     sample_s: np.ndarray
     sample_start: np.ndarray
-    chunks: _Chunks
+    chunk_ends: tuple[np.ndarray | None, ...]
     inverse: _InverseTable
+
+    @cached_property
+    def chunks(self) -> _Chunks:
+        """The sampled pieces' chunks and their discs (only the clearance checks use them)."""
+        counts = [self.pieces[i].s.size for i in self.sampled]
+        return _make_chunks(self.sampled, counts, self.sample_xy, self.sample_s, self.chunk_ends)
+
+    @cached_property
+    def sample_columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Own parameters ``u``, derivatives ``d1`` ``(N, 2)``, ``speed`` and ``acc`` of the
+        sampled pieces, concatenated like ``sample_xy`` (for batched clearance stages)."""
+        if self.sampled.size == 0:
+            return _EMPTY, _EMPTY2, _EMPTY, _EMPTY
+        ps = [self.pieces[i] for i in self.sampled]
+        return (
+            np.concatenate([p.u for p in ps]),
+            np.concatenate([p.d1 for p in ps]),
+            np.concatenate([p.speed for p in ps]),
+            np.concatenate([p.acc for p in ps]),
+        )
+
+    @cached_property
+    def clearance_caps(self) -> np.ndarray:
+        """Per piece ``(P, 5)``: ``jerk_max``, ``accel_max``, ``speed_max``, ``speed_min`` and
+        the smallest interval :func:`_clearance_stage` subdivides (1e-9 of the parameter
+        range), for batched clearance stages."""
+        return np.array(
+            [
+                (
+                    p.jerk_max,
+                    p.accel_max,
+                    p.speed_max,
+                    p.speed_min,
+                    1e-9 * max(float(p.u[-1] - p.u[0]), 1e-300) if p.u.size else 0.0,
+                )
+                for p in self.pieces
+            ],
+            dtype=float,
+        ).reshape(-1, 5)
+
+    @cached_property
+    def scalar_ph(self) -> _ScalarPH:
+        """The PH pieces as plain floats for :func:`_scalar_eval`."""
+        return _ScalarPH(self)
 
 
 _EMPTY = np.zeros(0)
@@ -709,32 +788,36 @@ def _newton(
     x = np.where(np.isfinite(x) & (x >= a) & (x <= b), x, 0.5 * (a + b))
     x_out = x.copy()
     f_out: np.ndarray | None = None
-    active = np.ones(x.size, dtype=bool)
+    # The brackets still iterating, compacted whenever some finish (no gathers and
+    # scatters of the full arrays per step; the arithmetic per bracket is unchanged).
+    idx = np.arange(x.size)
+    # va is only ever replaced by a value of its own sign, so its sign is fixed.
+    sign_a = np.sign(va)
     for _ in range(MAX_ITERATIONS):
-        idx = np.flatnonzero(active)
         if idx.size == 0:
             break
-        xi = x[idx]
-        v, dv, f = fun(xi, idx)
+        v, dv, f = fun(x, idx)
         if f_out is None:
-            f_out = np.full((x.size, *np.shape(f)[1:]), np.nan)
-        x_out[idx], f_out[idx] = xi, f
-        like_a = np.sign(v) == np.sign(va[idx])
-        a[idx] = np.where(like_a, xi, a[idx])
-        va[idx] = np.where(like_a, v, va[idx])
-        b[idx] = np.where(like_a, b[idx], xi)
-        vb[idx] = np.where(like_a, vb[idx], v)
+            f_out = np.full((x_out.size, *np.shape(f)[1:]), np.nan)
+        x_out[idx], f_out[idx] = x, f
+        like_a = np.sign(v) == sign_a
+        a = np.where(like_a, x, a)
+        va = np.where(like_a, v, va)
+        b = np.where(like_a, b, x)
+        vb = np.where(like_a, vb, v)
         with np.errstate(divide="ignore", invalid="ignore"):
             step = v / dv
-        new = xi - step
+        new = x - step
         # Converged when the Newton step is below tolerance (tested before the bracket
         # check: a step below an ulp rounds onto the bracket end).
-        done = (v == 0.0) | (np.abs(step) <= tol[idx]) | (b[idx] - a[idx] <= tol[idx])
-        outside = ~(np.isfinite(new) & (new > a[idx]) & (new < b[idx]))
-        new = np.where(outside, 0.5 * (a[idx] + b[idx]), new)
-        x[idx] = new
-        active[idx[done]] = False
-    return x_out, (np.full(x.size, np.nan) if f_out is None else f_out)
+        done = (v == 0.0) | (np.abs(step) <= tol) | (b - a <= tol)
+        outside = ~(np.isfinite(new) & (new > a) & (new < b))
+        x = np.where(outside, 0.5 * (a + b), new)
+        if done.any():
+            keep = ~done
+            idx, x, a, b, va, vb, tol = (w[keep] for w in (idx, x, a, b, va, vb, tol))
+            sign_a = np.sign(va)
+    return x_out, (np.full(x_out.size, np.nan) if f_out is None else f_out)
 
 
 def _illinois(
@@ -886,7 +969,7 @@ def _peak_candidates(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     idx = np.flatnonzero(left & right)
     d2 = np.abs(np.diff(a, 2))
     d2 = np.concatenate([d2[:1], d2, d2[-1:]])
-    lo, hi = np.clip(idx - 1, 0, n - 1), np.clip(idx + 1, 0, n - 1)
+    lo, hi = np.minimum(np.maximum(idx - 1, 0), n - 1), np.minimum(np.maximum(idx + 1, 0), n - 1)
     margin = PEAK_MARGIN_FACTOR * np.maximum(np.maximum(d2[lo], d2[idx]), d2[hi])
     return idx, a[idx] + margin
 
@@ -972,7 +1055,10 @@ def _refine_peaks(segment: Any, s: np.ndarray, kabs: np.ndarray, level: float):
     n = s.size
     peak_s, peak_k = s[refine], kabs[refine]
     if refine.size and n >= 2:
-        lo, hi = np.clip(refine - 1, 0, n - 1), np.clip(refine + 1, 0, n - 1)
+        lo, hi = (
+            np.minimum(np.maximum(refine - 1, 0), n - 1),
+            np.minimum(np.maximum(refine + 1, 0), n - 1),
+        )
         # An end sample brackets with itself on one side; the maximum lies in [lo, hi].
         mid = np.where(refine == 0, 0.5 * (s[0] + s[np.minimum(1, n - 1)]), s[refine])
         mid = np.where(refine == n - 1, 0.5 * (s[n - 1] + s[max(n - 2, 0)]), mid)
@@ -1141,14 +1227,18 @@ def _evaluate_pieces(sp: _Sampler, pid: np.ndarray, u: np.ndarray, second: bool)
     code = sp.code[pid]
     m = code == _PH
     every = bool(m.all())
+    if every and n <= _SCALAR_POINTS:
+        few = _few_pieces(sp, pid, u, second)
+        if few:
+            return few
     if every or m.any():
         # All PH (the common case) needs no masks.
         i, t = (pid, u) if every else (pid[m], u[m])
-        p = np.einsum("nk,nkd->nd", _bernstein(t, 5), sp.cp[i])
-        d = np.einsum("nk,nkd->nd", _bernstein(t, 4), sp.hodo[i])
+        p = np.einsum("nk,nkd->nd", _bernstein(t, 5), np.take(sp.cp, i, axis=0))
+        d = np.einsum("nk,nkd->nd", _bernstein(t, 4), np.take(sp.hodo, i, axis=0))
         h = np.arctan2(d[:, 1], d[:, 0])
         if second:
-            a = np.einsum("nk,nkd->nd", _bernstein(t, 3), sp.accel[i])
+            a = np.einsum("nk,nkd->nd", _bernstein(t, 3), np.take(sp.accel, i, axis=0))
             sig2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
             k = (d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
         if every:
@@ -1191,13 +1281,20 @@ def _evaluate_pieces(sp: _Sampler, pid: np.ndarray, u: np.ndarray, second: bool)
     return _PieceEval(xy, d1, d2, heading, kappa)
 
 
+def _arc_poly(b: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """``sum_k b[:, k] coef[:, k]`` for rows of six, in a fixed order (two interleaved
+    partial sums, as numpy's ``einsum`` adds such rows), shared by :func:`_scalar_eval`."""
+    p = b * coef
+    return ((p[:, 0] + p[:, 2]) + p[:, 4]) + ((p[:, 1] + p[:, 3]) + p[:, 5])
+
+
 def _arc_lengths(sp: _Sampler, pid: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Local arc lengths at own parameters: ``S(t)`` in closed form on PH pieces, ``u``
     itself elsewhere."""
     out = np.array(u, dtype=float)
     m = sp.code[pid] == _PH
     if m.any():
-        out[m] = np.einsum("nk,nk->n", _bernstein(u[m], 5), sp.s_coef[pid[m]])
+        out[m] = _arc_poly(_bernstein(u[m], 5), np.take(sp.s_coef, pid[m], axis=0))
     return out
 
 
@@ -1251,15 +1348,20 @@ def _parameters(model: _Model, pid: np.ndarray, s: np.ndarray) -> np.ndarray:
     Hermite interpolation of ``t(s)`` (slopes ``1 / sigma`` at the samples) starts Newton
     within ``~h**4`` of the root, so one or two steps reach rounding."""
     sp, tab = model.sampler, model.inverse
-    out = np.array(s, dtype=float)
-    m = np.flatnonzero(sp.code[pid] == _PH)
-    if m.size == 0:
-        return out
-    ids = pid[m]
+    is_ph = sp.code[pid] == _PH
+    every = bool(is_ph.all())
+    if every:
+        ids, sm = pid, s
+    else:
+        m = np.flatnonzero(is_ph)
+        if m.size == 0:
+            return np.array(s, dtype=float)
+        ids, sm = pid[m], s[m]
     lo, n = tab.first[ids], tab.count[ids]
     hi = lo + np.maximum(n - 2, 0)
-    ss = np.minimum(np.maximum(s[m], tab.s[lo]), tab.s[lo + n - 1])
-    k = np.clip(np.searchsorted(tab.key, tab.offset[ids] + ss, side="right") - 1, lo, hi)
+    ss = np.minimum(np.maximum(sm, tab.s[lo]), tab.s[lo + n - 1])
+    k = np.searchsorted(tab.key, tab.offset[ids] + ss, side="right") - 1
+    k = np.minimum(np.maximum(k, lo), hi)
     # The keys round the arc lengths: step onto the neighbour where that crossed a sample.
     k = np.where((tab.s[k] > ss) & (k > lo), k - 1, k)
     k = np.where((tab.s[k + 1] < ss) & (k < hi), k + 1, k)
@@ -1268,14 +1370,20 @@ def _parameters(model: _Model, pid: np.ndarray, s: np.ndarray) -> np.ndarray:
     hs = sb - sa
     with np.errstate(divide="ignore", invalid="ignore"):
         x = np.where(hs > 0.0, (ss - sa) / hs, 0.0)
-    h00, h10 = (1.0 + 2.0 * x) * (1.0 - x) ** 2, x * (1.0 - x) ** 2
-    h01, h11 = x * x * (3.0 - 2.0 * x), x * x * (x - 1.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+        x1 = 1.0 - x
+        h00, h10 = (1.0 + 2.0 * x) * x1**2, x * x1**2
+        h01, h11 = x * x * (3.0 - 2.0 * x), x * x * (x - 1.0)
         guess = h00 * ua + h01 * ub + hs * (h10 / tab.speed[k] + h11 / tab.speed[k + 1])
     t = np.where(va == 0.0, ua, ub)
-    solve = np.flatnonzero((va != 0.0) & (vb != 0.0))
-    if solve.size:
-        t[solve] = _inverse_newton(sp, ids[solve], ss[solve], ua[solve], ub[solve], guess[solve])
+    solve = (va != 0.0) & (vb != 0.0)
+    if solve.all():
+        t = _inverse_newton(sp, ids, ss, ua, ub, guess)
+    elif solve.any():
+        j = np.flatnonzero(solve)
+        t[j] = _inverse_newton(sp, ids[j], ss[j], ua[j], ub[j], guess[j])
+    if every:
+        return t
+    out = np.array(s, dtype=float)
     out[m] = t
     return out
 
@@ -1296,11 +1404,11 @@ def _inverse_newton(
     a, b = a.copy(), b.copy()
     x = np.where(np.isfinite(x0) & (x0 >= a) & (x0 <= b), x0, 0.5 * (a + b))
     out = x.copy()
-    coef, w = sp.s_coef[ids], sp.w[ids]
+    coef, w = np.take(sp.s_coef, ids, axis=0), np.take(sp.w, ids, axis=0)
     act = np.arange(x.size)
     for rnd in range(MAX_ITERATIONS):
         xi = x[act]
-        v = np.einsum("nk,nk->n", _bernstein(xi, 5), coef[act]) - target[act]
+        v = _arc_poly(_bernstein(xi, 5), coef[act]) - target[act]
         u = 1.0 - xi
         ww = w if rnd == 0 else w[act]
         z = ww[:, 0] * (u * u) + ww[:, 1] * (2.0 * u * xi) + ww[:, 2] * (xi * xi)
@@ -1346,7 +1454,11 @@ def _uniform(extent: float, span: float, spacing: float) -> np.ndarray:
         if not math.isfinite(steps)
         else max(MIN_SAMPLES_PER_SEGMENT, math.ceil(steps))
     )
-    return np.linspace(0.0, span, n + 1)
+    # linspace's own arithmetic (step times index from 0, the end set exactly) without its
+    # call overhead, which is most of the cost at these sizes.
+    out = np.arange(n + 1) * (span / n)
+    out[-1] = span
+    return out
 
 
 def _consistent(sp: _Sampler, i: int, u, s, ev: _PieceEval):
@@ -1384,8 +1496,8 @@ def _ph_peaks(
     parametrisation)."""
 
     def kabs(pid: np.ndarray, t: np.ndarray) -> np.ndarray:
-        d = np.einsum("nk,nkd->nd", _bernstein(t, 4), sp.hodo[pid])
-        a = np.einsum("nk,nkd->nd", _bernstein(t, 3), sp.accel[pid])
+        d = np.einsum("nk,nkd->nd", _bernstein(t, 4), np.take(sp.hodo, pid, axis=0))
+        a = np.einsum("nk,nkd->nd", _bernstein(t, 3), np.take(sp.accel, pid, axis=0))
         sig2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
         return np.abs(d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
 
@@ -1394,7 +1506,10 @@ def _ph_peaks(
         idx, bound = _peak_candidates(ka)
         refine = idx[bound >= level]
         n = u.size
-        lo, hi = np.clip(refine - 1, 0, n - 1), np.clip(refine + 1, 0, n - 1)
+        lo, hi = (
+            np.minimum(np.maximum(refine - 1, 0), n - 1),
+            np.minimum(np.maximum(refine + 1, 0), n - 1),
+        )
         # An end sample brackets with itself on one side; the maximum lies in [lo, hi].
         mid = np.where(refine == 0, 0.5 * (u[0] + u[np.minimum(1, n - 1)]), u[refine])
         mid = np.where(refine == n - 1, 0.5 * (u[n - 1] + u[max(n - 2, 0)]), mid)
@@ -1481,7 +1596,7 @@ def _unit_roots_batch(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         real[rows, :deg] = np.where(np.abs(ev.imag) <= ROOT_IMAG_TOL, ev.real, np.nan)
     with np.errstate(invalid="ignore"):
         inside = (real > -1e-9) & (real < 1.0 + 1e-9)
-    return np.where(inside, np.clip(real, 0.0, 1.0), np.nan), ok
+    return np.where(inside, np.minimum(np.maximum(real, 0.0), 1.0), np.nan), ok
 
 
 def _ph_power_forms(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1508,39 +1623,99 @@ def _ph_power_forms(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _ph_sigma(sp: _Sampler, pid: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Parametric speed ``|w(t)|**2`` of PH pieces ``pid`` at ``t`` (Bernstein form)."""
-    w = sp.w[pid]
+    return _ph_sigma_w(np.take(sp.w, pid, axis=0), t)
+
+
+def _ph_sigma_w(w: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Parametric speed ``|w(t)|**2`` for preimages ``w`` ``(N, 3)`` at ``t`` ``(N,)``."""
     u = 1.0 - t
     z = w[:, 0] * (u * u) + w[:, 1] * (2.0 * u * t) + w[:, 2] * (t * t)
     return z.real**2 + z.imag**2
 
 
-def _ph_speed_peaks(sp: _Sampler, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``max sigma`` on ``[0, 1]`` of PH pieces ``ids`` (at the ends or a root of the cubic
-    ``sigma'``; ``inf`` where the roots are not available), the roots themselves ``(K, 3)``
-    (``nan`` padded) and whether they are available ``(K,)``."""
-    _, s = _ph_power_forms(sp.w[ids])
-    roots, ok = _unit_roots_batch(s[:, 1:] * np.arange(1.0, 5.0))
-    t = np.column_stack([np.zeros(ids.size), np.ones(ids.size), roots])
-    pid = np.repeat(ids, t.shape[1])
-    sig = _ph_sigma(sp, pid, np.nan_to_num(t.reshape(-1))).reshape(t.shape)
-    peak = np.where(np.isnan(t), -np.inf, sig).max(axis=1)
-    return np.where(ok, peak, np.inf), np.where(ok[:, None], roots, np.nan), ok
+@dataclass(frozen=True)
+class _PHRoots:
+    """Closed-form critical points of the PH pieces ``ids`` of one sampler: ``max sigma``
+    (``speed_peak``, ``inf`` where unavailable), the stationary points of ``sigma``
+    (``slow`` ``(K, 3)``, ``nan`` padded, available where ``slow_ok``) and the roots of
+    ``kappa'`` in ``[0, 1]`` (``crit`` ``(K, 5)``, available where ``crit_ok``)."""
+
+    ids: np.ndarray
+    speed_peak: np.ndarray
+    slow: np.ndarray
+    slow_ok: np.ndarray
+    crit: np.ndarray
+    crit_ok: np.ndarray
+
+
+def _ph_roots(samplers: Sequence[_Sampler], curvature: bool = True) -> list[_PHRoots]:
+    """:class:`_PHRoots` of the PH pieces of every sampler, from one batched
+    companion-matrix solve (the roots of each polynomial do not depend on the batch).
+
+    ``sigma'`` is a cubic, ``kappa'`` vanishes where ``q' sigma - 2 q sigma'`` (degree 5)
+    does, with ``kappa = 2 q / sigma**2`` (see :func:`_ph_exact_peaks`); the cubics are
+    solved in the same call, padded with exact zeros (a zero leading coefficient is a
+    dropped degree, so they are solved as cubics).  Without ``curvature`` only ``sigma'`` is
+    solved (``crit`` is then all ``nan``, unavailable)."""
+    ids = [np.flatnonzero(sp.code == _PH) for sp in samplers]
+    sizes = [i.size for i in ids]
+    if sum(sizes) == 0:
+        z = np.zeros(0, dtype=bool)
+        return [_PHRoots(i, _EMPTY, np.zeros((0, 3)), z, np.zeros((0, 5)), z) for i in ids]
+    w = np.concatenate([sp.w[i] for sp, i in zip(samplers, ids, strict=True)])
+    q, s = _ph_power_forms(w)
+    k = w.shape[0]
+    cubic = np.zeros((k, 6))
+    cubic[:, :4] = s[:, 1:] * np.arange(1.0, 5.0)
+    if curvature:
+        (q0, q1, q2), (s0, s1, s2, s3, s4) = q.T, s.T
+        crit = np.column_stack(
+            [
+                q1 * s0 - 2.0 * q0 * s1,
+                2.0 * q2 * s0 - q1 * s1 - 4.0 * q0 * s2,
+                -3.0 * q1 * s2 - 6.0 * q0 * s3,
+                -2.0 * q2 * s2 - 5.0 * q1 * s3 - 8.0 * q0 * s4,
+                -4.0 * q2 * s3 - 7.0 * q1 * s4,
+                -6.0 * q2 * s4,
+            ]
+        )
+        roots, ok = _unit_roots_batch(np.concatenate([cubic, crit]))
+        crit_roots, crit_ok = roots[k:], ok[k:]
+    else:
+        roots, ok = _unit_roots_batch(cubic)
+        crit_roots, crit_ok = np.full((k, 5), np.nan), np.zeros(k, dtype=bool)
+    slow, slow_ok = roots[:k, :3], ok[:k]
+    # max sigma: at an end or a stationary point.
+    t = np.column_stack([np.zeros(k), np.ones(k), slow])
+    sig = _ph_sigma_w(np.repeat(w, t.shape[1], axis=0), np.nan_to_num(t.reshape(-1)))
+    peak = np.where(np.isnan(t), -np.inf, sig.reshape(t.shape)).max(axis=1)
+    speed_peak = np.where(slow_ok, peak, np.inf)
+    slow = np.where(slow_ok[:, None], slow, np.nan)
+    out = []
+    start = 0
+    for i, n in zip(ids, sizes, strict=True):
+        part = slice(start, start + n)
+        start += n
+        out.append(
+            _PHRoots(
+                i, speed_peak[part], slow[part], slow_ok[part], crit_roots[part], crit_ok[part]
+            )
+        )
+    return out
 
 
 def _ph_kabs(sp: _Sampler, pid: np.ndarray, t: np.ndarray) -> np.ndarray:
     """``|kappa|`` of PH pieces ``pid`` at ``t`` from the control points (the arithmetic of
     the samples)."""
-    d = np.einsum("nk,nkd->nd", _bernstein(t, 4), sp.hodo[pid])
-    a = np.einsum("nk,nkd->nd", _bernstein(t, 3), sp.accel[pid])
+    d = np.einsum("nk,nkd->nd", _bernstein(t, 4), np.take(sp.hodo, pid, axis=0))
+    a = np.einsum("nk,nkd->nd", _bernstein(t, 3), np.take(sp.accel, pid, axis=0))
     sig2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
     return np.abs(d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
 
 
 def _ph_exact_peaks(
     sp: _Sampler,
-    ids: np.ndarray,
-    slow: np.ndarray,
-    slow_ok: np.ndarray,
+    roots_of: _PHRoots,
     samples: Mapping[int, tuple[np.ndarray, np.ndarray, _PieceEval]],
 ) -> dict[int, tuple[np.ndarray, np.ndarray, float]]:
     """Every critical point of ``kappa`` of the PH pieces ``ids`` in closed form.
@@ -1559,20 +1734,9 @@ def _ph_exact_peaks(
     """
     from planner.curves.ph import STATIONARY_RTOL
 
+    ids, slow, slow_ok = roots_of.ids, roots_of.slow, roots_of.slow_ok
+    roots, ok = roots_of.crit, roots_of.crit_ok.copy()
     w = sp.w[ids]
-    q, s = _ph_power_forms(w)
-    (q0, q1, q2), (s0, s1, s2, s3, s4) = q.T, s.T
-    crit = np.column_stack(
-        [
-            q1 * s0 - 2.0 * q0 * s1,
-            2.0 * q2 * s0 - q1 * s1 - 4.0 * q0 * s2,
-            -3.0 * q1 * s2 - 6.0 * q0 * s3,
-            -2.0 * q2 * s2 - 5.0 * q1 * s3 - 8.0 * q0 * s4,
-            -4.0 * q2 * s3 - 7.0 * q1 * s4,
-            -6.0 * q2 * s4,
-        ]
-    )
-    roots, ok = _unit_roots_batch(crit)
     # A stop of the curve sits at a minimum of sigma: no curvature bound there.
     k = ids.size
     sig_slow = np.where(
@@ -1587,11 +1751,12 @@ def _ph_exact_peaks(
     t = np.column_stack([np.zeros(k), np.ones(k), roots, slow])
     t = np.sort(np.where(np.isnan(t), np.inf, t), axis=1)
     out: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+    passed: list[tuple[int, np.ndarray, float]] = []
     for row in np.flatnonzero(ok):
         i = int(ids[row])
         tt = t[row][np.isfinite(t[row])]
-        u, _s, ev = samples[i]
-        kappa = ev.kappa
+        kappa = samples[i][2].kappa
+        u = samples[i][0]
         # Between consecutive critical points the samples must be monotone in kappa.
         r = roots[row][np.isfinite(roots[row])]
         r.sort()
@@ -1599,7 +1764,8 @@ def _ph_exact_peaks(
         right = np.searchsorted(r, u[1:], side="left")
         free = left == right
         dk = np.diff(kappa)
-        noise = PH_MONOTONE_RTOL * float(np.abs(kappa).max(initial=0.0))
+        kmax = float(np.abs(kappa).max(initial=0.0))
+        noise = PH_MONOTONE_RTOL * kmax
         up = free & (dk > noise)
         down = free & (dk < -noise)
         if up.any() and down.any():
@@ -1609,10 +1775,18 @@ def _ph_exact_peaks(
             seen_down[left[down]] = True
             if (seen_up & seen_down).any():
                 continue
-        pk = _ph_kabs(sp, np.full(tt.size, i), tt)
-        if not np.all(np.isfinite(pk)):
-            continue
-        out[i] = (tt, pk, max(float(np.abs(kappa).max(initial=0.0)), float(pk.max())))
+        passed.append((i, tt, kmax))
+    if passed:
+        # |kappa| at every knot of every piece that passed, in one evaluation.
+        knots = np.concatenate([tt for _i, tt, _k in passed])
+        pid = np.concatenate([np.full(tt.size, i) for i, tt, _k in passed])
+        pk_all = _ph_kabs(sp, pid, knots)
+        start = 0
+        for i, tt, sampled_max in passed:
+            pk = pk_all[start : start + tt.size]
+            start += tt.size
+            if np.all(np.isfinite(pk)):
+                out[i] = (tt, pk, max(sampled_max, float(pk.max())))
     if out:
         pid = np.concatenate([np.full(v[0].size, i) for i, v in out.items()])
         ps = _arc_lengths(sp, pid, np.concatenate([v[0] for v in out.values()]))
@@ -1635,32 +1809,29 @@ def _speed_acc(code: int, kappa_bound: float, d1, d2, kappa) -> dict[str, np.nda
     return {"speed": ones, "acc": np.full(d1.shape[0], kappa_bound)}
 
 
-def _bounding_discs(
-    segments: Sequence[Any], code: np.ndarray, sp: _Sampler, last: Mapping[int, np.ndarray]
-):
-    """Discs ``(P, 2)``, ``(P,)`` containing each sampled piece: the chord's midpoint with
-    radius half the length (``|p - p0| <= s`` and ``|p - p1| <= L - s``), for PH pieces the
-    smaller of that and the disc around the control points' box (the convex hull property)."""
-    n = len(segments)
-    center = np.zeros((n, 2))
-    radius = np.full(n, np.inf)
-    for i in np.flatnonzero(code >= 0):
-        seg = segments[i]
-        a = seg.start
-        # A clothoid's end point is its last sample (the same Fresnel arithmetic).
-        bx, by = last[int(i)] if int(i) in last else (seg.end.x, seg.end.y)
-        center[i] = (0.5 * (a.x + bx), 0.5 * (a.y + by))
-        radius[i] = 0.5 * float(seg.length)
-        if code[i] == _PH:
-            cp = sp.cp[i]
-            box = 0.5 * (cp.min(axis=0) + cp.max(axis=0))
-            r = float(np.hypot(*(cp - box).T).max())
-            if r < radius[i]:
-                center[i], radius[i] = box, r
-    scale = np.maximum(
-        1.0, np.hypot(center[:, 0], center[:, 1]) + np.where(np.isfinite(radius), radius, 0.0)
+@dataclass(frozen=True)
+class _PathParts:
+    """A path's primitive segments (flat arcs straightened), their lengths, sampling codes
+    and sampler."""
+
+    segments: list[Any]
+    lengths: list[float]
+    code: np.ndarray
+    sampler: _Sampler
+
+
+def _path_parts(path: Any) -> _PathParts:
+    segments = [_straighten(seg) for seg in flatten(path)]
+    lengths = [float(seg.length) for seg in segments]
+    for i, (seg, length) in enumerate(zip(segments, lengths, strict=True)):
+        if not (math.isfinite(length) and length >= 0.0):
+            raise ValueError(
+                f"segment {i} ({type(seg).__name__}) has length {length!r}; expected >= 0"
+            )
+    code = np.array(
+        [-1 if isinstance(seg, Line | Arc) else _sampled_code(seg) for seg in segments], dtype=int
     )
-    return center, radius + BOUND_SLACK * scale
+    return _PathParts(segments, lengths, code, _make_sampler(segments, code))
 
 
 def _build_model(
@@ -1670,6 +1841,8 @@ def _build_model(
     spacing: float = math.inf,
     need_kappa: bool = True,
     reach: tuple[np.ndarray, np.ndarray, bool] | None = None,
+    parts: _PathParts | None = None,
+    roots: _PHRoots | None = None,
 ) -> _Model:
     """Split ``path`` into pieces, evaluate it at the sorted global arc lengths ``grid_s``
     (which start at 0 and end at its length) and sample the non-closed-form pieces over
@@ -1688,21 +1861,16 @@ def _build_model(
     their chunk ends first; a chunk that provably stays farther away keeps only its two
     ends (one interval, pruned again by :func:`_nearest_closed`), the others all their
     samples.  The samples kept are those of the full grid, so nothing else changes.
+
+    ``parts`` (:func:`_path_parts` of ``path``) and ``roots`` (its PH pieces' closed-form
+    critical points) may be given when several models are built at once (:func:`_fleet`
+    solves the roots of all of them in one batch).
     """
-    segments = [_straighten(seg) for seg in flatten(path)]
-    lengths = [float(seg.length) for seg in segments]
-    for i, (seg, length) in enumerate(zip(segments, lengths, strict=True)):
-        if not (math.isfinite(length) and length >= 0.0):
-            raise ValueError(
-                f"segment {i} ({type(seg).__name__}) has length {length!r}; expected >= 0"
-            )
+    parts = _path_parts(path) if parts is None else parts
+    segments, lengths, code, sp = parts.segments, parts.lengths, parts.code, parts.sampler
     offsets = np.concatenate([[0.0], np.cumsum(lengths)])
     total = float(offsets[-1])
     grid_s = np.minimum(np.asarray(grid_s, dtype=float), total)
-    code = np.array(
-        [-1 if isinstance(seg, Line | Arc) else _sampled_code(seg) for seg in segments], dtype=int
-    )
-    sp = _make_sampler(segments, code)
 
     # PH quintics and clothoids: every sample of every such piece in one batched evaluation.
     fast = np.flatnonzero((code == _PH) | (code == _CLOTHOID))
@@ -1713,20 +1881,26 @@ def _build_model(
     own: dict[int, np.ndarray] = {}
     ph_ids = np.flatnonzero(code == _PH)
     if ph_ids.size:
+        roots = _ph_roots([sp], need_kappa)[0] if roots is None else roots
         # The exact largest speed spaces the samples (the hull bound can be 2-4 times it).
-        speed_peak, slow, slow_ok = _ph_speed_peaks(sp, ph_ids)
+        speed_peak = roots.speed_peak
         peak_of = dict(zip(ph_ids.tolist(), speed_peak.tolist(), strict=True))
+        # Convex hull property of the Bernstein forms of sigma = |r'| and of r'' (all PH
+        # pieces at once).
+        sig = np.array([segments[i].speed_coefficients for i in ph_ids], dtype=float)
+        hodo, acc2, cp = sp.hodo[ph_ids], sp.accel[ph_ids], sp.cp[ph_ids]
+        speed_max[ph_ids] = np.minimum(
+            sig.max(axis=1), np.hypot(hodo[..., 0], hodo[..., 1]).max(axis=1)
+        )
+        speed_min[ph_ids] = np.maximum(0.0, sig.min(axis=1))
+        accel_max[ph_ids] = np.hypot(acc2[..., 0], acc2[..., 1]).max(axis=1)
+        # The third derivative is quadratic, control points 60 x third differences.
+        jerk = 60.0 * np.diff(cp, 3, axis=1)
+        jerk_max[ph_ids] = np.hypot(jerk[..., 0], jerk[..., 1]).max(axis=1)
     for i in fast:
         seg = segments[i]
         if code[i] == _PH:
-            sig = np.asarray(seg.speed_coefficients, dtype=float)
-            # Convex hull property of the Bernstein forms of sigma = |r'| and of r''.
-            speed_max[i] = min(float(sig.max()), float(np.hypot(*sp.hodo[i].T).max()))
-            speed_min[i] = max(0.0, float(sig.min()))
-            accel_max[i] = float(np.hypot(*sp.accel[i].T).max())
-            # The third derivative is quadratic, control points 60 x third differences.
-            jerk_max[i] = float(np.hypot(*(60.0 * np.diff(sp.cp[i], 3, axis=0)).T).max())
-            own[i] = _uniform(min(speed_max[i], peak_of[int(i)]), 1.0, spacing)
+            own[i] = _uniform(min(float(speed_max[i]), peak_of[int(i)]), 1.0, spacing)
         else:
             accel_max[i] = max(abs(seg.kappa0), abs(seg.kappa1))
             own[i] = _uniform(lengths[i], lengths[i], spacing)
@@ -1765,7 +1939,7 @@ def _build_model(
     if need_kappa and ph_ids.size:
         # Closed-form critical points; pieces where they are not available are sampled
         # consistently and their sampled peaks refined.
-        ph_peaks = _ph_exact_peaks(sp, ph_ids, slow, slow_ok, samples)
+        ph_peaks = _ph_exact_peaks(sp, roots, samples)
         for i in ph_ids:
             if int(i) not in ph_peaks:
                 samples[i] = _consistent(sp, i, *samples[i])
@@ -1851,8 +2025,6 @@ def _build_model(
         )
     lines, arcs = _tables(pieces)
     codes = {"line": 0, "arc": 1, "sampled": 2}
-    last = {int(i): samples[i][2].xy[-1] for i in fast if code[i] == _CLOTHOID}
-    bound_c, bound_r = _bounding_discs(segments, code, sp, last)
     sampled = np.flatnonzero(code >= 0)
     counts = [pieces[i].s.size for i in sampled]
     model = _Model(
@@ -1873,18 +2045,10 @@ def _build_model(
         np.array([p.kappa_bound for p in pieces], dtype=float),
         sp,
         sampled,
-        bound_c,
-        bound_r,
         np.concatenate([pieces[i].xy for i in sampled]) if counts else _EMPTY2,
         np.concatenate([pieces[i].s for i in sampled]) if counts else _EMPTY,
         np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int) if counts else np.zeros(0, int),
-        _make_chunks(
-            sampled,
-            counts,
-            np.concatenate([pieces[i].xy for i in sampled]) if counts else _EMPTY2,
-            np.concatenate([pieces[i].s for i in sampled]) if counts else _EMPTY,
-            [chunk_ends.get(int(i)) for i in sampled],
-        ),
+        tuple(chunk_ends.get(int(i)) for i in sampled),
         _inverse_table(pieces, sampled),
     )
     return replace(model, grid_poses=_model_poses(model, grid_s))
@@ -1945,12 +2109,239 @@ def _locate(model: _Model, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Piece index and local arc length of global arc lengths ``s``.  A local arc length
     within rounding (1e-13 of the scale) of a piece's end is snapped onto it, so that the
     path's end is its last piece's end sample."""
-    s = np.clip(s, 0.0, model.length)
-    idx = np.clip(np.searchsorted(model.offsets, s, side="right") - 1, 0, len(model.pieces) - 1)
+    # minimum / maximum rather than clip: the same values at a fraction of the call cost
+    # (these run once per Newton step on a handful of points).
+    s = np.minimum(np.maximum(s, 0.0), model.length)
+    idx = np.searchsorted(model.offsets, s, side="right") - 1
+    idx = np.minimum(np.maximum(idx, 0), len(model.pieces) - 1)
     lengths = model.piece_lengths[idx]
-    local = np.clip(s - model.offsets[idx], 0.0, lengths)
+    local = np.minimum(np.maximum(s - model.offsets[idx], 0.0), lengths)
     near_end = np.abs(local - lengths) <= 1e-13 * max(1.0, model.length)
     return idx, np.where(near_end, lengths, local)
+
+
+#: Queries of at most this many points on PH pieces (Newton steps, reported points) are
+#: evaluated point by point in plain floats: the same operations in the same order as the
+#: batched path, without the fixed cost of some sixty array calls.  The results are those
+#: of the batched path (bit for bit where numpy's einsum sums a row in order, as here; to
+#: a few ulps on a build that reorders those sums).
+_SCALAR_POINTS = 8
+
+
+def _bern5(t: float) -> tuple[float, float, float, float, float, float]:
+    """:func:`_bernstein` of degree 5 at one ``t`` (the same products)."""
+    u = 1.0 - t
+    t2, u2 = t * t, u * u
+    u4, t4 = u2 * u2, t2 * t2
+    return (u4 * u, 5.0 * u4 * t, 10.0 * u2 * u * t2, 10.0 * u2 * t2 * t, 5.0 * u * t4, t4 * t)
+
+
+def _dot(b: Sequence[float], c: Sequence[float]) -> float:
+    """``sum_k b[k] c[k]`` summed in order (the order of the batched ``einsum``)."""
+    acc = b[0] * c[0]
+    for k in range(1, len(b)):
+        acc = acc + b[k] * c[k]
+    return acc
+
+
+class _ScalarPH:
+    """One model's PH pieces as plain floats for :func:`_scalar_eval`, each piece converted
+    on first use: control points, hodograph and second-derivative control points per
+    coordinate, arc-length coefficients and preimage components."""
+
+    def __init__(self, model: _Model) -> None:
+        self.model = model
+        self.offsets = model.offsets.tolist()
+        self.lengths = model.piece_lengths.tolist()
+        self.is_ph = (model.sampler.code == _PH).tolist()
+        self.pieces: dict[int, tuple] = {}
+
+    def piece(self, i: int) -> tuple:
+        row = self.pieces.get(i)
+        if row is None:
+            tab = self.model.inverse
+            row = (
+                *_ph_row(self.model.sampler, i),
+                int(tab.first[i]),
+                int(tab.count[i]),
+                float(tab.offset[i]),
+            )
+            self.pieces[i] = row
+        return row
+
+
+def _ph_row(sp: _Sampler, i: int) -> tuple:
+    """PH piece ``i`` of a sampler as plain floats: control points, hodograph and
+    second-derivative control points (each as x and y lists), arc-length coefficients and
+    the preimage's real and imaginary parts."""
+    row = sp.rows.get(i)
+    if row is None:
+        row = (
+            (sp.cp[i, :, 0].tolist(), sp.cp[i, :, 1].tolist()),
+            (sp.hodo[i, :, 0].tolist(), sp.hodo[i, :, 1].tolist()),
+            (sp.accel[i, :, 0].tolist(), sp.accel[i, :, 1].tolist()),
+            sp.s_coef[i].tolist(),
+            (sp.w[i].real.tolist(), sp.w[i].imag.tolist()),
+        )
+        sp.rows[i] = row
+    return row
+
+
+def _few_pieces(sp: _Sampler, pid: np.ndarray, u: np.ndarray, second: bool):
+    """:func:`_evaluate_pieces` at a few points on PH pieces, point by point in plain
+    floats (the same operations in the same order); ``()`` where a curvature's
+    denominator vanishes (left to the batched path)."""
+    vals = []
+    for i, t in zip(pid.tolist(), u.tolist(), strict=True):
+        (cx, cy), (dx, dy), (ax, ay) = _ph_row(sp, i)[:3]
+        v = 1.0 - t
+        t2, v2 = t * t, v * v
+        v4, t4 = v2 * v2, t2 * t2
+        b5 = (v4 * v, 5.0 * v4 * t, 10.0 * v2 * v * t2, 10.0 * v2 * t2 * t, 5.0 * v * t4, t4 * t)
+        b4 = (v2 * v2, 4.0 * v2 * v * t, 6.0 * v2 * t2, 4.0 * v * t2 * t, t2 * t2)
+        d0, d1 = _dot(b4, dx), _dot(b4, dy)
+        if second:
+            b3 = (v2 * v, 3.0 * v2 * t, 3.0 * v * t2, t2 * t)
+            a0, a1 = _dot(b3, ax), _dot(b3, ay)
+            sig2 = d0 * d0 + d1 * d1
+            den = sig2 * math.sqrt(sig2)
+            if den == 0.0:
+                return ()
+            vals.append((_dot(b5, cx), _dot(b5, cy), d0, d1, a0, a1, (d0 * a1 - d1 * a0) / den))
+        else:
+            vals.append((_dot(b5, cx), _dot(b5, cy), d0, d1))
+    arr = np.array(vals).reshape(len(vals), 7 if second else 4)
+    d1_arr = arr[:, 2:4].copy()
+    return _PieceEval(
+        arr[:, 0:2].copy(),
+        d1_arr,
+        arr[:, 4:6].copy() if second else _EMPTY2,
+        np.arctan2(d1_arr[:, 1], d1_arr[:, 0]),
+        arr[:, 6].copy() if second else _EMPTY,
+    )
+
+
+def _scalar_inverse(row: tuple, target: float, a: float, b: float, x0: float) -> float:
+    """:func:`_inverse_newton` for one query on a piece ``row`` of :class:`_ScalarPH` (the
+    same arithmetic, step by step)."""
+    x = x0 if (math.isfinite(x0) and a <= x0 <= b) else 0.5 * (a + b)
+    out = x
+    coef = row[3]
+    (w0r, w1r, w2r), (w0i, w1i, w2i) = row[4]
+    for rnd in range(MAX_ITERATIONS):
+        e = _bern5(x)
+        v = (
+            ((e[0] * coef[0] + e[2] * coef[2]) + e[4] * coef[4])
+            + ((e[1] * coef[1] + e[3] * coef[3]) + e[5] * coef[5])
+            - target
+        )
+        u = 1.0 - x
+        uu, ux, xx = u * u, 2.0 * u * x, x * x
+        zr = w0r * uu + w1r * ux + w2r * xx
+        zi = w0i * uu + w1i * ux + w2i * xx
+        dv = zr * zr + zi * zi
+        out = x
+        if v < 0.0:
+            a = x
+        else:
+            b = x
+        if dv != 0.0:
+            step = v / dv
+        else:
+            step = math.nan if v == 0.0 else math.copysign(math.inf, v)
+        new = x - step
+        done = v == 0.0 or abs(step) <= INVERSE_XTOL or b - a <= INVERSE_XTOL
+        inside = math.isfinite(new) and a < new < b
+        if rnd == 0 and inside and not done:
+            dzr = 2.0 * ((w1r - w0r) * u + (w2r - w1r) * x)
+            dzi = 2.0 * ((w1i - w0i) * u + (w2i - w1i) * x)
+            slope = 2.0 * abs(zr * dzr + zi * dzi)
+            if INVERSE_CERTIFY_MARGIN * slope * step * step <= 2.0 * dv * INVERSE_XTOL:
+                return new
+        x = new if inside else 0.5 * (a + b)
+        if done:
+            break
+    return out
+
+
+def _scalar_point(sc: _ScalarPH, tab: _InverseTable, i: int, loc: float, curvature: bool):
+    """``(x, y, x', y', kappa)`` of PH piece ``i`` at local arc length ``loc`` in plain
+    floats: :func:`_parameters` and :func:`_evaluate_pieces` for one point, the same
+    operations in the same order (``kappa`` is ``nan`` unless asked for; ``()`` where the
+    curvature's denominator vanishes, left to the batched path)."""
+    row = sc.piece(i)
+    lo, cnt = row[5], row[6]
+    hi = lo + max(cnt - 2, 0)
+    ss = min(max(loc, float(tab.s[lo])), float(tab.s[lo + cnt - 1]))
+    k = min(max(int(np.searchsorted(tab.key, row[7] + ss, "right")) - 1, lo), hi)
+    if float(tab.s[k]) > ss and k > lo:
+        k -= 1
+    if float(tab.s[k + 1]) < ss and k < hi:
+        k += 1
+    sa, sb, ua, ub = (float(v) for v in (tab.s[k], tab.s[k + 1], tab.u[k], tab.u[k + 1]))
+    va, vb = sa - ss, sb - ss
+    t = ua if va == 0.0 else ub
+    if va != 0.0 and vb != 0.0:
+        hs = sb - sa
+        x = (ss - sa) / hs if hs > 0.0 else 0.0
+        x1 = 1.0 - x
+        h00, h10 = (1.0 + 2.0 * x) * (x1 * x1), x * (x1 * x1)
+        h01, h11 = x * x * (3.0 - 2.0 * x), x * x * (x - 1.0)
+        spa, spb = float(tab.speed[k]), float(tab.speed[k + 1])
+        if spa != 0.0 and spb != 0.0:
+            guess = h00 * ua + h01 * ub + hs * (h10 / spa + h11 / spb)
+        else:
+            guess = math.nan
+        t = _scalar_inverse(row, ss, ua, ub, guess)
+    u = 1.0 - t
+    t2, u2 = t * t, u * u
+    u4, t4 = u2 * u2, t2 * t2
+    b5 = (u4 * u, 5.0 * u4 * t, 10.0 * u2 * u * t2, 10.0 * u2 * t2 * t, 5.0 * u * t4, t4 * t)
+    b4 = (u2 * u2, 4.0 * u2 * u * t, 6.0 * u2 * t2, 4.0 * u * t2 * t, t2 * t2)
+    (cx, cy), (dx, dy) = row[0], row[1]
+    d0, d1 = _dot(b4, dx), _dot(b4, dy)
+    kappa = math.nan
+    if curvature:
+        b3 = (u2 * u, 3.0 * u2 * t, 3.0 * u * t2, t2 * t)
+        ax, ay = row[2]
+        a0, a1 = _dot(b3, ax), _dot(b3, ay)
+        sig2 = d0 * d0 + d1 * d1
+        den = sig2 * math.sqrt(sig2)
+        if den == 0.0:
+            return ()
+        kappa = (d0 * a1 - d1 * a0) / den
+    return _dot(b5, cx), _dot(b5, cy), d0, d1, kappa
+
+
+def _scalar_eval(
+    model: _Model, s: np.ndarray, with_curvature: bool
+) -> tuple[np.ndarray, np.ndarray] | tuple[()]:
+    """:func:`_model_eval` at a few points that all lie on PH pieces, in plain floats;
+    ``()`` when a point lies elsewhere (the caller then takes the batched path)."""
+    sc = model.scalar_ph
+    tab = model.inverse
+    length, last = model.length, len(sc.offsets) - 2
+    snap = 1e-13 * max(1.0, length)
+    rows = []
+    for q in s.tolist():
+        q = min(max(q, 0.0), length)
+        i = min(max(bisect_right(sc.offsets, q) - 1, 0), last)
+        if not sc.is_ph[i]:
+            return ()
+        li = sc.lengths[i]
+        loc = min(max(q - sc.offsets[i], 0.0), li)
+        if abs(loc - li) <= snap:
+            loc = li
+        r = _scalar_point(sc, tab, i, loc, with_curvature)
+        if not r:
+            return ()
+        rows.append(r)
+    vals = np.array(rows).reshape(-1, 5)
+    out = np.empty((s.size, 3))
+    out[:, :2] = vals[:, :2]
+    # The heading through the array arctan2 (its implementation may differ from libm's).
+    out[:, 2] = np.arctan2(vals[:, 3], vals[:, 2])
+    return out, (vals[:, 4].copy() if with_curvature else _EMPTY)
 
 
 def _local_eval(model: _Model, pid: np.ndarray, local: np.ndarray, second: bool) -> _PieceEval:
@@ -1965,7 +2356,12 @@ def _model_eval(
     """Poses ``(N, 3)`` (and signed curvature ``(N,)``, else empty) at global arc lengths
     ``s``, each evaluated on its piece: lines and arcs by their closed forms, sampled pieces
     by one batched evaluation."""
-    idx, local = _locate(model, np.asarray(s, dtype=float))
+    s = np.asarray(s, dtype=float)
+    if s.size <= _SCALAR_POINTS:
+        few = _scalar_eval(model, s.reshape(-1), with_curvature)
+        if few:
+            return few
+    idx, local = _locate(model, s)
     out = np.empty((idx.size, 3))
     kappa = np.empty(idx.size if with_curvature else 0)
     code = model.kind_code[idx]
@@ -2007,8 +2403,10 @@ def _interval_kappa(model: _Model, s_lo: np.ndarray, s_hi: np.ndarray) -> np.nda
     bound of the pieces it overlaps."""
     kb = model.kappa_bounds
     last = kb.size - 1
-    first = np.clip(np.searchsorted(model.offsets[1:], s_lo, side="left"), 0, last)
-    final = np.clip(np.searchsorted(model.offsets[:-1], s_hi, side="right") - 1, 0, last)
+    first = np.minimum(np.maximum(np.searchsorted(model.offsets[1:], s_lo, side="left"), 0), last)
+    final = np.minimum(
+        np.maximum(np.searchsorted(model.offsets[:-1], s_hi, side="right") - 1, 0), last
+    )
     out = np.maximum(kb[first], kb[final])
     span = final - first
     for d in range(1, int(span.max(initial=0))):
@@ -2052,8 +2450,28 @@ class _Spans:
     fb: np.ndarray
 
 
+def _no_spans() -> _Spans:
+    none_i, none_b, none_f = np.zeros(0, dtype=int), np.zeros(0, dtype=bool), np.zeros(0)
+    for a in (none_i, none_b, none_f):
+        a.setflags(write=False)
+    return _Spans(none_i, none_i, none_b, none_b, none_f, none_f, none_f, none_f)
+
+
+#: No run below zero (shared, read-only).
+_NO_SPANS = _no_spans()
+
+
+#: Up to this many knots the runs below zero are found by a plain loop over the values
+#: (the same indices; a few array calls cost more than the loop).
+_SPAN_LOOP = 64
+
+
 def _spans(x: np.ndarray, f: np.ndarray) -> _Spans:
+    if f.size <= _SPAN_LOOP:
+        return _spans_loop(x, f)
     below = f < 0.0
+    if not below.any():
+        return _NO_SPANS
     edges = np.diff(np.concatenate([[0], below.astype(np.int8), [0]]))
     first = np.flatnonzero(edges == 1)
     last = np.flatnonzero(edges == -1) - 1
@@ -2068,6 +2486,39 @@ def _spans(x: np.ndarray, f: np.ndarray) -> _Spans:
         np.concatenate([x[lo_i], x[hi_i + 1]]),
         np.concatenate([f[lo_i - 1], f[hi_i]]),
         np.concatenate([f[lo_i], f[hi_i + 1]]),
+    )
+
+
+def _spans_loop(x: np.ndarray, f: np.ndarray) -> _Spans:
+    """:func:`_spans` of a few knots by a loop over the values."""
+    fl = f.tolist()
+    n = len(fl)
+    first, last = [], []
+    inside = False
+    for k, v in enumerate(fl):
+        if v < 0.0:
+            if not inside:
+                first.append(k)
+                inside = True
+        elif inside:
+            last.append(k - 1)
+            inside = False
+    if inside:
+        last.append(n - 1)
+    if not first:
+        return _NO_SPANS
+    lo_i = [k for k in first if k > 0]
+    hi_i = [k for k in last if k < n - 1]
+    xl = x.tolist()
+    return _Spans(
+        np.array(first, dtype=np.intp),
+        np.array(last, dtype=np.intp),
+        np.array([k > 0 for k in first], dtype=bool),
+        np.array([k < n - 1 for k in last], dtype=bool),
+        np.array([xl[k - 1] for k in lo_i] + [xl[k] for k in hi_i], dtype=x.dtype),
+        np.array([xl[k] for k in lo_i] + [xl[k + 1] for k in hi_i], dtype=x.dtype),
+        np.array([fl[k - 1] for k in lo_i] + [fl[k] for k in hi_i], dtype=f.dtype),
+        np.array([fl[k] for k in lo_i] + [fl[k + 1] for k in hi_i], dtype=f.dtype),
     )
 
 
@@ -2267,7 +2718,7 @@ def _line_distances(t: _LineTable, pts: np.ndarray) -> tuple[np.ndarray, np.ndar
     (the closed form of :func:`planner.geometry.min_distance_to_segment`, batched)."""
     rel = pts[None, :, :] - t.p0[:, None, :]
     proj = np.einsum("kmi,ki->km", rel, t.direction)
-    u = np.clip(proj, 0.0, t.length[:, None])
+    u = np.minimum(np.maximum(proj, 0.0), t.length[:, None])
     perp = np.abs(rel[..., 0] * t.direction[:, None, 1] - rel[..., 1] * t.direction[:, None, 0])
     d0 = np.hypot(rel[..., 0], rel[..., 1])
     d1 = np.hypot(pts[None, :, 0] - t.p1[:, None, 0], pts[None, :, 1] - t.p1[:, None, 1])
@@ -2494,6 +2945,102 @@ def _clearance_stage(
     return _ClearanceStage(i, js, u, s, xy, f, along, br_k, br_j)
 
 
+def _clearance_stages(
+    model: _Model,
+    items: Sequence[tuple[int, int, int, np.ndarray]],
+    centers: np.ndarray,
+    rho: np.ndarray,
+    thr: np.ndarray,
+    exact_runs: bool,
+) -> list[_ClearanceStage]:
+    """:func:`_clearance_stage` of every item at once.
+
+    The first round (bounds on the given samples) runs in one batch over all items, each
+    item a block of ``samples x circles`` entries; an item whose bounds ask for a
+    subdivision is handed to :func:`_clearance_stage` whole, so every stage is the one that
+    function computes (the same arithmetic, entry by entry)."""
+    if not items:
+        return []
+    u_all, d1_all, speed_all, acc_all = model.sample_columns
+    pos = np.searchsorted(model.sampled, [it[0] for it in items])
+    lo = np.array([it[1] for it in items], dtype=int)
+    n = np.array([it[2] for it in items], dtype=int) - lo + 1
+    n_j = np.array([it[3].size for it in items], dtype=int)
+    size = n * n_j
+    base = np.concatenate([[0], np.cumsum(size)[:-1]])
+    owner = np.repeat(np.arange(len(items)), size)
+    local = np.arange(owner.size) - base[owner]
+    row = local // n_j[owner]
+    js = np.concatenate([it[3] for it in items]).astype(int)
+    col_base = np.concatenate([[0], np.cumsum(n_j)[:-1]])
+    cid = js[col_base[owner] + local - row * n_j[owner]]
+    g = model.sample_start[pos][owner] + lo[owner] + row
+    xy = model.sample_xy[g]
+    q0, q1 = xy[:, 0] - centers[cid, 0], xy[:, 1] - centers[cid, 1]
+    nn = np.hypot(q0, q1)
+    along = q0 * d1_all[g, 0] + q1 * d1_all[g, 1]
+    f = nn - rho[cid]
+    # Intervals: every entry but those of an item's last sample, paired with the next row.
+    e0 = np.flatnonzero(row < n[owner] - 1)
+    e1 = e0 + n_j[owner[e0]]
+    ge0, ge1 = g[e0], g[e1]
+    pieces = [model.pieces[it[0]] for it in items]
+    stats = model.clearance_caps[np.array([it[0] for it in items])[owner[e0]]]
+    jerk, a_max, v_max, v_min, width = stats.T
+    h = u_all[ge1] - u_all[ge0]
+    acc0, acc1, sp0, sp1 = acc_all[ge0], acc_all[ge1], speed_all[ge0], speed_all[ge1]
+    a_k = np.minimum(np.maximum(acc0, acc1) + 0.5 * jerk * h, a_max)
+    v_k = np.minimum(np.maximum(sp0, sp1) + 0.5 * a_k * h, v_max)
+    v_lo = np.maximum(np.minimum(sp0, sp1) - 0.5 * a_k * h, v_min)
+    n0, n1, f0, f1 = nn[e0], nn[e1], f[e0], f[e1]
+    q_up = 0.5 * (n0 + n1 + v_k * h)
+    mq = 2.0 * (v_k * v_k + a_k * q_up)
+    q_low = np.minimum(n0 * n0, n1 * n1) - mq * h * h / 8.0
+    lip = 0.5 * (f0 + f1 - v_k * h)
+    lower = np.maximum(lip, np.sqrt(np.maximum(q_low, 0.0)) - rho[cid[e0]])
+    active = lower < thr[cid[e0]]
+    dq0, dq1 = 2.0 * along[e0], 2.0 * along[e1]
+    convex = a_k * q_up < v_lo * v_lo
+    hidden = (
+        active & ~convex & (dq0 * dq1 > 0.0) & (np.abs(dq0) + np.abs(dq1) <= mq * h) & (h > width)
+    )
+    redo = np.zeros(len(items), dtype=bool)
+    redo[owner[e0[hidden]]] = True
+    change = active & (along[e0] * along[e1] < 0.0)
+    if not exact_runs:
+        change &= (f0 >= 0.0) & (f1 >= 0.0)
+    ch = e0[change]
+    ch_owner = owner[ch]
+    ch_local = ch - base[ch_owner]
+    ch_row, ch_col = ch_local // n_j[ch_owner], ch_local % n_j[ch_owner]
+    ch_split = np.searchsorted(ch_owner, np.arange(len(items) + 1))
+    stages = []
+    for k, (i, lo_k, hi_k, js_k) in enumerate(items):
+        if redo[k]:
+            stages.append(
+                _clearance_stage(model, i, lo_k, hi_k, js_k, centers, rho, thr, exact_runs)
+            )
+            continue
+        piece, part = pieces[k], slice(lo_k, hi_k + 1)
+        block = slice(base[k], base[k] + size[k])
+        shape = (n[k], n_j[k])
+        a, b = ch_split[k], ch_split[k + 1]
+        stages.append(
+            _ClearanceStage(
+                i,
+                js_k,
+                piece.u[part],
+                piece.s[part],
+                piece.xy[part],
+                f[block].reshape(shape),
+                along[block].reshape(shape),
+                ch_row[a:b],
+                ch_col[a:b],
+            )
+        )
+    return stages
+
+
 def _own_scale(model: _Model, pid: np.ndarray) -> np.ndarray:
     """Factor from a tolerance relative to arc length to one over the pieces' own
     parameters: ``t`` in ``[0, 1]`` of a PH piece moves the point by up to ``speed_max`` per
@@ -2525,10 +3072,7 @@ def _sampled_clearances(
     Returns ``(piece, circle, s, value, runs)`` per analysed pair.
     """
     sp = model.sampler
-    stages = [
-        _clearance_stage(model, i, lo, hi, js, centers, rho, thr, exact_runs)
-        for i, lo, hi, js in items
-    ]
+    stages = _clearance_stages(model, items, centers, rho, thr, exact_runs)
     b_pid = np.concatenate([np.full(st.br_k.size, st.piece) for st in stages]).astype(int)
     b_cid = np.concatenate([st.js[st.br_j] for st in stages]).astype(int)
     roots, comp = _EMPTY, np.zeros((0, 3))
@@ -2558,15 +3102,18 @@ def _sampled_clearances(
         col_of_root = st.br_j
         r_u, r_c = roots[start:stop], comp[start:stop]
         start = stop
-        for col, j in enumerate(st.js):
-            mine = col_of_root == col
+        # Per column at once: whether it has critical points or samples below zero, and
+        # its smallest sample.
+        rooted = np.bincount(col_of_root, minlength=st.js.size) > 0
+        dips = (st.f < 0.0).any(axis=0)
+        k_min = np.argmin(st.f, axis=0).tolist() if st.f.shape[0] else []
+        for col, j in enumerate(st.js.tolist()):
             fc = st.f[:, col]
-            if not mine.any() and not (fc < 0.0).any():
-                k = int(np.argmin(fc))
-                pairs.append(
-                    (st.piece, int(j), st.u[k : k + 1], fc[k : k + 1], st.xy[k : k + 1], True)
-                )
+            if not rooted[col] and not dips[col]:
+                k = k_min[col]
+                pairs.append((st.piece, j, st.u[k : k + 1], fc[k : k + 1], st.xy[k : k + 1], True))
                 continue
+            mine = col_of_root == col
             x = np.concatenate([st.u, r_u[mine]])
             order = np.argsort(x, kind="stable")
             pairs.append(
@@ -2724,20 +3271,17 @@ def _circle_profiles(
         ch = model.chunks
         want = (near.chunk_lower - rho[None, :] < thr[None, :]) & (lower[ch.piece] < thr[None, :])
         busy = np.flatnonzero(want.any(axis=1))
-        # Consecutive chunks of a piece are analysed together, against all their circles.
-        k = 0
-        while k < busy.size:
-            e = k
-            while (
-                e + 1 < busy.size
-                and busy[e + 1] == busy[e] + 1
-                and ch.piece[busy[e + 1]] == ch.piece[busy[k]]
-            ):
-                e += 1
-            span = busy[k : e + 1]
-            js = np.flatnonzero(want[span].any(axis=0))
-            items.append((int(ch.piece[busy[k]]), int(ch.lo[busy[k]]), int(ch.hi[busy[e]]), js))
-            k = e + 1
+        if busy.size:
+            # Consecutive chunks of a piece are analysed together, against all their circles.
+            pieces = ch.piece[busy]
+            cut = (np.diff(busy) != 1) | (pieces[1:] != pieces[:-1])
+            first = np.flatnonzero(np.concatenate([[True], cut]))
+            last = np.append(first[1:], busy.size) - 1
+            circles = np.logical_or.reduceat(want[busy], first, axis=0)
+            for g, (a, b) in enumerate(zip(busy[first].tolist(), busy[last].tolist(), strict=True)):
+                items.append(
+                    (int(ch.piece[a]), int(ch.lo[a]), int(ch.hi[b]), np.flatnonzero(circles[g]))
+                )
     if items:
         for i, j, x, value, piece_runs in _sampled_clearances(
             model, items, centers, rho, thr, exact_runs
@@ -2807,8 +3351,9 @@ class _GridPoses:
 
     def at(self, idx: np.ndarray) -> np.ndarray:
         """Poses ``(len(idx), 3)`` at the grid times ``times[idx]``."""
-        todo = np.unique(idx[~self._done[idx]])
-        if todo.size:
+        miss = ~self._done[idx]
+        if miss.any():
+            todo = np.unique(idx[miss])
             self._poses[todo] = _model_poses(self._model, self._s[todo])
             self._done[todo] = True
         return self._poses[idx]
@@ -2834,12 +3379,20 @@ def _fleet(specs: Sequence[tuple[Any, float, float, float]]) -> tuple[np.ndarray
     """Models of paths ``(path, speed, radius, kappa_level)`` on a common time grid."""
     times = _time_grid([(sum(float(g.length) for g in flatten(p)), v, r) for p, v, r, _ in specs])
     flights = []
-    for path, v, r, level in specs:
+    parts = [_path_parts(path) for path, _v, _r, _level in specs]
+    roots = _ph_roots([p.sampler for p in parts])
+    for (path, v, r, level), part, root in zip(specs, parts, roots, strict=True):
         total = sum(float(g.length) for g in flatten(path))
         arrival = total / v
         # The common grid is evaluated per pair, window by window (see _pair_problem).
         model = _build_model(
-            path, np.array([0.0, total]), level, SAMPLE_SPACING_FRACTION * r, need_kappa=True
+            path,
+            np.array([0.0, total]),
+            level,
+            SAMPLE_SPACING_FRACTION * r,
+            need_kappa=True,
+            parts=part,
+            roots=root,
         )
         flights.append(_Flight(model, v, r, arrival, _GridPoses(model, v, times)))
     return times, flights
@@ -2871,6 +3424,13 @@ def _grid_separation(a: _Flight, b: _Flight, idx: np.ndarray) -> np.ndarray:
     return np.hypot(pa[:, 0] - pb[:, 0], pa[:, 1] - pb[:, 1]) - (a.radius + b.radius)
 
 
+def _window_ends(n: int) -> np.ndarray:
+    """Grid indices of the window ends of ``n > 0`` grid times: every
+    :data:`SEPARATION_WINDOW`-th and the last."""
+    ends = np.arange(0, n, SEPARATION_WINDOW)
+    return ends if ends[-1] == n - 1 else np.append(ends, n - 1)
+
+
 def _pair_windows(a: _Flight, b: _Flight, times: np.ndarray) -> _PairWindows:
     """Window ends of the pair's grid and a lower bound of the separation on each window.
 
@@ -2882,7 +3442,7 @@ def _pair_windows(a: _Flight, b: _Flight, times: np.ndarray) -> _PairWindows:
     x = _pair_grid(a, b, times)
     if x.size == 0:
         return _PairWindows(x, np.zeros(0, dtype=int), _EMPTY, _EMPTY)
-    ends = np.unique(np.append(np.arange(0, x.size, SEPARATION_WINDOW), x.size - 1))
+    ends = _window_ends(x.size)
     f = _grid_separation(a, b, ends)
     h = np.diff(x[ends])
     reach = (a.speed + b.speed) * h
@@ -2892,17 +3452,23 @@ def _pair_windows(a: _Flight, b: _Flight, times: np.ndarray) -> _PairWindows:
     return _PairWindows(x, ends, f, lower)
 
 
+def _kept_grid(windows: _PairWindows, thr: float) -> np.ndarray:
+    """Grid indices a pair is sampled at: the window ends and every grid time of the windows
+    that could fall below ``thr``."""
+    keep = np.zeros(windows.x.size, dtype=bool)
+    if windows.ends.size:
+        keep[windows.ends] = True
+    for j in np.flatnonzero(windows.lower < thr):
+        keep[windows.ends[j] : windows.ends[j + 1] + 1] = True
+    return np.flatnonzero(keep)
+
+
 def _pair_problem(a: _Flight, b: _Flight, times: np.ndarray, windows: _PairWindows, thr: float):
     """``D(t) = |p_a - p_b| - r_a - r_b`` on ``[0, min(T_a, T_b)]``, its derivatives and
     error bounds, sampled on the grid of the windows that could fall below ``thr``; a
     window that cannot is one interval that the bounds mark as inactive."""
     x_all = windows.x
-    keep = np.zeros(x_all.size, dtype=bool)
-    if windows.ends.size:
-        keep[windows.ends] = True
-    for j in np.flatnonzero(windows.lower < thr):
-        keep[windows.ends[j] : windows.ends[j + 1] + 1] = True
-    idx = np.flatnonzero(keep)
+    idx = _kept_grid(windows, thr)
     x = x_all[idx]
     # Skipped windows: the intervals between kept samples that are not grid neighbours.
     skipped = np.flatnonzero(np.diff(idx) > 1)
@@ -2959,7 +3525,7 @@ def _pair_problem(a: _Flight, b: _Flight, times: np.ndarray, windows: _PairWindo
         hidden = (dq[:-1] * dq[1:] > 0.0) & (np.abs(dq[:-1]) + np.abs(dq[1:]) <= mq * h)
         if gap_lo.size:
             # A skipped window is never subdivided, so its ends stay consecutive knots.
-            k = np.clip(np.searchsorted(gap_lo, t[:-1]), 0, gap_lo.size - 1)
+            k = np.minimum(np.maximum(np.searchsorted(gap_lo, t[:-1]), 0), gap_lo.size - 1)
             gap = (gap_lo[k] == t[:-1]) & (gap_hi[k] == t[1:])
             lower = np.where(gap, np.inf, lower)
             hidden &= ~gap
@@ -3045,6 +3611,9 @@ def _curvature_runs(model: _Model, limit: float) -> list[_Run]:
             if k > limit:
                 runs.append(_Run(piece.offset, piece.offset + piece.length, piece.offset, k))
             continue
+        if piece.kappa_max <= limit:
+            # The largest of the knots' |kappa| (samples and peaks): no knot lies above.
+            continue
         x = np.concatenate([piece.s, piece.peak_s])
         a = np.concatenate([np.abs(piece.kappa), piece.peak_k])
         order = np.argsort(x, kind="stable")
@@ -3052,6 +3621,13 @@ def _curvature_runs(model: _Model, limit: float) -> list[_Run]:
 
         def solve(lo, hi, flo, fhi, i=i):
             def fun(s: np.ndarray) -> np.ndarray:
+                if s.size <= _SCALAR_POINTS and model.scalar_ph.is_ph[i]:
+                    rows = [
+                        _scalar_point(model.scalar_ph, model.inverse, i, v, True)
+                        for v in s.tolist()
+                    ]
+                    if all(rows):
+                        return limit - np.abs(np.array([r[4] for r in rows]))
                 pid = np.full(s.size, i)
                 return limit - np.abs(_local_eval(model, pid, s, True).kappa)
 
@@ -3656,10 +4232,29 @@ def verify(scenario: Any, plan: Any, *, include_unmapped: bool = True) -> Report
     min_sep = math.inf
     if len(flying) >= 2:
         pairs = [(i, j) for i in range(len(flying)) for j in range(i + 1, len(flying))]
+        # Every flight's poses at all the window ends its pairs ask for, in one evaluation.
+        wanted: list[list[np.ndarray]] = [[] for _ in flights]
+        for i, j in pairs:
+            n = _pair_grid(flights[i], flights[j], times).size
+            if n:
+                wanted[i].append(_window_ends(n))
+                wanted[j].append(wanted[i][-1])
+        for flight, idx in zip(flights, wanted, strict=True):
+            if idx:
+                flight.grid.at(np.unique(np.concatenate(idx)))
         windows = {p: _pair_windows(flights[p[0]], flights[p[1]], times) for p in pairs}
         # The smallest window end over all pairs bounds the smallest separation from above:
         # only windows that could fall below it (or zero) are sampled in full.
         coarse = max(0.0, min(float(w.f_ends.min(initial=math.inf)) for w in windows.values()))
+        # The grid times of the windows that will be sampled, again one evaluation a flight.
+        wanted = [[] for _ in flights]
+        for (i, j), w in windows.items():
+            kept = _kept_grid(w, coarse)
+            wanted[i].append(kept)
+            wanted[j].append(kept)
+        for flight, idx in zip(flights, wanted, strict=True):
+            if idx:
+                flight.grid.at(np.unique(np.concatenate(idx)))
         problems = {
             p: _pair_problem(flights[p[0]], flights[p[1]], times, windows[p], coarse) for p in pairs
         }

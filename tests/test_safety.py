@@ -1322,3 +1322,208 @@ def test_verify_finds_the_closest_pair_among_far_ones():
     assert v.amount == pytest.approx(0.2, abs=REFINED)
     assert window[0] <= v.t <= window[1]
     assert report.min_separation == pytest.approx(-0.2, abs=REFINED)
+
+
+# --------------------------------------------------------------------------------------
+# Fast paths against the batched arithmetic they stand in for
+# --------------------------------------------------------------------------------------
+
+#: The few-point paths repeat the batched operations in the same order; on this numpy they
+#: agree bit for bit.  Another build may sum einsum rows in another order, so agreement is
+#: asserted to a few ulps of the scale (far below every tolerance of the verifier).
+FEW_POINT_ULPS = 8 * np.finfo(float).eps
+
+
+def _ph_chain(seed: int, legs: int = 3) -> Chain:
+    rng = np.random.default_rng(seed)
+    poses = _random_poses(rng, legs + 1)
+    return Chain([ph.quintic_hermite(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)])
+
+
+def _bitwise_or_ulps(a: np.ndarray, b: np.ndarray, scale: float) -> None:
+    assert a.shape == b.shape
+    np.testing.assert_allclose(a, b, rtol=0.0, atol=FEW_POINT_ULPS * max(1.0, scale))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_few_point_evaluation_matches_the_batched_one_and_the_segments(seed):
+    chain = _ph_chain(seed)
+    model = safety._single_model(chain, 0.25, math.inf, True)
+    rng = np.random.default_rng(seed)
+    # Interior points, joints, both ends and points beyond the ends (clamped).
+    s = np.concatenate(
+        [rng.uniform(0.0, chain.length, 40), model.offsets, [-1.0, chain.length + 1.0]]
+    )
+    scale = chain.length
+    for with_k in (False, True):
+        batched_p, batched_k = safety._model_eval(model, s, with_k)  # > _SCALAR_POINTS: batched
+        assert s.size > safety._SCALAR_POINTS
+        for k in range(0, s.size, 3):
+            part = s[k : k + 3]
+            few_p, few_k = safety._model_eval(model, part, with_k)
+            _bitwise_or_ulps(few_p, batched_p[k : k + 3], scale)
+            if with_k:
+                _bitwise_or_ulps(few_k, batched_k[k : k + 3], 1.0)
+    # An independent reference: the segments' own poses and curvature at arc length.
+    inside = np.sort(rng.uniform(0.0, chain.length, 6))
+    few_p, few_k = safety._model_eval(model, inside, True)
+    own = chain.poses(inside)
+    np.testing.assert_allclose(few_p[:, :2], own[:, :2], rtol=0.0, atol=1e-9 * scale)
+    np.testing.assert_allclose(np.cos(few_p[:, 2] - own[:, 2]), 1.0, atol=1e-12)
+    np.testing.assert_allclose(few_k, chain.curvature(inside), rtol=1e-8, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_few_point_piece_evaluation_matches_the_batched_one(seed):
+    chain = _ph_chain(10 + seed)
+    model = safety._single_model(chain, 0.25, math.inf, True)
+    sp = model.sampler
+    rng = np.random.default_rng(seed)
+    pid = rng.integers(0, len(chain.segments), 30)
+    t = rng.uniform(0.0, 1.0, 30)
+    t[:3] = (0.0, 1.0, 0.5)
+    for second in (False, True):
+        ref = safety._evaluate_pieces(sp, pid, t, second)
+        for k in range(0, 30, 5):
+            few = safety._evaluate_pieces(sp, pid[k : k + 5], t[k : k + 5], second)
+            for name in ("xy", "d1", "d2", "heading", "kappa"):
+                got, want = getattr(few, name), getattr(ref, name)
+                _bitwise_or_ulps(got, want[k : k + 5] if want.size else want, chain.length)
+
+
+def _spans_by_arrays(x: np.ndarray, f: np.ndarray) -> safety._Spans:
+    below = f < 0.0
+    edges = np.diff(np.concatenate([[0], below.astype(np.int8), [0]]))
+    first = np.flatnonzero(edges == 1)
+    last = np.flatnonzero(edges == -1) - 1
+    has_lo, has_hi = first > 0, last < x.size - 1
+    lo, hi = first[has_lo], last[has_hi]
+    return safety._Spans(
+        first,
+        last,
+        has_lo,
+        has_hi,
+        np.concatenate([x[lo - 1], x[hi]]),
+        np.concatenate([x[lo], x[hi + 1]]),
+        np.concatenate([f[lo - 1], f[hi]]),
+        np.concatenate([f[lo], f[hi + 1]]),
+    )
+
+
+def test_runs_below_zero_by_loop_match_the_array_version():
+    rng = np.random.default_rng(7)
+    cases = [np.array([-1.0]), np.array([1.0]), np.full(5, -2.0), np.zeros(4)]
+    for n in range(1, safety._SPAN_LOOP + 1):
+        f = rng.normal(size=n)
+        f[rng.random(n) < 0.2] = 0.0
+        f[rng.random(n) < 0.05] = np.nan
+        cases.append(f)
+    for f in cases:
+        x = np.sort(rng.uniform(0.0, 10.0, f.size))
+        got, want = safety._spans_loop(x, f), _spans_by_arrays(x, f)
+        for name in ("first", "last", "has_lo", "has_hi", "a", "b", "fa", "fb"):
+            g, w = getattr(got, name), getattr(want, name)
+            assert g.dtype == w.dtype, name
+            np.testing.assert_array_equal(g, w)
+
+
+def test_uniform_chunks_match_the_chunk_ends_of_every_piece():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        counts = [int(c) for c in rng.integers(1, 70, int(rng.integers(1, 5)))]
+        sampled = np.sort(rng.choice(12, len(counts), replace=False))
+        xy = rng.normal(size=(sum(counts), 2)) * 30.0
+        s = np.cumsum(rng.uniform(0.1, 1.0, sum(counts)))
+        got = safety._make_chunks(sampled, counts, xy, s, [None] * len(counts))
+        want = safety._make_chunks(sampled, counts, xy, s, [safety._chunk_ends(n) for n in counts])
+        for name in ("piece", "lo", "hi", "take", "first", "center", "radius"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+        # Every sample of a piece lies in one of its chunks' discs.
+        start = 0
+        for m, n in enumerate(counts):
+            mine = np.flatnonzero(got.piece == sampled[m])
+            d = np.hypot(*(xy[start : start + n, None, :] - got.center[mine]).transpose(2, 0, 1))
+            assert (d <= got.radius[mine]).any(axis=1).all()
+            start += n
+
+
+def test_uniform_grid_is_linspace():
+    for span, extent, spacing in [(1.0, 334.0, 0.25), (12.5, 12.5, 0.1), (3.0, 1.0, 0.7)]:
+        got = safety._uniform(extent, span, spacing)
+        np.testing.assert_array_equal(got, np.linspace(0.0, span, got.size))
+
+
+def test_fleet_roots_in_one_batch_match_each_path_alone():
+    samplers = [
+        safety._path_parts(_ph_chain(seed, legs)).sampler for seed, legs in [(1, 2), (2, 4), (3, 1)]
+    ]
+    together = safety._ph_roots(samplers)
+    for sp, got in zip(samplers, together, strict=True):
+        (alone,) = safety._ph_roots([sp])
+        for name in ("ids", "speed_peak", "slow", "slow_ok", "crit", "crit_ok"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(alone, name))
+        # Without the curvature's roots the speed's are the same.
+        (speed_only,) = safety._ph_roots([sp], curvature=False)
+        for name in ("ids", "speed_peak", "slow", "slow_ok"):
+            np.testing.assert_array_equal(getattr(speed_only, name), getattr(alone, name))
+        assert not speed_only.crit_ok.any()
+        # The speed peak is the largest speed on a dense grid (to the grid's resolution).
+        for row, i in enumerate(got.ids):
+            t = np.linspace(0.0, 1.0, 20001)
+            dense = safety._ph_sigma(sp, np.full(t.size, i), t).max()
+            assert dense <= got.speed_peak[row] * (1.0 + 1e-12)
+            assert got.speed_peak[row] <= dense * (1.0 + 1e-6)
+
+
+def _stage_items(model, n_circles):
+    """Items as _circle_profiles forms them: runs of consecutive chunks of one piece."""
+    ch = model.chunks
+    items = []
+    for k in range(ch.piece.size):
+        js = np.arange(n_circles) if k % 3 else np.arange(0, n_circles, 2)
+        hi = k + 1 if k + 1 < ch.piece.size and ch.piece[k + 1] == ch.piece[k] else k
+        items.append((int(ch.piece[k]), int(ch.lo[k]), int(ch.hi[hi]), js))
+    return items
+
+
+@pytest.mark.parametrize("exact_runs", [True, False])
+def test_batched_clearance_stages_match_one_by_one(exact_runs):
+    chain = _ph_chain(5, 3)
+    model = safety._single_model(chain, 0.25, math.inf, True)
+    rng = np.random.default_rng(5)
+    circles = _test_circles(rng, _ph_pieces(chain), 1.0, 12)
+    # Large circles tangent to the path from both sides (nearly stationary distance over
+    # whole intervals: hidden pairs of critical points, so some items are subdivided).
+    for seg in chain.segments:
+        for t in (0.3, 0.5, 0.7):
+            p, p2 = seg.point(np.array([t, t + 1e-7]))
+            normal = np.array([-(p2 - p)[1], (p2 - p)[0]]) / np.hypot(*(p2 - p))
+            for side in (1.0, -1.0):
+                circles.append(Circle(tuple(p + side * 40.0 * normal), 39.0))
+    centers, radii = safety._circles_of(circles)
+    rho = radii + 1.0
+    thr = np.full(rho.size, 0.5)
+    items = _stage_items(model, rho.size)
+    got = safety._clearance_stages(model, items, centers, rho, thr, exact_runs)
+    subdivided = 0
+    for item, stage in zip(items, got, strict=True):
+        want = safety._clearance_stage(model, *item, centers, rho, thr, exact_runs)
+        subdivided += want.u.size > item[2] - item[1] + 1
+        for name in ("piece", "js", "u", "s", "xy", "f", "along", "br_k", "br_j"):
+            np.testing.assert_array_equal(getattr(stage, name), getattr(want, name))
+    # Both branches ran: items analysed in the batch and items handed on for subdivision.
+    assert 0 < subdivided < len(items)
+
+
+def test_newton_brackets_finishing_at_different_steps():
+    # Roots of x**2 - c in [0, 2]: brackets converge after different numbers of steps (and
+    # one starts on its root), the companion value is reported at the last iterate.
+    c = np.array([0.25, 1.0, 2.0, 3.5, 1e-6, 0.0])
+    a, b = np.zeros(c.size), np.full(c.size, 2.0)
+
+    def fun(x, idx):
+        return x * x - c[idx], 2.0 * x, x * 10.0
+
+    x, f = safety._newton(fun, a, b, a * a - c, b * b - c)
+    np.testing.assert_allclose(x, np.sqrt(c), rtol=0.0, atol=1e-12)
+    np.testing.assert_array_equal(f, x * 10.0)
