@@ -1668,17 +1668,9 @@ def _ph_roots(samplers: Sequence[_Sampler], curvature: bool = True) -> list[_PHR
     cubic = np.zeros((k, 6))
     cubic[:, :4] = s[:, 1:] * np.arange(1.0, 5.0)
     if curvature:
-        (q0, q1, q2), (s0, s1, s2, s3, s4) = q.T, s.T
-        crit = np.column_stack(
-            [
-                q1 * s0 - 2.0 * q0 * s1,
-                2.0 * q2 * s0 - q1 * s1 - 4.0 * q0 * s2,
-                -3.0 * q1 * s2 - 6.0 * q0 * s3,
-                -2.0 * q2 * s2 - 5.0 * q1 * s3 - 8.0 * q0 * s4,
-                -4.0 * q2 * s3 - 7.0 * q1 * s4,
-                -6.0 * q2 * s4,
-            ]
-        )
+        from planner.curves.ph import curvature_critical_coefficients
+
+        crit = np.column_stack(curvature_critical_coefficients(q.T, s.T))
         roots, ok = _unit_roots_batch(np.concatenate([cubic, crit]))
         crit_roots, crit_ok = roots[k:], ok[k:]
     else:
