@@ -598,3 +598,46 @@ def test_smallest_loop_gain_is_the_net_of_the_tightest_full_turn() -> None:
     assert smallest_loop_gain("ph", 0.25) == pytest.approx(2.0 * math.pi / (ratio * 0.25))
     with pytest.raises(ValueError, match="kappa_max"):
         smallest_loop_gain("dubins", 0.0)
+
+
+#: The vectorised Dubins kernel (unit-radius frame) and the scalar closed forms round
+#: differently: lengths and turnings agree to a few ulps of the path's scale.
+KERNEL_RTOL = 1e-12
+
+
+def test_batched_dubins_detour_scans_match_scalar_shortest_paths_in_any_order() -> None:
+    # Every sample of every batched scan (all legs, sides and waypoint headings) against
+    # two scalar dubins.shortest legs through that sample's waypoint; and the batch a scan
+    # comes from (parallel headings first, or a turned one first) does not change it.
+    from planner.heuristics.stretch import DETOUR_TURNS, _Detours
+
+    rng = np.random.default_rng(7)
+    poses = random_poses(rng, 4, 40.0, 3.0 * R_MIN)
+    legs = legs_of("dubins", poses)
+    current = [float(leg.length) for leg in legs]
+
+    def make() -> _Detours:
+        return _Detours(tuple(legs), tuple(poses), "dubins", KAPPA_MAX, math.nan, current, 2.0)
+
+    parallel_first, turned_first = make(), make()
+    keys = [(i, side, t) for t in DETOUR_TURNS for i in range(len(legs)) for side in (1, -1)]
+    scans_a = {k: parallel_first.scan(*k) for k in keys}
+    scans_b = {k: turned_first.scan(*k) for k in reversed(keys)}
+    for key in keys:
+        a, b = scans_a[key], scans_b[key]
+        assert np.array_equal(a.d, b.d)
+        assert np.array_equal(a.y, b.y) and np.array_equal(a.turn, b.turn)
+        i = key[0]
+        for d, y, turn in zip(a.d, a.y, a.turn, strict=True):
+            w = a.waypoint(float(d))
+            first = dubins.shortest(poses[i], w, R_MIN)
+            second = dubins.shortest(w, poses[i + 1], R_MIN)
+            expected_turn = sum(
+                length / r
+                for p in (first, second)
+                for length, r in zip(p.lengths, p.arc_radii, strict=True)
+                if r != math.inf
+            )
+            scale = max(1.0, first.length + second.length)
+            assert abs(y - (first.length + second.length)) <= KERNEL_RTOL * scale
+            assert abs(turn - expected_turn) <= KERNEL_RTOL * max(1.0, expected_turn)

@@ -1112,7 +1112,13 @@ class _Detours:
         key = (i, side, turn_at)
         if key not in self._scans:
             if self.family == "dubins":
-                self._scan_dubins_batch(turn_at)
+                # Parallel waypoints alone first (the multi-detours use only those); the
+                # turned ones all at once when one is needed: a stretch that reaches them
+                # usually tries them all, and one batch costs about one call's overhead.
+                turned = [t for t in DETOUR_TURNS if t != 0.0]
+                self._scan_dubins_batch(
+                    [0.0] if turn_at == 0.0 else [turn_at] + [t for t in turned if t != turn_at]
+                )
             else:
                 self._scans[key] = self._scan(i, side, turn_at)
         return self._scans[key]
@@ -1162,12 +1168,15 @@ class _Detours:
             r = 1.0 / self.kappa_max
 
             def both_many(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                # Two vectorised calls instead of two scalar ones per offset.
+                # One vectorised call (both legs) instead of two scalar ones per offset.
                 n = len(dv)
                 w = np.column_stack([mid.x + dv * nx, mid.y + dv * ny, np.full(n, heading)])
-                first = dubins.lengths_and_turning(np.tile(a.to_array(), (n, 1)), w, r)
-                second = dubins.lengths_and_turning(w, np.tile(b.to_array(), (n, 1)), r)
-                return first.length + second.length, first.turning + second.turning
+                s = dubins.lengths_and_turning(
+                    np.concatenate([np.tile(a.to_array(), (n, 1)), w]),
+                    np.concatenate([w, np.tile(b.to_array(), (n, 1))]),
+                    r,
+                )
+                return s.length[:n] + s.length[n:], s.turning[:n] + s.turning[n:]
 
             y, turn = both_many(ds) if measured is None else measured
             return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, both_many)
@@ -1187,18 +1196,20 @@ class _Detours:
         y, turn = cc_both_many(ds)
         return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, cc_both_many)
 
-    def _scan_dubins_batch(self, turn_at: float) -> None:
-        """Every free leg's scans on both sides at ``turn_at`` in two vectorised calls: one
-        call's overhead is that of ~30 rows, and a stretch usually needs several scans."""
+    def _scan_dubins_batch(self, turns: Sequence[float]) -> None:
+        """Every free leg's scans on both sides at each heading turn of ``turns`` in one
+        vectorised call: one call's overhead is that of ~800 rows, and a stretch usually
+        needs several scans."""
         keys = [
-            (i, side)
+            (i, side, turn_at)
+            for turn_at in turns
             for i in range(len(self.current))
             if i not in self.fixed
             for side in (1, -1)
             if (i, side, turn_at) not in self._scans
         ]
         starts, ways, ends, sizes = [], [], [], []
-        for i, side in keys:
+        for i, side, turn_at in keys:
             mid = self._anchor(i)
             nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
             ds = self._offsets(i)
@@ -1214,13 +1225,14 @@ class _Detours:
         if not keys:
             return
         w = np.concatenate(ways)
-        r = 1.0 / self.kappa_max
-        first = dubins.lengths_and_turning(np.concatenate(starts), w, r)
-        second = dubins.lengths_and_turning(w, np.concatenate(ends), r)
-        y = first.length + second.length
-        turn = first.turning + second.turning
+        m = len(w)
+        both = dubins.lengths_and_turning(
+            np.concatenate([*starts, w]), np.concatenate([w, *ends]), 1.0 / self.kappa_max
+        )
+        y = both.length[:m] + both.length[m:]
+        turn = both.turning[:m] + both.turning[m:]
         at = 0
-        for (i, side), n in zip(keys, sizes, strict=True):
+        for (i, side, turn_at), n in zip(keys, sizes, strict=True):
             measured = (y[at : at + n], turn[at : at + n])
             self._scans[(i, side, turn_at)] = self._scan(i, side, turn_at, measured)
             at += n
