@@ -1318,6 +1318,60 @@ def _slsqp_kernel() -> Any:
     return slsqp
 
 
+@dataclass(frozen=True)
+class _SlsqpWorkspace:
+    """The state and buffers of SciPy's SLSQP kernel for ``m`` inequality constraints on
+    ``n`` variables (the set-up of ``scipy.optimize._slsqp_py._minimize_slsqp`` for
+    inequality constraints only; infinite bounds as NaN).  ``state`` and the arrays are
+    written by the kernel."""
+
+    state: dict[str, Any]
+    indices: np.ndarray
+    buffer: np.ndarray
+    xl: np.ndarray
+    xu: np.ndarray
+    mult: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+
+    @classmethod
+    def of(cls, m: int, n: int, lower: np.ndarray, upper: np.ndarray) -> _SlsqpWorkspace:
+        state = {
+            "acc": FLYABLE_FTOL,
+            "alpha": 0.0,
+            "f0": 0.0,
+            "gs": 0.0,
+            "h1": 0.0,
+            "h2": 0.0,
+            "h3": 0.0,
+            "h4": 0.0,
+            "t": 0.0,
+            "t0": 0.0,
+            "tol": 10.0 * FLYABLE_FTOL,
+            "exact": 0,
+            "inconsistent": 0,
+            "reset": 0,
+            "iter": 0,
+            "itermax": int(FLYABLE_MAXITER),
+            "line": 0,
+            "m": m,
+            "meq": 0,
+            "mode": 0,
+            "n": n,
+        }
+        size = n * (n + 1) // 2 + 3 * m * n + 9 * m + 8 * n * n + 35 * n + 28
+        return cls(
+            state,
+            np.zeros(max(m + 2 * n + 2, 1), dtype=np.int32),
+            np.zeros(max(size, 1), dtype=np.float64),
+            np.where(np.isfinite(lower), lower, np.nan),
+            np.where(np.isfinite(upper), upper, np.nan),
+            np.zeros(max(1, m + 2 * n + 2), dtype=np.float64),
+            np.zeros((max(1, m), n), dtype=np.float64, order="F"),
+            np.zeros(max(1, m), dtype=np.float64),
+        )
+
+
 def _slsqp(
     fun: Any,
     jac: Any,
@@ -1352,43 +1406,14 @@ def _slsqp(
     cfun, cjac = constraint["fun"], constraint["jac"]
     n = x.size
     m = np.atleast_1d(cfun(x)).size
-    state = {
-        "acc": FLYABLE_FTOL,
-        "alpha": 0.0,
-        "f0": 0.0,
-        "gs": 0.0,
-        "h1": 0.0,
-        "h2": 0.0,
-        "h3": 0.0,
-        "h4": 0.0,
-        "t": 0.0,
-        "t0": 0.0,
-        "tol": 10.0 * FLYABLE_FTOL,
-        "exact": 0,
-        "inconsistent": 0,
-        "reset": 0,
-        "iter": 0,
-        "itermax": int(FLYABLE_MAXITER),
-        "line": 0,
-        "m": m,
-        "meq": 0,
-        "mode": 0,
-        "n": n,
-    }
-    indices = np.zeros(max(m + 2 * n + 2, 1), dtype=np.int32)
-    size = n * (n + 1) // 2 + 3 * m * n - (m + 5 * n + 7) * 0 + 9 * m + 8 * n * n + 35 * n + 28
-    buffer = np.zeros(max(size, 1), dtype=np.float64)
-    xl = np.where(np.isfinite(lower), lower, np.nan)
-    xu = np.where(np.isfinite(upper), upper, np.nan)
+    ws = _SlsqpWorkspace.of(m, n, lower, upper)
+    state, c, d = ws.state, ws.c, ws.d
     fx = float(fun(x))
     g = np.array(jac(x), dtype=float).reshape(-1)
-    mult = np.zeros(max(1, m + 2 * n + 2), dtype=np.float64)
-    c = np.zeros((max(1, m), n), dtype=np.float64, order="F")
-    d = np.zeros(max(1, m), dtype=np.float64)
     c[:m] = np.atleast_2d(cjac(x))
     d[:m] = np.atleast_1d(cfun(x))
     while True:
-        kernel(state, fx, g, c, d, x, mult, xl, xu, buffer, indices)
+        kernel(state, fx, g, c, d, x, ws.mult, ws.xl, ws.xu, ws.buffer, ws.indices)
         mode = state["mode"]
         if mode == 1:
             fx = float(fun(x))
@@ -1806,37 +1831,8 @@ def _slsqp_on_model(model: _BranchModel, y0: np.ndarray, problem: int) -> np.nda
     lower = np.array([lo, lo, 0.0][:n])
     upper = np.array([hi, hi, math.inf][:n])
     x = np.clip(np.asarray(y0, dtype=float).reshape(-1), lower, upper)
-    state = {
-        "acc": FLYABLE_FTOL,
-        "alpha": 0.0,
-        "f0": 0.0,
-        "gs": 0.0,
-        "h1": 0.0,
-        "h2": 0.0,
-        "h3": 0.0,
-        "h4": 0.0,
-        "t": 0.0,
-        "t0": 0.0,
-        "tol": 10.0 * FLYABLE_FTOL,
-        "exact": 0,
-        "inconsistent": 0,
-        "reset": 0,
-        "iter": 0,
-        "itermax": int(FLYABLE_MAXITER),
-        "line": 0,
-        "m": m,
-        "meq": 0,
-        "mode": 0,
-        "n": n,
-    }
-    indices = np.zeros(m + 2 * n + 2, dtype=np.int32)
-    size = n * (n + 1) // 2 + 3 * m * n + 9 * m + 8 * n * n + 35 * n + 28
-    buffer = np.zeros(size, dtype=np.float64)
-    xl = lower.copy()
-    xu = np.where(np.isfinite(upper), upper, np.nan)
-    mult = np.zeros(m + 2 * n + 2, dtype=np.float64)
-    c = np.zeros((m, n), dtype=np.float64, order="F")
-    d = np.zeros(m, dtype=np.float64)
+    ws = _SlsqpWorkspace.of(m, n, lower, upper)
+    state, c, d = ws.state, ws.c, ws.d
     g = np.zeros(n, dtype=np.float64)
     slots = range(m)
 
@@ -1877,7 +1873,7 @@ def _slsqp_on_model(model: _BranchModel, y0: np.ndarray, problem: int) -> np.nda
     fx = values()
     gradients()
     while True:
-        kernel(state, fx, g, c, d, x, mult, xl, xu, buffer, indices)
+        kernel(state, fx, g, c, d, x, ws.mult, ws.xl, ws.xu, ws.buffer, ws.indices)
         mode = state["mode"]
         if mode == 1:
             fx = values()
