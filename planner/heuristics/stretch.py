@@ -1164,37 +1164,31 @@ class _Detours:
             return first[0] + second[0], first[1] + second[1]
 
         ds = self._offsets(i)
-        if self.family == "dubins":
-            r = 1.0 / self.kappa_max
+        batch = self._batch(i)
 
-            def both_many(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                # One vectorised call (both legs) instead of two scalar ones per offset.
-                n = len(dv)
-                w = np.column_stack([mid.x + dv * nx, mid.y + dv * ny, np.full(n, heading)])
-                s = dubins.lengths_and_turning(
-                    np.concatenate([np.tile(a.to_array(), (n, 1)), w]),
-                    np.concatenate([w, np.tile(b.to_array(), (n, 1))]),
-                    r,
-                )
-                return s.length[:n] + s.length[n:], s.turning[:n] + s.turning[n:]
-
-            y, turn = both_many(ds) if measured is None else measured
-            return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, both_many)
-        geo = _cc_geometry(self.peak(i), self.sigma)
-
-        def cc_both_many(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            # Both legs of every offset in one batch: the same numbers as cc_words per leg.
+        def both_many(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            # Both legs of every offset in one vectorised call instead of two scalar ones per
+            # offset (the same numbers as measure_leg, to rounding for Dubins, bit for bit
+            # for CC legs).
             n = len(dv)
             w = np.column_stack([mid.x + dv * nx, mid.y + dv * ny, np.full(n, heading)])
-            s = clothoid.cc_lengths_and_turning(
+            s = batch(
                 np.concatenate([np.tile(a.to_array(), (n, 1)), w]),
                 np.concatenate([w, np.tile(b.to_array(), (n, 1))]),
-                geo,
             )
             return s.length[:n] + s.length[n:], s.turning[:n] + s.turning[n:]
 
-        y, turn = cc_both_many(ds)
-        return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, cc_both_many)
+        y, turn = both_many(ds) if measured is None else measured
+        return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, both_many)
+
+    def _batch(self, i: int) -> Callable[[np.ndarray, np.ndarray], Any]:
+        """Lengths and turnings of the legs replacing part of leg ``i`` between many pose
+        pairs (see :meth:`measure_leg`)."""
+        if self.family == "dubins":
+            r = 1.0 / self.kappa_max
+            return lambda p, q: dubins.lengths_and_turning(p, q, r)
+        geo = _cc_geometry(self.peak(i), self.sigma)
+        return lambda p, q: clothoid.cc_lengths_and_turning(p, q, geo)
 
     def _scan_dubins_batch(self, turns: Sequence[float]) -> None:
         """Every free leg's scans on both sides at each heading turn of ``turns`` in one
