@@ -131,6 +131,11 @@ OUTWARD_MAX_EVALUATIONS = 40
 #: the leg too close to the obstacle, or a leg that must loop through it).
 OUTWARD_STALL_STEPS = 2
 OUTWARD_GAIN = 1e-3
+#: For Dubins legs, after this many points in a row on the same side of the offset sought
+#: the next point bisects the bracket: a clearance that is flat or kinked there (a leg that
+#: touches the circle elsewhere, a change of word) would otherwise let the secant creep and
+#: spend the evaluations; bisection halves the bracket whatever the clearance does.
+OUTWARD_SECANT_STREAK = 2
 #: A pose's heading is tangent to a circle about a centre when the cosine between the heading
 #: and the direction to the centre is below this: the waypoints this module places are
 #: tangent to rounding (their heading is parallel to X1X2, orthogonal to their line).
@@ -979,6 +984,39 @@ def _waypoint_at(line: _Line, s: float, screen: _Screen) -> tuple[float, list[in
     return s_w, pushed, Pose(float(p[0]), float(p[1]), line.heading)
 
 
+def _follow_margin(
+    builder: LegBuilder, line: _Line, s: float, hi: _Through, screen: _Screen
+) -> float:
+    """The clearance to the obstacles ``line.own`` of the legs through the waypoint at ``s``
+    that have the words of the legs of ``hi`` (a hugging arc's radius following the
+    waypoint's distance), or NaN where that is not defined (other families; a word that
+    cannot join the poses there).
+
+    :func:`_outward_search` interpolates on it below the smallest clearing offset: there the
+    legs chosen are often other, shorter words that cut the circle deeply, so the chosen
+    legs' clearance jumps at the offset sought while this one crosses zero smoothly.
+    """
+    if builder.family != "dubins":
+        return math.nan
+    from planner.curves import dubins
+
+    s_w, _, w = _waypoint_at(line, s, screen)
+    own = list(line.own)
+    jobs = []
+    for choice, a, b, end in ((hi.into, line.a, w, -1), (hi.out, w, line.b, 0)):
+        p = choice.leg.path
+        radii = list(p.radii)
+        if "hugging" in choice.how:
+            radii[end] = s_w  # its arc next to the waypoint has the waypoint's distance
+        radii_t = tuple(radii)
+        pieces = dubins.word_pieces(p.word, a, b, radii_t)
+        if pieces[0] == math.inf:
+            return math.nan
+        jobs.append((a, (0.0, p.word, radii_t, pieces, 0.0), own))
+    dist = _dubins_distances(jobs, screen.px, screen.py)
+    return min(d[m] - screen.radii_list[j] for d in dist for m, j in enumerate(own))
+
+
 def _through(builder: LegBuilder, line: _Line, s: float, screen: _Screen) -> _Through | None:
     """The waypoint at ``s`` on ``line`` (moved on out of any inflated circle it lands in) and
     the best legs through it; None when it coincides with an end pose or no leg builds."""
@@ -1024,6 +1062,15 @@ def _outward_search(
     :data:`OUTWARD_MAX_EVALUATIONS` evaluations (bisection where the secant point is
     undefined or falls outside the bracket).  Returns ``(None, evaluations)`` when nothing
     clears within the limit.
+
+    Every point is classified (clears or not) by the legs chosen there.  For Dubins legs
+    the value the secant uses at the lower end is the clearance of the upper end's words
+    there (:func:`_follow_margin`): just below the offset sought the legs chosen are often
+    other, shorter words that cut deeply, so the chosen legs' clearance jumps there and a
+    secant on it creeps toward the jump (tens of evaluations), while the upper end's words
+    cross zero smoothly (a few).  When the upper end's words change, that value is taken
+    afresh and the Illinois rule restarts; after :data:`OUTWARD_SECANT_STREAK` points in a
+    row on one side, the next one bisects.
     """
     lo_s, flo = s0, margin0
     step = max(-margin0 if math.isfinite(margin0) else 0.0, OUTWARD_FIRST_STEP * rho)
@@ -1048,27 +1095,57 @@ def _outward_search(
         step *= 2.0
     if hi is None:
         return None, evaluations
+
+    def lower(x: float, margin: float) -> float:
+        # The lower end's value: the clearance that hi's words would have there (smooth
+        # across the offset sought), else that of the legs chosen there.
+        f = _follow_margin(builder, line, x, hi, screen)
+        return margin if math.isnan(f) else f
+
+    follow = builder.family == "dubins"  # where _follow_margin is defined
     fhi = hi.margin
-    side = 0
+    flo_chosen = flo
+    if follow:
+        flo = lower(lo_s, flo)
+    side = streak = 0
     while hi.asked - lo_s > OUTWARD_TOLERANCE * rho and evaluations < OUTWARD_MAX_EVALUATIONS:
         x = 0.5 * (lo_s + hi.asked)
-        if math.isfinite(flo) and fhi != flo:
+        secant_ok = not follow or streak < OUTWARD_SECANT_STREAK
+        if secant_ok and math.isfinite(flo) and fhi != flo:
             secant = hi.asked - fhi * (hi.asked - lo_s) / (fhi - flo)
             if lo_s < secant < hi.asked:
                 x = secant
+                if follow:
+                    # Not nearer an end than half the tolerance: there the clearance is
+                    # within rounding of the end's, which would decide the side.
+                    gap = 0.5 * OUTWARD_TOLERANCE * rho
+                    x = min(max(x, lo_s + gap), hi.asked - gap)
         t = _through(builder, line, x, screen)
         evaluations += 1
         if t is not None and t.margin >= 0.0:
+            words = follow and _words(t) != _words(hi)
             hi, fhi = t, t.margin
+            if words:
+                flo, side, streak = lower(lo_s, flo_chosen), 0, 0
+                continue
             if side == 1 and math.isfinite(flo):
                 flo *= 0.5
+            streak = streak + 1 if side == 1 else 1
             side = 1
         else:
-            lo_s, flo = x, (-math.inf if t is None else t.margin)
+            flo_chosen = -math.inf if t is None else t.margin
+            lo_s, flo = x, (lower(x, flo_chosen) if follow else flo_chosen)
             if side == -1:
                 fhi *= 0.5
+            streak = streak + 1 if side == -1 else 1
             side = -1
     return hi, evaluations
+
+
+def _words(t: _Through) -> tuple:
+    """What identifies the legs of ``t`` for :func:`_follow_margin`: their words and whether
+    each hugs the circle."""
+    return tuple((c.leg.path.word, "hugging" in c.how) for c in (t.into, t.out))
 
 
 # --------------------------------------------------------------------------------------
