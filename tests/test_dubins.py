@@ -6,6 +6,7 @@ here), eliminates the last arc by the end heading, and finds every choice of the
 free sweeps that lands on the end position by scanning and polishing with scipy.
 """
 
+import itertools
 import json
 import math
 
@@ -22,6 +23,7 @@ from planner.curves.path import SEGMENT_TYPES, Arc, Line, flatten
 from planner.geometry import Pose
 
 TAU = 2.0 * math.pi
+_HALF_PI = 0.5 * math.pi
 TURN = {"L": 1, "R": -1, "S": 0}
 
 #: The accuracy the module promises for end poses (position and heading).
@@ -704,3 +706,126 @@ def test_batch_turning_is_the_arcs_length_over_the_radius():
         assert summary.length[i] == pytest.approx(p.length, abs=1e-12)
     with pytest.raises(ValueError, match="radius"):
         dubins.lengths_and_turning(starts, ends, 0.0)
+
+
+# ------------------------------------------------------------------------------------------
+# Small batches (row by row) and large ones (vectorised) against the scalar shortest
+# ------------------------------------------------------------------------------------------
+
+#: The vectorised path works in units of the radius and in another floating-point order
+#: than the scalar kernels; on these O(100) problems its turning agrees to ~1e-13 rad.
+TURNING_TOL = 1e-10
+
+
+def _mixed_pairs(seed, n_random=1400):
+    """Seeded random pose pairs plus every degenerate family with special handling: the
+    same pose, straight ahead, pure turns (end on the first turning circle), U-turns,
+    touching circles, and near pairs where a CCC word is shortest.  Returns starts, ends
+    ``(N, 3)`` and per-row radii ``(N,)``."""
+    rng = np.random.default_rng(seed)
+    starts, ends, radii = [], [], []
+
+    def add(a, b, r):
+        starts.append(a)
+        ends.append(b)
+        radii.append(r)
+
+    for _ in range(n_random):
+        a = [*rng.uniform(-60, 60, 2), rng.uniform(-7, 7)]
+        b = [*rng.uniform(-60, 60, 2), rng.uniform(-7, 7)]
+        add(a, b, rng.uniform(0.5, 15.0))
+    for _ in range(120):
+        x, y, h = *rng.uniform(-30, 30, 2), rng.uniform(-4, 4)
+        r = rng.uniform(0.5, 10.0)
+        c, s = math.cos(h), math.sin(h)
+        add([x, y, h], [x, y, h], r)  # coincident poses
+        add([x, y, h], [x, y, h + TAU], r)  # coincident up to a full turn of heading
+        add([x, y, h], [x + 7 * r * c, y + 7 * r * s, h], r)  # straight ahead
+        for d in (1, -1):
+            th = rng.uniform(0.05, TAU - 0.05)  # pure turn of d th on the start circle
+            cx, cy = x - d * r * s, y + d * r * c
+            ang = h - d * _HALF_PI + d * th
+            add([x, y, h], [cx + r * math.cos(ang), cy + r * math.sin(ang), h + d * th], r)
+            add([x, y, h], [x - 2 * d * r * s, y + 2 * d * r * c, h + math.pi], r)  # U-turn
+            # Outer circles touching: a quarter turn, a zero straight, a quarter turn.
+            add([x, y, h], [x + 2 * r * c - 2 * d * r * s, y + 2 * r * s + 2 * d * r * c, h], r)
+        for _ in range(3):  # near pairs: the end circles close, where CCC words win
+            q = rng.uniform(-1.5, 1.5, 2) * r
+            add([x, y, h], [x + q[0], y + q[1], h + rng.uniform(-4, 4)], r)
+    return np.array(starts), np.array(ends), np.array(radii)
+
+
+def _scalar_reference(starts, ends, radius):
+    """Length, turning and CCC flag of ``shortest`` for every row (radius per row)."""
+    out = []
+    for a, b, r in zip(starts, ends, radius, strict=True):
+        p = dubins.shortest(a, b, r)
+        arcs = sum(L for L, rr in zip(p.lengths, p.arc_radii, strict=True) if rr != math.inf)
+        out.append((p.length, arcs / float(r), p.word[1] != "S"))
+    length, turning, ccc = zip(*out, strict=True)
+    return np.array(length), np.array(turning), np.array(ccc)
+
+
+@pytest.mark.parametrize("per_row", [False, True])
+def test_small_batches_equal_scalar_shortest_bit_for_bit(per_row):
+    starts, ends, radii = _mixed_pairs(21)
+    assert len(starts) >= 2000
+    radius = radii if per_row else 2.5
+    ref_len, ref_turn, ccc = _scalar_reference(
+        starts, ends, radii if per_row else np.full(len(starts), 2.5)
+    )
+    assert ccc.sum() >= 50  # the pairs exercise the CCC words too
+    got_len = np.empty(len(starts))
+    got_turn = np.empty(len(starts))
+    got_only = np.empty(len(starts))
+    at = 0
+    for size in itertools.cycle(range(1, dubins.SMALL_BATCH)):  # every small size
+        if at >= len(starts):
+            break
+        sl = slice(at, at + size)
+        r = radius[sl] if per_row else radius
+        s = dubins.lengths_and_turning(starts[sl], ends[sl], r)
+        got_len[sl], got_turn[sl] = s.length, s.turning
+        got_only[sl] = dubins.lengths(starts[sl], ends[sl], r)
+        assert not s.length.flags.writeable and not s.turning.flags.writeable
+        at += size
+    assert np.array_equal(got_len, ref_len)
+    assert np.array_equal(got_only, ref_len)
+    assert np.array_equal(got_turn, ref_turn)
+
+
+@pytest.mark.parametrize("per_row", [False, True])
+def test_large_batches_agree_with_scalar_shortest(per_row):
+    starts, ends, radii = _mixed_pairs(22)
+    radius = radii if per_row else 2.5
+    ref_len, ref_turn, _ = _scalar_reference(
+        starts, ends, radii if per_row else np.full(len(starts), 2.5)
+    )
+    s = dubins.lengths_and_turning(starts, ends, radius)
+    np.testing.assert_allclose(s.length, ref_len, rtol=0, atol=BATCH_TOL)
+    np.testing.assert_allclose(s.turning, ref_turn, rtol=0, atol=TURNING_TOL)
+    assert np.array_equal(dubins.lengths(starts, ends, radius), s.length)
+    # Either side of the crossover, the same rows give the same results to rounding.
+    for n in (dubins.SMALL_BATCH - 1, dubins.SMALL_BATCH):
+        r = radius[:n] if per_row else radius
+        part = dubins.lengths_and_turning(starts[:n], ends[:n], r)
+        np.testing.assert_allclose(part.length, ref_len[:n], rtol=0, atol=BATCH_TOL)
+        np.testing.assert_allclose(part.turning, ref_turn[:n], rtol=0, atol=TURNING_TOL)
+
+
+def test_small_batches_validate_like_large_ones():
+    for n in (1, dubins.SMALL_BATCH + 5):
+        z = np.zeros((n, 3))
+        for f in (dubins.lengths, dubins.lengths_and_turning):
+            with pytest.raises(ValueError, match="radius must be finite and > 0"):
+                f(z, z, np.r_[np.ones(n - 1), -1.0])
+            with pytest.raises(ValueError, match="radius must be finite and > 0"):
+                f(z, z, np.r_[np.ones(n - 1), np.inf])
+            with pytest.raises(ValueError, match="finite"):
+                f(z, np.r_[z[:-1], [[0.0, np.nan, 0.0]]], 1.0)
+            with pytest.raises(ValueError, match="same shape"):
+                f(z, z[:-1] if n > 1 else np.zeros((2, 3)), 1.0)
+            with pytest.raises(ValueError, match=r"radius must be a number or have shape"):
+                f(z, z, np.ones(n + 1))
+    s = dubins.lengths_and_turning(np.empty((0, 3)), np.empty((0, 3)), 1.0)
+    assert s.length.shape == s.turning.shape == (0,)

@@ -33,7 +33,8 @@ a full loop (see :data:`FEASIBILITY_TOLERANCE`).
 The scalar path (:func:`path`, :func:`shortest`, :func:`candidates`) uses :mod:`math` for
 speed and builds the path's :class:`~planner.curves.path.Line` / :class:`~planner.curves.path.Arc`
 elements only when they are first needed; :func:`lengths` evaluates the same geometry,
-vectorised over batches of pose pairs.
+vectorised over batches of pose pairs (row by row with the scalar kernels below
+:data:`SMALL_BATCH` pairs, where numpy's per-call overhead dominates).
 """
 
 from __future__ import annotations
@@ -685,7 +686,10 @@ def lengths(starts: ArrayLike, ends: ArrayLike, radius: float | ArrayLike) -> np
     Returns
     -------
     ndarray, shape (N,)
-        ``shortest(starts[i], ends[i], radius).length`` for every ``i``.
+        ``shortest(starts[i], ends[i], radius[i]).length`` for every ``i``: bit for bit when
+        ``N <`` :data:`SMALL_BATCH` (the rows are evaluated with the scalar kernels of
+        :func:`shortest`), to rounding (a few ``1e-15`` relative; the vectorised geometry works
+        in units of the radius) above.
     """
     p0 = _as_pose_array("starts", starts)
     p1 = _as_pose_array("ends", ends)
@@ -693,6 +697,8 @@ def lengths(starts: ArrayLike, ends: ArrayLike, radius: float | ArrayLike) -> np
         raise ValueError(f"starts and ends must have the same shape, got {p0.shape} and {p1.shape}")
     n = p0.shape[0]
     r = _radius_array(radius, n)
+    if n < SMALL_BATCH:
+        return np.array(_rowwise(p0, p1, r)[0], dtype=float)
     out = np.empty(n)
     # Chunks keep the temporaries cache-resident; whole-batch temporaries are ~1.5x slower.
     for i in range(0, n, _CHUNK):
@@ -737,14 +743,21 @@ def lengths_and_turning(
     -------
     ShortestSummary
         ``length[i]`` and ``turning[i]`` of ``shortest(starts[i], ends[i], radius[i])``
-        (turning: the sum of its arcs' lengths divided by the radius).
+        (turning: the sum of its arcs' lengths divided by the radius); read-only arrays.
+        Bit for bit when ``N <`` :data:`SMALL_BATCH` (evaluated row by row with the scalar
+        kernels of :func:`shortest`), to rounding above (the vectorised geometry works in
+        units of the radius; both values agree with :func:`lengths` of the same rows).
     """
     p0 = _as_pose_array("starts", starts)
     p1 = _as_pose_array("ends", ends)
     if p0.shape != p1.shape:
         raise ValueError(f"starts and ends must have the same shape, got {p0.shape} and {p1.shape}")
     r = _radius_array(radius, p0.shape[0])
-    length, turning = _unit_words(p0, p1, r)
+    if p0.shape[0] < SMALL_BATCH:
+        rows = _rowwise(p0, p1, r)
+        length, turning = np.array(rows[0], dtype=float), np.array(rows[1], dtype=float)
+    else:
+        length, turning = _unit_words(p0, p1, r)
     length.flags.writeable = False
     turning.flags.writeable = False
     return ShortestSummary(length, turning)
@@ -752,6 +765,42 @@ def lengths_and_turning(
 
 #: Pose pairs per chunk in :func:`lengths`.
 _CHUNK = 8192
+#: Batches of fewer pose pairs than this are evaluated row by row with the scalar kernels of
+#: :func:`shortest`: the vectorised path costs ~140 us whatever the batch size (about 150
+#: small numpy operations), a row of scalar kernels ~6 us.  Measured crossover on the
+#: reference 2-core machine: ~22 rows (both ~140 us, CPU time, best of many calls).
+SMALL_BATCH = 22
+
+
+def _rowwise(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> tuple[list[float], list[float]]:
+    """Shortest lengths and turning, row by row, with exactly the arithmetic of
+    :func:`shortest` (same kernels, same word order and tie-breaking, same sum of pieces):
+    ``length[i] == shortest(p0[i], p1[i], r[i]).length`` bit for bit, and ``turning[i]``
+    is the sum of that path's arc lengths divided by ``r[i]``."""
+    length: list[float] = []
+    turning: list[float] = []
+    for (x0, y0, h0), (x1, y1, h1), rr in zip(p0.tolist(), p1.tolist(), r.tolist(), strict=True):
+        dx, dy = x1 - x0, y1 - y0
+        sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
+        # The words in the order of WORDS (see all_word_pieces); ties go to the first.
+        best_i, best_len, best = 0, _INF, _INFEASIBLE
+        for i, p in enumerate(
+            (
+                csc_pieces(1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr),
+                csc_pieces(1, -1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr),
+                csc_pieces(-1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr),
+                csc_pieces(-1, -1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr),
+                ccc_pieces(-1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr, rr),
+                ccc_pieces(1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr, rr),
+            )
+        ):
+            total = p[0] + p[1] + p[2]
+            if total < best_len:
+                best_i, best_len, best = i, total, p
+        length.append(best_len)
+        arcs = best_len if best_i >= 4 else best[0] + best[2]
+        turning.append(arcs / rr)
+    return length, turning
 
 
 def _unit_frame(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> tuple:
