@@ -523,8 +523,13 @@ def path(
 def all_word_pieces(start: Pose, end: Pose, r: float) -> list[tuple[float, float, float]]:
     """:func:`word_pieces` of every word of :data:`WORDS`, in that order, at one radius
     ``r`` (unchecked)."""
-    h0, h1 = start.heading, end.heading
-    dx, dy = end.x - start.x, end.y - start.y
+    return _all_pieces_at(end.x - start.x, end.y - start.y, start.heading, end.heading, r)
+
+
+def _all_pieces_at(
+    dx: float, dy: float, h0: float, h1: float, r: float
+) -> list[tuple[float, float, float]]:
+    """:func:`all_word_pieces` from the end position relative to the start, ``dx, dy``."""
     sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
     return [
         csc_pieces(1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
@@ -780,20 +785,9 @@ def _rowwise(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> tuple[list[float]
     length: list[float] = []
     turning: list[float] = []
     for (x0, y0, h0), (x1, y1, h1), rr in zip(p0.tolist(), p1.tolist(), r.tolist(), strict=True):
-        dx, dy = x1 - x0, y1 - y0
-        sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
         # The words in the order of WORDS (see all_word_pieces); ties go to the first.
         best_i, best_len, best = 0, _INF, _INFEASIBLE
-        for i, p in enumerate(
-            (
-                csc_pieces(1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr),
-                csc_pieces(1, -1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr),
-                csc_pieces(-1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr),
-                csc_pieces(-1, -1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr),
-                ccc_pieces(-1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr, rr),
-                ccc_pieces(1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, rr, rr, rr),
-            )
-        ):
+        for i, p in enumerate(_all_pieces_at(x1 - x0, y1 - y0, h0, h1, rr)):
             total = p[0] + p[1] + p[2]
             if total < best_len:
                 best_i, best_len, best = i, total, p
