@@ -356,3 +356,43 @@ def test_a_ph_chain_with_a_curvature_jump_is_not_called_continuous() -> None:
     plan = cooperative_plan(sc, "ph")
     flyable = next(st for st in plan.history if st.name == "flyable")
     assert "tangent-continuous" in flyable.note and "curvature jump" in flyable.note
+
+
+def _length_detour(length_at: Callable[[float], float], calls: list[float]) -> Any:
+    """A length detour whose re-planned track at offset ``d`` has length ``length_at(d)``."""
+    from types import SimpleNamespace
+
+    from planner.heuristics import cooperative
+
+    class Detour(cooperative._Detour):
+        def through(self, d: float, cfg: Any) -> Any:
+            calls.append(d)
+            return SimpleNamespace(path=SimpleNamespace(length=length_at(d)))
+
+    start = SimpleNamespace(path=SimpleNamespace(length=length_at(0.0)))
+    return Detour("UAV1", start, 0, np.zeros(3), 1.0, 50.0, 1)
+
+
+def test_detour_search_gives_up_where_the_length_jumps_over_the_target() -> None:
+    """A loop appearing at offset 2.6 makes the length jump from ~31 to ~58 over the target
+    50: no offset has the target length, and the bisection stops after
+    DETOUR_JUMP_HALVINGS halvings instead of all DETOUR_BISECTIONS."""
+    from planner.heuristics import cooperative
+
+    calls: list[float] = []
+    detour = _length_detour(lambda d: 30.0 + 0.4 * d + (27.0 if d > 2.6 else 0.0), calls)
+    assert list(detour.search(10.0, None)) == []
+    scan = len(calls) - cooperative.DETOUR_JUMP_HALVINGS
+    assert 0 < scan <= cooperative.DETOUR_SCAN_STEPS
+    assert cooperative.DETOUR_JUMP_HALVINGS < cooperative.DETOUR_BISECTIONS
+
+
+def test_detour_search_bisects_a_continuous_length_to_the_tolerance() -> None:
+    """A continuous length through the target is bisected to LENGTH_TOLERANCE: the last
+    track yielded has the target length (the jump test never stops a continuous one, even
+    one as steep as a square root at the crossing)."""
+    calls: list[float] = []
+    detour = _length_detour(lambda d: 30.0 + 20.0 * math.sqrt(max(d - 1.0, 0.0)), calls)
+    found = list(detour.search(10.0, None))
+    assert found
+    assert abs(found[-1].path.length - 50.0) <= LENGTH_TOLERANCE * 50.0

@@ -104,13 +104,21 @@ DETOUR_RULE = (
     "midpoint of the longest leg (then 0.3 and 0.7 of it, then the next leg; left then "
     "right) is moved outward, past offsets whose re-planned legs are not flyable or clear, "
     "until the re-planned path is flyable, clear and within 1% below the target; the "
-    "stretch then makes it exact, or the bisection on the offset does"
+    "stretch then makes it exact, or the bisection on the offset does (a bracket across which "
+    "the length jumps, a loop appearing, is given up)"
 )
 DETOUR_FIRST_FRACTION = 0.02
 DETOUR_GROWTH = 1.6
 DETOUR_SCAN_STEPS = 12
 DETOUR_BISECTIONS = 48
 DETOUR_SHORTFALL = 0.01
+#: The bisection of DETOUR_RULE gives up on a bracket whose length difference is still more
+#: than DETOUR_JUMP_SHARE of its first value after DETOUR_JUMP_HALVINGS halvings: a length
+#: continuous in the offset (even like a square root, at a tangency) would have shrunk it
+#: 32-fold or more by then, so the length jumps inside (the word changes, a loop appears)
+#: and no offset in the bracket has the target length.
+DETOUR_JUMP_HALVINGS = 10
+DETOUR_JUMP_SHARE = 0.5
 #: Where along a leg (fractions of its length) a detour waypoint is offset from, in order:
 #: the midpoint first; off-centre anchors for legs whose halves are not flyable through it.
 DETOUR_ANCHORS = (0.5, 0.3, 0.7)
@@ -570,6 +578,7 @@ class _Detour:
         runs on the last bracket of valid offsets, to the length tolerance if need be."""
         floor = self.target * (1.0 - DETOUR_SHORTFALL)
         lo, hi = 0.0, math.nan
+        lo_length = hi_length = float(self.track.path.length)
         d = DETOUR_FIRST_FRACTION * chord
         for _ in range(DETOUR_SCAN_STEPS):
             t = self.through(d, cfg)
@@ -578,13 +587,16 @@ class _Detour:
                 if floor <= length <= self.target:
                     yield t
                 if length > self.target:
-                    hi = d
+                    hi, hi_length = d, length
                     break
-                lo = d
+                lo, lo_length = d, length
             d *= DETOUR_GROWTH
         if not math.isfinite(hi):
             return
-        for _ in range(DETOUR_BISECTIONS):
+        first_gap = hi_length - lo_length
+        for k in range(DETOUR_BISECTIONS):
+            if k >= DETOUR_JUMP_HALVINGS and hi_length - lo_length > DETOUR_JUMP_SHARE * first_gap:
+                return
             mid = 0.5 * (lo + hi)
             t = self.through(mid, cfg)
             if t is None:
@@ -595,7 +607,10 @@ class _Detour:
                 return
             if floor <= length <= self.target:
                 yield t
-            lo, hi = (mid, hi) if length < self.target else (lo, mid)
+            if length < self.target:
+                lo, lo_length = mid, length
+            else:
+                hi, hi_length = mid, length
 
 
 def _detour_to_length(
