@@ -267,3 +267,38 @@ def test_obstacle_hits_after_the_screen_are_the_verifiers() -> None:
         checked += 1
         hits_seen += len(got)
     assert checked == 45 and hits_seen >= 10
+
+
+def test_time_screen_never_drops_a_pair_that_comes_within_reach_at_equal_times() -> None:
+    # Random Dubins paths flown at random speeds: whenever the equal-time screen says
+    # "apart", a dense time sampling (step ~1/100 of the screen's) must prove the UAVs apart
+    # by more than the reach for every t up to the first arrival; and it drops pairs whose
+    # paths cross (at different times), which the spatial screen cannot.
+    from planner.curves import dubins
+    from planner.heuristics.conflicts import _apart, _apart_in_time, _Samples
+
+    rng = np.random.default_rng(12)
+    screened = crossing = 0
+    for _ in range(120):
+        a, b = (
+            dubins.shortest(
+                Pose(*rng.uniform(0, 20, 2), rng.uniform(-3, 3)),
+                Pose(*rng.uniform(0, 20, 2), rng.uniform(-3, 3)),
+                2.0,
+            )
+            for _ in range(2)
+        )
+        va, vb = rng.uniform(0.5, 2.0, 2)
+        reach = float(rng.uniform(0.4, 3.0))
+        if not _apart_in_time(a, va, b, vb, reach):
+            continue
+        screened += 1
+        horizon = min(a.length / va, b.length / vb)
+        n = 20000
+        t = np.linspace(0.0, horizon, n)
+        pa, pb = a.poses(np.minimum(va * t, a.length)), b.poses(np.minimum(vb * t, b.length))
+        dense = float(np.min(np.hypot(*(pa[:, :2] - pb[:, :2]).T)))
+        assert dense - 0.5 * (va + vb) * horizon / (n - 1) > reach
+        crossing += not _apart(_Samples.of(a, 0.25 * reach), _Samples.of(b, 0.25 * reach), reach)
+    assert screened >= 20
+    assert crossing >= 5

@@ -33,6 +33,11 @@ from planner.safety import CLEARANCE_TOLERANCE, conflict_intervals, obstacle_con
 #: the UAV's safety radius: a pair is screened out when its samples keep more than the
 #: radii plus the sampling error apart, which the spacing keeps small next to the radii.
 SCREEN_SPACING_FRACTION = 0.5
+#: A pair that comes within reach somewhere is screened again at equal times: both paths
+#: sampled at a time step in which the two UAVs together fly this fraction of their safety
+#: radii's sum, so the equal-time distance (Lipschitz in time with the sum of the speeds)
+#: is known within half of that between samples.
+SCREEN_TIME_FRACTION = 0.5
 
 
 def _nan2() -> np.ndarray:
@@ -248,7 +253,10 @@ def separation_hits(
     pairs = [(a, b) for i, a in enumerate(ids) for b in ids[i + 1 :]]
     samples = {u: _Samples.of(paths[u], SCREEN_SPACING_FRACTION * safety_radii[u]) for u in ids}
     for k, (a, b) in enumerate(pairs):
-        if _apart(samples[a], samples[b], safety_radii[a] + safety_radii[b]):
+        reach = safety_radii[a] + safety_radii[b]
+        if _apart(samples[a], samples[b], reach) or _apart_in_time(
+            paths[a], speeds[a], paths[b], speeds[b], reach
+        ):
             continue
         found = conflict_intervals(
             paths[a], speeds[a], safety_radii[a], paths[b], speeds[b], safety_radii[b]
@@ -295,3 +303,27 @@ def _apart(a: _Samples, b: _Samples, reach: float) -> bool:
     """
     nearest, _ = a.tree.query(b.points, k=1)
     return float(np.min(nearest)) - 0.5 * (a.spacing + b.spacing) > reach
+
+
+def _apart_in_time(
+    path_a: Path, speed_a: float, path_b: Path, speed_b: float, reach: float
+) -> bool:
+    """The two UAVs keep more than ``reach`` apart at equal times while both fly.
+
+    Both leave at ``t = 0``; a UAV that has arrived has left (``t <= min(T_a, T_b)``, the
+    verifier's convention).  The equal-time distance changes at most at ``v_a + v_b`` per
+    unit time (both paths are parametrised by arc length), so at a time step ``dt`` no time
+    is farther than ``dt / 2`` from a sample and the distance is at least the samples' least
+    distance minus ``(v_a + v_b) dt / 2``.
+    """
+    va, vb = float(speed_a), float(speed_b)
+    if not (math.isfinite(va) and va > 0.0 and math.isfinite(vb) and vb > 0.0):
+        return False  # the verifier reports the bad value
+    horizon = min(float(path_a.length) / va, float(path_b.length) / vb)
+    step = SCREEN_TIME_FRACTION * reach / (va + vb)
+    n = max(2, math.ceil(horizon / step) + 1)
+    t = np.linspace(0.0, horizon, n)
+    pa = np.asarray(path_a.poses(np.minimum(va * t, float(path_a.length))), dtype=float)
+    pb = np.asarray(path_b.poses(np.minimum(vb * t, float(path_b.length))), dtype=float)
+    gap = np.hypot(pa[:, 0] - pb[:, 0], pa[:, 1] - pb[:, 1])
+    return float(np.min(gap)) - 0.5 * (va + vb) * (horizon / (n - 1)) > reach
