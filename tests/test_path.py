@@ -176,3 +176,28 @@ def test_arc_end_is_its_last_pose() -> None:
         assert abs(end.x - last[0]) <= 1e-14 * scale
         assert abs(end.y - last[1]) <= 1e-14 * scale
         assert end.heading == pytest.approx(float(last[2]), abs=1e-14)
+
+
+def test_chain_of_lines_and_arcs_poses_match_the_nested_evaluation() -> None:
+    # The vectorised evaluation of a chain of Dubins paths (lines and arcs, some of length
+    # zero) gives the poses of each piece's own poses(), evaluated through the nesting, to
+    # rounding: at random points, at every joint and at both ends.
+    from planner.curves import dubins
+
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        poses = [Pose(*rng.uniform(-30, 30, 2), float(rng.uniform(-3, 3))) for _ in range(4)]
+        legs = [dubins.shortest(a, b, float(rng.uniform(1, 6))) for a, b in zip(poses, poses[1:])]
+        chain = Chain(legs)
+        joints = [0.0]
+        for leg in legs:
+            joints += list(joints[-1] + np.cumsum(leg.lengths))
+        s = np.concatenate([rng.uniform(0, chain.length, 200), joints, [chain.length]])
+        s = np.clip(s, 0.0, chain.length)
+        fast = chain.poses(s)
+        nested = chain._gather(s, "poses", 3)
+        scale = 1.0 + np.abs(nested[:, :2]).max()
+        assert np.max(np.abs(fast[:, :2] - nested[:, :2])) <= 1e-12 * scale
+        dh = np.abs(np.angle(np.exp(1j * (fast[:, 2] - nested[:, 2]))))
+        assert np.max(dh) <= 1e-12
+    assert chain._line_arc_table is not None

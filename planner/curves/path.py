@@ -299,7 +299,28 @@ class Chain:
         return out
 
     def poses(self, s: ArrayLike) -> np.ndarray:
-        return self._gather(s, "poses", 3)
+        table = self._line_arc_table
+        if table is None:
+            return self._gather(s, "poses", 3)
+        return _line_arc_poses(table, as_arc_lengths(s, self.length))
+
+    @property
+    def _line_arc_table(self) -> np.ndarray | None:
+        """Rows ``offset, length, x, y, heading, curvature, cos, sin`` (of the heading) of
+        the primitive pieces with
+        length, when all are lines and arcs (a chain of Dubins paths): their poses are then
+        one vectorised evaluation instead of one call per nested segment.  Built on first
+        use (the dataclass is frozen, hence ``__dict__``)."""
+        try:
+            return self.__dict__["_table"]
+        except KeyError:
+            pass
+        rows = []
+        table = None
+        if _line_arc_rows(self, 0.0, rows) and rows:
+            table = np.array(rows, dtype=float)
+        self.__dict__["_table"] = table
+        return table
 
     def curvature(self, s: ArrayLike) -> np.ndarray:
         return self._gather(s, "curvature", None)
@@ -313,6 +334,54 @@ class Chain:
 
 
 register_segment("chain", Chain.from_dict)
+
+
+def _line_arc_rows(path: Any, offset: float, rows: list[tuple[float, ...]]) -> bool:
+    """Append the table rows of :attr:`Chain._line_arc_table` for ``path`` starting at arc
+    length ``offset``; False when some piece is neither a line nor an arc.  Offsets add up
+    as the nested evaluation's do (chain offset, then the piece's within its segment)."""
+    if isinstance(path, Line | Arc):
+        if path.length > 0.0:
+            k = path.curvature_value if isinstance(path, Arc) else 0.0
+            st = path.start
+            h = st.heading
+            rows.append((offset, path.length, st.x, st.y, h, k, math.cos(h), math.sin(h)))
+        return True
+    if isinstance(path, Chain):
+        return all(
+            _line_arc_rows(seg, offset + float(path.offsets[i]), rows)
+            for i, seg in enumerate(path.segments)
+        )
+    elements = getattr(path, "elements", None)
+    if elements is None:
+        return False
+    inner = 0.0
+    for seg in elements:
+        if not _line_arc_rows(seg, offset + inner, rows):
+            return False
+        inner += float(seg.length)
+    return True
+
+
+def _line_arc_poses(table: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Poses ``(N, 3)`` at checked arc lengths ``s`` of a chain of lines and arcs (rows of
+    :attr:`Chain._line_arc_table`): the pieces' own closed forms; a point on a joint
+    belongs to the next piece, the end to the last (as :meth:`Chain.locate` has it)."""
+    out = np.empty((s.size, 3))
+    j = np.clip(np.searchsorted(table[:, 0], s, side="right") - 1, 0, None)
+    off, length, x0, y0, h0, k, c0, s0 = table[j].T
+    u = np.clip(s - off, 0.0, length)
+    arc = k != 0.0
+    line = ~arc
+    out[line, 0] = x0[line] + u[line] * c0[line]
+    out[line, 1] = y0[line] + u[line] * s0[line]
+    out[line, 2] = h0[line]
+    ka = k[arc]
+    h = h0[arc] + ka * u[arc]
+    out[arc, 0] = x0[arc] + (np.sin(h) - s0[arc]) / ka
+    out[arc, 1] = y0[arc] - (np.cos(h) - c0[arc]) / ka
+    out[arc, 2] = wrap_angle(h)
+    return out
 
 
 def sample_uniform(path: Path, spacing: float) -> np.ndarray:
