@@ -494,3 +494,47 @@ def test_screened_measure_agrees_with_the_exact_one_and_the_verifier():
         assert {circles.index[k] for k in exact.hits} == _hit_indices(leg, obstacles)
         checked += len(exact.hits)
     assert checked > 50  # the construction does produce hits
+
+
+# ------------------------------------------------------------------ word change in the cut-back
+
+#: Just beyond the cut-back's bracket (ROOT_TOLERANCE * kappa_max wide): a curvature this
+#: much below the repaired one (times kappa_max) lies below the bracket's lower end.
+BELOW_BRACKET = 2.0 * curvature.ROOT_TOLERANCE
+
+
+def test_clothoid_cut_back_across_a_change_of_word():
+    # Two UAV PH scenario, UAV1: raising kappa clears the obstacle where the shortest word
+    # changes from RSL (through the obstacle) to LRL (around it); the clearance jumps there.
+    a, b = Pose(6.0, 5.0, math.pi / 2), Pose(18.59, 35.0, 0.0)
+    kappa, sharpness, r = 0.08, 0.0064, 1.0
+    obstacles = [Circle((7.35, 19.8), 2.5), Circle((35.18, 24.53), 2.0)]
+    res = curvature.repair_with_curvature(
+        "U", [a, b], "clothoid", kappa, r, obstacles, sharpness_max=sharpness
+    )
+    assert res.cleared
+    rep = res.leg_repairs[0]
+    (k,) = rep.parameters
+    assert 0.5 * kappa < k <= kappa
+    # Clear by the verifier's arithmetic.
+    assert {h.obstacle_index for h in obstacle_hits(res.path, obstacles, r)} == set()
+    # The smallest curvature that clears: just below the bracket the shortest word is
+    # another one, and it hits (the verifier again).
+    less = clothoid.cc_path(a, b, k - BELOW_BRACKET * kappa, sharpness)
+    assert less.word != res.legs[0].word
+    assert {h.obstacle_index for h in obstacle_hits(less, obstacles, r)} == {0}
+    # The change of word is bracketed from the words' lengths: two legs measured.
+    assert rep.refinements <= 2
+
+
+def test_switch_bracket_finds_a_sign_change_to_the_tolerance():
+    root = 0.3 + 1e-11
+    lo, hi = curvature._switch_bracket(lambda t: math.expm1(t - root), 0.0, 1.0, 1e-9)
+    assert lo < root <= hi and hi - lo <= 1e-9
+    # Values that are not finite (a word missing) bisect toward the lower end's word.
+    lo, hi = curvature._switch_bracket(
+        lambda t: -1.0 if t < root else (math.inf if t > 0.5 else 1.0), 0.0, 1.0, 1e-9
+    )
+    assert lo < root <= hi and hi - lo <= 1e-9
+    # Ends that do not bracket a change: no answer.
+    assert curvature._switch_bracket(lambda t: t + 1.0, 0.0, 1.0, 1e-9) is None

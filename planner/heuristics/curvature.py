@@ -422,7 +422,11 @@ def _evaluate_elements(path: Any, circles: _Circles) -> _Eval:
 
 
 def _cut_back(
-    evaluate: Callable[[float], _Eval], lo_eval: _Eval, hi_eval: _Eval, xtol: float
+    evaluate: Callable[[float], _Eval],
+    lo_eval: _Eval,
+    hi_eval: _Eval,
+    xtol: float,
+    switch: Callable[[float, float, _Eval, _Eval], tuple[float, float] | None] | None = None,
 ) -> tuple[_Eval, int]:
     """Smallest step fraction ``t`` in ``(0, 1]`` whose leg still clears.
 
@@ -434,6 +438,13 @@ def _cut_back(
     touches: no smaller change can be told apart).  When the upper end clears only within
     the tolerance (clearance in ``[-tol, 0)``) it is kept as it is.  Returns the clearing
     leg and the evaluations used.
+
+    ``switch(lo, hi, lo_eval, hi_eval)``, when given, is asked once per bracket whose ends
+    have different words: the clearance jumps where the shortest word changes, which false
+    position can only bisect (~30 evaluations for a 1e-9 bracket), so it returns a bracket
+    ``(t1, t2)`` of the change no wider than ``xtol`` found without measuring clearances
+    (or None).  Both ends are then evaluated and classified like any other point, so the
+    bracket stays one of a leg that does not clear and one that does.
     """
     fhi = hi_eval.margin
     if not fhi > 0.0:
@@ -442,28 +453,82 @@ def _cut_back(
     lo, hi = 0.0, 1.0
     flo = lo_eval.margin
     best = hi_eval
+    low = lo_eval
     side = 0
     count = 0
+    asked: set[tuple[float, float]] = set()
     while hi - lo > xtol and fhi > touch and count < MAX_ROOT_EVALUATIONS:
+        trial: tuple[float, ...] = ()
+        if (
+            switch is not None
+            and low.path is not None
+            and low.path.word != best.path.word
+            and (lo, hi) not in asked
+        ):
+            asked.add((lo, hi))
+            found = switch(lo, hi, low, best)
+            if found is not None:
+                trial = (found[1], found[0])  # the upper end first: it should clear
+        if not trial:
+            x = 0.5 * (lo + hi)
+            if math.isfinite(flo):
+                secant = hi - fhi * (hi - lo) / (fhi - flo)
+                if lo < secant < hi:
+                    x = secant
+            trial = (x,)
+        for x in trial:
+            if not lo < x < hi:
+                continue
+            ev = evaluate(x)
+            count += 1
+            fx = ev.margin
+            if ev.cleared and fx >= 0.0:
+                hi, fhi, best = x, fx, ev
+                if side == 1 and math.isfinite(flo):
+                    flo *= 0.5
+                side = 1
+            else:
+                lo, flo, low = x, (fx if math.isfinite(fx) else -_INF), ev
+                if side == -1:
+                    fhi *= 0.5
+                side = -1
+    return best, count
+
+
+def _switch_bracket(
+    length_gap: Callable[[float], float], lo: float, hi: float, xtol: float
+) -> tuple[float, float] | None:
+    """A bracket no wider than ``xtol`` of the root in ``(lo, hi)`` of ``length_gap`` (the
+    length of the lower end's word minus that of the upper end's: ``<= 0`` at ``lo``,
+    ``>= 0`` at ``hi``, smooth where both words exist), by false position with the Illinois
+    rule (bisection where a value is not finite); None when the ends do not bracket a change
+    of sign or :data:`MAX_ROOT_EVALUATIONS` do not suffice."""
+    glo, ghi = length_gap(lo), length_gap(hi)
+    if not (glo < 0.0 < ghi):
+        return None
+    side = 0
+    for _ in range(MAX_ROOT_EVALUATIONS):
+        if hi - lo <= xtol:
+            return lo, hi
         x = 0.5 * (lo + hi)
-        if math.isfinite(flo):
-            secant = hi - fhi * (hi - lo) / (fhi - flo)
+        if math.isfinite(glo) and math.isfinite(ghi):
+            secant = hi - ghi * (hi - lo) / (ghi - glo)
             if lo < secant < hi:
                 x = secant
-        ev = evaluate(x)
-        count += 1
-        fx = ev.margin
-        if ev.cleared and fx >= 0.0:
-            hi, fhi, best = x, fx, ev
-            if side == 1 and math.isfinite(flo):
-                flo *= 0.5
+        g = length_gap(x)
+        if g >= 0.0:
+            hi, ghi = x, g
+            if side == 1:
+                glo *= 0.5
             side = 1
-        else:
-            lo, flo = x, (fx if math.isfinite(fx) else -_INF)
+        elif g < 0.0:
+            lo, glo = x, g
             if side == -1:
-                fhi *= 0.5
+                ghi *= 0.5
             side = -1
-    return best, count
+        else:  # NaN: neither word measured there; bisect toward the lower end's word
+            hi, ghi, side = x, _INF, 0
+    return None
 
 
 # --------------------------------------------------------------------------------------
@@ -967,13 +1032,28 @@ def _stepwise_clothoid(
         if ev.cleared:
             hi_kappa = kappa
 
-            def at(t: float, lo=lo_kappa, hi=hi_kappa) -> _Eval:
-                k = min(hi, lo + t * (hi - lo))  # never an ulp past kappa_max
-                return _evaluate_elements(_cc_leg(a, b, k, sharpness), circles)
+            def kappa_at(t: float, lo=lo_kappa, hi=hi_kappa) -> float:
+                return min(hi, lo + t * (hi - lo))  # never an ulp past kappa_max
 
-            ev, used = _cut_back(
-                at, lo_eval, ev, ROOT_TOLERANCE * kappa_max / (hi_kappa - lo_kappa)
-            )
+            def at(t: float) -> _Eval:
+                return _evaluate_elements(_cc_leg(a, b, kappa_at(t), sharpness), circles)
+
+            xtol = ROOT_TOLERANCE * kappa_max / (hi_kappa - lo_kappa)
+
+            def switch(lo: float, hi: float, lo_ev: _Eval, hi_ev: _Eval, tol=xtol) -> Any:
+                # Where the shortest word changes from lo_ev's to hi_ev's: from the words'
+                # lengths alone (no leg built, no clearance measured).
+                from planner.curves import clothoid
+
+                w_lo, w_hi = lo_ev.path.word, hi_ev.path.word
+
+                def gap(t: float) -> float:
+                    lengths = clothoid.cc_candidates(a, b, kappa_at(t), sharpness)
+                    return lengths.get(w_lo, _INF) - lengths.get(w_hi, _INF)
+
+                return _switch_bracket(gap, lo, hi, tol)
+
+            ev, used = _cut_back(at, lo_eval, ev, xtol, switch)
             refinements += used
             break
         if ev.depth < best.depth:

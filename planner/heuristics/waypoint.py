@@ -1048,6 +1048,7 @@ def _outward_search(
     margin0: float,
     rho: float,
     screen: _Screen,
+    start: _Through | None = None,
 ) -> tuple[_Through | None, int]:
     """The smallest distance ``s > s0`` along ``line`` at which the legs through the waypoint
     clear the obstacles ``line.own`` (clearance ``>= 0``), and the legs there.
@@ -1076,6 +1077,7 @@ def _outward_search(
     step = max(-margin0 if math.isfinite(margin0) else 0.0, OUTWARD_FIRST_STEP * rho)
     limit = s0 + OUTWARD_LIMIT * rho
     hi: _Through | None = None
+    lo_t = start  # the legs at lo_s, when known
     evaluations = stall = 0
     best_margin = margin0
     while lo_s + step <= limit and evaluations < OUTWARD_MAX_EVALUATIONS:
@@ -1091,7 +1093,7 @@ def _outward_search(
             stall += 1
             if stall >= OUTWARD_STALL_STEPS:
                 break
-        lo_s, flo = lo_s + step, m
+        lo_s, flo, lo_t = lo_s + step, m, t
         step *= 2.0
     if hi is None:
         return None, evaluations
@@ -1103,28 +1105,34 @@ def _outward_search(
         return margin if math.isnan(f) else f
 
     follow = builder.family == "dubins"  # where _follow_margin is defined
-    fhi = hi.margin
+    # Other families: the value at the upper end is the clearance of the leg (into or out)
+    # that cuts the circle at the lower end, which crosses zero smoothly; the legs' smallest
+    # clearance is often flat there (the other leg ends on the circle, clearance ~1e-12),
+    # and a secant on it creeps by rounding-sized steps.
+    cut = _cutting_leg(lo_t)
+
+    def upper(t: _Through) -> float:
+        return t.margin if follow or cut is None else _leg_gap(t, cut)
+
+    fhi = upper(hi)
     flo_chosen = flo
     if follow:
         flo = lower(lo_s, flo)
     side = streak = 0
+    gap = 0.5 * OUTWARD_TOLERANCE * rho
     while hi.asked - lo_s > OUTWARD_TOLERANCE * rho and evaluations < OUTWARD_MAX_EVALUATIONS:
         x = 0.5 * (lo_s + hi.asked)
-        secant_ok = not follow or streak < OUTWARD_SECANT_STREAK
-        if secant_ok and math.isfinite(flo) and fhi != flo:
+        if streak < OUTWARD_SECANT_STREAK and math.isfinite(flo) and fhi != flo:
             secant = hi.asked - fhi * (hi.asked - lo_s) / (fhi - flo)
             if lo_s < secant < hi.asked:
-                x = secant
-                if follow:
-                    # Not nearer an end than half the tolerance: there the clearance is
-                    # within rounding of the end's, which would decide the side.
-                    gap = 0.5 * OUTWARD_TOLERANCE * rho
-                    x = min(max(x, lo_s + gap), hi.asked - gap)
+                # Not nearer an end than half the tolerance: there the clearance is within
+                # rounding of the end's, which would decide the side.
+                x = min(max(secant, lo_s + gap), hi.asked - gap)
         t = _through(builder, line, x, screen)
         evaluations += 1
         if t is not None and t.margin >= 0.0:
             words = follow and _words(t) != _words(hi)
-            hi, fhi = t, t.margin
+            hi, fhi = t, upper(t)
             if words:
                 flo, side, streak = lower(lo_s, flo_chosen), 0, 0
                 continue
@@ -1135,11 +1143,29 @@ def _outward_search(
         else:
             flo_chosen = -math.inf if t is None else t.margin
             lo_s, flo = x, (lower(x, flo_chosen) if follow else flo_chosen)
+            if not follow and _cutting_leg(t) != cut:
+                # Another leg cuts now: the upper end's value is that leg's clearance, and
+                # the Illinois rule restarts.
+                cut = _cutting_leg(t)
+                fhi, side, streak = upper(hi), 0, 0
+                continue
             if side == -1:
                 fhi *= 0.5
             streak = streak + 1 if side == -1 else 1
             side = -1
     return hi, evaluations
+
+
+def _cutting_leg(t: _Through | None) -> int | None:
+    """Which leg of ``t`` comes nearer the obstacles being repaired (0 into the waypoint, 1
+    out of it), or None when there are no flyable legs."""
+    if t is None or not t.flyable:
+        return None
+    return 0 if t.into.own_gap <= t.out.own_gap else 1
+
+
+def _leg_gap(t: _Through, leg: int) -> float:
+    return (t.into if leg == 0 else t.out).own_gap
 
 
 def _words(t: _Through) -> tuple:
@@ -1366,7 +1392,7 @@ def _insert_options(
             continue
         note = wp.note
         if not t.clear:
-            found, evaluations = _outward_search(builder, line, s_w, t.margin, rho, screen)
+            found, evaluations = _outward_search(builder, line, s_w, t.margin, rho, screen, t)
             if found is not None:
                 note += "; " + _moved_note(found.s - s_w, t.margin, evaluations)
                 t = found
