@@ -302,3 +302,42 @@ def test_time_screen_never_drops_a_pair_that_comes_within_reach_at_equal_times()
         crossing += not _apart(_Samples.of(a, 0.25 * reach), _Samples.of(b, 0.25 * reach), reach)
     assert screened >= 20
     assert crossing >= 5
+
+
+def test_meets_obstacle_agrees_with_the_verifier_near_the_threshold() -> None:
+    # meets_obstacle answers "does obstacle_hits find a hit" from the screen where it is
+    # certain: on Dubins, clothoid and PH paths, for random circles and for circles built
+    # to overlap the path by 0 to 4 times the verifier's tolerance (the band where the
+    # screen must defer to the verifier), it agrees with the verifier every time.
+    from planner.curves import clothoid, dubins, ph
+    from planner.heuristics.conflicts import meets_obstacle
+    from planner.safety import CLEARANCE_TOLERANCE, clearances, obstacle_conflicts
+
+    rng = np.random.default_rng(22)
+    agree = hits = 0
+    for k in range(30):
+        a = Pose(*rng.uniform(0, 30, 2), float(rng.uniform(-3, 3)))
+        b = Pose(*rng.uniform(0, 30, 2), float(rng.uniform(-3, 3)))
+        if k % 3 == 0:
+            path = dubins.shortest(a, b, 3.0)
+        elif k % 3 == 1:
+            path = clothoid.cc_path(a, b, 0.3, 0.09)
+        else:
+            path = ph.quintic_hermite(a, b)
+        r = float(rng.uniform(0.2, 1.5))
+        obstacles = [
+            Circle(tuple(rng.uniform(-5, 35, 2)), float(rng.uniform(0.5, 4))) for _ in range(6)
+        ]
+        for ob in list(obstacles):
+            gap = clearances(path, [ob], r)[0].distance
+            if gap > 0.0:
+                for m in (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 4.0):
+                    tol = CLEARANCE_TOLERANCE * max(1.0, ob.radius + gap + r)
+                    obstacles.append(Circle(ob.center, ob.radius + gap + m * tol))
+        for ob in obstacles:
+            want = bool(obstacle_conflicts(path, [ob], r))
+            assert meets_obstacle(path, [ob], r) == want
+            agree += 1
+            hits += want
+        assert meets_obstacle(path, obstacles, r) == bool(obstacle_conflicts(path, obstacles, r))
+    assert agree >= 300 and hits >= 50

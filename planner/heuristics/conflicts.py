@@ -38,6 +38,11 @@ SCREEN_SPACING_FRACTION = 0.5
 #: radii's sum, so the equal-time distance (Lipschitz in time with the sum of the speeds)
 #: is known within half of that between samples.
 SCREEN_TIME_FRACTION = 0.5
+#: :func:`meets_obstacle` takes a screened overlap deeper than this many times the
+#: verifier's tolerance as a hit without asking the verifier: the screen's distance is that
+#: of a point of the path, and the two computations differ by rounding, far below the
+#: tolerance's one part in a billion.
+HIT_CERTAINTY = 2.0
 
 
 def _nan2() -> np.ndarray:
@@ -165,15 +170,45 @@ def obstacle_hits(
     return tuple(hits)
 
 
-def _not_screened_clear(path: Path, obstacles: list[Any], safety_radius: float) -> list[int] | None:
-    """Indices of the obstacles the clearance screen does not find clear of ``path`` (by
-    :data:`~planner.heuristics.clearance.SCREEN_MARGIN` of the verifier's tolerance); the
-    verifier decides those.  None when the screen does not apply (bad input: the verifier
-    then says what is wrong)."""
-    from planner.heuristics.clearance import SCREEN_MARGIN, clearances
+def meets_obstacle(path: Path, obstacles: Sequence[Any], safety_radius: float) -> bool:
+    """Whether :func:`obstacle_hits` finds a hit, without the hits themselves.
 
+    The screen's distances are attained by points of the path, so a screened overlap deeper
+    than :data:`HIT_CERTAINTY` times the verifier's tolerance is one the verifier reports too
+    (it is asked only about the obstacles the screen can decide neither way).
+
+    Parameters
+    ----------
+    path : Path
+    obstacles : sequence of obstacles
+    safety_radius : float
+        The UAV's safety radius ``r`` (> 0).
+    """
+    from planner.heuristics.clearance import SCREEN_MARGIN
+
+    obstacles = list(obstacles)
     if not obstacles:
-        return []
+        return False
+    screened = _screen(path, obstacles, safety_radius)
+    if screened is None:
+        return bool(obstacle_conflicts(path, obstacles, safety_radius))
+    gaps, tol = screened
+    if np.any(gaps < -HIT_CERTAINTY * tol):
+        return True
+    near = np.flatnonzero(~(gaps >= -SCREEN_MARGIN * tol))
+    if near.size == 0:
+        return False
+    return bool(obstacle_conflicts(path, [obstacles[j] for j in near], safety_radius))
+
+
+def _screen(
+    path: Path, obstacles: list[Any], safety_radius: float
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The clearance screen's gaps ``(K,)`` to the inflated circles and the verifier's
+    tolerance for each ``(K,)``; None when the screen does not apply (bad input: the
+    verifier then says what is wrong)."""
+    from planner.heuristics.clearance import clearances
+
     try:
         r = float(safety_radius)
         if not (math.isfinite(r) and r > 0.0) or not float(path.length) > 0.0:
@@ -184,8 +219,23 @@ def _not_screened_clear(path: Path, obstacles: list[Any], safety_radius: float) 
         gaps = clearances(path, centres, radii)
     except (AttributeError, TypeError, ValueError):
         return None
-    tol = SCREEN_MARGIN * CLEARANCE_TOLERANCE * np.maximum(1.0, radii)
-    return [int(j) for j in np.flatnonzero(~(gaps >= -tol))]
+    return gaps, CLEARANCE_TOLERANCE * np.maximum(1.0, radii)
+
+
+def _not_screened_clear(path: Path, obstacles: list[Any], safety_radius: float) -> list[int] | None:
+    """Indices of the obstacles the clearance screen does not find clear of ``path`` (by
+    :data:`~planner.heuristics.clearance.SCREEN_MARGIN` of the verifier's tolerance); the
+    verifier decides those.  None when the screen does not apply (bad input: the verifier
+    then says what is wrong)."""
+    from planner.heuristics.clearance import SCREEN_MARGIN
+
+    if not obstacles:
+        return []
+    screened = _screen(path, obstacles, safety_radius)
+    if screened is None:
+        return None
+    gaps, tol = screened
+    return [int(j) for j in np.flatnonzero(~(gaps >= -SCREEN_MARGIN * tol))]
 
 
 @dataclass(frozen=True, eq=False)

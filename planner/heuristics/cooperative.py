@@ -375,7 +375,7 @@ def _ph_continuous_if_clear(uav_id: str, track: _Track, cfg: _Config) -> tuple[_
     fly = ph_chain.continuous_chain(track.poses, kappa)
     if not (fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)):
         return track, f"{uav_id}: legs through the added waypoints kept (no continuous chain)"
-    if conflicts.obstacle_hits(fly.path, cfg.obstacles, cfg.radius[uav_id]):
+    if conflicts.meets_obstacle(fly.path, cfg.obstacles, cfg.radius[uav_id]):
         cleared = ph_chain.clear_by_speeds(
             fly, cfg.kappa[uav_id], cfg.obstacles, cfg.radius[uav_id]
         )
@@ -396,7 +396,7 @@ def _by_curvature_once(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track
         if fly is None or tuple(fly.poses) != track.poses:
             fly = ph_chain.continuous_chain(track.poses, kappa)
         good = fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)
-        if good and not conflicts.obstacle_hits(fly.path, cfg.obstacles, r):
+        if good and not conflicts.meets_obstacle(fly.path, cfg.obstacles, r):
             new = replace(track, legs=tuple(fly.path.segments), path=fly.path, chain=fly)
             return new, True, "", 0
         res = ph_chain.clear_by_speeds(fly, kappa, cfg.obstacles, r)
@@ -451,7 +451,7 @@ def _make_safe(
     """
     from planner.heuristics import conflicts
 
-    if check_first and not conflicts.obstacle_hits(track.path, cfg.obstacles, cfg.radius[uav_id]):
+    if check_first and not conflicts.meets_obstacle(track.path, cfg.obstacles, cfg.radius[uav_id]):
         return _Safe(track, True, "", "")
     if cfg.repair == "waypoint":
         return _by_waypoints(uav_id, track, cfg, rnd)
@@ -565,7 +565,7 @@ class _Detour:
         if isinstance(split, str):
             return None
         new = split.legs[self.leg : self.leg + 1 + len(split.legs) - len(self.track.legs)]
-        if conflicts.obstacle_hits(_chain(new), cfg.obstacles, r):
+        if conflicts.meets_obstacle(_chain(new), cfg.obstacles, r):
             return None
         return split
 
@@ -634,7 +634,7 @@ def _detour_to_length(
                     if abs(float(found.path.length) - target) <= LENGTH_TOLERANCE * target:
                         return found, f"{uav_id}: detour waypoint (exact)", ""
                     st = _stretch(uav_id, found, target, cfg, rnd)
-                    if st.exact and not conflicts.obstacle_hits(st.path, cfg.obstacles, r):
+                    if st.exact and not conflicts.meets_obstacle(st.path, cfg.obstacles, r):
                         added = found.added + _added_from(st.added, rnd)
                         out = _Track(tuple(st.poses), tuple(st.legs), st.path, added)
                         return out, f"{uav_id}: detour waypoint, then {st.how} ({st.reason})", ""
