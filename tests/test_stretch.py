@@ -9,6 +9,7 @@ obstacle clearance by the verifier's building block.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -641,3 +642,184 @@ def test_batched_dubins_detour_scans_match_scalar_shortest_paths_in_any_order() 
             scale = max(1.0, first.length + second.length)
             assert abs(y - (first.length + second.length)) <= KERNEL_RTOL * scale
             assert abs(turn - expected_turn) <= KERNEL_RTOL * max(1.0, expected_turn)
+
+
+def _awkward_pose_pairs(rng: np.random.Generator) -> list[tuple[Pose, Pose]]:
+    """Random pairs, and the degenerate ones the kernels special-case: coincident poses,
+    a pose and its reverse, ends on the start's turning circle."""
+    pairs = []
+    for _ in range(200):
+        a = Pose(*rng.uniform(-30.0, 30.0, 2), rng.uniform(-math.pi, math.pi))
+        b = Pose(*rng.uniform(-30.0, 30.0, 2), rng.uniform(-math.pi, math.pi))
+        pairs.append((a, b))
+    a = Pose(1.0, 2.0, 0.3)
+    pairs.append((a, a))
+    pairs.append((a, Pose(1.0, 2.0, 0.3 + math.pi)))
+    c = (a.x - R_MIN * math.sin(a.heading), a.y + R_MIN * math.cos(a.heading))
+    for t in (0.5, 2.0, 4.0):
+        pairs.append((a, Pose(c[0] + R_MIN * math.sin(t), c[1] - R_MIN * math.cos(t), t)))
+    return pairs
+
+
+def test_shortest_row_is_the_small_batch_kernel_bit_for_bit() -> None:
+    # The stretch measures single Dubins legs with _shortest_row where it used the batch
+    # (and shortest()): the same numbers exactly, so the scans' samples are unchanged.
+    from planner.heuristics.stretch import _XYH, _shortest_row
+
+    rng = np.random.default_rng(11)
+    pairs = _awkward_pose_pairs(rng)
+    radii = rng.uniform(R_MIN, 6.0 * R_MIN, len(pairs))
+    for start in range(0, len(pairs), dubins.SMALL_BATCH - 1):
+        chunk = range(start, min(len(pairs), start + dubins.SMALL_BATCH - 1))
+        batch = dubins.lengths_and_turning(
+            np.array([pairs[k][0].to_array() for k in chunk]),
+            np.array([pairs[k][1].to_array() for k in chunk]),
+            radii[list(chunk)],
+        )
+        for j, k in enumerate(chunk):
+            a, b = pairs[k]
+            r = float(radii[k])
+            row = _shortest_row(a, b, r)
+            light = _shortest_row(_XYH(a.x, a.y, a.heading), _XYH(b.x, b.y, b.heading), r)
+            assert row == light == (batch.length[j], batch.turning[j])
+            assert row[0] == dubins.shortest(a, b, r).length
+
+
+def _shortest_knob(leg, cap: float):
+    from planner.heuristics.stretch import _dubins_knobs
+
+    return next(k for k in _dubins_knobs(0, leg, R_MIN, cap) if k.name == "shortest")
+
+
+def test_lazy_scan_of_a_small_grid_is_the_whole_grid_batch_cut() -> None:
+    # A scan whose grid is below the kernel's row-by-row size measures its samples one by
+    # one; the reference is the batch over the whole grid (the batch kernel called
+    # directly), cut where the scan stops.
+    from planner.heuristics.stretch import _scan, _scan_grid, _scan_many
+
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(40):
+        a, b = random_poses(rng, 2, 40.0, 2.0)
+        leg = dubins.shortest(a, b, 1.3 * R_MIN)
+        cap = float(rng.uniform(2.0, 12.0)) * leg.length
+        knob = _shortest_knob(leg, cap)
+        grid = _scan_grid(knob.lo, knob.hi)
+        if len(grid[0]) + len(grid[1]) >= dubins.SMALL_BATCH:
+            continue
+        r_ref = min(leg.radii)
+        # The knob runs between the leg's own ends (leg.end rounds differently from b).
+        a, b = leg.start, leg.end
+
+        def direct(xs: np.ndarray, a: Pose = a, b: Pose = b, r_ref: float = r_ref):
+            n = len(xs)
+            s = dubins.lengths_and_turning(
+                np.tile(a.to_array(), (n, 1)),
+                np.tile(b.to_array(), (n, 1)),
+                np.maximum(R_MIN, xs * r_ref),
+            )
+            return s.length, s.turning
+
+        for above in (leg.length + 1.0, leg.length + 0.3 * cap, math.inf):
+            for below in (-math.inf, 0.8 * leg.length):
+                lazy = _scan(knob, above, below)
+                whole = _scan_many(knob, direct, above, below, grid)
+                assert np.array_equal(lazy.x, whole.x)
+                assert np.array_equal(lazy.y, whole.y)
+                assert np.array_equal(lazy.turn, whole.turn)
+                assert lazy.origin == whole.origin
+                checked += 1
+    assert checked >= 30
+
+
+def test_joint_knob_rows_are_its_batch_rows() -> None:
+    # The joint knob of several legs' shortest words scans row by row with the batch's
+    # sums; its batch (the legs' batches summed) is the reference.
+    from planner.heuristics.stretch import _joint_candidates, _scan
+
+    rng = np.random.default_rng(9)
+    poses = random_poses(rng, 4, 40.0, 3.0)
+    legs = legs_of("dubins", poses)
+    knobs = [replace(_shortest_knob(leg, 300.0), leg=i) for i, leg in enumerate(legs)]
+    seen = []
+
+    def spy(knob, above, below):
+        seen.append(knob)
+        return _scan(knob, above, below)
+
+    import planner.heuristics.stretch as stretch_module
+
+    original = stretch_module._scan
+    stretch_module._scan = spy
+    try:
+        current = [leg.length for leg in legs]
+        list(_joint_candidates(knobs, current, 20.0, 1e-9))
+    finally:
+        stretch_module._scan = original
+    (joint,) = seen
+    xs = np.array([1.0, 1.25, 1.7, 2.9])
+    many = joint.measure_many(xs)
+    reference = [kn.measure_many(xs) for kn in knobs]
+    assert np.array_equal(many[0], sum(r[0] for r in reference))
+    for k, x in enumerate(xs.tolist()):
+        assert joint.row(x) == (many[0][k], many[1][k])
+
+
+def test_depth_bound_stops_only_at_or_above_the_bound() -> None:
+    # A candidate whose partial depth reaches the best so far cannot win: the bounded
+    # depth is either the full depth or a partial sum at least the bound.
+    from planner.heuristics.stretch import _Obstacles
+
+    poses, legs = _two_turn_legs()
+    obstacles = [
+        Circle((poses[1].x, poses[1].y), 3.0),
+        Circle((0.5 * (poses[0].x + poses[1].x), 0.5 * (poses[0].y + poses[1].y)), 2.0),
+    ]
+
+    class Obstacle:
+        def __init__(self, c: Circle) -> None:
+            self.safety_circle = c
+
+    obs = _Obstacles.of([Obstacle(c) for c in obstacles], 0.5)
+    full = obs.depth(legs)
+    assert full > 0.0
+    first = obs.depth(legs[:1])
+    for bound in (0.0, 0.5 * first, first, 0.5 * (first + full), full, 2.0 * full):
+        got = obs.depth(legs, bound)
+        assert got == full or got >= bound
+        if bound > full:
+            assert got == full
+
+
+def test_tied_knobs_are_tried_in_scan_order() -> None:
+    # Two knobs first reaching the need at the same grid sample: the earlier scan's knob
+    # first, whichever objects they are (the order once depended on memory addresses).
+    from planner.heuristics.stretch import _knob_candidates, _Scan
+
+    leg = dubins.shortest(Pose(0.0, 0.0, 0.0), Pose(30.0, 10.0, 0.5), R_MIN)
+    knob = _shortest_knob(leg, 200.0)
+    x = np.array([1.0, 1.25, 1.5625])
+    y = np.array([leg.length, leg.length + 1.0, leg.length + 3.0])
+    scans = []
+    for name in ("first", "second"):
+        kn = _replace_knob(knob, name)
+        scans.append(_Scan(kn, x, y, np.zeros(3), 0))
+
+    def first_described(order: list) -> str:
+        cand = next(_knob_candidates(order, [leg.length], 2.0, 1e-12))
+        return cand.description
+
+    assert first_described(scans).startswith("first")
+    assert first_described(scans[::-1]).startswith("second")
+
+
+def _replace_knob(knob, name: str):
+    def measure(x: float):
+        length = knob.measure(1.0)[0]
+        # Linear in x between the scan's samples: the root of +2 is at x = 1 + 2 / 4.
+        return length + 4.0 * (x - 1.0), 0.0
+
+    def describe(x: float, p) -> str:
+        return f"{name} {x!r}"
+
+    return replace(knob, measure=measure, describe=describe, measure_many=None)

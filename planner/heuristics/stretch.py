@@ -78,9 +78,9 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from itertools import islice
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.optimize import brentq
@@ -280,6 +280,11 @@ class _Knob:
     #: ``measure`` of many parameters at once, ``(n,) -> ((n,), (n,))``, where one
     #: vectorised call is cheaper than a loop (the Dubins shortest word).
     measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+    #: For fewer than ``row_batch`` parameters, ``measure_many(xs)`` is ``row`` of each
+    #: (default ``measure``) bit for bit, row by row: a scan of such a grid measures only the
+    #: samples it keeps, one by one (the Dubins kernels' small batches).
+    row_batch: int = 0
+    row: Callable[[float], tuple[float, float]] | None = None
 
 
 @dataclass(frozen=True)
@@ -321,9 +326,14 @@ class _Scan:
 def _scan(knob: _Knob, above: float, below: float) -> _Scan:
     """Scan up from ``x = 1`` until the length reaches ``above`` (or the range or the word
     ends), and down until it reaches ``below``."""
+    measure = knob.measure
     if knob.measure_many is not None:
-        return _scan_many(knob, knob.measure_many, above, below)
-    first = knob.measure(1.0)
+        grid = _scan_grid(knob.lo, knob.hi)
+        if len(grid[0]) + len(grid[1]) >= knob.row_batch:
+            return _scan_many(knob, knob.measure_many, above, below, grid)
+        # The batch would be row by row: the same samples, without those beyond the stops.
+        measure = knob.row or knob.measure
+    first = measure(1.0)
     if not math.isfinite(first[0]):
         # The word does not exist at x = 1 by this evaluation (a leg on a feasibility
         # boundary, judged the other way by rounding): nothing to scan from.
@@ -332,7 +342,7 @@ def _scan(knob: _Knob, above: float, below: float) -> _Scan:
     x = 1.0
     while up[-1][1] < above and x < knob.hi:
         x = min(x * SCAN_RATIO, knob.hi)
-        y, t = knob.measure(x)
+        y, t = measure(x)
         if not math.isfinite(y):
             break
         up.append((x, y, t))
@@ -340,7 +350,7 @@ def _scan(knob: _Knob, above: float, below: float) -> _Scan:
     x, y = 1.0, first[0]
     while y > below and x > knob.lo:
         x = max(x / SCAN_RATIO, knob.lo)
-        y, t = knob.measure(x)
+        y, t = measure(x)
         if not math.isfinite(y):
             break
         down.append((x, y, t))
@@ -367,10 +377,12 @@ def _scan_many(
     measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
     above: float,
     below: float,
+    grid: tuple[list[float], list[float]],
 ) -> _Scan:
-    """:func:`_scan` by one vectorised call over the whole grid, cut where the sequential
-    scan stops: the samples are the same, only the unused ones beyond are computed too."""
-    up, down = _scan_grid(knob.lo, knob.hi)
+    """:func:`_scan` by one vectorised call over the whole ``grid`` (:func:`_scan_grid`),
+    cut where the sequential scan stops: the samples are the same, only the unused ones
+    beyond are computed too."""
+    up, down = grid
     xs = np.array(up + down)
     ys, ts = measure_many(xs)
     if not math.isfinite(ys[0]):
@@ -408,15 +420,14 @@ def _roots(
     searched: a root pair hidden by a jump between two samples is missed.)
     """
     g = y - value
-    order = sorted(range(len(x) - 1), key=lambda i: (min(abs(i - origin), abs(i + 1 - origin)), i))
-    for i in sorted(range(len(x)), key=lambda i: abs(i - origin)):
-        if abs(g[i]) <= tol:
-            yield float(x[i])
-            return
-    for i in order:
+    hit = np.flatnonzero(np.abs(g) <= tol).tolist()
+    if hit:
+        yield float(x[min(hit, key=lambda i: (abs(i - origin), i))])
+        return
+    # The brackets with a sign change (a NaN product counts, as it did not test >= 0).
+    signs = np.flatnonzero(~(g[:-1] * g[1:] >= 0.0)).tolist()
+    for i in sorted(signs, key=lambda i: (min(abs(i - origin), abs(i + 1 - origin)), i)):
         lo, hi = float(x[i]), float(x[i + 1])
-        if g[i] * g[i + 1] >= 0.0:
-            continue
         if abs(turn[i + 1] - turn[i]) <= WRAP_TURNING:
             yield from _brent(measure, lo, hi, value, tol)
             continue
@@ -469,9 +480,42 @@ def _brent(
         pass
 
 
-def _dubins_turning(p: Any) -> float:
-    arcs = p.arc_radii
-    return sum(length / r for length, r in zip(p.lengths, arcs, strict=True) if r != math.inf)
+class _XYH(NamedTuple):
+    """A pose's coordinates for the unchecked Dubins kernels, which read only ``x``, ``y``
+    and ``heading`` (a :class:`Pose` validates its fields on every construction)."""
+
+    x: float
+    y: float
+    heading: float
+
+
+def _shortest_row(start: Any, end: Any, r: float) -> tuple[float, float]:
+    """Length and total turning of ``dubins.shortest(start, end, r)`` with the arithmetic of
+    :func:`~planner.curves.dubins.lengths_and_turning` on batches below
+    :data:`~planner.curves.dubins.SMALL_BATCH` (bit for bit): every word's pieces, the first
+    shortest in the order of ``WORDS``, its arcs' total length over ``r``.  Without the
+    path or the batch's checks, which cost more than the six closed forms."""
+    best_i, best_len, best = 0, math.inf, (math.inf, math.inf, math.inf)
+    for k, p in enumerate(dubins.all_word_pieces(start, end, r)):
+        total = p[0] + p[1] + p[2]
+        if total < best_len:
+            best_i, best_len, best = k, total, p
+    arcs = best_len if dubins.WORDS[best_i][1] != "S" else best[0] + best[2]
+    return best_len, arcs / r
+
+
+def _memo(f: Callable[[float], tuple[float, float]]) -> Callable[[float], tuple[float, float]]:
+    """``f`` remembering its values: the tier scans, the joint knob and the shrink measure a
+    leg's knob at the same grid parameters."""
+    seen: dict[float, tuple[float, float]] = {}
+
+    def g(x: float) -> tuple[float, float]:
+        v = seen.get(x)
+        if v is None:
+            v = seen[x] = f(x)
+        return v
+
+    return g
 
 
 def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
@@ -479,6 +523,11 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
         return []
     start, end, word, radii = leg.start, leg.end, leg.word, tuple(leg.radii)
     ccc = word[1] != "S"
+    # dubins.word_pieces' arguments, computed once: the same numbers, for every radius.
+    h0, h1 = start.heading, end.heading
+    dx, dy = end.x - start.x, end.y - start.y
+    sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
+    d1, d2, d3 = dubins.WORD_DIRECTIONS[word]
     knobs = []
     groups = [("radii", tuple(range(len(radii))))]
     groups += [(f"arc {k + 1}", (k,)) for k in range(len(radii))]
@@ -493,7 +542,14 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
             # The unchecked kernel (the radii are valid by construction): the same numbers
             # as dubins.path(...).length and its turning, without building the path.
             radii = radii_at(x)
-            a, b, c = dubins.word_pieces(word, start, end, radii)
+            if d2 == 0:
+                a, b, c = dubins.csc_pieces(
+                    d1, d3, dx, dy, h0, h1, sn0, cs0, sn1, cs1, radii[0], radii[1]
+                )
+            else:
+                a, b, c = dubins.ccc_pieces(
+                    d1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, radii[0], radii[1], radii[2]
+                )
             if a == math.inf:
                 return math.inf, math.inf
             arcs = radii if ccc else (radii[0], math.inf, radii[1])
@@ -508,7 +564,7 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
             return f"leg {i} ({word}): {name} scaled by {x:.6g}, radii ({new})"
 
         lo, hi = min(1.0, r_min / min(sel)), cap / max(sel)
-        knobs.append(_Knob(i, name, "radii", lo, hi, measure, build, describe))
+        knobs.append(_Knob(i, name, "radii", lo, hi, _memo(measure), build, describe))
     # Any word at one radius: where the leg's word ends (an arc's sweep wrapping through zero
     # to a full turn), the word with that arc's letter flipped continues the same path, and
     # the shortest word follows it.
@@ -517,12 +573,15 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
     def shortest_build(x: float) -> Any:
         return dubins.shortest(start, end, max(r_min, x * r_ref))
 
+    @_memo
     def shortest_measure(x: float) -> tuple[float, float]:
-        p = shortest_build(x)
-        return p.length, _dubins_turning(p)
+        return _shortest_row(start, end, max(r_min, x * r_ref))
 
     def shortest_many(xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = len(xs)
+        if n < dubins.SMALL_BATCH:
+            rows = [shortest_measure(x) for x in xs.tolist()]
+            return np.array([y for y, _ in rows]), np.array([t for _, t in rows])
         s = dubins.lengths_and_turning(
             np.tile(start.to_array(), (n, 1)),
             np.tile(end.to_array(), (n, 1)),
@@ -545,6 +604,7 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
             shortest_build,
             shortest_describe,
             shortest_many,
+            dubins.SMALL_BATCH,
         )
     )
     return knobs
@@ -795,8 +855,12 @@ class _Obstacles:
         radii = np.array([c.radius for c in circles], dtype=float) + safety_radius
         return cls(items, centers, radii, safety_radius)
 
-    def depth(self, legs: Sequence[Any]) -> float:
+    def depth(self, legs: Sequence[Any], bound: float = math.inf) -> float:
         """Total penetration depth of ``legs`` into the inflated circles (0 when clear).
+
+        The legs are summed in order, and the sum is returned as soon as it reaches
+        ``bound``: a caller ranking candidates by depth needs no more of one that cannot be
+        below the best so far (the sum of the rest is not smaller).
 
         A leg of lines, arcs and clothoids (Dubins and CC legs and their loops) is judged by
         the repairs' clearance screen (:func:`planner.heuristics.clearance.clearances`:
@@ -815,6 +879,8 @@ class _Obstacles:
         tol = CLEARANCE_TOLERANCE * np.maximum(1.0, self.radii)
         total = 0.0
         for leg in legs:
+            if total >= bound:
+                return total
             margin = self._screened_margins(leg)
             if margin is not None:
                 total += float(np.sum(-margin[margin < -tol]))
@@ -877,11 +943,13 @@ def _knob_candidates(
 ) -> Iterator[_Candidate]:
     """Single knobs that take the whole deficit, least parameter change first."""
     single = []
-    for sc in scans:
+    for k, sc in enumerate(scans):
         need = current[sc.knob.leg] + deficit
         if sc.y.max() >= need - tol:
             j = int(np.argmax(sc.y >= need - tol))
-            single.append((abs(math.log(sc.x[j])), id(sc), sc))
+            # Ties (knobs first reaching the need at the same grid sample) keep the scans'
+            # order: legs in order, each leg's knobs as made.
+            single.append((abs(math.log(sc.x[j])), k, sc))
     single.sort(key=lambda t: t[:2])
     for _, _, sc in single:
         need = current[sc.knob.leg] + deficit
@@ -909,14 +977,34 @@ def _joint_candidates(
             parts = [k.measure(x) for k in group]
             return math.fsum(p[0] for p in parts), math.fsum(p[1] for p in parts)
 
-        many = None
+        many = row = None
+        row_batch = 0
         if all(k.measure_many is not None for k in group):
 
             def many(xs: np.ndarray, group: list[_Knob] = group) -> tuple[np.ndarray, np.ndarray]:
                 parts = [k.measure_many(xs) for k in group]  # type: ignore[misc]
                 return sum(p[0] for p in parts), sum(p[1] for p in parts)
 
-        joint = _Knob(-1, name, group[0].how, min(lo, 1.0), hi, measure, _no_build, _no_build, many)
+            def row(x: float, group: list[_Knob] = group) -> tuple[float, float]:
+                # many's sums (not fsum), row by row, where its parts are row by row.
+                parts = [(k.row or k.measure)(x) for k in group]
+                return sum(p[0] for p in parts), sum(p[1] for p in parts)
+
+            row_batch = min(k.row_batch for k in group)
+
+        joint = _Knob(
+            -1,
+            name,
+            group[0].how,
+            min(lo, 1.0),
+            hi,
+            measure,
+            _no_build,
+            _no_build,
+            many,
+            row_batch,
+            row,
+        )
         need = math.fsum(current[k.leg] for k in group) + deficit
         sc = _scan(joint, need, -math.inf)
         for x in sc.roots(need, tol):
@@ -1046,7 +1134,7 @@ class _DetourScan:
     turn: np.ndarray
     measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
 
-    @property
+    @cached_property
     def prefix(self) -> int:
         """Samples up to the first turning jump: the continuous branch from ``d = 0``."""
         j = 0
@@ -1086,13 +1174,14 @@ class _Detours:
         self._scans: dict[tuple[int, int, float], _DetourScan] = {}
         self._anchors: dict[int, Pose] = {}
         self._peaks: dict[int, float] = {}
+        self._offset_cache: dict[int, np.ndarray] = {}
 
-    def measure_leg(self, i: int, a: Pose, b: Pose) -> tuple[float, float]:
+    def measure_leg(self, i: int, a: Any, b: Any) -> tuple[float, float]:
         """A leg replacing part of leg ``i``: Dubins at the minimum radius; CC at leg
-        ``i``'s own peak curvature, so that at zero offset the two legs are leg ``i``."""
+        ``i``'s own peak curvature, so that at zero offset the two legs are leg ``i``.
+        (Dubins: ``a``, ``b`` may be :class:`_XYH`; the numbers of the batch's rows.)"""
         if self.family == "dubins":
-            p = dubins.shortest(a, b, 1.0 / self.kappa_max)
-            return p.length, _dubins_turning(p)
+            return _shortest_row(a, b, 1.0 / self.kappa_max)
         return _cc_measure(a, b, None, self.peak(i), self.sigma)
 
     def build_leg(self, i: int, a: Pose, b: Pose) -> Any:
@@ -1129,6 +1218,11 @@ class _Detours:
         return self._anchors[i]
 
     def _offsets(self, i: int) -> np.ndarray:
+        if i not in self._offset_cache:
+            self._offset_cache[i] = self._make_offsets(i)
+        return self._offset_cache[i]
+
+    def _make_offsets(self, i: int) -> np.ndarray:
         need = self.current[i] + self.deficit
         # Beyond this offset both legs are longer than the triangle inequality allows.
         limit = 0.5 * (need + self.current[i])
@@ -1158,8 +1252,13 @@ class _Detours:
         def waypoint(d: float) -> Pose:
             return Pose(mid.x + d * nx, mid.y + d * ny, heading)
 
+        dubins_legs = self.family == "dubins"
+
         def both(d: float) -> tuple[float, float]:
-            w = waypoint(d)
+            if dubins_legs:
+                w: Any = _XYH(mid.x + d * nx, mid.y + d * ny, heading)
+            else:
+                w = waypoint(d)
             first, second = self.measure_leg(i, a, w), self.measure_leg(i, w, b)
             return first[0] + second[0], first[1] + second[1]
 
@@ -1171,6 +1270,10 @@ class _Detours:
             # offset (the same numbers as measure_leg, to rounding for Dubins, bit for bit
             # for CC legs).
             n = len(dv)
+            if dubins_legs and 2 * n < dubins.SMALL_BATCH:
+                # The batch would go row by row: the same rows without its checks.
+                rows = [both(d) for d in dv.tolist()]
+                return np.array([y for y, _ in rows]), np.array([t for _, t in rows])
             w = np.column_stack([mid.x + dv * nx, mid.y + dv * ny, np.full(n, heading)])
             s = batch(
                 np.concatenate([np.tile(a.to_array(), (n, 1)), w]),
@@ -1202,26 +1305,31 @@ class _Detours:
             for side in (1, -1)
             if (i, side, turn_at) not in self._scans
         ]
-        starts, ways, ends, sizes = [], [], [], []
-        for i, side, turn_at in keys:
-            mid = self._anchor(i)
-            nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
-            ds = self._offsets(i)
-            n = len(ds)
-            ways.append(
-                np.column_stack(
-                    [mid.x + ds * nx, mid.y + ds * ny, np.full(n, mid.heading + side * turn_at)]
-                )
-            )
-            starts.append(np.tile(self.poses[i].to_array(), (n, 1)))
-            ends.append(np.tile(self.poses[i + 1].to_array(), (n, 1)))
-            sizes.append(n)
         if not keys:
             return
-        w = np.concatenate(ways)
+        # Per key: the anchor, the unit normal toward the side, the waypoint's heading and
+        # the offsets; then every row at once (elementwise the same numbers as the scalar
+        # ``mid.x + d * nx`` of :meth:`_scan`'s waypoint).
+        per_key, offsets, sizes = [], [], []
+        for i, side, turn_at in keys:
+            mid = self._anchor(i)
+            a, b = self.poses[i], self.poses[i + 1]
+            nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
+            ds = self._offsets(i)
+            per_key.append(
+                (mid.x, mid.y, nx, ny, mid.heading + side * turn_at, a.x, a.y, a.heading)
+                + (b.x, b.y, b.heading)
+            )
+            offsets.append(ds)
+            sizes.append(len(ds))
+        rows = np.repeat(np.array(per_key), sizes, axis=0)
+        d = np.concatenate(offsets)
+        w = np.column_stack([rows[:, 0] + d * rows[:, 2], rows[:, 1] + d * rows[:, 3], rows[:, 4]])
         m = len(w)
         both = dubins.lengths_and_turning(
-            np.concatenate([*starts, w]), np.concatenate([w, *ends]), 1.0 / self.kappa_max
+            np.concatenate([rows[:, 5:8], w]),
+            np.concatenate([w, rows[:, 8:11]]),
+            1.0 / self.kappa_max,
         )
         y = both.length[:m] + both.length[m:]
         turn = both.turning[:m] + both.turning[m:]
@@ -1521,7 +1629,7 @@ def stretch_to_length(
         if abs(path.length - target) > STRETCH_TOLERANCE * target:
             continue  # a root that rebuilding did not reproduce; never expected
         tried += 1
-        depth = obs.depth(changed)
+        depth = obs.depth(changed, math.inf if best is None else best[0])
         result = (cand, new_legs, new_poses, path)
         if depth == 0.0:
             return _result(result, uav_id, target, round_number, "")
