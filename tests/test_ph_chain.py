@@ -594,3 +594,84 @@ def test_clear_failure_is_flyable_and_continuous() -> None:
     assert_passes_through(out, MULTI_POSES)
     assert_continuous(out)
     assert_flyable(out, kappa_max)
+
+
+# --------------------------------------------------------------------------------------
+# the SLSQP driver
+
+
+def _driver_problems() -> list[tuple[pc._Problem, np.ndarray]]:
+    """NLPs of every kind the stages solve: one leg, a continuous chain, a chain among
+    circles, the length as an equality, a reach; each plain and elastic, from a start
+    that violates the curvature bound (so elastic runs move and may stall)."""
+    kappa = 0.2
+    chain = pc.continuous_chain(MULTI_POSES, kappa)
+    legs, x = pc._legs_of(chain, kappa)
+    n = len(legs)
+    circles = [[(complex(20.0 * i + 10.0, 6.0), 3.0)] for i in range(n)]
+    none: list[list[tuple[complex, float]]] = [[] for _ in legs]
+    start = x + np.array([0.9, -0.7])
+    out = []
+    for kwargs in (
+        {"free": [0], "continuity": False, "circles": none},
+        {"free": list(range(n)), "continuity": True, "circles": none},
+        {"free": list(range(n)), "continuity": True, "circles": circles},
+        {"free": list(range(n)), "continuity": False, "circles": circles, "target": 1.03},
+        {"free": list(range(n)), "continuity": True, "circles": none, "reach": 1.05},
+    ):
+        for elastic in (False, True):
+            args = dict(kwargs)
+            target = args.pop("target", None)
+            reach = args.pop("reach", None)
+            problem = pc._Problem(
+                legs,
+                x,
+                args["free"],
+                kappa,
+                args["continuity"],
+                args["circles"],
+                target=None if target is None else target * chain.length,
+                elastic=elastic,
+                reach=None if reach is None else reach * chain.length,
+            )
+            y0 = problem.pack(start, 0.5) if elastic else problem.pack(start)
+            out.append((problem, y0))
+    return out
+
+
+def test_direct_slsqp_matches_scipy_minimize() -> None:
+    """The kernel driven directly gives bit for bit the iterates, iteration count and exit
+    of ``scipy.optimize.minimize(method="SLSQP")`` on the same callables."""
+    from scipy.optimize import minimize
+
+    if ph._slsqp_kernel() is None:
+        pytest.skip("this SciPy's SLSQP kernel has another interface")
+    for problem, y0 in _driver_problems():
+        y, iterations, message = pc._slsqp(problem, y0)
+        if problem.elastic:
+            # The stall rule (a callback) is the driver's own; minimize runs it too.
+            ref_y, ref_it, ref_message = pc._slsqp_minimize(problem, y0)
+        else:
+            res = minimize(
+                problem.fun,
+                y0,
+                jac=problem.jac,
+                method="SLSQP",
+                bounds=problem.bounds(),
+                constraints=problem.constraints(),
+                options={"ftol": pc.NLP_FTOL, "maxiter": pc.NLP_MAXITER},
+            )
+            ref_y, ref_it, ref_message = res.x, res.nit, res.message
+        assert y.tobytes() == np.asarray(ref_y, dtype=float).tobytes()
+        assert iterations == ref_it
+        assert message == ref_message
+
+
+def test_direct_slsqp_honours_the_iteration_limit() -> None:
+    """``maxiter`` bounds the iterations as in ``minimize`` (the confirming run's limit)."""
+    problem, y0 = _driver_problems()[2]
+    y, iterations, message = pc._slsqp(problem, y0, pc.NLP_FTOL, 3)
+    ref_y, ref_it, ref_message = pc._slsqp_minimize(problem, y0, pc.NLP_FTOL, 3)
+    assert iterations == ref_it <= 3
+    assert message == ref_message
+    assert y.tobytes() == ref_y.tobytes()

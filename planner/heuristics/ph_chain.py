@@ -1376,24 +1376,155 @@ class _Solved:
     message: str
 
 
+#: SciPy's texts for the SLSQP kernel's exit modes (``scipy.optimize.minimize``'s
+#: ``message``), so that a direct run reports what ``minimize`` would.
+_SLSQP_EXITS = {
+    0: "Optimization terminated successfully",
+    2: "More equality constraints than independent variables",
+    3: "More than 3*n iterations in LSQ subproblem",
+    4: "Inequality constraints incompatible",
+    5: "Singular matrix E in LSQ subproblem",
+    6: "Singular matrix C in LSQ subproblem",
+    7: "Rank-deficient equality constraint subproblem HFTI",
+    8: "Positive directional derivative for linesearch",
+    9: "Iteration limit reached",
+}
+_SLSQP_STOPPED = "`callback` raised `StopIteration`."
+
+
+class _Stall:
+    """The stop rule of an elastic run (:data:`STALL_ITERATIONS`), fed once per iteration
+    with the slack and the objective: an elastic run that neither lowers its slack nor its
+    objective any more is stuck on an infeasible problem (the chapter's cases then crawl on
+    to the iteration limit); what remains of the equalities the polish solves."""
+
+    def __init__(self) -> None:
+        self.history: list[tuple[float, float]] = []
+
+    def stalled(self, slack: float, objective: float) -> bool:
+        self.history.append((slack, objective))
+        if len(self.history) <= STALL_ITERATIONS:
+            return False
+        z0, f0 = self.history[-1 - STALL_ITERATIONS]
+        z1, f1 = self.history[-1]
+        return z0 - z1 <= STALL_SLACK and f0 - f1 <= STALL_RTOL * abs(f0)
+
+
 def _slsqp(
     problem: _Problem, y0: np.ndarray, ftol: float = NLP_FTOL, maxiter: int = NLP_MAXITER
 ) -> tuple[np.ndarray, int, str]:
-    """SLSQP from ``y0``; an elastic run stops early once it stalls (:data:`STALL_ITERATIONS`)."""
+    """SLSQP from ``y0``; an elastic run stops early once it stalls (:data:`STALL_ITERATIONS`).
+
+    SciPy's SLSQP kernel driven directly (:func:`planner.curves.ph._slsqp_kernel`), the
+    problem's values and Jacobians written straight into its buffers: the set-up and the
+    loop of ``scipy.optimize.minimize(method="SLSQP")`` with the problem's callables, whose
+    per-call wrappers (ScalarFunction, constraint dicts, copies) cost as much as the
+    evaluations of these small problems.  The same kernel, state and inputs at every call,
+    hence bit for bit the same iterates, iteration count and exit (tested); with a SciPy
+    whose kernel interface differs, ``minimize`` itself (:func:`_slsqp_minimize`).
+
+    Returns
+    -------
+    (y, iterations, message)
+        The final point (``y0`` if it is not finite), the iterations, SciPy's exit text.
+    """
+    kernel = ph._slsqp_kernel()
+    if kernel is None:
+        return _slsqp_minimize(problem, y0, ftol, maxiter)
+    bounds = problem.bounds()
+    lower = np.array([b[0] for b in bounds], dtype=float)
+    upper = np.array([math.inf if b[1] is None else b[1] for b in bounds], dtype=float)
+    x = np.clip(np.asarray(y0, dtype=float).reshape(-1), lower, upper)
+    n = x.size
+    problem._evaluate(x)
+    meq = problem.eq.size if (problem.joints or problem.target is not None) else 0
+    mieq = problem.ineq.size if problem.free else 0
+    m = meq + mieq
+    state = {
+        "acc": ftol,
+        "alpha": 0.0,
+        "f0": 0.0,
+        "gs": 0.0,
+        "h1": 0.0,
+        "h2": 0.0,
+        "h3": 0.0,
+        "h4": 0.0,
+        "t": 0.0,
+        "t0": 0.0,
+        "tol": 10.0 * ftol,
+        "exact": 0,
+        "inconsistent": 0,
+        "reset": 0,
+        "iter": 0,
+        "itermax": int(maxiter),
+        "line": 0,
+        "m": m,
+        "meq": meq,
+        "mode": 0,
+        "n": n,
+    }
+    # Workspace sizes as SciPy computes them (worst case over the kernel's subproblems).
+    size = n * (n + 1) // 2 + 3 * m * n - (m + 5 * n + 7) * meq + 9 * m + 8 * n * n
+    size += 35 * n + meq * meq + 28 + (2 * n * (n + 1) if mieq == 0 else 0)
+    buffer = np.zeros(max(size, 1), dtype=np.float64)
+    indices = np.zeros(max(m + 2 * n + 2, 1), dtype=np.int32)
+    mult = np.zeros(max(1, m + 2 * n + 2), dtype=np.float64)
+    xl = np.where(np.isfinite(lower), lower, np.nan)
+    xu = np.where(np.isfinite(upper), upper, np.nan)
+    c = np.zeros((max(1, m), n), dtype=np.float64, order="F")
+    d = np.zeros(max(1, m), dtype=np.float64)
+
+    def values() -> float:
+        problem._evaluate(x)
+        if meq:
+            d[:meq] = problem.eq
+        if mieq:
+            d[meq:m] = problem.ineq
+        return float(problem.f)
+
+    def gradients() -> np.ndarray:
+        problem._evaluate(x)
+        if meq:
+            c[:meq] = problem.eq_jac
+        if mieq:
+            c[meq:m] = problem.ineq_jac
+        return np.array(problem.g, dtype=np.float64)
+
+    fx = values()
+    g = gradients()
+    stall = _Stall() if problem.elastic else None
+    stopped = False
+    iteration = 0
+    while True:
+        kernel(state, fx, g, c, d, x, mult, xl, xu, buffer, indices)
+        mode = state["mode"]
+        if mode == 1:
+            fx = values()
+        elif mode == -1:
+            g = gradients()
+        if stall is not None and state["iter"] > iteration:
+            if stall.stalled(float(x[-1]), problem.fun(x)):
+                stopped = True
+                break
+        if abs(mode) != 1:
+            break
+        iteration = state["iter"]
+    message = _SLSQP_STOPPED if stopped else _SLSQP_EXITS.get(mode, f"SLSQP exit mode {mode}")
+    y = x if np.all(np.isfinite(x)) else np.asarray(y0, dtype=float)
+    return np.array(y, dtype=float), int(state["iter"]), message
+
+
+def _slsqp_minimize(
+    problem: _Problem, y0: np.ndarray, ftol: float = NLP_FTOL, maxiter: int = NLP_MAXITER
+) -> tuple[np.ndarray, int, str]:
+    """:func:`_slsqp` through ``scipy.optimize.minimize`` (the same iterates, slower)."""
     from scipy.optimize import minimize
 
-    history: list[tuple[float, float]] = []
+    stall = _Stall()
 
-    def stall(yk: np.ndarray) -> None:
-        # An elastic run that neither lowers its slack nor its objective any more is
-        # stuck on an infeasible problem (the chapter's cases then crawl on to the
-        # iteration limit); what remains of the equalities the polish solves.
-        history.append((float(yk[-1]), problem.fun(yk)))
-        if len(history) > STALL_ITERATIONS:
-            z0, f0 = history[-1 - STALL_ITERATIONS]
-            z1, f1 = history[-1]
-            if z0 - z1 <= STALL_SLACK and f0 - f1 <= STALL_RTOL * abs(f0):
-                raise StopIteration
+    def callback(yk: np.ndarray) -> None:
+        if stall.stalled(float(yk[-1]), problem.fun(yk)):
+            raise StopIteration
 
     res = minimize(
         problem.fun,
@@ -1403,7 +1534,7 @@ def _slsqp(
         bounds=problem.bounds(),
         constraints=problem.constraints(),
         options={"ftol": ftol, "maxiter": maxiter},
-        callback=stall if problem.elastic else None,
+        callback=callback if problem.elastic else None,
     )
     y = res.x if np.all(np.isfinite(res.x)) else y0
     return np.asarray(y, dtype=float), int(res.nit), str(res.message)
