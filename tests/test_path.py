@@ -187,7 +187,8 @@ def test_chain_of_lines_and_arcs_poses_match_the_nested_evaluation() -> None:
     rng = np.random.default_rng(5)
     for _ in range(40):
         poses = [Pose(*rng.uniform(-30, 30, 2), float(rng.uniform(-3, 3))) for _ in range(4)]
-        legs = [dubins.shortest(a, b, float(rng.uniform(1, 6))) for a, b in zip(poses, poses[1:])]
+        pairs = zip(poses[:-1], poses[1:], strict=True)
+        legs = [dubins.shortest(a, b, float(rng.uniform(1, 6))) for a, b in pairs]
         chain = Chain(legs)
         joints = [0.0]
         for leg in legs:
