@@ -661,10 +661,13 @@ def _awkward_pose_pairs(rng: np.random.Generator) -> list[tuple[Pose, Pose]]:
     return pairs
 
 
-def test_shortest_row_is_the_small_batch_kernel_bit_for_bit() -> None:
-    # The stretch measures single Dubins legs with _shortest_row where it used the batch
-    # (and shortest()): the same numbers exactly, so the scans' samples are unchanged.
-    from planner.heuristics.stretch import _XYH, _shortest_row
+def test_shortest_length_and_turning_is_the_small_batch_kernel_bit_for_bit() -> None:
+    # The stretch measures single Dubins legs with dubins.shortest_length_and_turning where
+    # it used the batch (and shortest()): the same numbers exactly, so the scans' samples
+    # are unchanged; the stretch's light poses (_XYH) give the same as Poses.
+    from planner.heuristics.stretch import _XYH
+
+    _shortest_row = dubins.shortest_length_and_turning
 
     rng = np.random.default_rng(11)
     pairs = _awkward_pose_pairs(rng)

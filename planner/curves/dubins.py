@@ -785,16 +785,37 @@ def _rowwise(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> tuple[list[float]
     length: list[float] = []
     turning: list[float] = []
     for (x0, y0, h0), (x1, y1, h1), rr in zip(p0.tolist(), p1.tolist(), r.tolist(), strict=True):
-        # The words in the order of WORDS (see all_word_pieces); ties go to the first.
-        best_i, best_len, best = 0, _INF, _INFEASIBLE
-        for i, p in enumerate(_all_pieces_at(x1 - x0, y1 - y0, h0, h1, rr)):
-            total = p[0] + p[1] + p[2]
-            if total < best_len:
-                best_i, best_len, best = i, total, p
-        length.append(best_len)
-        arcs = best_len if best_i >= 4 else best[0] + best[2]
-        turning.append(arcs / rr)
+        total, turn = _shortest_at(x1 - x0, y1 - y0, h0, h1, rr)
+        length.append(total)
+        turning.append(turn)
     return length, turning
+
+
+def shortest_length_and_turning(start: Pose, end: Pose, r: float) -> tuple[float, float]:
+    """``(length, turning)`` of ``shortest(start, end, r)`` without building it, unchecked:
+    the arithmetic of :func:`lengths_and_turning`'s small batches (bit for bit), for
+    callers that measure many single legs and cannot afford a path or the batch's checks.
+    ``start`` and ``end`` need only ``x``, ``y`` and ``heading``.
+
+    Returns
+    -------
+    length : float
+        ``shortest(start, end, r).length`` exactly.
+    turning : float
+        The sum of that path's arc lengths divided by ``r``.
+    """
+    return _shortest_at(end.x - start.x, end.y - start.y, start.heading, end.heading, r)
+
+
+def _shortest_at(dx: float, dy: float, h0: float, h1: float, r: float) -> tuple[float, float]:
+    # The words in the order of WORDS (see all_word_pieces); ties go to the first.
+    best_i, best_len, best = 0, _INF, _INFEASIBLE
+    for i, p in enumerate(_all_pieces_at(dx, dy, h0, h1, r)):
+        total = p[0] + p[1] + p[2]
+        if total < best_len:
+            best_i, best_len, best = i, total, p
+    arcs = best_len if best_i >= 4 else best[0] + best[2]
+    return best_len, arcs / r
 
 
 def _unit_frame(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> tuple:

@@ -489,21 +489,6 @@ class _XYH(NamedTuple):
     heading: float
 
 
-def _shortest_row(start: Any, end: Any, r: float) -> tuple[float, float]:
-    """Length and total turning of ``dubins.shortest(start, end, r)`` with the arithmetic of
-    :func:`~planner.curves.dubins.lengths_and_turning` on batches below
-    :data:`~planner.curves.dubins.SMALL_BATCH` (bit for bit): every word's pieces, the first
-    shortest in the order of ``WORDS``, its arcs' total length over ``r``.  Without the
-    path or the batch's checks, which cost more than the six closed forms."""
-    best_i, best_len, best = 0, math.inf, (math.inf, math.inf, math.inf)
-    for k, p in enumerate(dubins.all_word_pieces(start, end, r)):
-        total = p[0] + p[1] + p[2]
-        if total < best_len:
-            best_i, best_len, best = k, total, p
-    arcs = best_len if dubins.WORDS[best_i][1] != "S" else best[0] + best[2]
-    return best_len, arcs / r
-
-
 def _memo(f: Callable[[float], tuple[float, float]]) -> Callable[[float], tuple[float, float]]:
     """``f`` remembering its values: the tier scans, the joint knob and the shrink measure a
     leg's knob at the same grid parameters."""
@@ -575,7 +560,7 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
 
     @_memo
     def shortest_measure(x: float) -> tuple[float, float]:
-        return _shortest_row(start, end, max(r_min, x * r_ref))
+        return dubins.shortest_length_and_turning(start, end, max(r_min, x * r_ref))
 
     def shortest_many(xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = len(xs)
@@ -1181,7 +1166,7 @@ class _Detours:
         ``i``'s own peak curvature, so that at zero offset the two legs are leg ``i``.
         (Dubins: ``a``, ``b`` may be :class:`_XYH`; the numbers of the batch's rows.)"""
         if self.family == "dubins":
-            return _shortest_row(a, b, 1.0 / self.kappa_max)
+            return dubins.shortest_length_and_turning(a, b, 1.0 / self.kappa_max)
         return _cc_measure(a, b, None, self.peak(i), self.sigma)
 
     def build_leg(self, i: int, a: Pose, b: Pose) -> Any:
