@@ -5,22 +5,25 @@ candidate legs against every inflated obstacle circle.  :func:`clearances` gives
 circle's ``min |p - c| - rho`` along a path: exact (closed form) on lines and arcs,
 vectorised over circles; on clothoids by a batched branch and bound on a rigorous distance
 bound, resolved to :data:`SCREEN_PRECISION` where asked and elsewhere to what decides a hit
-(inside by more than :data:`SCREEN_MARGIN` of the verifier's tolerance, or not); other
-pieces (PH quintics) sampled and refined.  Decisions near the verifier's threshold are left
-to the verifier (:func:`planner.safety.obstacle_conflicts`): a screen only says which
-circles are certainly clear.
+(inside by more than :data:`SCREEN_MARGIN` of the verifier's tolerance, or not); on PH
+quintics sampled in their own parameter, the circles near the piece or asked for resolved
+exactly from the critical points of the squared distance; other pieces sampled in arc length
+and refined.  Decisions near the verifier's threshold are left to the verifier
+(:func:`planner.safety.obstacle_conflicts`): a screen only says which circles are certainly
+clear.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
 from planner.curves.path import Arc, Chain, Line, flatten
-from planner.safety import CLEARANCE_TOLERANCE
+from planner.safety import CLEARANCE_TOLERANCE, _bernstein
 
 #: Sampled pieces (clothoids, PH quintics) are screened at this many samples (clothoids:
 #: intervals) per (smallest) inflated radius; near misses are refined, so this only sets how
@@ -115,10 +118,12 @@ def path_pieces(path: Any) -> list[tuple]:
 
     out = []
     for piece in flatten(path):
-        st = piece.start
+        # Only lines and arcs need their start pose (a PH quintic's costs a Pose each).
         if isinstance(piece, Line):
+            st = piece.start
             out.append(("S", st.x, st.y, st.heading, piece.length))
         elif isinstance(piece, Arc):
+            st = piece.start
             out.append(("C", st.x, st.y, st.heading, piece.curvature_value, piece.length))
         elif isinstance(piece, Clothoid):
             if piece.length > 0.0:
@@ -129,19 +134,34 @@ def path_pieces(path: Any) -> list[tuple]:
 
 
 def _sampled_distances(
-    seg: Any, px: np.ndarray, py: np.ndarray, radii: np.ndarray, smallest: float | None = None
+    seg: Any,
+    px: np.ndarray,
+    py: np.ndarray,
+    radii: np.ndarray,
+    smallest: float | None = None,
+    exact: np.ndarray | None = None,
 ) -> np.ndarray:
     """Distances ``(K,)`` from points to a sampled piece (a PH quintic, ...).
 
-    Samples at spacing ``h <= min rho / SCREEN_SAMPLES_PER_RADIUS``.  The distance is
-    1-Lipschitz in arc length, so between samples it cannot fall more than ``h / 2`` below
-    them: every sampled local minimum within ``h / 2`` of a circle is refined between its
-    neighbours by :data:`SCREEN_ZOOM_ROUNDS` rounds of a finer grid (all such brackets in
-    one evaluation per round), which finds a shallow dip between samples (a turn into a
-    waypoint slightly sharper than its circle); the others are clear for certain.
+    A :class:`~planner.curves.ph.PHQuintic` goes to :func:`_ph_distances`: sampled in its
+    own parameter, and the circles near it or marked in ``exact`` (``(K,)`` bool; none when
+    omitted) resolved exactly.  Any other piece is sampled in arc length at spacing
+    ``h <= min rho / SCREEN_SAMPLES_PER_RADIUS`` (``smallest`` in place of ``min rho`` when
+    given) and ``exact`` is not used.  The distance is 1-Lipschitz in arc length, so between
+    samples it cannot fall more than ``h / 2`` below them: every sampled local minimum
+    within ``h / 2`` of a circle is refined between its neighbours by
+    :data:`SCREEN_ZOOM_ROUNDS` rounds of a finer grid (all such brackets in one evaluation
+    per round), which finds a shallow dip between samples (a turn into a waypoint slightly
+    sharper than its circle); the others are clear for certain.
     """
-    length = float(seg.length)
+    from planner.curves.ph import PHQuintic
+
     spacing = (float(np.min(radii)) if smallest is None else smallest) / SCREEN_SAMPLES_PER_RADIUS
+    # Exact type: a subclass may override the evaluation, and only its ``poses`` is trusted.
+    if type(seg) is PHQuintic:
+        want = np.zeros(len(radii), dtype=bool) if exact is None else exact
+        return _ph_distances(seg, px, py, radii, spacing, want)
+    length = float(seg.length)
     n = max(SCREEN_MIN_SAMPLES, math.ceil(length / spacing))
     grid = np.linspace(0.0, length, n + 1)
     pts = seg.poses(grid)
@@ -163,6 +183,69 @@ def _sampled_distances(
         np.minimum.at(d, circle, dz[rows, m])
         lo = t[rows, np.maximum(m - 1, 0)]
         hi = t[rows, np.minimum(m + 1, SCREEN_ZOOM_POINTS - 1)]
+    return d
+
+
+@lru_cache(maxsize=128)
+def _quintic_basis(n: int) -> np.ndarray:
+    """Bernstein basis ``(n + 1, 6)`` of degree 5 at ``t = 0, 1/n, ..., 1`` (read-only):
+    piece after piece asks for the same few grid sizes."""
+    basis = _bernstein(np.linspace(0.0, 1.0, n + 1), 5)
+    basis.setflags(write=False)
+    return basis
+
+
+def _ph_distances(
+    seg: Any,
+    px: np.ndarray,
+    py: np.ndarray,
+    radii: np.ndarray,
+    spacing: float,
+    exact: np.ndarray,
+) -> np.ndarray:
+    """Distances ``(K,)`` from points to a planar PH quintic ``r(t)``, ``t`` in ``[0, 1]``.
+
+    The piece is sampled at ``t = i / n``: ``|d r / dt| = sigma(t)`` is at most
+    ``sigma_b``, the largest Bernstein coefficient of the parametric speed (convex hull),
+    so consecutive samples are at most ``h = sigma_b / n <= spacing`` apart in arc length
+    and, the distance being 1-Lipschitz in arc length, it cannot fall more than ``h / 2``
+    below the samples between them.  A circle whose sampled distance is at least
+    ``rho + h / 2`` (and not in ``exact``) is clear for certain and keeps that sampled
+    value, within ``h / 2`` of the minimum.  Every other circle gets the minimum over the
+    samples and the critical points of ``|r(t) - c|**2`` in ``[0, 1]``: the real roots of
+    ``Re(conj(r(t) - c) r'(t))`` (degree 9), the eigenvalues of companion matrices, all
+    near circles in one batch (the polynomial and the roots as the PH safety-circle step
+    of :mod:`planner.heuristics.ph_chain` forms them).  The ends being samples, that is
+    the exact minimum, up to the distance's change over a root's error, second order in it
+    at a minimum.
+
+    Every value is the distance to a point of the piece, so the true minimum is never
+    above it (to rounding).
+    """
+    from planner.heuristics.ph_chain import _batch_roots, _distance_form, _unit_roots
+
+    cp = seg.control_points
+    x0, y0 = float(cp[0, 0]), float(cp[0, 1])
+    # Coordinates relative to the start: the power form then carries no large constant.
+    rel = cp - cp[0]
+    speed = float(np.max(seg.speed_coefficients))
+    n = max(SCREEN_MIN_SAMPLES, math.ceil(speed / spacing))
+    pts = _quintic_basis(n) @ rel  # (n + 1, 2)
+    qx, qy = px - x0, py - y0
+    d = np.hypot(pts[:, 0, None] - qx, pts[:, 1, None] - qy).min(axis=0)
+    near = np.flatnonzero((d - radii < 0.5 * speed / n) | exact)
+    if near.size == 0:
+        return d
+    # r'(t) and the centre-free part of Re(conj(r - c) r') in power form (the start is the
+    # origin here, so the centre enters as -q through the constant term of r - c).
+    df, base = _distance_form((rel[:, 0] + 1j * rel[:, 1]).tolist())
+    poly = np.array([base] * near.size)
+    q = qx[near] + 1j * qy[near]
+    poly[:, :5] -= (np.conjugate(q)[:, None] * np.array(df)).real
+    roots, valid = _batch_roots(poly, True, _unit_roots)  # (near, 9)
+    at = (_bernstein(roots.ravel(), 5) @ rel).reshape(*roots.shape, 2)
+    dr = np.hypot(at[..., 0] - qx[near, None], at[..., 1] - qy[near, None])
+    d[near] = np.minimum(d[near], np.where(valid, dr, np.inf).min(axis=1))
     return d
 
 
@@ -270,13 +353,18 @@ def clearances(
     """``min |p - c_k| - rho_k`` ``(K,)`` along ``path`` for every circle: exact on lines and
     arcs, by branch and bound on clothoids (:func:`_clothoid_distances`; to
     :data:`SCREEN_PRECISION` for the circles ``exact``, elsewhere to what decides a hit),
-    sampled and refined (:func:`_sampled_distances`) on other pieces.
+    on PH quintics exact to rounding for the circles ``exact`` and every circle the piece
+    comes within half a sample spacing of, the others sampled (and clear)
+    (:func:`_ph_distances`), sampled and refined (:func:`_sampled_distances`) on other
+    pieces.
 
     Sampled pieces are cut at a spacing set by the smallest radius, ``smallest`` when given
     (that of a larger set of circles of which these are some: every circle's value is then
     the one it has among all of them, each being resolved on its own)."""
     px, py = centres[:, 0], centres[:, 1]
     best = np.full(len(radii), np.inf)
+    mask = np.zeros(len(radii), dtype=bool)
+    mask[list(exact)] = True
     clothoids = []
     for piece in path_pieces(path):
         if piece[0] == "S":
@@ -287,10 +375,8 @@ def clearances(
             clothoids.append(piece[1])
             continue
         else:
-            d = _sampled_distances(piece[1], px, py, radii, smallest)
+            d = _sampled_distances(piece[1], px, py, radii, smallest, mask)
         best = np.minimum(best, d)
     if clothoids:
-        mask = np.zeros(len(radii), dtype=bool)
-        mask[list(exact)] = True
         best = _clothoid_distances(clothoids, px, py, radii, mask, best, smallest)
     return best - radii
