@@ -25,6 +25,9 @@ from planner.curves.clothoid import (
     _fresnel_far,
     _fresnel_moments_scalar,
     _peak_family,
+    _TurnFamily,
+    _word_table,
+    _word_table_one,
     cc_candidates,
     cc_lengths_and_turning,
     cc_lengths_and_turning_at,
@@ -1460,3 +1463,56 @@ def test_cc_lengths_and_turning_rejects_bad_geometry_word_and_peaks():
     for sharpness in (0.0, -1.0, math.inf, "x"):
         with pytest.raises(ValueError, match="sharpness must be"):
             cc_lengths_and_turning_at(s, e, 0.1, sharpness)
+
+
+# --------------------------------------------------------------------------------------
+# The scalar one-peak word table and the memoised turn families
+# --------------------------------------------------------------------------------------
+
+#: The fields of the one-peak table, compared with the numpy table's column per peak.
+ONE_TABLE_FIELDS = ("lengths", "deflections", "sharpness", "half_length", "straights")
+
+
+def assert_one_table_is_the_column(one, table, k):
+    """Every number of the scalar table equals the numpy table's peak ``k`` bit for bit
+    (NaN nowhere: every entry is a length, an angle, a parameter or inf)."""
+    for name in ONE_TABLE_FIELDS:
+        column = getattr(table, name)[:, k]
+        got = np.array(getattr(one, name))
+        assert got.shape == column.shape
+        assert np.array_equal(got.view(np.int64), column.view(np.int64)), name  # signs of 0
+    assert one.far_side == tuple(table.far_side[:, k].tolist())
+
+
+def test_one_peak_table_matches_the_peak_table_bitwise():
+    """cc_words' scalar table (math and a few numpy calls) against the numpy table of all
+    peaks, column by column: the same numbers to the last bit, for every peak of
+    cc_peak_curvatures, the degenerate goals of the batch tests and hand-built geometries."""
+    rng = np.random.default_rng(20240611)
+    for kappa, sigma in BATCH_LIMITS:
+        fam = _peak_family(kappa, sigma)
+        starts, ends = batch_pose_pairs(rng, kappa, sigma, 60)
+        moved = CCTurnGeometry(*(v * (1.0 + 1e-9) for v in dataclasses.astuple(fam.geometry(0))))
+        for a, b in zip(starts, ends, strict=True):
+            start, end = Pose(*a), Pose(*b)
+            table = _word_table(start, end, fam)
+            for k, geo in enumerate(fam._geometries):
+                assert_one_table_is_the_column(_word_table_one(start, end, geo._one), table, k)
+            assert_one_table_is_the_column(
+                _word_table_one(start, end, moved._one), _word_table(start, end, moved._family), 0
+            )
+
+
+def test_turn_families_are_shared_between_equal_geometries():
+    """Equal geometries (built apart, as the heuristics do per call) share one family, which
+    is the geometry's own; a zero field (0.0 equals -0.0) keeps its own family."""
+    geo = CCTurnGeometry.from_limits(0.2, 0.05)
+    values = dataclasses.astuple(geo)
+    first, second = CCTurnGeometry(*values)._family, CCTurnGeometry(*values)._family
+    assert first is second
+    fresh = _TurnFamily.of(geo)
+    for f in dataclasses.fields(fresh):
+        assert np.array_equal(getattr(first, f.name), getattr(fresh, f.name))
+    signed = [CCTurnGeometry(*values[:3], z, *values[4:])._family for z in (0.0, -0.0)]
+    assert math.copysign(1.0, signed[0].center_x[0]) == 1.0
+    assert math.copysign(1.0, signed[1].center_x[0]) == -1.0

@@ -960,8 +960,26 @@ class CCTurnGeometry:
 
     @cached_property
     def _family(self) -> _TurnFamily:
-        # Derived from the (frozen) fields, so computed once per geometry.
-        return _TurnFamily.of(self)
+        # Derived from the (frozen) fields, so computed once per geometry, and memoised by
+        # value across geometries (the heuristics build equal ones per call).  A zero field
+        # is left out of the memo: 0.0 == -0.0 would share a family between the two.
+        values = (
+            self.kappa_max,
+            self.sharpness_max,
+            self.clothoid_length,
+            self.center_x,
+            self.center_y,
+            self.outer_radius,
+            self.mu,
+        )
+        if 0.0 in values:
+            return _TurnFamily.of(self)
+        return _family_of_values(values)
+
+    @cached_property
+    def _one(self) -> _OneTurn:
+        # The scalar word table's constants, likewise once per geometry.
+        return _OneTurn.of(self)
 
     @cached_property
     def _turn_phases(self) -> np.ndarray:
@@ -1635,9 +1653,242 @@ def _word_table(start: Pose, end: Pose, fam: _TurnFamily) -> _WordTable:
     return _WordTable(total, deflections, sharpness, half_length, straights, far_side)
 
 
+@dataclass(frozen=True)
+class _OneTurn:
+    """:class:`_TurnFamily`'s per-peak constants of one geometry, as Python floats (the
+    same operations on the same values, so the same bits), for :func:`_word_table_one`."""
+
+    kappa: float
+    sharpness: float
+    cx: float
+    cy: float
+    min_deflection: float
+    two_lc: float
+    two_cx: float
+    degenerate_reach: float
+    scale: float
+    tangent_floor: float
+    straight_floor: float
+    two_r_sq: float
+    ccc_reach: float
+    half_angle: float  # LRL's; RLR's is its negation (_CCC_D)
+    sharpness_bound: float
+
+    @classmethod
+    def of(cls, geo: CCTurnGeometry) -> _OneTurn:
+        kappa, sigma = float(geo.kappa_max), float(geo.sharpness_max)
+        lc, cx, cy = float(geo.clothoid_length), float(geo.center_x), float(geo.center_y)
+        radius, mu = float(geo.outer_radius), float(geo.mu)
+        # np.maximum(1.0, radius), NaN passing through as there.
+        scale = 1.0 if 1.0 >= radius else radius
+        two_r = 2.0 * radius
+        return cls(
+            kappa,
+            sigma,
+            cx,
+            cy,
+            kappa * lc,
+            2.0 * lc,
+            2.0 * cx,
+            DEGENERATE_TOLERANCE * scale,
+            scale,
+            -FEASIBILITY_TOLERANCE * scale * scale,
+            -FEASIBILITY_TOLERANCE * scale,
+            two_r * two_r,
+            2.0 * two_r * (1.0 + FEASIBILITY_TOLERANCE),
+            0.5 * math.pi - mu,
+            sigma * (1.0 + LIMIT_TOLERANCE),
+        )
+
+
+@dataclass(frozen=True)
+class _OneTable:
+    """:class:`_WordTable` of a single peak as Python lists (no per-call arrays): the
+    rows of its ``(W, 1)`` and ``(22, 1)`` arrays, the same numbers bit for bit."""
+
+    lengths: list[float]  # (W,)
+    deflections: list[float]  # (22,)
+    sharpness: list[float]  # (22,)
+    half_length: list[float]  # (22,)
+    straights: list[float]  # (W,)
+    far_side: tuple[bool, bool]
+
+    def rows(self, w: int) -> tuple[int, ...]:
+        if w == 0:
+            return ()
+        if w < 3:
+            return (w - 1,)
+        if w < 7:
+            return (w - 1, w + 3)
+        j = w - 7
+        first = _CCC_FIRST_ROW + j + 2 * int(self.far_side[j])
+        return (first, first + 4, first + 8)
+
+    def plan(self, w: int) -> _Plan:
+        rows = self.rows(w)
+        half, sharp = self.half_length, self.sharpness
+        elementary = tuple(
+            None if math.isinf(half[r]) else ElementaryTurn(sharp[r], half[r], True) for r in rows
+        )
+        defl = self.deflections
+        return _Plan(
+            WORDS[w],
+            tuple(defl[r] for r in rows),
+            self.straights[w],
+            self.lengths[w],
+            elementary,
+            0,
+        )
+
+    def words(self) -> tuple[CCWord, ...]:
+        defl = self.deflections
+        return tuple(
+            _new(CCWord, word=WORDS[w], length=v, deflections=tuple(defl[r] for r in self.rows(w)))
+            for w, v in enumerate(self.lengths)
+            if math.isfinite(v)
+        )
+
+
+def _word_table_one(start: Pose, end: Pose, one: _OneTurn) -> _OneTable:
+    """:func:`_word_table` for one peak, in scalar arithmetic.
+
+    Every ``+ - * /``, ``sqrt`` and ``%`` is IEEE-exact and so the same in :mod:`math` as
+    in numpy; the other functions (``hypot``, ``arctan2``, ``cos``, ``sin``, ``fresnel``),
+    whose last bit may differ between :mod:`math` and numpy, are numpy's, one call each over
+    all the values that need them.  The operations and their order are :func:`_word_table`'s
+    entry by entry (its array names in the comments), so the numbers are its bit for bit
+    (the tests compare the two)."""
+    cx, cy = one.cx, one.cy
+    x0, y0, th0 = start.x, start.y, start.heading
+    x1, y1, th1 = end.x, end.y, end.heading
+    c0, s0 = math.cos(th0), math.sin(th0)
+    c1, s1 = math.cos(th1), math.sin(th1)
+    ns0, nc1, ns1 = -s0, -c1, -s1
+    # centres = frame[0] + frame[1] cx + frame[2] side_cy, side_cy = (cy, -cy).
+    scy = (1.0 * cy, -1.0 * cy)
+    ax = [x0 + c0 * cx + ns0 * q for q in scy]
+    ay = [y0 + s0 * cx + c0 * q for q in scy]
+    bx = [x1 + nc1 * cx + ns1 * q for q in scy]
+    by = [y1 + ns1 * cx + c1 * q for q in scy]
+    # v: words LSL, LSR, RSL, RSR = (start side, end side) (0, 0), (0, 1), (1, 0), (1, 1).
+    vx = [bx[j] - ax[i] for i in (0, 1) for j in (0, 1)]
+    vy = [by[j] - ay[i] for i in (0, 1) for j in (0, 1)]
+    dist = np.hypot(vx, vy).tolist()
+    k = [0.0 * cy, -2.0 * cy, 2.0 * cy, 0.0 * cy]  # _CSC_OFFSET * cy
+    sq = [d * d - kk * kk for d, kk in zip(dist, k, strict=True)]
+    tangent = [math.sqrt(q if not q < 0.0 else 0.0) for q in sq]  # np.maximum keeps NaN
+    straight = [t - one.two_cx for t in tangent]
+    # CCC, word j = 0 RLR (RSR's centres, v row 3), 1 LRL (LSL's, row 0).
+    vcx, vcy, dc = (vx[3], vx[0]), (vy[3], vy[0]), (dist[3], dist[0])
+    two_r_sq = one.two_r_sq
+    hh = []
+    ux, uy = [], []
+    for j in (0, 1):
+        q = two_r_sq - 0.25 * dc[j] * dc[j]
+        hh.append(math.sqrt(q if not q < 0.0 else 0.0))
+        if dc[j] > 0.0:
+            ux.append(vcx[j] / dc[j])
+            uy.append(vcy[j] / dc[j])
+        else:  # coincident end centres: along the start heading's normal, as there
+            ux.append(c0)
+            uy.append(s0)
+    # a3, b3: the centres with the sides reversed (RLR's right, LRL's left).
+    a3x, a3y, b3x, b3y = ax[::-1], ay[::-1], bx[::-1], by[::-1]
+    # mid[xy, side, word] = (a3 + 0.5 vc) + (side h) (-uy, ux); rows side * 2 + word.
+    mx, my = [], []
+    for side in (1.0, -1.0):
+        for j in (0, 1):
+            sh = side * hh[j]
+            mx.append((a3x[j] + 0.5 * vcx[j]) + sh * (-1.0 * uy[j]))
+            my.append((a3y[j] + 0.5 * vcy[j]) + sh * (1.0 * ux[j]))
+    # One arctan2 over: the CSC directions v, the tangent angles (k, tangent), the CCC
+    # joints' directions mid - a3 and b3 - mid.
+    ys = vy + k + [my[r] - a3y[r % 2] for r in range(4)] + [b3y[r % 2] - my[r] for r in range(4)]
+    xs = vx + tangent + [mx[r] - a3x[r % 2] for r in range(4)]
+    xs += [b3x[r % 2] - mx[r] for r in range(4)]
+    at = np.arctan2(ys, xs).tolist()
+    heading = [at[i] - at[4 + i] for i in range(4)]
+    half_angle = (-1.0 * one.half_angle, 1.0 * one.half_angle)  # _CCC_D
+    h1 = [at[8 + r] + half_angle[r % 2] for r in range(4)]
+    h2 = [at[12 + r] - half_angle[r % 2] for r in range(4)]
+    turn = th1 - th0
+    # _ROW_SIGNS times the angles of every turn row.
+    angles = [turn, -1.0 * turn]
+    angles += [sg * (hd - th0) for sg, hd in zip((1.0, 1.0, -1.0, -1.0), heading, strict=True)]
+    angles += [sg * (th1 - hd) for sg, hd in zip((1.0, -1.0, 1.0, -1.0), heading, strict=True)]
+    angles += [sg * (h - th0) for sg, h in zip((-1.0, 1.0, -1.0, 1.0), h1, strict=True)]
+    angles += [sg * (b - a) for sg, a, b in zip((1.0, -1.0, 1.0, -1.0), h1, h2, strict=True)]
+    angles += [sg * (th1 - h) for sg, h in zip((-1.0, 1.0, -1.0, 1.0), h2, strict=True)]
+    # _deflections (Python's % is numpy's mod).
+    top = _TWO_PI - ANGLE_TOLERANCE
+    defl = [d if not d > top else 0.0 for d in (a % _TWO_PI for a in angles)]
+    # _TurnFamily.turns: full turns, straights, and the elementary paths of the rest.
+    dmin, kappa = one.min_deflection, one.kappa
+    inf = math.inf
+    lengths, sharp, half = [], [inf] * _TURN_ROWS, [inf] * _TURN_ROWS
+    small = []
+    for r, d in enumerate(defl):
+        if d == 0.0:
+            lengths.append(one.two_cx)
+        elif d >= dmin:
+            lengths.append(one.two_lc + (d - dmin) / kappa)
+        else:
+            lengths.append(inf)
+            small.append(r)
+    if small:
+        ds = [defl[r] for r in small]
+        t = [math.sqrt(d) * _INV_SQRT_PI for d in ds]
+        halves = [0.5 * d for d in ds]
+        fs, fc = fresnel(t)
+        c, s = np.cos(halves).tolist(), np.sin(halves).tolist()
+        bound = one.sharpness_bound
+        for i, (r, d) in enumerate(zip(small, ds, strict=True)):
+            den = float(fc[i]) * c[i] + float(fs[i]) * s[i]
+            num = (cx * c[i] + cy * s[i]) * t[i]
+            hl = num / den if den != 0.0 else _divide(num, den)
+            hsq = hl * hl
+            sg = d / hsq if hsq != 0.0 else _divide(d, hsq)
+            if hl > 0.0 and sg <= bound:
+                sharp[r], half[r] = sg, hl
+                lengths[r] = 2.0 * hl
+    ccc = [(lengths[10 + r] + lengths[14 + r]) + lengths[18 + r] for r in range(4)]
+    far = (ccc[2] < ccc[0], ccc[3] < ccc[1])
+    straights = [0.0] * len(WORDS)
+    total = [inf] * len(WORDS)
+    dx, dy = x1 - x0, y1 - y0
+    ahead, lateral = c0 * dx + s0 * dy, ns0 * dx + c0 * dy
+    wrapped = math.pi - (math.pi - (th1 - th0)) % _TWO_PI
+    if ahead >= 0.0 and abs(wrapped) <= DEGENERATE_TOLERANCE:
+        straights[0] = ahead
+        aa = abs(ahead)
+        reach = one.scale if not one.scale < aa else aa  # np.maximum
+        if abs(lateral) <= DEGENERATE_TOLERANCE * reach:
+            total[0] = ahead
+    for w, d in ((1, dist[0]), (2, dist[3])):
+        if d <= one.degenerate_reach:
+            total[w] = lengths[w - 1]
+    for i in range(4):
+        st = straight[i]
+        st0 = st if not st < 0.0 else 0.0  # np.maximum(straight, 0)
+        straights[3 + i] = st0
+        if sq[i] >= one.tangent_floor and st >= one.straight_floor and dist[i] != 0.0:
+            total[3 + i] = st0 + (lengths[2 + i] + lengths[6 + i])
+    for j in (0, 1):
+        if dc[j] <= one.ccc_reach:
+            total[7 + j] = ccc[2 + j] if far[j] else ccc[j]
+    return _OneTable(total, defl, sharp, half, straights, far)
+
+
+def _divide(num: float, den: float) -> float:
+    """``num / den`` as numpy divides floats (IEEE: a zero divisor gives +-inf or NaN)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return float(np.float64(num) / np.float64(den))
+
+
 def _candidates(start: Pose, end: Pose, geo: CCTurnGeometry) -> list[_Plan]:
     """Every existing word from ``start`` to ``end`` with the turns of ``geo``."""
-    return _word_table(start, end, geo._family).plans()
+    table = _word_table_one(start, end, geo._one)
+    return [table.plan(w) for w, v in enumerate(table.lengths) if math.isfinite(v)]
 
 
 # Trusted construction for the paths cc_path builds itself: every value below comes from a
@@ -1948,7 +2199,7 @@ def cc_words(start: Pose, end: Pose, geometry: CCTurnGeometry) -> tuple[CCWord, 
     """
     _check_pose("start", start)
     _check_pose("end", end)
-    return _word_table(start, end, _check_geometry(geometry)._family).words()
+    return _word_table_one(start, end, _check_geometry(geometry)._one).words()
 
 
 # --------------------------------------------------------------------------------------
@@ -2252,11 +2503,11 @@ def cc_word_path(
     geo = fam._geometries[0]
     # _shortest_plan over the table's plans: the least finite length of the word (of any
     # word, ties exactly to the earlier one), read off the one-peak table directly.
-    table = _word_table(start, end, fam)
-    lengths = [v if math.isfinite(v) else math.inf for v in table.lengths[:, 0].tolist()]
+    table = _word_table_one(start, end, geo._one)
+    lengths = [v if math.isfinite(v) else math.inf for v in table.lengths]
     rows = range(len(WORDS)) if word is None else (_WORD_ORDER[word],)
     best = min(rows, key=lambda w: (lengths[w], w))
-    plan = table.plan(best, 0) if math.isfinite(lengths[best]) else None
+    plan = table.plan(best) if math.isfinite(lengths[best]) else None
     if plan is None:
         raise ValueError(
             f"no CC word {word or ''} joins {start} to {end} with peak curvature {kappa!r} "
@@ -2307,6 +2558,13 @@ def _peak_family(kappa_max: float, sharpness_max: float) -> _TurnFamily:
     limits (its arrays are read-only), memoised because the heuristics plan hundreds of
     legs under the same limits and the family costs about as much as a word table."""
     return _TurnFamily.from_peaks(cc_peak_curvatures(kappa_max, sharpness_max), sharpness_max)
+
+
+@lru_cache(maxsize=_FAMILY_CACHE_SIZE)
+def _family_of_values(values: tuple[float, ...]) -> _TurnFamily:
+    """``_TurnFamily.of`` of the geometry with these field values (read-only arrays, so
+    safe to share)."""
+    return _TurnFamily.of(CCTurnGeometry(*values))
 
 
 @lru_cache(maxsize=_FAMILY_CACHE_SIZE)
