@@ -249,3 +249,38 @@ def test_ph_tiny_circles_on_the_piece_are_entered_at_any_spacing() -> None:
         radii = np.full(len(centres), 1e-3)
         gaps = clearances(seg, centres, radii, smallest=4.0)
         assert np.all(np.abs(gaps + radii) <= EXACT_RTOL * _scale(seg))
+
+
+def test_batched_line_and_arc_distances_are_the_per_piece_ones_bit_for_bit() -> None:
+    # clearances() measures all lines and all arcs of a path in one array each: every
+    # element must be exactly what line_distances / arc_distances give for that piece,
+    # including centres on an arc's centre, on its ends and on a line's extension.
+    from planner.heuristics.clearance import (
+        _arcs_distances,
+        _lines_distances,
+        arc_distances,
+        line_distances,
+    )
+
+    rng = np.random.default_rng(8)
+    lines = [(*rng.uniform(-20, 20, 2), rng.uniform(-4, 4), rng.uniform(0, 15)) for _ in range(25)]
+    arcs = [
+        (
+            *rng.uniform(-20, 20, 2),
+            rng.uniform(-4, 4),
+            rng.choice([-1, 1]) * rng.uniform(0.05, 2),
+            rng.uniform(0, 20),
+        )
+        for _ in range(25)
+    ]
+    pts = rng.uniform(-25, 25, (200, 2))
+    x, y, h, k, length = arcs[0]
+    centre = (x - np.sin(h) / k, y + np.cos(h) / k)
+    pts = np.vstack([pts, centre, [x, y], [lines[0][0], lines[0][1]]])
+    px, py = pts[:, 0], pts[:, 1]
+    got_lines = _lines_distances(px, py, lines)
+    got_arcs = _arcs_distances(px, py, arcs)
+    for i, seg in enumerate(lines):
+        assert np.array_equal(got_lines[i], line_distances(px, py, *seg))
+    for i, arc in enumerate(arcs):
+        assert np.array_equal(got_arcs[i], arc_distances(px, py, *arc))

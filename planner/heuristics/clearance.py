@@ -94,6 +94,46 @@ def arc_distances(
     return np.where((psi <= turn) | (rp == 0.0), np.abs(rp - a), ends)
 
 
+def _lines_distances(px: np.ndarray, py: np.ndarray, lines: Sequence[tuple]) -> np.ndarray:
+    """:func:`line_distances` ``(L, K)`` of many segments ``(x, y, h, length)`` at once,
+    with the same arithmetic element by element (the headings' cosines and sines by
+    :mod:`math`, as there)."""
+    x, y, length = (np.array([seg[i] for seg in lines])[:, None] for i in (0, 1, 3))
+    dx = np.array([math.cos(seg[2]) for seg in lines])[:, None]
+    dy = np.array([math.sin(seg[2]) for seg in lines])[:, None]
+    wx, wy = px - x, py - y
+    t = wx * dx + wy * dy
+    return np.where(
+        t <= 0.0,
+        np.hypot(wx, wy),
+        np.where(
+            t >= length, np.hypot(wx - length * dx, wy - length * dy), np.abs(wx * dy - wy * dx)
+        ),
+    )
+
+
+def _arcs_distances(px: np.ndarray, py: np.ndarray, arcs: Sequence[tuple]) -> np.ndarray:
+    """:func:`arc_distances` ``(A, K)`` of many arcs ``(x, y, h, k, length)`` at once, with
+    the same arithmetic element by element (per-arc constants by :mod:`math`, as there)."""
+    rows = []
+    for x, y, h, k, length in arcs:
+        ox, oy = x - math.sin(h) / k, y + math.cos(h) / k
+        a = 1.0 / abs(k)
+        turn = abs(k) * length
+        sgn = 1.0 if k > 0 else -1.0
+        phi0 = h - sgn * 0.5 * math.pi
+        phi1 = phi0 + sgn * turn
+        rows.append(
+            (x, y, ox, oy, a, turn, sgn, phi0, ox + a * math.cos(phi1), oy + a * math.sin(phi1))
+        )
+    x, y, ox, oy, a, turn, sgn, phi0, ex, ey = (c[:, None] for c in np.array(rows).T)
+    rx, ry = px - ox, py - oy
+    rp = np.hypot(rx, ry)
+    psi = np.mod(sgn * (np.arctan2(ry, rx) - phi0), _TAU)
+    ends = np.minimum(np.hypot(px - x, py - y), np.hypot(px - ex, py - ey))
+    return np.where((psi <= turn) | (rp == 0.0), np.abs(rp - a), ends)
+
+
 def path_pieces(path: Any) -> list[tuple]:
     """The path as ``("S", x, y, h, length)``, ``("C", x, y, h, k, length)``,
     ``("K", clothoid)`` and ``("P", piece)`` (sampled) tuples.  Dubins paths are walked with
@@ -366,17 +406,21 @@ def clearances(
     mask = np.zeros(len(radii), dtype=bool)
     mask[list(exact)] = True
     clothoids = []
+    lines: list[tuple] = []
+    arcs: list[tuple] = []
     for piece in path_pieces(path):
         if piece[0] == "S":
-            d = line_distances(px, py, *piece[1:])
+            lines.append(piece[1:])
         elif piece[0] == "C":
-            d = arc_distances(px, py, *piece[1:])
+            arcs.append(piece[1:])
         elif piece[0] == "K":
             clothoids.append(piece[1])
-            continue
         else:
-            d = _sampled_distances(piece[1], px, py, radii, smallest, mask)
-        best = np.minimum(best, d)
+            best = np.minimum(best, _sampled_distances(piece[1], px, py, radii, smallest, mask))
+    if lines:
+        best = np.minimum(best, _lines_distances(px, py, lines).min(axis=0))
+    if arcs:
+        best = np.minimum(best, _arcs_distances(px, py, arcs).min(axis=0))
     if clothoids:
         best = _clothoid_distances(clothoids, px, py, radii, mask, best, smallest)
     return best - radii
