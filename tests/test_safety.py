@@ -1527,3 +1527,75 @@ def test_newton_brackets_finishing_at_different_steps():
     x, f = safety._newton(fun, a, b, a * a - c, b * b - c)
     np.testing.assert_allclose(x, np.sqrt(c), rtol=0.0, atol=1e-12)
     np.testing.assert_array_equal(f, x * 10.0)
+
+
+def _exact_peaks_reference(sp, roots_of, samples):
+    """:func:`safety._ph_exact_peaks` piece by piece: a binary search of each piece's sorted
+    roots per sample interval, and the knots' ``|kappa|`` and arc lengths one piece at a
+    time."""
+    from planner.curves.ph import STATIONARY_RTOL
+
+    out = {}
+    for row, i in enumerate(roots_of.ids.tolist()):
+        slow = roots_of.slow[row]
+        w = sp.w[i]
+        if not (roots_of.crit_ok[row] and roots_of.slow_ok[row]):
+            continue
+        finite_slow = slow[np.isfinite(slow)]
+        sig = safety._ph_sigma(sp, np.full(finite_slow.size, i), finite_slow)
+        if sig.min(initial=np.inf) <= STATIONARY_RTOL * np.abs(w).sum() ** 2:
+            continue
+        r = np.sort(roots_of.crit[row][np.isfinite(roots_of.crit[row])])
+        u, kappa = samples[i][0], samples[i][2].kappa
+        left = np.searchsorted(r, u[:-1], side="right")
+        right = np.searchsorted(r, u[1:], side="left")
+        dk = np.diff(kappa)
+        kmax = float(np.abs(kappa).max(initial=0.0))
+        noise = safety.PH_MONOTONE_RTOL * kmax
+        gaps_up = set(left[(left == right) & (dk > noise)].tolist())
+        gaps_down = set(left[(left == right) & (dk < -noise)].tolist())
+        if gaps_up & gaps_down:
+            continue
+        tt = np.concatenate([[0.0, 1.0], r, finite_slow])
+        tt.sort()
+        pk = safety._ph_kabs(sp, np.full(tt.size, i), tt)
+        if not np.all(np.isfinite(pk)):
+            continue
+        s = safety._arc_lengths(sp, np.full(tt.size, i), tt)
+        out[i] = (s, pk, max(kmax, float(pk.max())))
+    return out
+
+
+# Seeds whose chains have pieces with interior critical points of the curvature (most PH
+# legs between random poses have monotone curvature).
+@pytest.mark.parametrize("seed", [0, 7, 8, 9])
+def test_exact_ph_peaks_of_all_pieces_at_once_match_piece_by_piece(seed):
+    chain = _ph_chain(seed, legs=8)
+    parts = safety._path_parts(chain)
+    roots_of = safety._ph_roots([parts.sampler])[0]
+    # Lose a root of some pieces (as a failing eigenvalue solver would): their sampled
+    # curvature is then not monotone between the remaining ones, and they must drop out.
+    crit = roots_of.crit.copy()
+    interior = np.isfinite(crit) & (crit > 0.05) & (crit < 0.95)
+    lost = []
+    for row in np.flatnonzero(interior.any(axis=1)):
+        crit[row, np.flatnonzero(interior[row])[0]] = np.nan
+        lost.append(int(roots_of.ids[row]))
+    for roots in (roots_of, safety._PHRoots(**{**roots_of.__dict__, "crit": crit})):
+        model = safety._build_model(chain, np.array([0.0, chain.length]), math.inf, 0.25)
+        samples = {}
+        for i in roots.ids.tolist():
+            p = model.pieces[i]
+            ev = safety._evaluate_pieces(parts.sampler, np.full(p.u.size, i), p.u, True)
+            samples[i] = (p.u, p.s, ev)
+        got = safety._ph_exact_peaks(parts.sampler, roots, samples)
+        want = _exact_peaks_reference(parts.sampler, roots, samples)
+        assert list(got) == list(want)
+        for i in want:
+            np.testing.assert_array_equal(got[i][0], want[i][0])
+            np.testing.assert_array_equal(got[i][1], want[i][1])
+            assert got[i][2] == want[i][2]
+    # Every piece that lost an interior peak was rejected, the others kept (either check
+    # could have been false).
+    assert lost and not set(lost) & set(got)
+    assert set(got) == set(roots_of.ids.tolist()) - set(lost)
