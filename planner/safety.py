@@ -78,6 +78,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.curves.bezier import bernstein_basis
 from planner.curves.path import (
     JOINT_HEADING_TOLERANCE,
     JOINT_POSITION_TOLERANCE,
@@ -1152,36 +1153,6 @@ def _sampled_code(segment: Any) -> int:
     return _GENERIC
 
 
-def _bernstein(t: np.ndarray, degree: int) -> np.ndarray:
-    """Bernstein basis ``(N, degree + 1)`` of degree 3, 4 or 5 at ``t`` ``(N,)`` (explicit
-    products: exact to rounding on ``[0, 1]`` and cheaper than powers)."""
-    u = 1.0 - t
-    t2, u2 = t * t, u * u
-    out = np.empty((t.size, degree + 1))
-    if degree == 5:
-        u4, t4 = u2 * u2, t2 * t2
-        out[:, 0] = u4 * u
-        out[:, 1] = 5.0 * u4 * t
-        out[:, 2] = 10.0 * u2 * u * t2
-        out[:, 3] = 10.0 * u2 * t2 * t
-        out[:, 4] = 5.0 * u * t4
-        out[:, 5] = t4 * t
-    elif degree == 4:
-        out[:, 0] = u2 * u2
-        out[:, 1] = 4.0 * u2 * u * t
-        out[:, 2] = 6.0 * u2 * t2
-        out[:, 3] = 4.0 * u * t2 * t
-        out[:, 4] = t2 * t2
-    elif degree == 3:
-        out[:, 0] = u2 * u
-        out[:, 1] = 3.0 * u2 * t
-        out[:, 2] = 3.0 * u * t2
-        out[:, 3] = t2 * t
-    else:
-        raise ValueError(f"degree must be 3, 4 or 5, got {degree!r}")
-    return out
-
-
 def _make_sampler(segments: Sequence[Any], code: np.ndarray) -> _Sampler:
     n = len(segments)
     cp = np.zeros((n, 6, 2))
@@ -1234,11 +1205,11 @@ def _evaluate_pieces(sp: _Sampler, pid: np.ndarray, u: np.ndarray, second: bool)
     if every or m.any():
         # All PH (the common case) needs no masks.
         i, t = (pid, u) if every else (pid[m], u[m])
-        p = np.einsum("nk,nkd->nd", _bernstein(t, 5), np.take(sp.cp, i, axis=0))
-        d = np.einsum("nk,nkd->nd", _bernstein(t, 4), np.take(sp.hodo, i, axis=0))
+        p = np.einsum("nk,nkd->nd", bernstein_basis(t, 5), np.take(sp.cp, i, axis=0))
+        d = np.einsum("nk,nkd->nd", bernstein_basis(t, 4), np.take(sp.hodo, i, axis=0))
         h = np.arctan2(d[:, 1], d[:, 0])
         if second:
-            a = np.einsum("nk,nkd->nd", _bernstein(t, 3), np.take(sp.accel, i, axis=0))
+            a = np.einsum("nk,nkd->nd", bernstein_basis(t, 3), np.take(sp.accel, i, axis=0))
             sig2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
             k = (d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
         if every:
@@ -1294,7 +1265,7 @@ def _arc_lengths(sp: _Sampler, pid: np.ndarray, u: np.ndarray) -> np.ndarray:
     out = np.array(u, dtype=float)
     m = sp.code[pid] == _PH
     if m.any():
-        out[m] = _arc_poly(_bernstein(u[m], 5), np.take(sp.s_coef, pid[m], axis=0))
+        out[m] = _arc_poly(bernstein_basis(u[m], 5), np.take(sp.s_coef, pid[m], axis=0))
     return out
 
 
@@ -1408,7 +1379,7 @@ def _inverse_newton(
     act = np.arange(x.size)
     for rnd in range(MAX_ITERATIONS):
         xi = x[act]
-        v = _arc_poly(_bernstein(xi, 5), coef[act]) - target[act]
+        v = _arc_poly(bernstein_basis(xi, 5), coef[act]) - target[act]
         u = 1.0 - xi
         ww = w if rnd == 0 else w[act]
         z = ww[:, 0] * (u * u) + ww[:, 1] * (2.0 * u * xi) + ww[:, 2] * (xi * xi)
@@ -1496,8 +1467,8 @@ def _ph_peaks(
     parametrisation)."""
 
     def kabs(pid: np.ndarray, t: np.ndarray) -> np.ndarray:
-        d = np.einsum("nk,nkd->nd", _bernstein(t, 4), np.take(sp.hodo, pid, axis=0))
-        a = np.einsum("nk,nkd->nd", _bernstein(t, 3), np.take(sp.accel, pid, axis=0))
+        d = np.einsum("nk,nkd->nd", bernstein_basis(t, 4), np.take(sp.hodo, pid, axis=0))
+        a = np.einsum("nk,nkd->nd", bernstein_basis(t, 3), np.take(sp.accel, pid, axis=0))
         sig2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
         return np.abs(d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
 
@@ -1699,8 +1670,8 @@ def _ph_roots(samplers: Sequence[_Sampler], curvature: bool = True) -> list[_PHR
 def _ph_kabs(sp: _Sampler, pid: np.ndarray, t: np.ndarray) -> np.ndarray:
     """``|kappa|`` of PH pieces ``pid`` at ``t`` from the control points (the arithmetic of
     the samples)."""
-    d = np.einsum("nk,nkd->nd", _bernstein(t, 4), np.take(sp.hodo, pid, axis=0))
-    a = np.einsum("nk,nkd->nd", _bernstein(t, 3), np.take(sp.accel, pid, axis=0))
+    d = np.einsum("nk,nkd->nd", bernstein_basis(t, 4), np.take(sp.hodo, pid, axis=0))
+    a = np.einsum("nk,nkd->nd", bernstein_basis(t, 3), np.take(sp.accel, pid, axis=0))
     sig2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
     return np.abs(d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]) / (sig2 * np.sqrt(sig2))
 
@@ -2121,7 +2092,8 @@ _SCALAR_POINTS = 8
 
 
 def _bern5(t: float) -> tuple[float, float, float, float, float, float]:
-    """:func:`_bernstein` of degree 5 at one ``t`` (the same products)."""
+    """:func:`~planner.curves.bezier.bernstein_basis` of degree 5 at one ``t`` (the same
+    products)."""
     u = 1.0 - t
     t2, u2 = t * t, u * u
     u4, t4 = u2 * u2, t2 * t2

@@ -451,3 +451,26 @@ def test_invert_monotone_stops_at_rounding_instead_of_dithering() -> None:
         roots = Polynomial(power - np.eye(6)[0] * si).roots()
         keep = (np.abs(roots.imag) < 1e-9) & (roots.real > -1e-9) & (roots.real < 1.0 + 1e-9)
         assert np.min(np.abs(roots.real[keep] - ti)) <= 1e-13
+
+
+@pytest.mark.parametrize("degree", [3, 4, 5])
+def test_bernstein_basis_is_the_binomial_form(degree: int) -> None:
+    # The explicit products equal C(n, k) t^k (1 - t)^(n - k) to rounding on [0, 1], rows
+    # sum to one, and evaluate() with them as weights gives the same curve.
+    t = np.concatenate([[0.0, 1.0, 0.5], np.random.default_rng(degree).uniform(0, 1, 200)])
+    got = bezier.bernstein_basis(t, degree)
+    k = np.arange(degree + 1)
+    want = (
+        np.array([math.comb(degree, j) for j in k])
+        * t[:, None] ** k
+        * (1 - t[:, None]) ** (degree - k)
+    )
+    np.testing.assert_allclose(got, want, rtol=0.0, atol=4 * np.finfo(float).eps)
+    np.testing.assert_allclose(got.sum(axis=1), 1.0, rtol=0.0, atol=8 * np.finfo(float).eps)
+    cp = np.random.default_rng(1).normal(size=(degree + 1, 2))
+    np.testing.assert_allclose(got @ cp, bezier.evaluate(cp, t), rtol=0.0, atol=1e-14)
+
+
+def test_bernstein_basis_names_the_degrees_it_has() -> None:
+    with pytest.raises(ValueError, match="degree must be 3, 4 or 5"):
+        bezier.bernstein_basis(np.array([0.5]), 6)

@@ -128,6 +128,45 @@ def evaluate(control_points: ArrayLike, t: ArrayLike) -> np.ndarray:
     return b[:, 0].reshape(shape + c.shape[1:])
 
 
+def bernstein_basis(t: np.ndarray, degree: int) -> np.ndarray:
+    """Bernstein basis ``(N, degree + 1)`` of degree 3, 4 or 5 at parameters ``t`` ``(N,)``.
+
+    Explicit products, unchecked: exact to rounding on ``[0, 1]`` and cheaper than the
+    powers of :func:`evaluate`, for the verifier's and the screens' batched evaluations of
+    PH quintics (degree 5), their hodographs (4) and second derivatives (3).
+
+    Raises
+    ------
+    ValueError
+        For another degree.
+    """
+    u = 1.0 - t
+    t2, u2 = t * t, u * u
+    out = np.empty((t.size, degree + 1))
+    if degree == 5:
+        u4, t4 = u2 * u2, t2 * t2
+        out[:, 0] = u4 * u
+        out[:, 1] = 5.0 * u4 * t
+        out[:, 2] = 10.0 * u2 * u * t2
+        out[:, 3] = 10.0 * u2 * t2 * t
+        out[:, 4] = 5.0 * u * t4
+        out[:, 5] = t4 * t
+    elif degree == 4:
+        out[:, 0] = u2 * u2
+        out[:, 1] = 4.0 * u2 * u * t
+        out[:, 2] = 6.0 * u2 * t2
+        out[:, 3] = 4.0 * u * t2 * t
+        out[:, 4] = t2 * t2
+    elif degree == 3:
+        out[:, 0] = u2 * u
+        out[:, 1] = 3.0 * u2 * t
+        out[:, 2] = 3.0 * u * t2
+        out[:, 3] = t2 * t
+    else:
+        raise ValueError(f"degree must be 3, 4 or 5, got {degree!r}")
+    return out
+
+
 def derivative(control_points: ArrayLike, order: int = 1) -> np.ndarray:
     """Bernstein coefficients of the ``order``-th derivative.
 

@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from planner.curves.bezier import bernstein_basis
 from planner.curves.path import Arc, Chain, Line, flatten
-from planner.safety import CLEARANCE_TOLERANCE, _bernstein
+from planner.safety import CLEARANCE_TOLERANCE
 
 #: Sampled pieces (clothoids, PH quintics) are screened at this many samples (clothoids:
 #: intervals) per (smallest) inflated radius; near misses are refined, so this only sets how
@@ -230,7 +231,7 @@ def _sampled_distances(
 def _quintic_basis(n: int) -> np.ndarray:
     """Bernstein basis ``(n + 1, 6)`` of degree 5 at ``t = 0, 1/n, ..., 1`` (read-only):
     piece after piece asks for the same few grid sizes."""
-    basis = _bernstein(np.linspace(0.0, 1.0, n + 1), 5)
+    basis = bernstein_basis(np.linspace(0.0, 1.0, n + 1), 5)
     basis.setflags(write=False)
     return basis
 
@@ -283,7 +284,7 @@ def _ph_distances(
     q = qx[near] + 1j * qy[near]
     poly[:, :5] -= (np.conjugate(q)[:, None] * np.array(df)).real
     roots, valid = _batch_roots(poly, True, _unit_roots)  # (near, 9)
-    at = (_bernstein(roots.ravel(), 5) @ rel).reshape(*roots.shape, 2)
+    at = (bernstein_basis(roots.ravel(), 5) @ rel).reshape(*roots.shape, 2)
     dr = np.hypot(at[..., 0] - qx[near, None], at[..., 1] - qy[near, None])
     d[near] = np.minimum(d[near], np.where(valid, dr, np.inf).min(axis=1))
     return d
