@@ -251,16 +251,14 @@ def test_ph_tiny_circles_on_the_piece_are_entered_at_any_spacing() -> None:
         assert np.all(np.abs(gaps + radii) <= EXACT_RTOL * _scale(seg))
 
 
-def test_batched_line_and_arc_distances_are_the_per_piece_ones_bit_for_bit() -> None:
-    # clearances() measures all lines and all arcs of a path in one array each: every
-    # element must be exactly what line_distances / arc_distances give for that piece,
-    # including centres on an arc's centre, on its ends and on a line's extension.
-    from planner.heuristics.clearance import (
-        _arcs_distances,
-        _lines_distances,
-        arc_distances,
-        line_distances,
-    )
+def test_line_and_arc_distances_many_at_once() -> None:
+    # clearances() measures all lines and all arcs of a path in one array each.  Every
+    # element is the distance to that piece: against the pieces' own dense samples (from
+    # Line / Arc poses, an independent evaluation), never below them by more than rounding
+    # and within the sampling error above; centres on an arc's centre, at its start and on
+    # a line's start included.
+    from planner.curves.path import Arc, Line
+    from planner.heuristics.clearance import _arcs_distances, _lines_distances
 
     rng = np.random.default_rng(8)
     lines = [(*rng.uniform(-20, 20, 2), rng.uniform(-4, 4), rng.uniform(0, 15)) for _ in range(25)]
@@ -274,13 +272,17 @@ def test_batched_line_and_arc_distances_are_the_per_piece_ones_bit_for_bit() -> 
         for _ in range(25)
     ]
     pts = rng.uniform(-25, 25, (200, 2))
-    x, y, h, k, length = arcs[0]
+    x, y, h, k, _ = arcs[0]
     centre = (x - np.sin(h) / k, y + np.cos(h) / k)
     pts = np.vstack([pts, centre, [x, y], [lines[0][0], lines[0][1]]])
     px, py = pts[:, 0], pts[:, 1]
-    got_lines = _lines_distances(px, py, lines)
-    got_arcs = _arcs_distances(px, py, arcs)
-    for i, seg in enumerate(lines):
-        assert np.array_equal(got_lines[i], line_distances(px, py, *seg))
-    for i, arc in enumerate(arcs):
-        assert np.array_equal(got_arcs[i], arc_distances(px, py, *arc))
+    n = 20001
+    for got, pieces in (
+        (_lines_distances(px, py, lines), [Line(Pose(a, b, c), d) for a, b, c, d in lines]),
+        (_arcs_distances(px, py, arcs), [Arc(Pose(a, b, c), kk, d) for a, b, c, kk, d in arcs]),
+    ):
+        for row, piece in zip(got, pieces, strict=True):
+            q = piece.poses(np.linspace(0.0, piece.length, n))[:, :2]
+            dense = np.hypot(q[:, None, 0] - px, q[:, None, 1] - py).min(axis=0)
+            assert np.all(row <= dense + 1e-12 * (1.0 + dense))
+            assert np.all(row >= dense - 0.5 * piece.length / (n - 1) - 1e-12)

@@ -61,16 +61,7 @@ def line_distances(
     px: np.ndarray, py: np.ndarray, x: float, y: float, h: float, length: float
 ) -> np.ndarray:
     """Distances ``(K,)`` from points to the segment of ``length`` from ``(x, y)`` along ``h``."""
-    dx, dy = math.cos(h), math.sin(h)
-    wx, wy = px - x, py - y
-    t = wx * dx + wy * dy
-    return np.where(
-        t <= 0.0,
-        np.hypot(wx, wy),
-        np.where(
-            t >= length, np.hypot(wx - length * dx, wy - length * dy), np.abs(wx * dy - wy * dx)
-        ),
-    )
+    return _lines_distances(px, py, [(x, y, h, length)])[0]
 
 
 def arc_distances(
@@ -79,26 +70,12 @@ def arc_distances(
     """Distances ``(K,)`` from points to the arc of signed curvature ``k`` and ``length``
     from ``(x, y)`` with heading ``h``: radial where a point's polar angle is within the
     sweep, else the nearer end (as :func:`planner.geometry.min_distance_to_arc`)."""
-    ox, oy = x - math.sin(h) / k, y + math.cos(h) / k
-    a = 1.0 / abs(k)
-    rx, ry = px - ox, py - oy
-    rp = np.hypot(rx, ry)
-    turn = abs(k) * length
-    sgn = 1.0 if k > 0 else -1.0
-    # The start's polar angle about the centre is the heading turned back by a right angle.
-    phi0 = h - sgn * 0.5 * math.pi
-    psi = np.mod(sgn * (np.arctan2(ry, rx) - phi0), _TAU)
-    phi1 = phi0 + sgn * turn
-    ex, ey = ox + a * math.cos(phi1), oy + a * math.sin(phi1)
-    ends = np.minimum(np.hypot(px - x, py - y), np.hypot(px - ex, py - ey))
-    # At the centre every point of the arc is at distance a.
-    return np.where((psi <= turn) | (rp == 0.0), np.abs(rp - a), ends)
+    return _arcs_distances(px, py, [(x, y, h, k, length)])[0]
 
 
 def _lines_distances(px: np.ndarray, py: np.ndarray, lines: Sequence[tuple]) -> np.ndarray:
-    """:func:`line_distances` ``(L, K)`` of many segments ``(x, y, h, length)`` at once,
-    with the same arithmetic element by element (the headings' cosines and sines by
-    :mod:`math`, as there)."""
+    """Distances ``(L, K)`` from points to many segments ``(x, y, h, length)`` at once (the
+    headings' cosines and sines by :mod:`math`, once per segment)."""
     x, y, length = (np.array([seg[i] for seg in lines])[:, None] for i in (0, 1, 3))
     dx = np.array([math.cos(seg[2]) for seg in lines])[:, None]
     dy = np.array([math.sin(seg[2]) for seg in lines])[:, None]
@@ -114,14 +91,15 @@ def _lines_distances(px: np.ndarray, py: np.ndarray, lines: Sequence[tuple]) -> 
 
 
 def _arcs_distances(px: np.ndarray, py: np.ndarray, arcs: Sequence[tuple]) -> np.ndarray:
-    """:func:`arc_distances` ``(A, K)`` of many arcs ``(x, y, h, k, length)`` at once, with
-    the same arithmetic element by element (per-arc constants by :mod:`math`, as there)."""
+    """Distances ``(A, K)`` from points to many arcs ``(x, y, h, k, length)`` at once, as
+    :func:`arc_distances` (the per-arc constants by :mod:`math`, once per arc)."""
     rows = []
     for x, y, h, k, length in arcs:
         ox, oy = x - math.sin(h) / k, y + math.cos(h) / k
         a = 1.0 / abs(k)
         turn = abs(k) * length
         sgn = 1.0 if k > 0 else -1.0
+        # The start's polar angle about the centre is the heading turned back by a right angle.
         phi0 = h - sgn * 0.5 * math.pi
         phi1 = phi0 + sgn * turn
         rows.append(
@@ -132,6 +110,7 @@ def _arcs_distances(px: np.ndarray, py: np.ndarray, arcs: Sequence[tuple]) -> np
     rp = np.hypot(rx, ry)
     psi = np.mod(sgn * (np.arctan2(ry, rx) - phi0), _TAU)
     ends = np.minimum(np.hypot(px - x, py - y), np.hypot(px - ex, py - ey))
+    # At the centre every point of the arc is at distance a.
     return np.where((psi <= turn) | (rp == 0.0), np.abs(rp - a), ends)
 
 
