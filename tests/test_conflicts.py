@@ -9,6 +9,7 @@ hand-computed meeting times of straight flights.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -237,24 +238,29 @@ def test_pair_screen_never_drops_a_pair_that_comes_within_reach() -> None:
     assert screened >= 10  # the screen does drop pairs
 
 
+def _random_path(rng: np.random.Generator, k: int) -> Any:
+    """A Dubins, clothoid or PH leg (by ``k % 3``) between random poses in a 30 x 30 field."""
+    from planner.curves import clothoid, dubins, ph
+
+    a = Pose(*rng.uniform(0, 30, 2), float(rng.uniform(-3, 3)))
+    b = Pose(*rng.uniform(0, 30, 2), float(rng.uniform(-3, 3)))
+    if k % 3 == 0:
+        return dubins.shortest(a, b, 3.0)
+    if k % 3 == 1:
+        return clothoid.cc_path(a, b, 0.3, 0.09)
+    return ph.quintic_hermite(a, b)
+
+
 def test_obstacle_hits_after_the_screen_are_the_verifiers() -> None:
     # The screen only drops obstacles it proves clear: the hits are those the verifier finds
     # with every obstacle, same indices and same entry and exit, on lines/arcs, clothoids and
     # PH quintics near many circles.
-    from planner.curves import clothoid, dubins, ph
     from planner.safety import obstacle_conflicts
 
     rng = np.random.default_rng(21)
     checked = hits_seen = 0
     for k in range(45):
-        a = Pose(*rng.uniform(0, 30, 2), float(rng.uniform(-3, 3)))
-        b = Pose(*rng.uniform(0, 30, 2), float(rng.uniform(-3, 3)))
-        if k % 3 == 0:
-            path = dubins.shortest(a, b, 3.0)
-        elif k % 3 == 1:
-            path = clothoid.cc_path(a, b, 0.3, 0.09)
-        else:
-            path = ph.quintic_hermite(a, b)
+        path = _random_path(rng, k)
         obstacles = [
             Circle(tuple(rng.uniform(-5, 35, 2)), float(rng.uniform(0.5, 4))) for _ in range(12)
         ]
@@ -309,21 +315,13 @@ def test_meets_obstacle_agrees_with_the_verifier_near_the_threshold() -> None:
     # certain: on Dubins, clothoid and PH paths, for random circles and for circles built
     # to overlap the path by 0 to 4 times the verifier's tolerance (the band where the
     # screen must defer to the verifier), it agrees with the verifier every time.
-    from planner.curves import clothoid, dubins, ph
     from planner.heuristics.conflicts import meets_obstacle
     from planner.safety import CLEARANCE_TOLERANCE, clearances, obstacle_conflicts
 
     rng = np.random.default_rng(22)
     agree = hits = 0
     for k in range(30):
-        a = Pose(*rng.uniform(0, 30, 2), float(rng.uniform(-3, 3)))
-        b = Pose(*rng.uniform(0, 30, 2), float(rng.uniform(-3, 3)))
-        if k % 3 == 0:
-            path = dubins.shortest(a, b, 3.0)
-        elif k % 3 == 1:
-            path = clothoid.cc_path(a, b, 0.3, 0.09)
-        else:
-            path = ph.quintic_hermite(a, b)
+        path = _random_path(rng, k)
         r = float(rng.uniform(0.2, 1.5))
         obstacles = [
             Circle(tuple(rng.uniform(-5, 35, 2)), float(rng.uniform(0.5, 4))) for _ in range(6)
