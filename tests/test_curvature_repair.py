@@ -538,3 +538,82 @@ def test_switch_bracket_finds_a_sign_change_to_the_tolerance():
     assert lo < root <= hi and hi - lo <= 1e-9
     # Ends that do not bracket a change: no answer.
     assert curvature._switch_bracket(lambda t: t + 1.0, 0.0, 1.0, 1e-9) is None
+
+
+# ------------------------------------------------------------ certain hits (cheap screen)
+
+#: The dense reference (_distance_to_path) samples clothoids every PLACEMENT_SPACING: its
+#: distance is above the true one by at most the spacing's half (1-Lipschitz in arc length).
+DENSE_SLACK = 0.5 * PLACEMENT_SPACING
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    x=st.floats(15.0, 40.0),
+    y=st.floats(-30.0, 30.0),
+    heading=st.floats(-math.pi, math.pi),
+    along=st.floats(0.02, 0.98),
+    offset=st.floats(-3.0, 3.0),
+    radius=st.floats(0.5, 4.0),
+)
+def test_certain_penetration_is_a_lower_bound(x, y, heading, along, offset, radius):
+    a, b = Pose(0.0, 0.0, 0.3), Pose(x, y, heading)
+    path = clothoid.cc_path(a, b, 0.5 * KAPPA, SHARPNESS)
+    # A circle about a point of the leg, shifted sideways: cut deeply, grazed or missed.
+    p = path.poses(np.array([along * path.length]))[0]
+    centre = (p[0] - offset * math.sin(p[2]), p[1] + offset * math.cos(p[2]))
+    circles = curvature._inflated([Circle(centre, radius)], R_UAV)
+    pen = curvature._certain_penetration(path, circles)
+    ev = curvature._evaluate_elements(path, circles)
+    rho = radius + R_UAV
+    true_gap = float(_distance_to_path(np.array([centre]), path)[0]) - rho
+    # Below the screen's penetration (what the repair's decisions use) and the reference's.
+    assert pen[0] <= max(0.0, -ev.clearance[0])
+    assert pen[0] <= max(0.0, -true_gap + DENSE_SLACK)
+    if curvature._certainly_hits(pen, circles):
+        assert ev.hits == (0,)
+    # A circle centred on the leg is cut by its radius, less how far the centre can be from
+    # the screen's points: half a spacing of a clothoid's CERTAIN_CLOTHOID_POINTS (lines and
+    # arcs are exact).  The cheap screen tells the hit whenever that is beyond tolerance.
+    if abs(offset) < 0.01:
+        from planner.curves.clothoid import Clothoid
+        from planner.curves.path import flatten
+
+        spans = [float(e.length) for e in flatten(path) if isinstance(e, Clothoid)]
+        reach = max(spans, default=0.0) / (2 * curvature.CERTAIN_CLOTHOID_POINTS)
+        assert pen[0] >= rho - abs(offset) - reach - 1e-9 * (1.0 + rho)
+        if rho - abs(offset) - reach > 2.0 * circles.tol[0]:
+            assert curvature._certainly_hits(pen, circles)
+
+
+def test_clothoid_failure_keeps_the_least_deep_step_of_all():
+    # Collinear poses: every curvature gives the same straight leg through the circle, so
+    # every step is as deep and the first (the initial leg) is the attempt kept.
+    a, b = Pose(0.0, 0.0, 0.0), Pose(40.0, 0.0, 0.0)
+    obstacles = [Circle((20.0, 0.5), 2.0)]
+    res = curvature.repair_with_curvature(
+        "U", [a, b], "clothoid", KAPPA, R_UAV, obstacles, sharpness_max=SHARPNESS
+    )
+    assert not res.cleared
+    assert res.leg_repairs[0].parameters == (0.5 * KAPPA,)
+    # A bent leg whose depth falls step by step: the attempt kept is the least deep of all
+    # steps, each measured here by the screen.
+    b = Pose(30.0, 12.0, 0.0)
+    obstacles = [Circle((15.0, 6.0), 2.0), Circle((26.0, 11.5), 1.5)]
+    res = curvature.repair_with_curvature(
+        "U", [a, b], "clothoid", KAPPA, R_UAV, obstacles, sharpness_max=SHARPNESS
+    )
+    rep = res.leg_repairs[0]
+    circles = curvature._inflated(obstacles, R_UAV)
+    k0 = 0.5 * KAPPA
+    steps = curvature.DEFAULT_CURVATURE_STEPS
+    kappas = [k0 + n * (KAPPA - k0) / steps for n in range(steps + 1)]
+    evals = [
+        curvature._evaluate_elements(clothoid.cc_path(a, b, k, SHARPNESS), circles) for k in kappas
+    ]
+    assert not res.cleared and not any(e.cleared for e in evals)
+    depths = [e.depth for e in evals]
+    least = depths.index(min(depths))
+    assert 0 < least < steps  # neither the first step nor the last: a real search
+    assert rep.parameters == (kappas[least],)
+    assert res.legs[0].length == evals[least].path.length

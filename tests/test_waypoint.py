@@ -709,3 +709,34 @@ def test_dubins_waypoint_moved_outward_is_the_smallest_offset_that_clears():
     # The documented guarantee: within OUTWARD_TOLERANCE * rho of the smallest clearing
     # offset, so that far closer in the legs chosen still cut the circle.
     assert margin(s - OUTWARD_TOLERANCE * rho) < -_clearance_tol(rho)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    along=st.floats(0.02, 0.98),
+    offset=st.floats(-3.0, 3.0),
+    radius=st.floats(0.5, 4.0),
+)
+def test_prober_says_entered_only_where_the_screen_finds_a_hit(along, offset, radius):
+    from planner.heuristics import waypoint as wp
+    from planner.heuristics.clearance import clearances
+
+    a, b = Pose(0.0, 0.0, 0.3), Pose(30.0, 12.0, -1.0)
+    path = clothoid.cc_path(a, b, 0.25, 0.0625)
+    p = path.poses(np.array([along * path.length]))[0]
+    centre = (p[0] - offset * math.sin(p[2]), p[1] + offset * math.cos(p[2]))
+    far = (centre[0] + 50.0, centre[1])  # a second circle nowhere near the leg
+    r = 0.5
+    centres = np.array([centre, far])
+    radii = np.array([radius, 1.0]) + r
+    screen = wp._Screen(centres, radii)
+    probe = wp._Prober(path, screen)
+    for exact in ((), (0,)):
+        g = clearances(path, centres, radii, exact)
+        for j in range(2):
+            if probe.enters(j):
+                assert g[j] < -screen.tol[j]
+    # Independently: a circle about a point of the leg is entered by about its radius.
+    if abs(offset) < 0.5 * radius:
+        assert probe.enters(0)
+    assert not probe.enters(1)

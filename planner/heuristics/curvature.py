@@ -107,6 +107,12 @@ SEARCH_REFINE_GRID_CSC = 5
 SEARCH_REFINE_GRID_CCC = 3
 SEARCH_REFINE_ROUNDS = 4
 
+#: A clothoid-family leg that certainly meets a circle is told from its lines and arcs and
+#: from this many points of each clothoid (:func:`_certain_penetration`): enough to find a
+#: deep cut on a clothoid, few enough to cost a small share of the full screen.
+CERTAIN_CLOTHOID_POINTS = 8
+
+_CERTAIN_FRACTIONS = (np.arange(CERTAIN_CLOTHOID_POINTS) + 0.5) / CERTAIN_CLOTHOID_POINTS
 _TAU = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 _INF = math.inf
@@ -421,12 +427,78 @@ def _evaluate_elements(path: Any, circles: _Circles) -> _Eval:
     return _make_eval(path, clearance, [_EMPTY] * len(clearance), circles)
 
 
+def _certain_pieces(path: Any) -> tuple[list[tuple], list[tuple[float, float]]]:
+    """The line and arc pieces (see :func:`_piece_distance`) of a clothoid-family leg, and
+    :data:`CERTAIN_CLOTHOID_POINTS` interior points of each of its clothoids (one batched
+    generalised Fresnel evaluation)."""
+    from planner.curves.clothoid import Clothoid, generalized_fresnel
+    from planner.curves.path import Arc, Line, flatten
+
+    pieces, rows = [], []
+    for e in flatten(path):
+        st = e.start
+        if isinstance(e, Line):
+            pieces.append(_line_piece(st.x, st.y, st.heading, float(e.length)))
+        elif isinstance(e, Arc):
+            k = e.curvature_value
+            d = 1 if k > 0 else -1
+            pieces.append(_arc_piece(st.x, st.y, st.heading, d, 1.0 / abs(k), float(e.length)))
+        elif isinstance(e, Clothoid) and e.length > 0.0:
+            rows.append((st.x, st.y, st.heading, e.kappa0, e.sharpness, float(e.length)))
+    points: list[tuple[float, float]] = []
+    if rows:
+        par = np.repeat(np.array(rows), CERTAIN_CLOTHOID_POINTS, axis=0)
+        x0, y0, h0, k0, sg, length = par.T
+        u = length * np.tile(_CERTAIN_FRACTIONS, len(rows))
+        z = generalized_fresnel(sg * u * u, k0 * u, h0)
+        points = list(zip((x0 + u * z.real).tolist(), (y0 + u * z.imag).tolist(), strict=True))
+    return pieces, points
+
+
+def _certain_penetration(path: Any, circles: _Circles) -> list[float]:
+    """Per circle, a lower bound (``>= 0``) on the penetration ``-clearance`` that
+    :func:`_evaluate_elements` gives the clothoid-family leg ``path``, in closed form from
+    its lines and arcs and from a few points of its clothoids (:func:`_certain_pieces`).
+
+    The screen's clearance of a circle is at most its exact distance to any line or arc of
+    the path (it takes the minimum over the pieces, those two exact), and at most the
+    distance to any point of a clothoid plus the branch and bound's precision
+    (:data:`planner.heuristics.clearance.SCREEN_PRECISION` ``* max(1, rho)``: the screen is
+    that close to the true minimum); a point of the path inside a circle keeps the ellipse
+    bound from culling it.  The closed forms here (:mod:`math`) and the screen's (numpy)
+    differ by rounding only, far less than the slack :data:`_CULL_SLACK` taken off, so a
+    circle with a bound above its hit tolerance is certainly hit, and the leg's depth is at
+    least the sum of the bounds.
+    """
+    from planner.heuristics.clearance import SCREEN_PRECISION
+
+    pieces, points = _certain_pieces(path)
+    start = path.start
+    extent = 1.0 + abs(start.x) + abs(start.y) + float(path.length)
+    out = []
+    for qx, qy, rho in zip(circles.cx, circles.cy, circles.rho, strict=True):
+        slack = _CULL_SLACK * (extent + abs(qx) + abs(qy) + rho)
+        low = min((_piece_distance(pc, qx, qy) for pc in pieces), default=_INF) - rho + slack
+        if points:
+            near = min(math.hypot(x - qx, y - qy) for x, y in points)
+            low = min(low, near - rho + slack + SCREEN_PRECISION * max(1.0, rho))
+        out.append(max(0.0, -low))
+    return out
+
+
+def _certainly_hits(penetration: Sequence[float], circles: _Circles) -> bool:
+    """Whether lower bounds of :func:`_certain_penetration` decide that the leg meets a
+    circle (a penetration beyond the circle's hit tolerance)."""
+    return any(p > t for p, t in zip(penetration, circles.tol, strict=True))
+
+
 def _cut_back(
     evaluate: Callable[[float], _Eval],
     lo_eval: _Eval,
     hi_eval: _Eval,
     xtol: float,
     switch: Callable[[float, float, _Eval, _Eval], tuple[float, float] | None] | None = None,
+    misses: Callable[[float], bool] | None = None,
 ) -> tuple[_Eval, int]:
     """Smallest step fraction ``t`` in ``(0, 1]`` whose leg still clears.
 
@@ -445,6 +517,12 @@ def _cut_back(
     ``(t1, t2)`` of the change no wider than ``xtol`` found without measuring clearances
     (or None).  Both ends are then evaluated and classified like any other point, so the
     bracket stays one of a leg that does not clear and one that does.
+
+    ``misses(t)``, when given, says cheaply whether the leg at ``t`` certainly does not
+    clear (False when it cannot tell).  It is asked only where that answer ends the search
+    (the bracket would then be narrower than ``xtol``, and no later trial point falls in
+    it): the leg's clearance is then never used, so it is not measured.  The evaluations
+    counted are the same.
     """
     fhi = hi_eval.margin
     if not fhi > 0.0:
@@ -476,9 +554,19 @@ def _cut_back(
                 if lo < secant < hi:
                     x = secant
             trial = (x,)
-        for x in trial:
+        for n, x in enumerate(trial):
             if not lo < x < hi:
                 continue
+            if (
+                misses is not None
+                and hi - x <= xtol
+                and not any(x < y < hi for y in trial[n + 1 :])
+                and misses(x)
+            ):
+                # Not clearing, x would become the lower end and stop the search.
+                count += 1
+                lo = x
+                break
             ev = evaluate(x)
             count += 1
             fx = ev.margin
@@ -999,13 +1087,50 @@ def _stepwise_clothoid(
     names: Any,
     first: _Eval,
 ) -> _LegOutcome:
+    """The clothoid stepwise repair.
+
+    A step whose leg certainly meets a circle by its lines and arcs alone
+    (:func:`_certain_penetration`) is not measured then: only the last step before the one
+    that clears needs its clearance (the cut-back's lower end), and a failure measures only
+    the steps that could be the least deep attempt (their depth bounds in increasing order,
+    until a bound reaches the least depth measured), so the attempt kept is the one a scan
+    of every step keeps.  Legs are
+    built once per curvature value."""
     delta = (kappa_max - k0) / steps
+    built: dict[float, Any] = {}
+
+    def leg(kappa: float) -> Any:
+        if kappa not in built:  # a leg may be None (no word with this curvature)
+            built[kappa] = _cc_leg(a, b, kappa, sharpness)
+        return built[kappa]
+
+    def certain(path: Any) -> list[float] | None:
+        """Lower bounds on the penetrations when they prove a hit, else None."""
+        if path is None:
+            return None
+        pen = _certain_penetration(path, circles)
+        return pen if _certainly_hits(pen, circles) else None
+
     kappa = k0
-    ev = first
-    best, best_kappa = ev, k0
+    ev: _Eval | None = first
+    # Every attempt after the first, in order: (kappa, its _Eval or None, depth bound).
+    attempts: list[tuple[float, _Eval | None, float]] = []
     iterations = refinements = 0
-    while not ev.cleared:
+    while ev is None or not ev.cleared:
         if kappa >= kappa_max or delta == 0.0 or iterations >= max_iterations:
+            # The least deep attempt, the earliest of equally deep ones (what a scan in
+            # order keeping strictly less deep ones gives), measuring the attempts in
+            # order of their depth bounds until no other can be less deep.
+            best, best_kappa, best_at = first, k0, -1
+            order = sorted(range(len(attempts)), key=lambda n: (attempts[n][2], n))
+            for n in order:
+                kap, got, bound = attempts[n]
+                if (bound, n) > (best.depth, best_at):
+                    break  # neither it nor any later one can be less deep
+                if got is None:
+                    got = _evaluate_elements(leg(kap), circles)
+                if (got.depth, n) < (best.depth, best_at):
+                    best, best_kappa, best_at = got, kap, n
             remaining = tuple(best.circles.index[k] for k in best.hits)
             worst = max(best.hits, key=lambda k: -best.clearance[k])
             if delta == 0.0:
@@ -1027,16 +1152,27 @@ def _stepwise_clothoid(
             )
         lo_kappa, lo_eval = kappa, ev
         kappa = min(kappa_max, kappa + delta)
-        ev = _evaluate_elements(_cc_leg(a, b, kappa, sharpness), circles)
+        path = leg(kappa)
         iterations += 1
+        pen = certain(path)
+        if pen is not None:
+            ev = None
+            attempts.append((kappa, None, sum(pen)))
+            continue
+        ev = _evaluate_elements(path, circles)
         if ev.cleared:
+            if lo_eval is None:
+                lo_eval = _evaluate_elements(leg(lo_kappa), circles)
             hi_kappa = kappa
 
             def kappa_at(t: float, lo=lo_kappa, hi=hi_kappa) -> float:
                 return min(hi, lo + t * (hi - lo))  # never an ulp past kappa_max
 
             def at(t: float) -> _Eval:
-                return _evaluate_elements(_cc_leg(a, b, kappa_at(t), sharpness), circles)
+                return _evaluate_elements(leg(kappa_at(t)), circles)
+
+            def misses(t: float) -> bool:
+                return certain(leg(kappa_at(t))) is not None
 
             xtol = ROOT_TOLERANCE * kappa_max / (hi_kappa - lo_kappa)
 
@@ -1053,11 +1189,10 @@ def _stepwise_clothoid(
 
                 return _switch_bracket(gap, lo, hi, tol)
 
-            ev, used = _cut_back(at, lo_eval, ev, xtol, switch)
+            ev, used = _cut_back(at, lo_eval, ev, xtol, switch, misses)
             refinements += used
             break
-        if ev.depth < best.depth:
-            best, best_kappa = ev, kappa
+        attempts.append((kappa, ev, ev.depth))
     return _LegOutcome(
         ev.path,
         (float(ev.path.kappa_max),),

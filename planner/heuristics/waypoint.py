@@ -477,6 +477,10 @@ class _Screen:
         # Judged clothoid / PH candidates by (start, end, curvature bound, own obstacles);
         # the builders are deterministic, so a leg asked for again is the same leg.
         self.choices: dict[tuple, Any] = {}
+        # ... the legs built for such keys (None: no leg within the bound), judged or not,
+        # and the circles each judged one enters (positions into the centres).
+        self.built: dict[tuple, Leg | None] = {}
+        self.entered: dict[tuple, tuple[int, ...]] = {}
         self.labels = _cluster_labels(centres, radii) if len(radii) else np.zeros(0, dtype=int)
 
     def distances(self, pose: Pose) -> list[float]:
@@ -868,11 +872,14 @@ def _choose_leg(
     ``own``, then entering the fewest other inflated circles, then the shortest."""
     own = list(own)
 
-    def judge(leg: Leg, how: str) -> _Choice:
+    def measured(leg: Leg) -> list[int]:
         # Only the obstacles own and the circles a path this long can reach (see
         # _DubinsLeg) are measured; the others are not entered.
         bound = float(leg.path.length) * (1.0 + _BOUND_SLACK)
-        sub = own + [j for j in others if reach[j] < bound]
+        return own + [j for j in others if reach[j] < bound]
+
+    def judge(leg: Leg, how: str) -> tuple[_Choice, tuple[int, ...]]:
+        sub = measured(leg)
         g = clearances(
             leg.path,
             screen.centres[sub],
@@ -882,9 +889,38 @@ def _choose_leg(
         )
         hit = g < -screen.tol[sub]
         mine = int(np.count_nonzero(hit[: len(own)]))
-        return _Choice(
+        choice = _Choice(
             leg, how, mine == 0, int(np.count_nonzero(hit)) - mine, float(np.min(g[: len(own)]))
         )
+        return choice, tuple(sub[m] for m in np.flatnonzero(hit).tolist())
+
+    def beaten(leg: Leg, best: _Choice, first: Sequence[int]) -> bool:
+        """Whether the leg's key is certainly no less than ``best``'s: compared with a lower
+        bound on it, from the circles it certainly enters (:class:`_Prober`; ``first``:
+        circles to try first)."""
+        length = leg.path.length
+        if (not leg.flyable) != best.key[0]:
+            return not leg.flyable
+        probe = _Prober(leg.path, screen)
+        hits_own = any(probe.enters(j) for j in own)
+        if hits_own != best.key[1]:
+            return hits_own
+        sub = measured(leg)
+        kept = set(sub)
+        # Entering as many other circles and no shorter, or entering more: beaten.
+        need = best.others + (0 if length >= best.leg.path.length else 1)
+        if need == 0:
+            return True
+        count = 0
+        order = [j for j in first if j in kept and j not in own]
+        seen = set(order)
+        order += [j for j in sub[len(own) :] if j not in seen]
+        for j in order:
+            if probe.enters(j):
+                count += 1
+                if count >= need:
+                    return True
+        return False
 
     if builder.family == "dubins":
         leg = _dubins_leg(builder, screen, a, b, own, wrap, rho_w, at_end)
@@ -898,6 +934,8 @@ def _choose_leg(
             f / rho_w for f in CURVATURE_LADDER if f / rho_w < builder.kappa_max
         ]
         tried: list[_Choice] = []
+        best: _Choice | None = None
+        entered: list[int] = []  # circles the legs judged so far enter, to probe first
         for kappa in kappas:
             # The searches of a repair ask for the same legs again and again (the rounds
             # revisit a hit's waypoint lines): each is built and judged once.
@@ -905,25 +943,80 @@ def _choose_leg(
             if key in screen.choices:
                 choice = screen.choices[key]
             else:
-                try:
-                    leg = _bounded_leg(builder, a, b, kappa)
-                except ValueError:
-                    leg = None  # no leg of the family within this bound: not a candidate
+                if key in screen.built:
+                    leg = screen.built[key]
+                else:
+                    try:
+                        leg = _bounded_leg(builder, a, b, kappa)
+                    except ValueError:
+                        leg = None  # no leg of the family within this bound: not a candidate
+                    screen.built[key] = leg
+                if leg is None:
+                    screen.choices[key] = None
+                    continue
+                # A leg whose key cannot be less than the best one's changes nothing: not
+                # the least, and not clean (the best would be, and would have ended the
+                # search), so it is left unjudged.
+                if best is not None and beaten(leg, best, entered):
+                    continue
                 how = (
                     f"{builder.family} leg at kappa_max"
                     if kappa == builder.kappa_max
                     else f"{builder.family} leg with curvature bound {kappa:.6g}"
                 )
-                choice = None if leg is None else judge(leg, how)
+                choice, screen.entered[key] = judge(leg, how)
                 screen.choices[key] = choice
             if choice is None:
                 continue
             tried.append(choice)
+            entered += [j for j in screen.entered[key] if j not in entered]
+            if best is None or choice.key < best.key:
+                best = choice
             if tried[-1].key[:3] == (False, False, 0):
                 break
         if not tried:
             raise ValueError(f"no {builder.family} leg joins {a} to {b}")
         return min(tried, key=lambda c: c.key)
+
+
+class _Prober:
+    """Whether a clothoid-family leg certainly enters inflated circles, circle by circle, in
+    closed form from its lines and arcs and a few points of its clothoids
+    (:func:`planner.heuristics.curvature._certain_pieces`): far cheaper than
+    :func:`clearances` on the whole leg, and asked only until a question is answered.
+
+    ``clearances`` gives a circle at most its exact distance to any line or arc of the leg
+    (the minimum over the pieces, those two exact), and, its branch and bound stopping only
+    when a hit is decided or the bound is within
+    :data:`~planner.heuristics.clearance.SCREEN_PRECISION` ``* max(1, rho)``, a value
+    below the hit threshold whenever a point of a clothoid lies inside the circle by more
+    than the tolerance plus that precision.  The closed forms (:mod:`math`) and the
+    screen's (numpy) differ by rounding only, far less than the slack taken off
+    (:data:`planner.heuristics.curvature._CULL_SLACK`), so a circle this says is entered is
+    one the screen finds entered by more than the tolerance.
+    """
+
+    __slots__ = ("_extent", "_pieces", "_points", "_screen")
+
+    def __init__(self, path: Any, screen: _Screen) -> None:
+        from planner.heuristics.curvature import _certain_pieces
+
+        self._pieces, self._points = _certain_pieces(path)
+        st = path.start
+        self._extent = 1.0 + abs(st.x) + abs(st.y) + float(path.length)
+        self._screen = screen
+
+    def enters(self, j: int) -> bool:
+        from planner.heuristics.clearance import SCREEN_PRECISION
+        from planner.heuristics.curvature import _CULL_SLACK, _piece_distance
+
+        sc = self._screen
+        qx, qy, rho = sc.px[j], sc.py[j], sc.radii_list[j]
+        limit = rho - sc.tol_list[j] - _CULL_SLACK * (self._extent + abs(qx) + abs(qy) + rho)
+        if any(_piece_distance(pc, qx, qy) < limit for pc in self._pieces):
+            return True
+        limit -= SCREEN_PRECISION * max(1.0, rho)
+        return any(math.hypot(x - qx, y - qy) < limit for x, y in self._points)
 
 
 @dataclass(frozen=True)
