@@ -540,6 +540,141 @@ def test_contact_rows_batch_agrees_with_leg_by_leg() -> None:
         np.testing.assert_allclose(sorted(problem.ineq[-2:]), want, rtol=1e-9, atol=1e-12)
 
 
+def _legwise_reference(problem: pc._Problem, y: np.ndarray) -> dict[str, np.ndarray]:
+    """The leg-by-leg evaluation assembled with numpy arrays from the one-leg functions
+    (:meth:`_Leg.state`, :func:`_peaks`, :func:`_distances`) and the problem's own
+    objective and contact helpers: the formulas and the order in which they add up."""
+    x = problem.unpack(y)
+    states = {i: leg.state(float(x[i, 0]), float(x[i, 1])) for i, leg in enumerate(problem.legs)}
+    states = {
+        **{i: states[i] for i in problem.fixed_states},
+        **{i: states[i] for i in problem.free},
+    }
+    col = {leg: 2 * k for k, leg in enumerate(problem.free)}
+    nv = problem.nx + (1 if problem.elastic else 0)
+    kmax = problem.kappa_max
+    total = sum(st.length for st in states.values())
+    g = np.zeros(nv)
+    if problem.target is None:
+        grad = np.zeros(problem.nx)
+        for i in problem.free:
+            grad[col[i] : col[i] + 2] = states[i].length_grad
+        f, g[: problem.nx] = problem._length_objective(total, grad)
+    else:
+        dx = (x - problem.x_ref)[problem.free].reshape(-1)
+        f = float(dx @ dx)
+        g[: problem.nx] = 2.0 * dx
+    if problem.elastic:
+        f += pc.ELASTIC_PENALTY * float(y[-1])
+        g[-1] = pc.ELASTIC_PENALTY
+    eq, eq_jac = [], []
+    for j in problem.joints:
+        row = np.zeros(nv)
+        if j in col:
+            row[col[j] : col[j] + 2] = states[j].k1_grad / kmax
+        if j + 1 in col:
+            row[col[j + 1] : col[j + 1] + 2] = -states[j + 1].k0_grad / kmax
+        eq.append((states[j].k1 - states[j + 1].k0) / kmax)
+        eq_jac.append(row)
+    if problem.target is not None:
+        row = np.zeros(nv)
+        for i in problem.free:
+            row[col[i] : col[i] + 2] = states[i].length_grad / problem.target
+        eq.append(total / problem.target - 1.0)
+        eq_jac.append(row)
+    rows = []
+    for i in problem.free:
+        for r, g0, g1 in pc._peaks(states[i], kmax):
+            rows.append((col[i], (1.0 - pc.FLYABLE_MARGIN) - r, -g0, -g1))
+        for v, g0, g1 in pc._distances(states[i], problem.legs[i].p0, problem.circles[i]):
+            rows.append((col[i], v, g0, g1))
+    vals = np.array([r[1] for r in rows])
+    jac = np.zeros((len(rows), nv))
+    for k, (c, _, g0, g1) in enumerate(rows):
+        jac[k, c], jac[k, c + 1] = g0, g1
+    if problem.contacts:
+        leg_at = {2 * k: i for k, i in enumerate(problem.free)}
+        contact_rows = []
+        for c, e, side, rho in problem.contacts:
+            st = states[leg_at[c]]
+            kappa, grad = (st.k0, st.k0_grad) if e == 0 else (st.k1, st.k1_grad)
+            contact_rows.append((c, e, side, rho, kappa, grad))
+        vals, jac = problem._with_contacts(vals, jac, contact_rows)
+    if problem.elastic:
+        vals = vals + y[-1]
+        jac[:, -1] = 1.0
+    return {
+        "f": np.array(f),
+        "g": g,
+        "eq": np.array(eq),
+        "eq_jac": np.array(eq_jac).reshape(len(eq), nv),
+        "ineq": vals,
+        "ineq_jac": jac,
+    }
+
+
+def test_legwise_evaluation_is_the_one_leg_formulas_bit_for_bit() -> None:
+    """The leg-by-leg evaluation (plain Python numbers, arrays built once) gives exactly,
+    to the bit and the shape, what the one-leg functions assembled with numpy give: on
+    problems with fixed legs, joints, circles, tangent contacts, a target, a reach,
+    elastic slack, and points clipped at the speed bounds."""
+    rng = np.random.default_rng(5)
+    kappa = 0.2
+    chain = pc.continuous_chain(MULTI_POSES, kappa)
+    legs, x = pc._legs_of(chain, kappa)
+    n = len(legs)
+    circles = [[(complex(20.0 * i + 10.0, 6.0), 3.0)] for i in range(n)]
+    contact_chain = pc.continuous_chain(CONTACT_POSES, CONTACT_KAPPA)
+    contact_legs, contact_x = pc._legs_of(contact_chain, CONTACT_KAPPA)
+    contact = [[(complex(*CONTACT_CENTER), 10.0)]] * 2
+    cases = [
+        (legs, x, kappa, {"free": [1], "continuity": True, "circles": circles}),
+        (legs, x, kappa, {"free": [0, 2], "continuity": True, "circles": circles}),
+        (legs, x, kappa, {"free": [0], "continuity": False, "circles": [[]] * n}),
+        (legs, x, kappa, {"free": [0, 1], "continuity": True, "circles": circles, "target": 1.02}),
+        (legs, x, kappa, {"free": [2], "continuity": True, "circles": circles, "reach": 1.05}),
+        (legs, x, kappa, {"free": [1], "continuity": False, "circles": circles, "reach": 0.9}),
+        (
+            contact_legs,
+            contact_x,
+            CONTACT_KAPPA,
+            {"free": [0, 1], "continuity": True, "circles": contact},
+        ),
+    ]
+    checked = 0
+    kinds: set[str] = set()
+    for case_legs, case_x, k, kwargs in cases:
+        args = dict(kwargs)
+        target, reach = args.pop("target", None), args.pop("reach", None)
+        length = sum(leg.length_at(*xi) for leg, xi in zip(case_legs, case_x, strict=True))
+        for elastic in (False, True):
+            problem = pc._Problem(
+                case_legs,
+                case_x,
+                args["free"],
+                k,
+                args["continuity"],
+                args["circles"],
+                target=None if target is None else target * length,
+                elastic=elastic,
+                reach=None if reach is None else reach * length,
+            )
+            assert problem.row_source.size < pc.BATCH_MIN_ROWS
+            kinds.update({"contacts"} if problem.contacts else set())
+            kinds.update({"fixed"} if problem.fixed_states else set())
+            for scale in (0.2, 0.6, 8.0):  # the last clips at the speed bounds
+                y = problem.pack(case_x + rng.normal(scale=scale, size=case_x.shape), 0.01)
+                problem._key = None
+                problem._evaluate_legwise(y, b"legwise")
+                for name, want in _legwise_reference(problem, y).items():
+                    got = np.asarray(getattr(problem, name))
+                    assert got.shape == want.shape and got.dtype == want.dtype, name
+                    assert got.tobytes() == want.tobytes(), name
+                checked += 1
+    assert checked == 2 * 3 * len(cases)
+    assert kinds == {"contacts", "fixed"}
+
+
 def test_stretch_out_of_reach_returns_the_reach() -> None:
     # Twice its length is far out of reach of the S-curve's leg: the answer is the longest
     # flyable, clear leg the search finds, at least the longest of a grid of speeds

@@ -63,6 +63,7 @@ import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -394,11 +395,33 @@ def _circles(obstacles: Sequence[Any], safety_radius: float) -> list[tuple[compl
 # polynomial helpers
 
 
+@lru_cache(maxsize=16)
+def _subdiagonal(degree: int) -> np.ndarray:
+    """The companion matrix's constant part, ones below the diagonal (read-only)."""
+    out = np.eye(degree, k=-1)
+    out.flags.writeable = False
+    return out
+
+
+@lru_cache(maxsize=1)
+def _dgeev() -> Any:
+    """LAPACK's ``dgeev``, the routine :func:`planner.curves.ph.companion_eigenvalues`
+    calls (imported on first use)."""
+    from scipy.linalg import lapack
+
+    return lapack.dgeev
+
+
 def _unit_roots(coefficients: Sequence[float]) -> list[float]:
     """Real roots in ``[0, 1]`` of the polynomial with these ascending coefficients, as
-    eigenvalues of its companion matrix."""
+    eigenvalues of its companion matrix.
+
+    The eigenvalues come from :func:`planner.curves.ph.companion_eigenvalues`' LAPACK call,
+    made here directly when the matrix is finite (its finiteness test and imports cost as
+    much as the solve for these 9 x 9 matrices); the same call, the same roots.
+    """
     c = [float(v) for v in coefficients]
-    scale = max(abs(v) for v in c) if c else 0.0
+    scale = max(map(abs, c)) if c else 0.0
     if scale == 0.0:
         return []
     degree = len(c) - 1
@@ -411,10 +434,19 @@ def _unit_roots(coefficients: Sequence[float]) -> list[float]:
     if degree == 1:
         roots = [-c[0] / lead]
     else:
-        companion = np.eye(degree, k=-1)
-        companion[0, :] = [-c[degree - 1 - k] / lead for k in range(degree)]
-        wr, wi = ph.companion_eigenvalues(companion)
-        roots = wr[np.abs(wi) <= ROOT_IMAG_TOL].tolist()
+        companion = _subdiagonal(degree).copy()
+        row = [-c[degree - 1 - k] / lead for k in range(degree)]
+        companion[0, :] = row
+        wr = None
+        if all(map(math.isfinite, row)):
+            wr, wi, _, _, info = _dgeev()(companion, compute_vl=0, compute_vr=0)
+            if info != 0:
+                wr = None
+        if wr is None:
+            wr, wi = ph.companion_eigenvalues(companion)
+        roots = [
+            r for r, i in zip(wr.tolist(), wi.tolist(), strict=True) if abs(i) <= ROOT_IMAG_TOL
+        ]
     return [min(max(t, 0.0), 1.0) for t in roots if -ROOT_EDGE_TOL <= t <= 1.0 + ROOT_EDGE_TOL]
 
 
@@ -573,12 +605,20 @@ class _Leg:
         w0, w1, w2 = self.preimage(float(x[0]), float(x[1]))
         return ph.PHQuintic(w0, w1, w2, self.p0)
 
-    def state(self, x0: float, x1: float) -> _State:
+    def terms(self, x0: float, x1: float) -> tuple[Any, ...]:
+        """What :meth:`state` holds, as one flat tuple of Python complex numbers and floats
+        (the NLP's evaluations read these without building arrays):
+        ``(w0, w1, w2, g10, g11, length, dlength/dx0, dlength/dx1, k0, dk0/dx0, dk0/dx1,
+        k1, dk1/dx0, dk1/dx1)`` with ``g1i = d w1 / d xi`` (``d w0 / d x0 = w0 / 2``,
+        ``d w2 / d x1 = w2 / 2``, the other two zero)."""
         a = self.scale * math.exp(x0)
         b = self.scale * math.exp(x1)
         w0 = math.sqrt(a) * self.u0
         w2 = math.sqrt(b) * self.u2
-        root = self._root(a, b, w0, w2)
+        root = cmath.sqrt(120.0 * self.dp - 15.0 * (a * self.e0 + b * self.e1) + 10.0 * w0 * w2)
+        rel = root * self.ref.conjugate()
+        if rel.real < 0.0 or (rel.real == 0.0 and rel.imag < 0.0):
+            root = -root
         w1 = -0.75 * (w0 + w2) + 0.25 * root
         # d root = d radicand / (2 root); the radicand's x-derivatives are
         # -15 a e0 + 5 w0 w2 and -15 b e1 + 5 w0 w2 (d sqrt(a) / d x0 = sqrt(a) / 2).
@@ -588,12 +628,8 @@ class _Leg:
             g11 = -0.375 * w2 + (-15.0 * b * self.e1 + p) / (8.0 * root)
         else:  # a branch point: no derivative (never met in practice)
             g10 = g11 = complex(math.inf, 0.0)
-        st = _State()
-        st.x = (x0, x1)
-        st.w = (w0, w1, w2)
-        st.dw = ((0.5 * w0, 0j), (g10, g11), (0j, 0.5 * w2))
         c0, c1, c2 = w0.conjugate(), w1.conjugate(), w2.conjugate()
-        st.length = (
+        length = (
             abs(w0) ** 2
             + (w0 * c1).real
             + (2.0 * abs(w1) ** 2 + (w0 * c2).real) / 3.0
@@ -604,18 +640,39 @@ class _Leg:
         a0 = 2.0 * c0 + c1 + c2 / 3.0
         a1 = c0 + 4.0 * c1 / 3.0 + c2
         a2 = c0 / 3.0 + c1 + 2.0 * c2
-        st.length_grad = np.array(
-            [(a0 * 0.5 * w0 + a1 * g10).real / 5.0, (a1 * g11 + a2 * 0.5 * w2).real / 5.0]
-        )
         # kappa(0) = 4 Im(conj(w0) w1) / a**2 and kappa(1) = -4 Im(conj(w2) w1) / b**2.
-        st.k0 = 4.0 * (c0 * w1).imag / (a * a)
-        st.k0_grad = np.array(
-            [-1.5 * st.k0 + 4.0 * (c0 * g10).imag / (a * a), 4.0 * (c0 * g11).imag / (a * a)]
+        aa, bb = a * a, b * b
+        k0 = 4.0 * (c0 * w1).imag / aa
+        k1 = -4.0 * (c2 * w1).imag / bb
+        return (
+            w0,
+            w1,
+            w2,
+            g10,
+            g11,
+            length,
+            (a0 * 0.5 * w0 + a1 * g10).real / 5.0,
+            (a1 * g11 + a2 * 0.5 * w2).real / 5.0,
+            k0,
+            -1.5 * k0 + 4.0 * (c0 * g10).imag / aa,
+            4.0 * (c0 * g11).imag / aa,
+            k1,
+            -4.0 * (c2 * g10).imag / bb,
+            -1.5 * k1 - 4.0 * (c2 * g11).imag / bb,
         )
-        st.k1 = -4.0 * (c2 * w1).imag / (b * b)
-        st.k1_grad = np.array(
-            [-4.0 * (c2 * g10).imag / (b * b), -1.5 * st.k1 - 4.0 * (c2 * g11).imag / (b * b)]
-        )
+
+    def state(self, x0: float, x1: float) -> _State:
+        w0, w1, w2, g10, g11, length, l0, l1, k0, k00, k01, k1, k10, k11 = self.terms(x0, x1)
+        st = _State()
+        st.x = (x0, x1)
+        st.w = (w0, w1, w2)
+        st.dw = ((0.5 * w0, 0j), (g10, g11), (0j, 0.5 * w2))
+        st.length = length
+        st.length_grad = np.array([l0, l1])
+        st.k0 = k0
+        st.k0_grad = np.array([k00, k01])
+        st.k1 = k1
+        st.k1_grad = np.array([k10, k11])
         return st
 
 
@@ -626,10 +683,25 @@ def _peaks(st: _State, kappa_max: float) -> list[tuple[float, float, float]]:
     ``d kappa / dt = 0`` at a critical point, so its gradient is the partial derivative at
     fixed ``t`` (envelope theorem); the ends are at fixed ``t`` anyway.
     """
-    w0, w1, w2 = st.w
-    (g00, g01), (g10, g11), (g20, g21) = st.dw
+    (g00, _), (g10, g11), (_, g21) = st.dw
+    return _peak_rows(*st.w, g00, g10, g11, g21, kappa_max)
+
+
+def _peak_rows(
+    w0: complex,
+    w1: complex,
+    w2: complex,
+    g00: complex,
+    g10: complex,
+    g11: complex,
+    g21: complex,
+    kappa_max: float,
+) -> list[tuple[float, float, float]]:
+    """:func:`_peaks` from a leg's preimage and its nonzero derivatives (``g00 = w0 / 2``,
+    ``g21 = w2 / 2``; the zero ones enter as ``0j`` terms, so that even the signs of zeros
+    are those of the full formula)."""
     rows = []
-    for t in (0.0, 1.0, *ph.curvature_critical_parameters(w0, w1, w2)):
+    for t in (0.0, 1.0, *ph.curvature_critical_parameters(w0, w1, w2).tolist()):
         u = 1.0 - t
         b0, b1, b2 = u * u, 2.0 * u * t, t * t
         e0, e1, e2 = -2.0 * u, 2.0 * (u - t), 2.0 * t
@@ -643,37 +715,45 @@ def _peaks(st: _State, kappa_max: float) -> list[tuple[float, float, float]]:
         s2 = sigma * sigma
         kappa = 2.0 * (cw * dw).imag / s2
         sign = math.copysign(1.0, kappa) / (kappa_max * s2)
-        grad = []
-        for wx, dwx in (
-            (b0 * g00 + b1 * g10 + b2 * g20, e0 * g00 + e1 * g10 + e2 * g20),
-            (b0 * g01 + b1 * g11 + b2 * g21, e0 * g01 + e1 * g11 + e2 * g21),
-        ):
-            # kappa = 2 q / sigma**2: d kappa = (2 dq - 4 kappa sigma Re(conj(w) dw)) / sigma**2
-            # with dq = Im(conj(w) dw') - Im(conj(w') dw).
-            dk = 2.0 * ((cw * dwx).imag - (cdw * wx).imag) - 4.0 * kappa * sigma * (cw * wx).real
-            grad.append(sign * dk)
+        # kappa = 2 q / sigma**2: d kappa = (2 dq - 4 kappa sigma Re(conj(w) dw)) / sigma**2
+        # with dq = Im(conj(w) dw') - Im(conj(w') dw).
+        ks = 4.0 * kappa * sigma
+        wx = b0 * g00 + b1 * g10 + b2 * 0j
+        dwx = e0 * g00 + e1 * g10 + e2 * 0j
+        d0 = sign * (2.0 * ((cw * dwx).imag - (cdw * wx).imag) - ks * (cw * wx).real)
+        wx = b0 * 0j + b1 * g11 + b2 * g21
+        dwx = e0 * 0j + e1 * g11 + e2 * g21
+        d1 = sign * (2.0 * ((cw * dwx).imag - (cdw * wx).imag) - ks * (cw * wx).real)
         ratio = abs(kappa) / kappa_max
-        if math.isfinite(ratio) and math.isfinite(grad[0]) and math.isfinite(grad[1]):
-            rows.append((ratio, grad[0], grad[1]))
+        if math.isfinite(ratio) and math.isfinite(d0) and math.isfinite(d1):
+            rows.append((ratio, d0, d1))
         else:
             rows.append((_STOP_RATIO, 0.0, 0.0))
-    rows.sort(key=lambda r: -r[0])
+    rows.sort(key=_minus_first)
     rows = rows[:PEAK_SLOTS]
     return rows + [rows[-1]] * (PEAK_SLOTS - len(rows))
 
 
+def _minus_first(row: tuple[float, ...]) -> float:
+    return -row[0]
+
+
 def _control_points(p0: complex, w0: complex, w1: complex, w2: complex) -> list[complex]:
     """Complex Bézier control points (6)."""
-    h = (w0 * w0, w0 * w1, (2.0 * w1 * w1 + w0 * w2) / 3.0, w1 * w2, w2 * w2)
-    out = [p0]
-    for hk in h:
-        out.append(out[-1] + hk / 5.0)
-    return out
+    c1 = p0 + (w0 * w0) / 5.0
+    c2 = c1 + (w0 * w1) / 5.0
+    c3 = c2 + ((2.0 * w1 * w1 + w0 * w2) / 3.0) / 5.0
+    c4 = c3 + (w1 * w2) / 5.0
+    return [p0, c1, c2, c3, c4, c4 + (w2 * w2) / 5.0]
 
 
 def _bernstein5(t: float) -> tuple[float, ...]:
     u = 1.0 - t
     return (u**5, 5.0 * u**4 * t, 10.0 * u**3 * t**2, 10.0 * u**2 * t**3, 5.0 * u * t**4, t**5)
+
+
+#: :func:`_bernstein5` at the ends (exact: ones and zeros).
+_BERNSTEIN_ENDS = (_bernstein5(0.0), _bernstein5(1.0))
 
 
 def _distance_form(cp: Sequence[complex]) -> tuple[list[complex], list[float]]:
@@ -684,13 +764,19 @@ def _distance_form(cp: Sequence[complex]) -> tuple[list[complex], list[float]]:
     :func:`_distance_critical` adds per centre.
     """
     # Power coefficients of r(t) from the Bernstein ones (f_0 = p0 is left out).
-    f = [sum(_B2P[j][k] * cp[k] for k in range(j + 1)) for j in range(1, 6)]
-    df = [f[j] * (j + 1) for j in range(5)]
+    f = []
+    for row in _B2P[1:]:
+        # As ``sum`` adds them: from the integer 0, in order.
+        acc: complex = 0j
+        for bk, pk in zip(row, cp[: len(row)], strict=True):
+            acc = acc + bk * pk
+        f.append(acc)
+    df = [fj * k for fj, k in zip(f, (1, 2, 3, 4, 5), strict=True)]
     poly = [0.0] * 10
     for i, fi in enumerate(f, start=1):
         cfi = fi.conjugate()
-        for j, dj in enumerate(df):
-            poly[i + j] += (cfi * dj).real
+        for j, dj in enumerate(df, start=i):
+            poly[j] += (cfi * dj).real
     return df, poly
 
 
@@ -732,51 +818,67 @@ def _distances(
     """Clearance slots for one leg: ``(|r - c|**2 - ((1 + m) rho)**2) / rho**2`` and its
     gradient in ``x`` at the smallest critical values per circle (:data:`DISTANCE_SLOTS`
     each, increasing; envelope theorem)."""
+    (g00, _), (g10, g11), (_, g21) = st.dw
+    return _distance_rows(p0, *st.w, g00, g10, g11, g21, circles)
+
+
+def _distance_rows(
+    p0: complex,
+    w0: complex,
+    w1: complex,
+    w2: complex,
+    g00: complex,
+    g10: complex,
+    g11: complex,
+    g21: complex,
+    circles: Sequence[tuple[complex, float]],
+) -> list[tuple[float, float, float]]:
+    """:func:`_distances` from a leg's start, preimage and nonzero preimage derivatives
+    (as :func:`_peak_rows`: the zero derivatives enter as ``0j`` terms)."""
     if not circles:
         return []
-    w0, w1, w2 = st.w
     cp = _control_points(p0, w0, w1, w2)
+    c0, c1, c2, c3, c4, c5 = cp
     dcp = []
-    for i in range(2):
-        dw0, dw1, dw2 = st.dw[0][i], st.dw[1][i], st.dw[2][i]
-        dh = (
-            2.0 * w0 * dw0,
-            dw0 * w1 + w0 * dw1,
-            (4.0 * w1 * dw1 + dw0 * w2 + w0 * dw2) / 3.0,
-            dw1 * w2 + w1 * dw2,
-            2.0 * w2 * dw2,
-        )
-        col = [0j]
-        for h in dh:
-            col.append(col[-1] + h / 5.0)
-        dcp.append(col)
+    for dw0, dw1, dw2 in ((g00, g10, 0j), (0j, g11, g21)):
+        d1 = 0j + (2.0 * w0 * dw0) / 5.0
+        d2 = d1 + (dw0 * w1 + w0 * dw1) / 5.0
+        d3 = d2 + ((4.0 * w1 * dw1 + dw0 * w2 + w0 * dw2) / 3.0) / 5.0
+        d4 = d3 + (dw1 * w2 + w1 * dw2) / 5.0
+        dcp.append((d1, d2, d3, d4, d4 + (2.0 * w2 * dw2) / 5.0))
+    (x1, x2, x3, x4, x5), (y1, y2, y3, y4, y5) = dcp
     out = []
     form = _distance_form(cp)
     for center, rho in circles:
         rho2 = rho * rho
         # The ends are the poses, fixed: the margin applies where the speeds can move the
         # curve, and never asks for more than a pose's own distance.
-        bound = min((1.0 + CLEARANCE_MARGIN) * rho, abs(cp[0] - center), abs(cp[5] - center)) ** 2
+        bound = min((1.0 + CLEARANCE_MARGIN) * rho, abs(c0 - center), abs(c5 - center)) ** 2
         rows = []
-        for t in (0.0, 1.0, *_distance_critical(form, cp[0] - center)):
-            bern = _bernstein5(t)
-            diff = sum(bk * pk for bk, pk in zip(bern, cp, strict=True)) - center
+        for k, t in enumerate((0.0, 1.0, *_distance_critical(form, c0 - center))):
+            b0, b1, b2, b3, b4, b5 = _BERNSTEIN_ENDS[k] if k < 2 else _bernstein5(t)
+            # The sums as ``sum`` forms them (from the integer 0), over the dcp's leading 0j.
+            diff = (0j + b0 * c0 + b1 * c1 + b2 * c2 + b3 * c3 + b4 * c4 + b5 * c5) - center
             cd = diff.conjugate()
             rows.append(
                 (
                     (diff.real * diff.real + diff.imag * diff.imag - bound) / rho2,
                     2.0
-                    * (cd * sum(bk * pk for bk, pk in zip(bern, dcp[0], strict=True))).real
+                    * (cd * (0j + b0 * 0j + b1 * x1 + b2 * x2 + b3 * x3 + b4 * x4 + b5 * x5)).real
                     / rho2,
                     2.0
-                    * (cd * sum(bk * pk for bk, pk in zip(bern, dcp[1], strict=True))).real
+                    * (cd * (0j + b0 * 0j + b1 * y1 + b2 * y2 + b3 * y3 + b4 * y4 + b5 * y5)).real
                     / rho2,
                 )
             )
-        rows.sort(key=lambda r: r[0])
+        rows.sort(key=_first)
         rows = rows[:DISTANCE_SLOTS]
         out.extend(rows + [rows[-1]] * (DISTANCE_SLOTS - len(rows)))
     return out
+
+
+def _first(row: tuple[float, ...]) -> float:
+    return row[0]
 
 
 # ---------------------------------------------------------------------------------------
@@ -1129,6 +1231,13 @@ class _Problem:
             for end, side in _contact_sides(legs[i], center, rho)
         ]
         self.nx = 2 * len(self.free)
+        # What the leg-by-leg evaluation reads of the fixed legs (constants): their lengths
+        # in the order the total adds them, their end curvatures, and per joint the
+        # position among the free legs of its left and right leg (None: fixed).
+        self._fixed_lengths = [st.length for st in self.fixed_states.values()]
+        self._fixed_ends = {i: (st.k0, st.k1) for i, st in self.fixed_states.items()}
+        self._joint_terms = [(j, position.get(j), position.get(j + 1)) for j in self.joints]
+        self._free_ref = self.x_ref[self.free].reshape(-1)
         self._key: bytes | None = None
 
     # -- packing ------------------------------------------------------------------------
@@ -1238,12 +1347,15 @@ class _Problem:
         quasi-Newton steps far off into loops)."""
         if self.reach is None:
             return total / self.length_scale, grad / self.length_scale
+        value, factor = self._reach_objective(total)
+        return value, factor * grad
+
+    def _reach_objective(self, total: float) -> tuple[float, float]:
+        """The reach objective (see :meth:`_length_objective`) and the factor that turns
+        the total's gradient into its gradient."""
         side = 1.0 if self.reach >= self._reach_from else -1.0
         short = max(0.0, side * (self.reach - total)) / self.reach
-        return (
-            REACH_WEIGHT * short * short,
-            (-2.0 * REACH_WEIGHT * side * short / self.reach) * grad,
-        )
+        return REACH_WEIGHT * short * short, -2.0 * REACH_WEIGHT * side * short / self.reach
 
     def _with_contacts(
         self, vals: np.ndarray, jac: np.ndarray, rows: list[tuple[Any, ...]]
@@ -1259,78 +1371,109 @@ class _Problem:
 
     def _evaluate_legwise(self, y: np.ndarray, key: bytes) -> None:
         """One leg at a time in Python complex arithmetic: faster than the numpy batch
-        below :data:`BATCH_MIN_ROWS` constraint rows (numpy's per-call overhead)."""
-        x = self.unpack(y)
-        states = dict(self.fixed_states)
-        for i in self.free:
-            states[i] = self.legs[i].state(float(x[i, 0]), float(x[i, 1]))
-        self.states = states
-        col = {leg: 2 * k for k, leg in enumerate(self.free)}
-        nv = self.nx + (1 if self.elastic else 0)
+        below :data:`BATCH_MIN_ROWS` constraint rows (numpy's per-call overhead).
+
+        Plain Python numbers throughout (:meth:`_Leg.terms`, :func:`_peak_rows`,
+        :func:`_distance_rows`), every array built once at the end; each value is the
+        same expression in the same order as the one-leg functions (:meth:`_Leg.state`,
+        :func:`_peaks`, :func:`_distances`, :meth:`_length_objective`), hence the same
+        bits.
+        """
+        flat = np.asarray(y, dtype=float).tolist()
+        nx = self.nx
+        nv = nx + (1 if self.elastic else 0)
+        kappa_max = self.kappa_max
+        # The log speeds as :meth:`unpack` clips them.
+        xs = [min(max(v, _LOG_MIN), _LOG_MAX) for v in flat[:nx]]
+        terms = [self.legs[i].terms(xs[2 * k], xs[2 * k + 1]) for k, i in enumerate(self.free)]
         # objective
+        g = [0.0] * nv
+        total = sum(self._fixed_lengths + [t[5] for t in terms])
         if self.target is None:
-            grad = np.zeros(self.nx)
-            for i in self.free:
-                grad[col[i] : col[i] + 2] = states[i].length_grad
-            g = np.zeros(nv)
-            self.f, g[: self.nx] = self._length_objective(
-                sum(st.length for st in states.values()), grad
-            )
+            for k, t in enumerate(terms):
+                g[2 * k], g[2 * k + 1] = t[6], t[7]
+            if self.reach is None:
+                f = total / self.length_scale
+                for c in range(nx):
+                    g[c] = g[c] / self.length_scale
+            else:
+                f, factor = self._reach_objective(total)
+                for c in range(nx):
+                    g[c] = factor * g[c]
         else:
-            dx = (x - self.x_ref)[self.free].reshape(-1)
-            self.f = float(dx @ dx)
-            g = np.zeros(nv)
-            g[: self.nx] = 2.0 * dx
+            dx = np.array(xs) - self._free_ref
+            f = float(dx @ dx)
+            for c, v in enumerate(dx.tolist()):
+                g[c] = 2.0 * v
         if self.elastic:
-            self.f += ELASTIC_PENALTY * float(y[-1])
+            f += ELASTIC_PENALTY * flat[-1]
             g[-1] = ELASTIC_PENALTY
-        self.g = g
+        self.f = f
+        self.g = np.array(g)
         # equalities: continuity, then the length
         eq, eq_jac = [], []
-        for j in self.joints:
-            row = np.zeros(nv)
-            if j in col:
-                row[col[j] : col[j] + 2] = states[j].k1_grad / self.kappa_max
-            if j + 1 in col:
-                row[col[j + 1] : col[j + 1] + 2] = -states[j + 1].k0_grad / self.kappa_max
-            eq.append((states[j].k1 - states[j + 1].k0) / self.kappa_max)
+        ends = self._fixed_ends
+        for j, left, right in self._joint_terms:
+            row = [0.0] * nv
+            if left is None:
+                k1 = ends[j][1]
+            else:
+                t = terms[left]
+                k1 = t[11]
+                row[2 * left] = t[12] / kappa_max
+                row[2 * left + 1] = t[13] / kappa_max
+            if right is None:
+                k0 = ends[j + 1][0]
+            else:
+                t = terms[right]
+                k0 = t[8]
+                row[2 * right] = -t[9] / kappa_max
+                row[2 * right + 1] = -t[10] / kappa_max
+            eq.append((k1 - k0) / kappa_max)
             eq_jac.append(row)
         if self.target is not None:
-            row = np.zeros(nv)
-            for i in self.free:
-                row[col[i] : col[i] + 2] = states[i].length_grad / self.target
-            eq.append(sum(st.length for st in states.values()) / self.target - 1.0)
+            row = [0.0] * nv
+            for k, t in enumerate(terms):
+                row[2 * k] = t[6] / self.target
+                row[2 * k + 1] = t[7] / self.target
+            eq.append(total / self.target - 1.0)
             eq_jac.append(row)
         self.eq = np.array(eq)
         self.eq_jac = np.array(eq_jac).reshape(len(eq), nv)
-        # inequalities (>= 0): curvature peaks, clearance slots
+        # inequalities (>= 0): curvature peaks, clearance slots, contacts
         bound = 1.0 - FLYABLE_MARGIN
-        rows: list[tuple[int, float, float, float]] = []
-        for i in self.free:
-            rows.extend(
-                (col[i], bound - r, -g0, -g1) for r, g0, g1 in _peaks(states[i], self.kappa_max)
-            )
-            rows.extend(
-                (col[i], v, g0, g1)
-                for v, g0, g1 in _distances(states[i], self.legs[i].p0, self.circles[i])
-            )
-        vals = np.array([r[1] for r in rows])
-        jac = np.zeros((len(rows), nv))
-        for k, (c, _, g0, g1) in enumerate(rows):
-            jac[k, c] = g0
-            jac[k, c + 1] = g1
-        if self.contacts:
-            leg_at = {2 * k: i for k, i in enumerate(self.free)}
-            contact_rows = []
-            for c, e, side, rho in self.contacts:
-                st = states[leg_at[c]]
-                kappa, grad = (st.k0, st.k0_grad) if e == 0 else (st.k1, st.k1_grad)
-                contact_rows.append((c, e, side, rho, kappa, grad))
-            vals, jac = self._with_contacts(vals, jac, contact_rows)
+        vals: list[float] = []
+        jac: list[float] = []
+        last = [1.0] if self.elastic else []
+        pad = [0.0] * (nv - 2 - len(last))
+        for k, (i, t) in enumerate(zip(self.free, terms, strict=True)):
+            w0, w1, w2, g10, g11 = t[:5]
+            g00, g21 = 0.5 * w0, 0.5 * w2
+            before, after = [0.0] * (2 * k), pad[: len(pad) - 2 * k] + last
+            for r, d0, d1 in _peak_rows(w0, w1, w2, g00, g10, g11, g21, kappa_max):
+                vals.append(bound - r)
+                jac += before
+                jac += (-d0, -d1)
+                jac += after
+            for v, d0, d1 in _distance_rows(
+                self.legs[i].p0, w0, w1, w2, g00, g10, g11, g21, self.circles[i]
+            ):
+                vals.append(v)
+                jac += before
+                jac += (d0, d1)
+                jac += after
+        for c, e, side, rho in self.contacts:
+            t = terms[c // 2]
+            kappa, d0, d1 = t[8:11] if e == 0 else t[11:14]
+            vals.append(((1.0 - FLYABLE_MARGIN) / rho - side * kappa) / kappa_max)
+            jac += [0.0] * c
+            jac += (-side * d0 / kappa_max, -side * d1 / kappa_max)
+            jac += pad[: len(pad) - c] + last
         if self.elastic:
-            vals = vals + y[-1]
-            jac[:, -1] = 1.0
-        self.ineq, self.ineq_jac = vals, jac
+            slack = flat[-1]
+            vals = [v + slack for v in vals]
+        self.ineq = np.array(vals, dtype=float)
+        self.ineq_jac = np.array(jac, dtype=float).reshape(len(vals), nv)
         self._key = key
 
     def fun(self, y: np.ndarray) -> float:
