@@ -351,8 +351,12 @@ def _apart(a: _Samples, b: _Samples, reach: float) -> bool:
     is one spacing long, so no point of it is farther than that from both), hence the
     paths' distance is at least the samples' least distance minus the two half spacings.
     """
-    nearest, _ = a.tree.query(b.points, k=1)
-    return float(np.min(nearest)) - 0.5 * (a.spacing + b.spacing) > reach
+    half = 0.5 * (a.spacing + b.spacing)
+    # Only samples nearer than the threshold (widened far beyond rounding) can decide "not
+    # apart"; the tree's search stops early for the others (reported as inf).
+    bound = (reach + half) * (1.0 + 1e-9)
+    nearest, _ = a.tree.query(b.points, k=1, distance_upper_bound=bound)
+    return float(np.min(nearest)) - half > reach
 
 
 def _apart_in_time(
