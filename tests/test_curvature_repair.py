@@ -617,3 +617,109 @@ def test_clothoid_failure_keeps_the_least_deep_step_of_all():
     assert 0 < least < steps  # neither the first step nor the last: a real search
     assert rep.parameters == (kappas[least],)
     assert res.legs[0].length == evals[least].path.length
+
+
+# ------------------------------------------------ cheap bounds and lazy measurement (clothoid)
+
+#: Rounding allowance of the screen's bounds: the slack they take off (curvature._CULL_SLACK
+#: times the problem's extent, well under 1e-6 here).
+BOUND_ROUNDING = 1e-6
+
+
+def _screen_case(x, y, heading, along, offset, radius):
+    a, b = Pose(0.0, 0.0, 0.3), Pose(x, y, heading)
+    path = clothoid.cc_path(a, b, 0.5 * KAPPA, SHARPNESS)
+    p = path.poses(np.array([along * path.length]))[0]
+    centre = (p[0] - offset * math.sin(p[2]), p[1] + offset * math.cos(p[2]))
+    # A second circle far off the leg: the ellipse bound culls it.
+    far = Circle((x + 200.0, y - 150.0), 2.0)
+    return path, [Circle(centre, radius), far]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    x=st.floats(15.0, 40.0),
+    y=st.floats(-30.0, 30.0),
+    heading=st.floats(-math.pi, math.pi),
+    along=st.floats(0.02, 0.98),
+    offset=st.floats(-3.0, 3.0),
+    radius=st.floats(0.5, 4.0),
+)
+def test_leg_screen_lower_bound_is_below_the_screen_and_the_dense_distance(
+    x, y, heading, along, offset, radius
+):
+    from planner.curves.clothoid import Clothoid
+    from planner.heuristics.clearance import SCREEN_PRECISION
+
+    path, obstacles = _screen_case(x, y, heading, along, offset, radius)
+    circles = curvature._inflated(obstacles, R_UAV)
+    pen, low = curvature._leg_screen(path, circles)
+    ev = curvature._evaluate_elements(path, circles)
+    dense = _distance_to_path(np.array([o.center for o in obstacles]), path)
+    # The far circle: culled, with the screen's own (ellipse) value.
+    assert low[1] == ev.clearance[1] and pen[1] == 0.0
+    rho = radius + R_UAV
+    # Below the screen's value (what the decisions replace) and the dense reference's
+    # (which is above the true distance).
+    assert low[0] <= ev.clearance[0]
+    assert low[0] <= float(dense[0]) - rho
+    # And not loose: within twice the largest tangent-segment slack of a clothoid interval
+    # (kappa_b w^2 / 2, w = L / (2 CERTAIN_CLOTHOID_POINTS)) plus the screen's precision.
+    slack = 0.0
+    for e in flatten(path):
+        if isinstance(e, Clothoid):
+            kb = max(abs(e.kappa0), abs(e.kappa0 + e.sharpness * e.length))
+            w = e.length / (2 * curvature.CERTAIN_CLOTHOID_POINTS)
+            slack = max(slack, 0.5 * kb * w * w)
+    assert low[0] >= ev.clearance[0] - 2.0 * slack - SCREEN_PRECISION * rho - BOUND_ROUNDING
+    # The lazy evaluation decides as the full one does.
+    lazy = curvature._LazyEval(path, circles)
+    assert lazy.hits == ev.hits
+    lazy = curvature._LazyEval(path, circles)
+    assert lazy.cleared == ev.cleared
+    lazy = curvature._LazyEval(path, circles)
+    assert lazy.clears() == (ev.cleared and ev.margin >= 0.0)
+    floor = curvature._LazyEval(path, circles).margin_floor()
+    assert floor <= ev.margin
+    assert lazy.margin == ev.margin and lazy.depth == ev.depth  # measured: the same floats
+
+
+class _Eager(curvature._LazyEval):
+    """The lazy evaluation that never trusts its bounds: every decision measured."""
+
+    __slots__ = ()
+
+    def _decided(self) -> bool:
+        return False
+
+
+def _repair_key(res):
+    return [res.cleared, res.iterations, res.reason] + [
+        (r.parameters, r.hits, r.remaining, r.steps, r.refinements, r.cleared, r.reason)
+        + (repr(r.path.to_dict()),)
+        for r in res.leg_repairs
+    ]
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    x=st.floats(-30.0, 30.0),
+    y=st.floats(-30.0, 30.0),
+    heading=st.floats(-math.pi, math.pi),
+    centres=st.lists(
+        st.tuples(st.floats(0.0, 1.0), st.floats(-6.0, 6.0), st.floats(0.5, 3.0)),
+        min_size=1,
+        max_size=3,
+    ),
+)
+def test_lazy_repair_is_the_fully_measured_one(x, y, heading, centres):
+    # Circles about the chord, some cut by the legs, some grazed, some missed: the repair
+    # with bounds deciding what they can is the repair that measures every leg.
+    a, b = Pose(0.0, 0.0, 0.0), Pose(x + 20.0 * math.copysign(1.0, x), y, heading)
+    obstacles = [Circle((t * b.x - d * b.y / 40.0, t * b.y + d), r) for t, d, r in centres]
+    args = ("U", [a, b], "clothoid", KAPPA, R_UAV, obstacles)
+    lazy = _repair_key(curvature.repair_with_curvature(*args, sharpness_max=SHARPNESS))
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(curvature, "_LazyEval", _Eager)
+        eager = _repair_key(curvature.repair_with_curvature(*args, sharpness_max=SHARPNESS))
+    assert lazy == eager

@@ -56,7 +56,11 @@ Detection and speed
     quarter of the verifier's tolerance; obstacles that no leg of the curvature range can
     reach are culled once per leg (every Dubins leg with radii ``<= r0`` lies within
     ``4 r0`` of the segment between its poses), a clothoid leg by the ellipse
-    bound ``(|c - p| + |c - q| - length) / 2``.  The closed forms agree with
+    bound ``(|c - p| + |c - q| - length) / 2``.  A clothoid leg is first bounded cheaply
+    (its lines and arcs exactly, its clothoids by a few points and tangent segments,
+    :func:`_leg_screen`) and measured only when the bounds do not decide what the repair
+    asks (:class:`_LazyEval`), so the decisions and values are the measured ones.  The
+    closed forms agree with
     :func:`planner.heuristics.conflicts.obstacle_hits` (the tests check it) at a fraction
     of its cost.  The final judgement is always the workbench's ``verify``.
 """
@@ -427,11 +431,10 @@ def _evaluate_elements(path: Any, circles: _Circles) -> _Eval:
     return _make_eval(path, clearance, [_EMPTY] * len(clearance), circles)
 
 
-def _certain_pieces(path: Any) -> tuple[list[tuple], list[tuple[float, float]]]:
+def _clothoid_rows(path: Any) -> tuple[list[tuple], list[tuple]]:
     """The line and arc pieces (see :func:`_piece_distance`) of a clothoid-family leg, and
-    :data:`CERTAIN_CLOTHOID_POINTS` interior points of each of its clothoids (one batched
-    generalised Fresnel evaluation)."""
-    from planner.curves.clothoid import Clothoid, generalized_fresnel
+    its clothoids of positive length as rows ``(x0, y0, theta0, kappa0, sharpness, length)``."""
+    from planner.curves.clothoid import Clothoid
     from planner.curves.path import Arc, Line, flatten
 
     pieces, rows = [], []
@@ -445,45 +448,107 @@ def _certain_pieces(path: Any) -> tuple[list[tuple], list[tuple[float, float]]]:
             pieces.append(_arc_piece(st.x, st.y, st.heading, d, 1.0 / abs(k), float(e.length)))
         elif isinstance(e, Clothoid) and e.length > 0.0:
             rows.append((st.x, st.y, st.heading, e.kappa0, e.sharpness, float(e.length)))
+    return pieces, rows
+
+
+def _clothoid_points(rows: list[tuple]) -> tuple[np.ndarray, ...]:
+    """The midpoints of :data:`CERTAIN_CLOTHOID_POINTS` equal intervals of each clothoid
+    row (one batched generalised Fresnel evaluation): ``x, y, heading, w, slack``, each
+    ``(n,)``, with ``w`` the intervals' half-width and ``slack = kappa_b w^2 / 2`` the
+    distance an interval can stray from its midpoint's tangent segment (``kappa_b`` the
+    clothoid's largest ``|curvature|``, at one of its ends)."""
+    from planner.curves.clothoid import generalized_fresnel
+
+    par = np.repeat(np.array(rows), CERTAIN_CLOTHOID_POINTS, axis=0)
+    x0, y0, h0, k0, sg, length = par.T
+    u = length * np.tile(_CERTAIN_FRACTIONS, len(rows))
+    z = generalized_fresnel(sg * u * u, k0 * u, h0)
+    w = length * (0.5 / CERTAIN_CLOTHOID_POINTS)
+    kb = np.maximum(np.abs(k0), np.abs(k0 + sg * length))
+    return x0 + u * z.real, y0 + u * z.imag, h0 + u * (k0 + 0.5 * sg * u), w, 0.5 * kb * w * w
+
+
+def _certain_pieces(path: Any) -> tuple[list[tuple], list[tuple[float, float]]]:
+    """The line and arc pieces (see :func:`_piece_distance`) of a clothoid-family leg, and
+    :data:`CERTAIN_CLOTHOID_POINTS` interior points of each of its clothoids (one batched
+    generalised Fresnel evaluation)."""
+    pieces, rows = _clothoid_rows(path)
     points: list[tuple[float, float]] = []
     if rows:
-        par = np.repeat(np.array(rows), CERTAIN_CLOTHOID_POINTS, axis=0)
-        x0, y0, h0, k0, sg, length = par.T
-        u = length * np.tile(_CERTAIN_FRACTIONS, len(rows))
-        z = generalized_fresnel(sg * u * u, k0 * u, h0)
-        points = list(zip((x0 + u * z.real).tolist(), (y0 + u * z.imag).tolist(), strict=True))
+        x, y = _clothoid_points(rows)[:2]
+        points = list(zip(x.tolist(), y.tolist(), strict=True))
     return pieces, points
+
+
+def _leg_screen(path: Any, circles: _Circles) -> tuple[list[float], list[float]]:
+    """Per circle, bounds on the clearance ``c`` that :func:`_evaluate_elements` gives the
+    clothoid-family leg ``path``, in closed form from its lines and arcs and from
+    :data:`CERTAIN_CLOTHOID_POINTS` points of each clothoid (:func:`_clothoid_points`):
+    ``(pen, low)`` with ``max(0, -c) >= pen`` (a certain penetration) and ``c >= low``.
+
+    ``pen``: the screen's clearance of a circle is at most its exact distance to any line or
+    arc of the path (it takes the minimum over the pieces, those two exact), and at most the
+    distance to any point of a clothoid plus the branch and bound's precision
+    (:data:`planner.heuristics.clearance.SCREEN_PRECISION` ``* max(1, rho)``: the screen is
+    that close to the true minimum); a point of the path inside a circle keeps the ellipse
+    bound from culling it.
+
+    ``low``: a circle the ellipse bound culls gets that bound's clearance, computed as
+    :func:`_evaluate_elements` computes it.  Any other gets a value attained by a point of
+    the path, so at least the true distance, which is at least the exact distance to the
+    lines and arcs and, on each clothoid interval about a midpoint ``m`` of half-width
+    ``w``, the distance to the tangent segment ``p(m) +- w t(m)`` less ``kappa_b w^2 / 2``
+    (``|p(m + t) - p(m) - t t(m)| <= kappa_b t^2 / 2``).
+
+    The closed forms here and the screen's differ by rounding only (and the screen's
+    Fresnel values by ~1e-15 of the path's extent), far less than the slack
+    :data:`_CULL_SLACK` allowed either way, so both bounds hold for the screen's numbers.
+    """
+    from planner.heuristics.clearance import SCREEN_PRECISION
+
+    start, end = path.start, path.end
+    length = float(path.length)
+    n = len(circles.index)
+    pen, low = [0.0] * n, [0.0] * n
+    near = []
+    for k in range(n):
+        bound = _ellipse_bound(start.x, start.y, end.x, end.y, length, circles.cx[k], circles.cy[k])
+        if bound > circles.rho[k]:
+            # Every point of the path is farther than rho (to rounding, far below the
+            # slack): no penetration, and the screen's own value.
+            low[k] = bound - circles.rho[k]
+        else:
+            near.append(k)
+    if not near:
+        return pen, low
+    pieces, rows = _clothoid_rows(path)
+    extent = 1.0 + abs(start.x) + abs(start.y) + length
+    closest: list[float] = [_INF] * len(near)
+    tangent: list[float] = [_INF] * len(near)
+    if rows:
+        x, y, h, w, slack = _clothoid_points(rows)
+        ex = x[:, None] - np.array([circles.cx[k] for k in near])
+        ey = y[:, None] - np.array([circles.cy[k] for k in near])
+        closest = np.hypot(ex, ey).min(axis=0).tolist()
+        c, s, wc = np.cos(h)[:, None], np.sin(h)[:, None], w[:, None]
+        t = np.clip(-(ex * c + ey * s), -wc, wc)
+        tangent = (np.hypot(ex + t * c, ey + t * s) - slack[:, None]).min(axis=0).tolist()
+    for i, k in enumerate(near):
+        qx, qy, rho = circles.cx[k], circles.cy[k], circles.rho[k]
+        margin = _CULL_SLACK * (extent + abs(qx) + abs(qy) + rho)
+        exact = min((_piece_distance(pc, qx, qy) for pc in pieces), default=_INF)
+        up = min(exact - rho + margin, closest[i] - rho + margin + SCREEN_PRECISION * max(1.0, rho))
+        pen[k] = max(0.0, -up)
+        low[k] = min(exact, tangent[i]) - rho - margin
+    return pen, low
 
 
 def _certain_penetration(path: Any, circles: _Circles) -> list[float]:
     """Per circle, a lower bound (``>= 0``) on the penetration ``-clearance`` that
-    :func:`_evaluate_elements` gives the clothoid-family leg ``path``, in closed form from
-    its lines and arcs and from a few points of its clothoids (:func:`_certain_pieces`).
-
-    The screen's clearance of a circle is at most its exact distance to any line or arc of
-    the path (it takes the minimum over the pieces, those two exact), and at most the
-    distance to any point of a clothoid plus the branch and bound's precision
-    (:data:`planner.heuristics.clearance.SCREEN_PRECISION` ``* max(1, rho)``: the screen is
-    that close to the true minimum); a point of the path inside a circle keeps the ellipse
-    bound from culling it.  The closed forms here (:mod:`math`) and the screen's (numpy)
-    differ by rounding only, far less than the slack :data:`_CULL_SLACK` taken off, so a
-    circle with a bound above its hit tolerance is certainly hit, and the leg's depth is at
-    least the sum of the bounds.
-    """
-    from planner.heuristics.clearance import SCREEN_PRECISION
-
-    pieces, points = _certain_pieces(path)
-    start = path.start
-    extent = 1.0 + abs(start.x) + abs(start.y) + float(path.length)
-    out = []
-    for qx, qy, rho in zip(circles.cx, circles.cy, circles.rho, strict=True):
-        slack = _CULL_SLACK * (extent + abs(qx) + abs(qy) + rho)
-        low = min((_piece_distance(pc, qx, qy) for pc in pieces), default=_INF) - rho + slack
-        if points:
-            near = min(math.hypot(x - qx, y - qy) for x, y in points)
-            low = min(low, near - rho + slack + SCREEN_PRECISION * max(1.0, rho))
-        out.append(max(0.0, -low))
-    return out
+    :func:`_evaluate_elements` gives the clothoid-family leg ``path`` (the ``pen`` of
+    :func:`_leg_screen`): a circle with a bound above its hit tolerance is certainly hit,
+    and the leg's depth is at least the sum of the bounds."""
+    return _leg_screen(path, circles)[0]
 
 
 def _certainly_hits(penetration: Sequence[float], circles: _Circles) -> bool:
@@ -492,14 +557,164 @@ def _certainly_hits(penetration: Sequence[float], circles: _Circles) -> bool:
     return any(p > t for p, t in zip(penetration, circles.tol, strict=True))
 
 
+class _LazyEval:
+    """:func:`_evaluate_elements` of a clothoid-family leg, measured only when asked for
+    something that the cheap bounds of :func:`_leg_screen` do not decide.
+
+    ``hits``, ``cleared`` and :meth:`clears` come from the bounds when they decide (a
+    certain penetration beyond a circle's tolerance is a hit; a lower bound at or above
+    ``-tol`` is none), and :meth:`margin_floor` bounds the margin from below; anything else
+    (``clearance``, ``depth``, ``margin``, undecided circles) is the full evaluation's,
+    computed once.  The values are therefore those of :func:`_evaluate_elements` itself.
+    """
+
+    __slots__ = ("path", "circles", "_screen", "_full")
+
+    def __init__(self, path: Any, circles: _Circles) -> None:
+        self.path = path
+        self.circles = circles
+        self._screen: tuple[list[float], list[float]] | None = None
+        self._full: _Eval | None = None
+
+    def full(self) -> _Eval:
+        if self._full is None:
+            self._full = _evaluate_elements(self.path, self.circles)
+        return self._full
+
+    def _bounds(self) -> tuple[list[float], list[float]]:
+        if self._screen is None:
+            self._screen = _leg_screen(self.path, self.circles)
+        return self._screen
+
+    def _decided(self) -> bool:
+        """Whether only the bounds are to be used (a path, not yet measured)."""
+        return self._full is None and self.path is not None
+
+    @property
+    def clearance(self) -> tuple[float, ...]:
+        return self.full().clearance
+
+    @property
+    def pieces(self) -> tuple[frozenset[int], ...]:
+        return self.full().pieces
+
+    @property
+    def depth(self) -> float:
+        return self.full().depth
+
+    @property
+    def margin(self) -> float:
+        return self.full().margin
+
+    @property
+    def length(self) -> float:
+        return self.full().length if self.path is None else float(self.path.length)
+
+    def certain_hits(self) -> list[float] | None:
+        """The bounds on the penetrations when they prove a hit, else None."""
+        if self.path is None:
+            return None
+        pen = self._bounds()[0]
+        return pen if _certainly_hits(pen, self.circles) else None
+
+    @property
+    def hits(self) -> tuple[int, ...]:
+        if self._decided():
+            pen, low = self._bounds()
+            out = []
+            for k, tol in enumerate(self.circles.tol):
+                if pen[k] > tol:
+                    out.append(k)
+                elif not low[k] >= -tol:
+                    return self.full().hits
+            return tuple(out)
+        return self.full().hits
+
+    @property
+    def cleared(self) -> bool:
+        if self._decided():
+            if self.certain_hits() is not None:
+                return False
+            low = self._bounds()[1]
+            if all(v >= -t for v, t in zip(low, self.circles.tol, strict=True)):
+                return True
+        return self.full().cleared
+
+    def clears(self) -> bool:
+        """``cleared and margin >= 0`` (the cut-back's test of a clearing leg)."""
+        if self._decided():
+            if self.certain_hits() is not None:
+                return False
+            if all(v >= 0.0 for v in self._bounds()[1]):
+                return True
+        full = self.full()
+        return full.cleared and full.margin >= 0.0
+
+    def margin_floor(self) -> float | None:
+        """A lower bound on ``margin`` without measuring (None when there is none)."""
+        if not self._decided():
+            return None
+        return min(self._bounds()[1], default=_INF)
+
+
+def _clears(ev: Any) -> bool:
+    """Whether the cut-back keeps the leg of ``ev`` as a clearing one."""
+    if isinstance(ev, _LazyEval):
+        return ev.clears()
+    return ev.cleared and ev.margin >= 0.0
+
+
+class _Margin:
+    """A margin as :func:`_cut_back` holds it (an evaluation's ``margin``, optionally with a
+    non-finite value read as ``-inf``, then halved by the Illinois rule some times), its
+    value measured only when needed: the same operations in the same order, so the same
+    float."""
+
+    __slots__ = ("_ev", "_finite", "_halvings", "_value")
+
+    def __init__(self, ev: Any, finite: bool = False) -> None:
+        self._ev = ev
+        self._finite = finite
+        self._halvings = 0
+        self._value: float | None = None
+
+    def value(self) -> float:
+        if self._value is None:
+            v = self._ev.margin
+            if self._finite and not math.isfinite(v):
+                v = -_INF
+            for _ in range(self._halvings):
+                v *= 0.5
+            self._value = v
+        return self._value
+
+    def halve(self) -> None:
+        # x * 0.5 leaves inf, -inf and NaN as they are, as the rule's finiteness test does.
+        if self._value is None:
+            self._halvings += 1
+        else:
+            self._value *= 0.5
+
+    def above(self, level: float) -> bool:
+        """``value() > level``, from a lower bound of the margin when that decides."""
+        if self._value is None and not self._finite and isinstance(self._ev, _LazyEval):
+            floor = self._ev.margin_floor()
+            if floor is not None:
+                for _ in range(self._halvings):
+                    floor *= 0.5  # monotone: still below the halved margin
+                if floor > level:
+                    return True
+        return self.value() > level
+
+
 def _cut_back(
-    evaluate: Callable[[float], _Eval],
-    lo_eval: _Eval,
-    hi_eval: _Eval,
+    evaluate: Callable[[float], Any],
+    lo_eval: Any,
+    hi_eval: Any,
     xtol: float,
-    switch: Callable[[float, float, _Eval, _Eval], tuple[float, float] | None] | None = None,
+    switch: Callable[[float, float, Any, Any], tuple[float, float] | None] | None = None,
     misses: Callable[[float], bool] | None = None,
-) -> tuple[_Eval, int]:
+) -> tuple[Any, int]:
     """Smallest step fraction ``t`` in ``(0, 1]`` whose leg still clears.
 
     ``evaluate(t)`` gives the leg at fraction ``t`` of the step; ``lo_eval`` (t = 0) does not
@@ -510,6 +725,10 @@ def _cut_back(
     touches: no smaller change can be told apart).  When the upper end clears only within
     the tolerance (clearance in ``[-tol, 0)``) it is kept as it is.  Returns the clearing
     leg and the evaluations used.
+
+    The evaluations are :class:`_Eval` or :class:`_LazyEval`: of a lazy one, only what
+    the search uses is measured (whether it clears, and its margin where a secant point or
+    the touch test needs it), so the search is the one on the full evaluations.
 
     ``switch(lo, hi, lo_eval, hi_eval)``, when given, is asked once per bracket whose ends
     have different words: the clearance jumps where the shortest word changes, which false
@@ -524,18 +743,18 @@ def _cut_back(
     it): the leg's clearance is then never used, so it is not measured.  The evaluations
     counted are the same.
     """
-    fhi = hi_eval.margin
-    if not fhi > 0.0:
+    fhi = _Margin(hi_eval)
+    if not fhi.above(0.0):
         return hi_eval, 0
     touch = min(hi_eval.circles.tol, default=0.0)
     lo, hi = 0.0, 1.0
-    flo = lo_eval.margin
+    flo = _Margin(lo_eval)
     best = hi_eval
     low = lo_eval
     side = 0
     count = 0
     asked: set[tuple[float, float]] = set()
-    while hi - lo > xtol and fhi > touch and count < MAX_ROOT_EVALUATIONS:
+    while hi - lo > xtol and fhi.above(touch) and count < MAX_ROOT_EVALUATIONS:
         trial: tuple[float, ...] = ()
         if (
             switch is not None
@@ -549,8 +768,10 @@ def _cut_back(
                 trial = (found[1], found[0])  # the upper end first: it should clear
         if not trial:
             x = 0.5 * (lo + hi)
-            if math.isfinite(flo):
-                secant = hi - fhi * (hi - lo) / (fhi - flo)
+            f_lo = flo.value()
+            if math.isfinite(f_lo):
+                f_hi = fhi.value()
+                secant = hi - f_hi * (hi - lo) / (f_hi - f_lo)
                 if lo < secant < hi:
                     x = secant
             trial = (x,)
@@ -569,16 +790,15 @@ def _cut_back(
                 break
             ev = evaluate(x)
             count += 1
-            fx = ev.margin
-            if ev.cleared and fx >= 0.0:
-                hi, fhi, best = x, fx, ev
-                if side == 1 and math.isfinite(flo):
-                    flo *= 0.5
+            if _clears(ev):
+                hi, fhi, best = x, _Margin(ev), ev
+                if side == 1:
+                    flo.halve()
                 side = 1
             else:
-                lo, flo, low = x, (fx if math.isfinite(fx) else -_INF), ev
+                lo, flo, low = x, _Margin(ev, finite=True), ev
                 if side == -1:
-                    fhi *= 0.5
+                    fhi.halve()
                 side = -1
     return best, count
 
@@ -1085,17 +1305,18 @@ def _stepwise_clothoid(
     circles: _Circles,
     where: str,
     names: Any,
-    first: _Eval,
+    first: Any,
 ) -> _LegOutcome:
     """The clothoid stepwise repair.
 
-    A step whose leg certainly meets a circle by its lines and arcs alone
-    (:func:`_certain_penetration`) is not measured then: only the last step before the one
-    that clears needs its clearance (the cut-back's lower end), and a failure measures only
-    the steps that could be the least deep attempt (their depth bounds in increasing order,
-    until a bound reaches the least depth measured), so the attempt kept is the one a scan
-    of every step keeps.  Legs are
-    built once per curvature value."""
+    Every leg is a :class:`_LazyEval`: a step whose leg certainly meets a circle by the
+    cheap bounds of :func:`_leg_screen` is not measured then, nor a leg those bounds prove
+    clear, unless the cut-back needs its margin: so only the last step before the one that
+    clears may need its clearance (the cut-back's lower end, and only for a secant point),
+    and a failure measures only the steps that could be the least deep attempt (their
+    depth bounds in increasing order, until a bound reaches the least depth measured), so
+    the attempt kept is the one a scan of every step keeps.  Legs are built once per
+    curvature value."""
     delta = (kappa_max - k0) / steps
     built: dict[float, Any] = {}
 
@@ -1104,19 +1325,12 @@ def _stepwise_clothoid(
             built[kappa] = _cc_leg(a, b, kappa, sharpness)
         return built[kappa]
 
-    def certain(path: Any) -> list[float] | None:
-        """Lower bounds on the penetrations when they prove a hit, else None."""
-        if path is None:
-            return None
-        pen = _certain_penetration(path, circles)
-        return pen if _certainly_hits(pen, circles) else None
-
     kappa = k0
-    ev: _Eval | None = first
-    # Every attempt after the first, in order: (kappa, its _Eval or None, depth bound).
-    attempts: list[tuple[float, _Eval | None, float]] = []
+    ev: Any = first  # does not clear
+    # Every attempt after the first, in order: (kappa, its evaluation, depth bound).
+    attempts: list[tuple[float, Any, float]] = []
     iterations = refinements = 0
-    while ev is None or not ev.cleared:
+    while True:
         if kappa >= kappa_max or delta == 0.0 or iterations >= max_iterations:
             # The least deep attempt, the earliest of equally deep ones (what a scan in
             # order keeping strictly less deep ones gives), measuring the attempts in
@@ -1127,8 +1341,6 @@ def _stepwise_clothoid(
                 kap, got, bound = attempts[n]
                 if (bound, n) > (best.depth, best_at):
                     break  # neither it nor any later one can be less deep
-                if got is None:
-                    got = _evaluate_elements(leg(kap), circles)
                 if (got.depth, n) < (best.depth, best_at):
                     best, best_kappa, best_at = got, kap, n
             remaining = tuple(best.circles.index[k] for k in best.hits)
@@ -1152,31 +1364,24 @@ def _stepwise_clothoid(
             )
         lo_kappa, lo_eval = kappa, ev
         kappa = min(kappa_max, kappa + delta)
-        path = leg(kappa)
+        ev = _LazyEval(leg(kappa), circles)
         iterations += 1
-        pen = certain(path)
+        pen = ev.certain_hits()
         if pen is not None:
-            ev = None
-            attempts.append((kappa, None, sum(pen)))
+            attempts.append((kappa, ev, sum(pen)))
             continue
-        ev = _evaluate_elements(path, circles)
         if ev.cleared:
-            if lo_eval is None:
-                lo_eval = _evaluate_elements(leg(lo_kappa), circles)
             hi_kappa = kappa
 
             def kappa_at(t: float, lo=lo_kappa, hi=hi_kappa) -> float:
                 return min(hi, lo + t * (hi - lo))  # never an ulp past kappa_max
 
-            def at(t: float) -> _Eval:
-                return _evaluate_elements(leg(kappa_at(t)), circles)
-
-            def misses(t: float) -> bool:
-                return certain(leg(kappa_at(t))) is not None
+            def at(t: float) -> _LazyEval:
+                return _LazyEval(leg(kappa_at(t)), circles)
 
             xtol = ROOT_TOLERANCE * kappa_max / (hi_kappa - lo_kappa)
 
-            def switch(lo: float, hi: float, lo_ev: _Eval, hi_ev: _Eval, tol=xtol) -> Any:
+            def switch(lo: float, hi: float, lo_ev: Any, hi_ev: Any, tol=xtol) -> Any:
                 # Where the shortest word changes from lo_ev's to hi_ev's: from the words'
                 # lengths alone (no leg built, no clearance measured).
                 from planner.curves import clothoid
@@ -1189,7 +1394,7 @@ def _stepwise_clothoid(
 
                 return _switch_bracket(gap, lo, hi, tol)
 
-            ev, used = _cut_back(at, lo_eval, ev, xtol, switch, misses)
+            ev, used = _cut_back(at, lo_eval, ev, xtol, switch)
             refinements += used
             break
         attempts.append((kappa, ev, ev.depth))
@@ -1359,7 +1564,7 @@ def repair_with_curvature(
             first = _screen_dubins(_DubinsMeter(a, b, near), initial[i])
         else:
             near = circles
-            first = _evaluate_elements(initial[i], near)
+            first = _LazyEval(initial[i], near)
         hits = tuple(near.index[k] for k in first.hits)
         if not hits:
             params = _arc_curvatures(initial[i]) if family == "dubins" else (k0,)
