@@ -8,6 +8,7 @@ of the points, refined by a bounded 1-D minimiser; ``PHQuintic.max_curvature``;
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -810,3 +811,97 @@ def test_direct_slsqp_honours_the_iteration_limit() -> None:
     assert iterations == ref_it <= 3
     assert message == ref_message
     assert y.tobytes() == ref_y.tobytes()
+
+
+def test_elastic_copy_shares_evaluations_bit_for_bit() -> None:
+    """A problem and its elastic copy (as :func:`_solve` makes it) share the slack-free
+    evaluations: whichever of the two evaluates a point first, each then gets exactly the
+    reference values of its own kind (the one-leg formulas, slack and its column
+    included), and a repeated point is not computed again."""
+    rng = np.random.default_rng(11)
+    kappa = 0.2
+    chain = pc.continuous_chain(MULTI_POSES, kappa)
+    legs, x = pc._legs_of(chain, kappa)
+    circles = [[(complex(20.0 * i + 10.0, 6.0), 3.0)] for i in range(len(legs))]
+    plain = pc._Problem(legs, x, [0, 1], kappa, True, circles)
+    elastic = copy.copy(plain)
+    elastic.elastic = True
+    elastic._key = None
+    for trial in range(6):
+        xs = x + rng.normal(scale=0.3, size=x.shape)
+        order = (plain, elastic) if trial % 2 else (elastic, plain)
+        before = len(plain._cores)
+        for problem in order:
+            y = problem.pack(xs, 0.01 * (trial + 1))
+            problem._key = None
+            problem._evaluate_legwise(y, b"")
+            for name, want in _legwise_reference(problem, y).items():
+                got = np.asarray(getattr(problem, name))
+                assert got.shape == want.shape and got.dtype == want.dtype, name
+                assert got.tobytes() == want.tobytes(), name
+        assert len(plain._cores) == before + 1
+
+
+def _scan_reference(leg: pc._Leg, kappa_max: float, below: float) -> list[np.ndarray]:
+    """:meth:`_Leg.scan_starts` by brute force: every grid point's sampled curvature and
+    length, each point compared with its (up to 8) neighbours one by one, local minima
+    that are flyable and shorter than ``below`` taken shortest first, one per basin."""
+    g = np.linspace(pc._LOG_MIN, pc._LOG_MAX, pc.SCAN_GRID)
+    length = np.full((pc.SCAN_GRID, pc.SCAN_GRID), np.inf)
+    for a in range(pc.SCAN_GRID):
+        for b in range(pc.SCAN_GRID):
+            w0, w1, w2 = leg.preimage(float(g[a]), float(g[b]))
+            peak = 0.0
+            for t in np.linspace(0.0, 1.0, pc.SCAN_SAMPLES):
+                u = 1.0 - t
+                w = u * u * w0 + 2.0 * u * t * w1 + t * t * w2
+                dw = -2.0 * u * w0 + 2.0 * (u - t) * w1 + 2.0 * t * w2
+                sigma = abs(w) ** 2
+                peak = max(peak, abs(2.0 * (w.conjugate() * dw).imag / sigma**2))
+            if peak <= kappa_max:
+                length[a, b] = leg.length_at(float(g[a]), float(g[b]))
+    minima = []
+    for a in range(pc.SCAN_GRID):
+        for b in range(pc.SCAN_GRID):
+            around = [
+                length[a + da, b + db]
+                for da in (-1, 0, 1)
+                for db in (-1, 0, 1)
+                if 0 <= a + da < pc.SCAN_GRID and 0 <= b + db < pc.SCAN_GRID
+            ]
+            if length[a, b] < below and length[a, b] <= min(around):
+                minima.append((length[a, b], a, b))
+    starts, taken = [], []
+    for _, a, b in sorted(minima):
+        if any(max(abs(a - c), abs(b - d)) <= pc.SCAN_BASIN for c, d in taken):
+            continue
+        taken.append((a, b))
+        starts.append(np.array([g[a], g[b]]))
+    return starts[: pc.SCAN_STARTS]
+
+
+#: The brute force samples the curvature in scalar complex arithmetic, the scan in numpy:
+#: the same formulas, so the starts agree to rounding (a grid point of the scan is exact).
+SCAN_ATOL = 1e-12
+
+
+def test_scan_starts_match_a_brute_force_scan() -> None:
+    """The scan (which samples the curvature at the points shorter than ``below`` only)
+    finds the starts a full brute-force scan finds, for bounds ``below`` from none to all
+    of the grid, on legs whose scans have starts and legs whose scans have none."""
+    rng = np.random.default_rng(3)
+    found = {True: 0, False: 0}
+    for _ in range(12):
+        a = Pose(*rng.normal(size=2) * 5.0, rng.uniform(-math.pi, math.pi))
+        b = Pose(*rng.normal(size=2) * 5.0, rng.uniform(-math.pi, math.pi))
+        kappa = 10.0 ** rng.uniform(-1.5, 0.5)
+        leg = pc._Leg.from_curve(ph.quintic_hermite(a, b), a, b, kappa)
+        lengths = [leg.length_at(u, v) for u in (-3.0, 0.0, 2.0) for v in (-3.0, 0.0, 2.0)]
+        for below in (math.inf, max(lengths), float(np.median(lengths)), 0.0):
+            got = leg.scan_starts(kappa, below)
+            want = _scan_reference(leg, kappa, below)
+            assert len(got) == len(want)
+            for p, q in zip(got, want, strict=True):
+                np.testing.assert_allclose(p, q, rtol=0.0, atol=SCAN_ATOL)
+            found[bool(got)] += 1
+    assert found[True] > 0 and found[False] > 0

@@ -61,6 +61,7 @@ from __future__ import annotations
 import cmath
 import copy
 import math
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -224,6 +225,25 @@ _B2P = tuple(
 )
 _GUARD_T = np.linspace(0.0, 1.0, GUARD_SAMPLES)
 _SCAN_T = np.linspace(0.0, 1.0, SCAN_SAMPLES)
+
+
+def _scan_constants() -> tuple[np.ndarray, ...]:
+    """The scan's fixed arrays (:meth:`_Leg.scan_starts`), read-only: the grid of log
+    speeds, its two coordinates flattened, and the columns ``(S, 1)`` of the quadratic
+    Bernstein basis and its derivative at :data:`_SCAN_T`."""
+    g = np.linspace(_LOG_MIN, _LOG_MAX, SCAN_GRID)
+    x0, x1 = (v.ravel() for v in np.meshgrid(g, g, indexing="ij"))
+    t = _SCAN_T[:, None]
+    u = 1.0 - t
+    out = (g, x0, x1, u * u, 2.0 * u * t, t * t, -2.0 * u, 2.0 * (u - t), 2.0 * t)
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+(_SCAN_G, _SCAN_X0, _SCAN_X1, _SCAN_B0, _SCAN_B1, _SCAN_B2, _SCAN_E0, _SCAN_E1, _SCAN_E2) = (
+    _scan_constants()
+)
 
 
 # ---------------------------------------------------------------------------------------
@@ -552,7 +572,11 @@ class _Leg:
 
     def lengths(self, x0: np.ndarray, x1: np.ndarray) -> np.ndarray:
         """:meth:`length_at` vectorised over arrays of log speeds."""
-        w0, w1, w2 = self.preimages(x0, x1)
+        return self._lengths_of(*self.preimages(x0, x1))
+
+    @staticmethod
+    def _lengths_of(w0: np.ndarray, w1: np.ndarray, w2: np.ndarray) -> np.ndarray:
+        """:meth:`lengths` from the preimages."""
         c1 = np.conjugate(w1)
         return (
             np.abs(w0) ** 2
@@ -567,27 +591,36 @@ class _Leg:
         speed, ``|kappa|`` sampled at :data:`SCAN_SAMPLES` parameters, an under-estimate):
         the local minima of the length among the sampled-flyable points that are shorter
         than ``below``, shortest first, at most :data:`SCAN_STARTS`, in distinct basins."""
-        g = np.linspace(_LOG_MIN, _LOG_MAX, SCAN_GRID)
-        x0, x1 = (v.ravel() for v in np.meshgrid(g, g, indexing="ij"))
-        w0, w1, w2 = self.preimages(x0, x1)
-        t = _SCAN_T[:, None]
-        u = 1.0 - t
-        w = (u * u) * w0 + (2.0 * u * t) * w1 + (t * t) * w2
-        dw = (-2.0 * u) * w0 + (2.0 * (u - t)) * w1 + (2.0 * t) * w2
+        g = _SCAN_G
+        w0, w1, w2 = self.preimages(_SCAN_X0, _SCAN_X1)
+        raw = self._lengths_of(w0, w1, w2)
+        # Only points shorter than ``below`` can be starts, and one that is not can neither
+        # stop a shorter neighbour from being a local minimum (it is longer) nor be one:
+        # counted as unflyable it changes nothing, so the curvature is sampled at the
+        # shorter points only (the costly part; often none are left).
+        short = np.flatnonzero(raw < below)
+        if short.size == 0:
+            return []
+        w0, w1, w2 = w0[short], w1[short], w2[short]
+        w = _SCAN_B0 * w0 + _SCAN_B1 * w1 + _SCAN_B2 * w2
+        dw = _SCAN_E0 * w0 + _SCAN_E1 * w1 + _SCAN_E2 * w2
         sigma = w.real**2 + w.imag**2
         with np.errstate(divide="ignore", invalid="ignore"):
             kappa = np.abs(2.0 * (np.conjugate(w) * dw).imag / sigma**2).max(axis=0)
         ok = np.isfinite(kappa) & (kappa <= kappa_max)
-        length = np.where(ok, self.lengths(x0, x1), np.inf).reshape(SCAN_GRID, SCAN_GRID)
-        padded = np.pad(length, 1, constant_values=np.inf)
-        neighbours = np.min(
-            [
-                padded[1 + di : 1 + di + SCAN_GRID, 1 + dj : 1 + dj + SCAN_GRID]
-                for di in (-1, 0, 1)
-                for dj in (-1, 0, 1)
-            ],
-            axis=0,
-        )
+        if not ok.any():
+            return []
+        length = np.full(raw.size, np.inf)
+        length[short[ok]] = raw[short[ok]]
+        length = length.reshape(SCAN_GRID, SCAN_GRID)
+        padded = np.full((SCAN_GRID + 2, SCAN_GRID + 2), np.inf)
+        padded[1:-1, 1:-1] = length
+        # The least of each 3 x 3 block (no NaN here: a minimum in any order).
+        neighbours = length.copy()
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                block = padded[1 + di : 1 + di + SCAN_GRID, 1 + dj : 1 + dj + SCAN_GRID]
+                np.minimum(neighbours, block, out=neighbours)
         cells = np.argwhere((length <= neighbours) & (length < below))
         cells = cells[np.argsort(length[cells[:, 0], cells[:, 1]], kind="stable")]
         starts: list[np.ndarray] = []
@@ -1239,6 +1272,9 @@ class _Problem:
         self._joint_terms = [(j, position.get(j), position.get(j + 1)) for j in self.joints]
         self._free_ref = self.x_ref[self.free].reshape(-1)
         self._key: bytes | None = None
+        # The slack-free evaluations by packed clipped point (:meth:`_evaluate_legwise`);
+        # one problem's, shared with its elastic copy (``copy.copy`` keeps the dict).
+        self._cores: dict[bytes, tuple[Any, ...]] = {}
 
     # -- packing ------------------------------------------------------------------------
 
@@ -1378,16 +1414,57 @@ class _Problem:
         same expression in the same order as the one-leg functions (:meth:`_Leg.state`,
         :func:`_peaks`, :func:`_distances`, :meth:`_length_objective`), hence the same
         bits.
+
+        Everything but the slack depends on the clipped log speeds alone, and the slack
+        enters by one addition (the inequalities, the objective) or a constant column:
+        the slack-free part is kept per point (:meth:`_core`) and shared with the elastic
+        copy :func:`_solve` makes, which starts where the plain run ended and whose result
+        the plain problem scores and polishes again, so those points are computed once.
         """
         flat = np.asarray(y, dtype=float).tolist()
         nx = self.nx
-        nv = nx + (1 if self.elastic else 0)
-        kappa_max = self.kappa_max
         # The log speeds as :meth:`unpack` clips them.
         xs = [min(max(v, _LOG_MIN), _LOG_MAX) for v in flat[:nx]]
+        # Bytes, not the floats: a -0.0 and a 0.0 give zero gradients of different signs.
+        point = struct.pack(f"{nx}d", *xs)
+        core = self._cores.get(point)
+        if core is None:
+            core = self._core(xs)
+            self._cores[point] = core
+        f, g, eq, eq_jac, ineq, ineq_jac = core
+        if self.elastic:
+            slack = flat[-1]
+            f += ELASTIC_PENALTY * slack
+            wide = np.empty(nx + 1)
+            wide[:nx] = g
+            wide[nx] = ELASTIC_PENALTY
+            g = wide
+            wide = np.zeros((eq_jac.shape[0], nx + 1))
+            wide[:, :nx] = eq_jac
+            eq_jac = wide
+            ineq = ineq + slack
+            wide = np.empty((ineq_jac.shape[0], nx + 1))
+            wide[:, :nx] = ineq_jac
+            wide[:, nx] = 1.0
+            ineq_jac = wide
+        self.f = f
+        self.g = g
+        self.eq = eq
+        self.eq_jac = eq_jac
+        self.ineq = ineq
+        self.ineq_jac = ineq_jac
+        self._key = key
+
+    def _core(
+        self, xs: list[float]
+    ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(f, g, eq, eq_jac, ineq, ineq_jac)`` at the clipped log speeds ``xs`` without
+        the elastic slack (its column and terms are :meth:`_evaluate_legwise`'s)."""
+        nx = self.nx
+        kappa_max = self.kappa_max
         terms = [self.legs[i].terms(xs[2 * k], xs[2 * k + 1]) for k, i in enumerate(self.free)]
         # objective
-        g = [0.0] * nv
+        g = [0.0] * nx
         total = sum(self._fixed_lengths + [t[5] for t in terms])
         if self.target is None:
             for k, t in enumerate(terms):
@@ -1405,16 +1482,11 @@ class _Problem:
             f = float(dx @ dx)
             for c, v in enumerate(dx.tolist()):
                 g[c] = 2.0 * v
-        if self.elastic:
-            f += ELASTIC_PENALTY * flat[-1]
-            g[-1] = ELASTIC_PENALTY
-        self.f = f
-        self.g = np.array(g)
         # equalities: continuity, then the length
         eq, eq_jac = [], []
         ends = self._fixed_ends
         for j, left, right in self._joint_terms:
-            row = [0.0] * nv
+            row = [0.0] * nx
             if left is None:
                 k1 = ends[j][1]
             else:
@@ -1432,24 +1504,21 @@ class _Problem:
             eq.append((k1 - k0) / kappa_max)
             eq_jac.append(row)
         if self.target is not None:
-            row = [0.0] * nv
+            row = [0.0] * nx
             for k, t in enumerate(terms):
                 row[2 * k] = t[6] / self.target
                 row[2 * k + 1] = t[7] / self.target
             eq.append(total / self.target - 1.0)
             eq_jac.append(row)
-        self.eq = np.array(eq)
-        self.eq_jac = np.array(eq_jac).reshape(len(eq), nv)
         # inequalities (>= 0): curvature peaks, clearance slots, contacts
         bound = 1.0 - FLYABLE_MARGIN
         vals: list[float] = []
         jac: list[float] = []
-        last = [1.0] if self.elastic else []
-        pad = [0.0] * (nv - 2 - len(last))
+        pad = [0.0] * (nx - 2)
         for k, (i, t) in enumerate(zip(self.free, terms, strict=True)):
             w0, w1, w2, g10, g11 = t[:5]
             g00, g21 = 0.5 * w0, 0.5 * w2
-            before, after = [0.0] * (2 * k), pad[: len(pad) - 2 * k] + last
+            before, after = [0.0] * (2 * k), pad[: len(pad) - 2 * k]
             for r, d0, d1 in _peak_rows(w0, w1, w2, g00, g10, g11, g21, kappa_max):
                 vals.append(bound - r)
                 jac += before
@@ -1468,13 +1537,15 @@ class _Problem:
             vals.append(((1.0 - FLYABLE_MARGIN) / rho - side * kappa) / kappa_max)
             jac += [0.0] * c
             jac += (-side * d0 / kappa_max, -side * d1 / kappa_max)
-            jac += pad[: len(pad) - c] + last
-        if self.elastic:
-            slack = flat[-1]
-            vals = [v + slack for v in vals]
-        self.ineq = np.array(vals, dtype=float)
-        self.ineq_jac = np.array(jac, dtype=float).reshape(len(vals), nv)
-        self._key = key
+            jac += pad[: len(pad) - c]
+        return (
+            f,
+            np.array(g),
+            np.array(eq),
+            np.array(eq_jac).reshape(len(eq), nx),
+            np.array(vals, dtype=float),
+            np.array(jac, dtype=float).reshape(len(vals), nx),
+        )
 
     def fun(self, y: np.ndarray) -> float:
         self._evaluate(y)
@@ -1763,16 +1834,92 @@ def _clearance(
     curves: Sequence[ph.PHQuintic], circles: Sequence[tuple[complex, float]]
 ) -> list[tuple[int, int, float]]:
     """``(leg, circle, min |r - c| - rho)`` for every pair whose clearance is negative."""
+    return [(i, j, d) for i, c in enumerate(curves) for j, d in _curve_hits(c, circles)]
+
+
+def _curve_hits(
+    curve: ph.PHQuintic, circles: Sequence[tuple[complex, float]]
+) -> list[tuple[int, float]]:
+    """:func:`_clearance` of one curve: ``(circle, min |r - c| - rho)`` where negative."""
     out = []
-    for i, c in enumerate(curves):
-        cp = (c.control_points[:, 0] + 1j * c.control_points[:, 1]).tolist()
-        for j, (center, rho) in enumerate(circles):
-            if _hull_gap(cp, center) >= rho:
-                continue
-            d, _ = _min_distance(cp, center)
-            if d < _clear_radius(rho):
-                out.append((i, j, d - rho))
+    cp = (curve.control_points[:, 0] + 1j * curve.control_points[:, 1]).tolist()
+    for j, (center, rho) in enumerate(circles):
+        if _hull_gap(cp, center) >= rho:
+            continue
+        d, _ = _min_distance(cp, center)
+        if d < _clear_radius(rho):
+            out.append((j, d - rho))
     return out
+
+
+class _Measures:
+    """The exact checks of one stage's legs at given log speeds, each leg and point
+    computed once: a stage ranks the same points several times (its starts, its
+    candidates, the result it builds), and each check is a root-finding.
+
+    Every method is the function it names applied to the legs ``idx`` (positions in
+    ``legs``) at the rows of ``x``, with the same values: the memo only skips repeats.
+    """
+
+    def __init__(self, legs: Sequence[_Leg], circles: Sequence[tuple[complex, float]]) -> None:
+        self.legs = legs
+        self.circles = circles
+        self._curves: dict[tuple[int, bytes], ph.PHQuintic] = {}
+        self._peaks: dict[tuple[int, bytes], float] = {}
+        self._hits: dict[tuple[int, bytes], list[tuple[int, float]]] = {}
+
+    def curve(self, i: int, xi: np.ndarray) -> ph.PHQuintic:
+        key = (i, np.asarray(xi, dtype=float).tobytes())
+        c = self._curves.get(key)
+        if c is None:
+            c = self._curves[key] = self.legs[i].curve(xi)
+        return c
+
+    def peak(self, i: int, xi: np.ndarray) -> float:
+        """:func:`_max_abs_curvature` of leg ``i`` at ``xi``."""
+        key = (i, np.asarray(xi, dtype=float).tobytes())
+        v = self._peaks.get(key)
+        if v is None:
+            v = self._peaks[key] = _max_abs_curvature(self.curve(i, xi))
+        return v
+
+    def curves(self, idx: Sequence[int], x: np.ndarray) -> list[ph.PHQuintic]:
+        """:func:`_curves`."""
+        return [self.curve(i, xi) for i, xi in zip(idx, x, strict=True)]
+
+    def peaks(self, idx: Sequence[int], x: np.ndarray) -> list[float]:
+        return [self.peak(i, xi) for i, xi in zip(idx, x, strict=True)]
+
+    def clearance(self, idx: Sequence[int], x: np.ndarray) -> list[tuple[int, int, float]]:
+        """:func:`_clearance` of :meth:`curves` (legs numbered by position in ``idx``)."""
+        out = []
+        for r, (i, xi) in enumerate(zip(idx, x, strict=True)):
+            key = (i, np.asarray(xi, dtype=float).tobytes())
+            hits = self._hits.get(key)
+            if hits is None:
+                hits = self._hits[key] = _curve_hits(self.curve(i, xi), self.circles)
+            out.extend((r, j, d) for j, d in hits)
+        return out
+
+    def violation_parts(
+        self, idx: Sequence[int], x: np.ndarray, kappa_max: float, continuity: bool
+    ) -> tuple[float, list[float]]:
+        """:func:`_violation_parts` with the stage's circles."""
+        v = sum(max(0.0, p / kappa_max - 1.0) for p in self.peaks(idx, x))
+        if continuity:
+            gap = _gap(self.curves(idx, x))
+            if gap > CONTINUITY_RTOL * kappa_max:
+                v += gap / kappa_max
+        return v, [-depth / self.circles[j][1] for _, j, depth in self.clearance(idx, x)]
+
+    def violation(
+        self, idx: Sequence[int], x: np.ndarray, kappa_max: float, continuity: bool
+    ) -> float:
+        """:func:`_violation` with the stage's circles."""
+        v, deficits = self.violation_parts(idx, x, kappa_max, continuity)
+        for d in deficits:
+            v += d
+        return v
 
 
 @dataclass(frozen=True)
@@ -1840,15 +1987,17 @@ def _max_abs_curvature(curve: ph.PHQuintic) -> float:
 
 
 def _chain(
-    poses: tuple[Pose, ...], curves: Sequence[ph.PHQuintic], kappa_max: float | None
+    poses: tuple[Pose, ...],
+    curves: Sequence[ph.PHQuintic],
+    kappa_max: float | None,
+    peaks: Sequence[float] | None = None,
 ) -> PHChain:
     """A chain of ``curves`` with its curvature ratio and joint gap measured; ``cleared``,
-    ``reason`` and ``ok`` are placeholders for the caller to set."""
-    ratio = (
-        max(_max_abs_curvature(c) for c in curves) / kappa_max
-        if kappa_max is not None
-        else math.nan
-    )
+    ``reason`` and ``ok`` are placeholders for the caller to set.  ``peaks``: each curve's
+    :func:`_max_abs_curvature` when the caller has them."""
+    if peaks is None and kappa_max is not None:
+        peaks = [_max_abs_curvature(c) for c in curves]
+    ratio = max(peaks) / kappa_max if kappa_max is not None else math.nan
     return PHChain(
         poses=poses,
         speeds=tuple((float(a), float(b)) for a, b in (c.speeds for c in curves)),
@@ -1894,6 +2043,21 @@ def _legs_of(chain: PHChain, kappa_max: float) -> tuple[list[_Leg], np.ndarray]:
         for c, a, b in zip(chain.legs, chain.poses[:-1], chain.poses[1:], strict=True)
     ]
     x = np.array([leg.x_of(s) for leg, s in zip(legs, chain.speeds, strict=True)])
+    return legs, x
+
+
+def _legs_from(
+    curves: Sequence[ph.PHQuintic], poses: Sequence[Pose], kappa_max: float
+) -> tuple[list[_Leg], np.ndarray]:
+    """:func:`_legs_of` the chain of ``curves`` through ``poses``, without measuring the
+    chain (its curvature and joints), which a stage that starts from it does not read."""
+    legs = [
+        _Leg.from_curve(c, a, b, kappa_max)
+        for c, a, b in zip(curves, poses[:-1], poses[1:], strict=True)
+    ]
+    # The speeds as :class:`PHChain` holds them.
+    speeds = [(float(a), float(b)) for a, b in (c.speeds for c in curves)]
+    x = np.array([leg.x_of(s) for leg, s in zip(legs, speeds, strict=True)])
     return legs, x
 
 
@@ -2003,24 +2167,26 @@ def continuous_chain(
     ps = _check_poses(poses)
     k = _check_kappa(kappa_max)
     if branch == "least_rotation":
-        start = initial_chain(ps, k)
+        # :func:`initial_chain`'s legs.
+        curves = [ph.quintic_hermite(a, b) for a, b in zip(ps[:-1], ps[1:], strict=True)]
     elif branch == "shortest":
         curves = [ph.shortest_flyable(a, b, k).curve for a, b in zip(ps[:-1], ps[1:], strict=True)]
-        start = _chain(ps, curves, k)
     else:
         raise ValueError(f"branch must be 'least_rotation' or 'shortest', got {branch!r}")
-    legs, x0 = _legs_of(start, k)
+    legs, x0 = _legs_from(curves, ps, k)
     n = len(legs)
+    every = list(range(n))
+    measures = _Measures(legs, ())
     none: list[list[tuple[complex, float]]] = [[] for _ in legs]
     iterations = 0
     candidates = []
 
     def coupled(x_start: np.ndarray) -> bool:
         nonlocal iterations
-        solved = _solve(_Problem(legs, x_start, list(range(n)), k, True, none), x_start)
+        solved = _solve(_Problem(legs, x_start, every, k, True, none), x_start)
         iterations += solved.iterations
         candidates.append(solved.x)
-        return _violation(legs, solved.x, k, True) == 0.0
+        return measures.violation(every, solved.x, k, True) == 0.0
 
     def shortest_alone(i: int, xi: np.ndarray) -> np.ndarray:
         """Leg ``i`` alone: refined from ``xi``, then from the scan's shorter starts."""
@@ -2034,7 +2200,7 @@ def continuous_chain(
             return solved.x
 
         def key(x: np.ndarray) -> tuple[float, float]:
-            return (_violation(leg, x, k, False), _total(leg, x))
+            return (measures.violation([i], x, k, False), _total(leg, x))
 
         tried = [refine(xi)]
         below = _total(leg, tried[0]) if key(tried[0])[0] == 0.0 else math.inf
@@ -2049,13 +2215,11 @@ def continuous_chain(
     # only add constraints), and otherwise the second start of the coupled problem.
     xa = alone(x0)
     candidates.append(xa)
-    if n > 1 and all(
-        _violation([leg], xa[i : i + 1], k, False) == 0.0 for i, leg in enumerate(legs)
-    ):
+    if n > 1 and all(measures.violation([i], xa[i : i + 1], k, False) == 0.0 for i in every):
         if not coupled(x0):
             coupled(xa)
-    best = min(candidates, key=lambda x: (_violation(legs, x, k, n > 1), _total(legs, x)))
-    out = _chain(ps, _curves(legs, best), k)
+    best = min(candidates, key=lambda x: (measures.violation(every, x, k, n > 1), _total(legs, x)))
+    out = _chain(ps, measures.curves(every, best), k, measures.peaks(every, best))
     what = "flyable" if n == 1 else "continuous and flyable"
     problems = _shortfalls(out, k, n > 1)
     if problems:
@@ -2090,15 +2254,24 @@ def _inside_poses(
 
 
 def _near_circles(
-    curves: Sequence[ph.PHQuintic], circles: Sequence[tuple[complex, float]]
+    curves: Sequence[ph.PHQuintic],
+    circles: Sequence[tuple[complex, float]],
+    hits: Sequence[tuple[int, int, float]] = (),
 ) -> list[set[int]]:
-    """Per leg, the circles within :data:`NEAR_FRACTION` of its chord of the current curve."""
+    """Per leg, the circles within :data:`NEAR_FRACTION` of its chord of the current curve.
+
+    ``hits``: :func:`_clearance` of ``curves`` when known; a circle a leg cuts is nearer
+    than any positive reach (its hull gap and distance are both below ``rho``), so it is
+    taken without measuring the distance again.
+    """
     out = []
-    for c in curves:
+    for i, c in enumerate(curves):
         cp = (c.control_points[:, 0] + 1j * c.control_points[:, 1]).tolist()
         reach = NEAR_FRACTION * abs(cp[-1] - cp[0])
-        near = set()
+        near = {j for h, j, _ in hits if h == i} if reach > 0.0 else set()
         for j, (center, rho) in enumerate(circles):
+            if j in near:
+                continue
             if _hull_gap(cp, center) - rho < reach and _min_distance(cp, center)[0] - rho < reach:
                 near.add(j)
         out.append(near)
@@ -2189,8 +2362,10 @@ def clear_by_speeds(
             f"({where})",
         )
     legs, x = _legs_of(chain, k)
+    every = list(range(n))
+    measures = _Measures(legs, circles)
     free = set(range(n)) if continuous else {i for i, _, _ in hits}
-    near = _near_circles(curves, circles)
+    near = _near_circles(curves, circles, hits)
     per_leg = [set(near[i]) | {j for h, j, _ in hits if h == i} for i in range(n)]
     iterations = 0
     rounds = 0
@@ -2213,7 +2388,7 @@ def clear_by_speeds(
             iterations += solved.iterations
             xs = solved.x
             grown = False
-            for i, j, _ in _clearance(_curves(legs, xs), circles):
+            for i, j, _ in measures.clearance(every, xs):
                 grown = grown or i not in free or j not in per_leg[i]
                 free.add(i)
                 per_leg[i].add(j)
@@ -2223,25 +2398,25 @@ def clear_by_speeds(
 
     scores: dict[bytes, tuple[float, float, float, float]] = {}
 
-    def parts(sub: list[_Leg], xs: np.ndarray, joined: bool) -> tuple[float, float, float, float]:
-        """(violation, flyability violation, clearance deficit, length): the first is
-        :func:`_violation` (restarts are ranked by it), the others pick the best attempt,
-        flyable (and continuous) first."""
-        key = xs.tobytes() + bytes([len(sub), joined])
+    def parts(idx: list[int], xs: np.ndarray, joined: bool) -> tuple[float, float, float, float]:
+        """(violation, flyability violation, clearance deficit, length) of the legs
+        ``idx``: the first is :func:`_violation` (restarts are ranked by it), the others
+        pick the best attempt, flyable (and continuous) first."""
+        key = xs.tobytes() + bytes([len(idx), joined])
         if key not in scores:
-            fly, deficits = _violation_parts(sub, xs, k, joined, circles)
+            fly, deficits = measures.violation_parts(idx, xs, k, joined)
             v = fly
             for d in deficits:
                 v += d
-            scores[key] = (v, fly, sum(deficits), _total(sub, xs))
+            scores[key] = (v, fly, sum(deficits), _total([legs[i] for i in idx], xs))
         return scores[key]
 
     def score(xs: np.ndarray) -> tuple[float, float]:
-        v, _, _, length = parts(legs, xs, continuous)
+        v, _, _, length = parts(every, xs, continuous)
         return (v, length)
 
     def rank(xs: np.ndarray) -> tuple[float, float, float]:
-        return parts(legs, xs, continuous)[1:]
+        return parts(every, xs, continuous)[1:]
 
     def clear_leg(i: int) -> np.ndarray:
         """Leg ``i`` alone (its ends' curvatures free): the shortest flyable speeds clear of
@@ -2260,18 +2435,18 @@ def clear_by_speeds(
                 solved = _solve(problem, xs)
                 iterations += solved.iterations
                 xs = solved.x
-                new = {j for _, j, _ in _clearance(_curves(sub, xs), circles)} - per_leg[i]
+                new = {j for _, j, _ in measures.clearance([i], xs)} - per_leg[i]
                 if not new:
                     break
                 per_leg[i] |= new
             return xs
 
         def leg_score(xs: np.ndarray) -> tuple[float, float]:
-            v, _, _, length = parts(sub, xs, False)
+            v, _, _, length = parts([i], xs, False)
             return (v, length)
 
         def leg_rank(xs: np.ndarray) -> tuple[float, float, float]:
-            return parts(sub, xs, False)[1:]
+            return parts([i], xs, False)[1:]
 
         best = alone(x[i : i + 1])
         if leg_score(best)[0] > 0.0:
@@ -2301,7 +2476,7 @@ def clear_by_speeds(
             alone_x = x.copy()
             for i in hit_legs:
                 alone_x[i] = clear_leg(i)
-                if parts([legs[i]], alone_x[i : i + 1], False)[2] > 0.0:
+                if parts([i], alone_x[i : i + 1], False)[2] > 0.0:
                     blocked.append(i)
                     break
             if blocked:
@@ -2318,9 +2493,9 @@ def clear_by_speeds(
                     best = got
                 if score(best)[0] == 0.0:
                     break
-    curves = _curves(legs, best)
-    hits = _clearance(curves, circles)
-    out = _with(_chain(chain.poses, curves, k), cleared=not hits)
+    curves = measures.curves(every, best)
+    hits = measures.clearance(every, best)
+    out = _with(_chain(chain.poses, curves, k, measures.peaks(every, best)), cleared=not hits)
     problems = _shortfalls(out, k, continuous, hits)
     varied = ", ".join(str(i) for i in (sorted(free) if continuous else hit_legs))
     if problems:
