@@ -386,8 +386,11 @@ def _ph_continuous_if_clear(uav_id: str, track: _Track, cfg: _Config) -> tuple[_
     return replace(track, legs=tuple(fly.path.segments), path=fly.path, chain=fly), ""
 
 
-def _by_curvature_once(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track, bool, str, int]:
-    """The safety-circle algorithm on the current poses: (track, cleared, reason, iterations)."""
+def _by_curvature_once(
+    uav_id: str, track: _Track, cfg: _Config, known_hit: bool = False
+) -> tuple[_Track, bool, str, int]:
+    """The safety-circle algorithm on the current poses: (track, cleared, reason, iterations).
+    ``known_hit``: ``track.path`` was just found to meet an obstacle (not asked again)."""
     kappa, r = cfg.kappa[uav_id], cfg.radius[uav_id]
     if cfg.family == "ph":
         from planner.heuristics import conflicts, ph_chain
@@ -396,7 +399,8 @@ def _by_curvature_once(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track
         if fly is None or tuple(fly.poses) != track.poses:
             fly = ph_chain.continuous_chain(track.poses, kappa)
         good = fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)
-        if good and not conflicts.meets_obstacle(fly.path, cfg.obstacles, r):
+        hit = known_hit and fly.path is track.path
+        if good and not hit and not conflicts.meets_obstacle(fly.path, cfg.obstacles, r):
             new = replace(track, legs=tuple(fly.path.segments), path=fly.path, chain=fly)
             return new, True, "", 0
         res = ph_chain.clear_by_speeds(fly, kappa, cfg.obstacles, r)
@@ -419,8 +423,10 @@ def _by_curvature_once(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track
     return new, bool(res.cleared), res.reason, int(res.iterations)
 
 
-def _by_curvature(uav_id: str, track: _Track, cfg: _Config, rnd: int) -> _Safe:
-    new, cleared, reason, iterations = _by_curvature_once(uav_id, track, cfg)
+def _by_curvature(
+    uav_id: str, track: _Track, cfg: _Config, rnd: int, known_hit: bool = False
+) -> _Safe:
+    new, cleared, reason, iterations = _by_curvature_once(uav_id, track, cfg, known_hit)
     if cleared:
         note = f"{uav_id}: curvature raised in {iterations} iteration(s)" if iterations else ""
         return _Safe(new, True, "", note)
@@ -455,7 +461,7 @@ def _make_safe(
         return _Safe(track, True, "", "")
     if cfg.repair == "waypoint":
         return _by_waypoints(uav_id, track, cfg, rnd)
-    return _by_curvature(uav_id, track, cfg, rnd)
+    return _by_curvature(uav_id, track, cfg, rnd, known_hit=check_first)
 
 
 # --------------------------------------------------------------------------------------
