@@ -789,7 +789,7 @@ def test_companion_eigenvalues_match_numpy() -> None:
                 got, np.sort_complex(ref), rtol=EIG_RTOL, atol=EIG_RTOL * np.max(np.abs(ref))
             )
             # And the unit-interval roots are roots of the polynomial itself.
-            for t in ph._unit_roots(c.tolist()):
+            for t in ph.unit_interval_roots(c.tolist()):
                 p = np.polynomial.polynomial.polyval(t, c)
                 assert abs(p) <= 1e-6 * np.sum(np.abs(c))
 

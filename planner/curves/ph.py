@@ -422,8 +422,10 @@ def _unit_root_list(coefficients: Sequence[float]) -> list[float]:
     return [min(max(r, 0.0), 1.0) for r in real if -1e-9 < r < 1.0 + 1e-9]
 
 
-def _unit_roots(coefficients: Sequence[float]) -> np.ndarray:
-    """:func:`_unit_root_list` as an array."""
+def unit_interval_roots(coefficients: Sequence[float]) -> np.ndarray:
+    """Real roots in ``[0, 1]`` ``(R,)`` of the polynomial with these ascending coefficients
+    (:func:`_unit_root_list`: companion eigenvalues, any order, possibly repeated; roots
+    within 1e-9 outside the interval are clipped onto it)."""
     return np.array(_unit_root_list(coefficients), dtype=float)
 
 

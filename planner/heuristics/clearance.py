@@ -242,7 +242,7 @@ def _ph_distances(
     Every value is the distance to a point of the piece, so the true minimum is never
     above it (to rounding).
     """
-    from planner.heuristics.ph_chain import _batch_roots, _distance_form, _unit_roots
+    from planner.heuristics.ph_chain import batch_unit_roots, distance_form, unit_roots
 
     cp = seg.control_points
     x0, y0 = float(cp[0, 0]), float(cp[0, 1])
@@ -258,11 +258,11 @@ def _ph_distances(
         return d
     # r'(t) and the centre-free part of Re(conj(r - c) r') in power form (the start is the
     # origin here, so the centre enters as -q through the constant term of r - c).
-    df, base = _distance_form((rel[:, 0] + 1j * rel[:, 1]).tolist())
+    df, base = distance_form((rel[:, 0] + 1j * rel[:, 1]).tolist())
     poly = np.array([base] * near.size)
     q = qx[near] + 1j * qy[near]
     poly[:, :5] -= (np.conjugate(q)[:, None] * np.array(df)).real
-    roots, valid = _batch_roots(poly, True, _unit_roots)  # (near, 9)
+    roots, valid = batch_unit_roots(poly, True, unit_roots)  # (near, 9)
     at = (bernstein_basis(roots.ravel(), 5) @ rel).reshape(*roots.shape, 2)
     dr = np.hypot(at[..., 0] - qx[near, None], at[..., 1] - qy[near, None])
     d[near] = np.minimum(d[near], np.where(valid, dr, np.inf).min(axis=1))

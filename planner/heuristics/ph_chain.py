@@ -432,7 +432,7 @@ def _dgeev() -> Any:
     return lapack.dgeev
 
 
-def _unit_roots(coefficients: Sequence[float]) -> list[float]:
+def unit_roots(coefficients: Sequence[float]) -> list[float]:
     """Real roots in ``[0, 1]`` of the polynomial with these ascending coefficients, as
     eigenvalues of its companion matrix.
 
@@ -789,7 +789,7 @@ def _bernstein5(t: float) -> tuple[float, ...]:
 _BERNSTEIN_ENDS = (_bernstein5(0.0), _bernstein5(1.0))
 
 
-def _distance_form(cp: Sequence[complex]) -> tuple[list[complex], list[float]]:
+def distance_form(cp: Sequence[complex]) -> tuple[list[complex], list[float]]:
     """The centre-free part of ``Re(conj(r(t) - c) r'(t))`` (degree 9, ascending).
 
     With ``r(t) = sum_j f_j t**j`` (power form), only ``f_0 = p0`` involves the centre:
@@ -821,7 +821,7 @@ def _distance_critical(form: tuple[list[complex], list[float]], offset: complex)
     poly = list(base)
     for j, dj in enumerate(df):
         poly[j] += (co * dj).real
-    return _unit_roots(poly)
+    return unit_roots(poly)
 
 
 def _hull_gap(cp: Sequence[complex], center: complex) -> float:
@@ -834,7 +834,7 @@ def _hull_gap(cp: Sequence[complex], center: complex) -> float:
 def _min_distance(cp: Sequence[complex], center: complex) -> tuple[float, float]:
     """``(min |r(t) - c|, t)`` over ``[0, 1]``: critical points, ends and a guard grid."""
     cpa = np.asarray(cp)
-    ts = np.concatenate([_GUARD_T, _distance_critical(_distance_form(cp), cp[0] - center)])
+    ts = np.concatenate([_GUARD_T, _distance_critical(distance_form(cp), cp[0] - center)])
     u = 1.0 - ts
     basis = np.stack(
         [u**5, 5.0 * u**4 * ts, 10.0 * u**3 * ts**2, 10.0 * u**2 * ts**3, 5.0 * u * ts**4, ts**5],
@@ -881,7 +881,7 @@ def _distance_rows(
         dcp.append((d1, d2, d3, d4, d4 + (2.0 * w2 * dw2) / 5.0))
     (x1, x2, x3, x4, x5), (y1, y2, y3, y4, y5) = dcp
     out = []
-    form = _distance_form(cp)
+    form = distance_form(cp)
     for center, rho in circles:
         rho2 = rho * rho
         # The ends are the poses, fixed: the margin applies where the speeds can move the
@@ -922,7 +922,7 @@ def _first(row: tuple[float, ...]) -> float:
 _B2P_MATRIX = np.array([[(_B2P[j][k] if k <= j else 0.0) for k in range(6)] for j in range(1, 6)])
 
 
-def _batch_roots(
+def batch_unit_roots(
     coefficients: np.ndarray, relative: bool, scalar: Any
 ) -> tuple[np.ndarray, np.ndarray]:
     """Real roots in ``[0, 1]`` of many polynomials of one degree (ascending coefficients,
@@ -930,7 +930,7 @@ def _batch_roots(
 
     Returns ``(roots, valid)`` of shape ``(P, degree)``.  Rows whose leading coefficient
     vanishes (exactly, or relative to the row's largest when ``relative``, the rules of
-    :func:`planner.curves.ph.curvature_critical_parameters` and :func:`_unit_roots`) or
+    :func:`planner.curves.ph.curvature_critical_parameters` and :func:`unit_roots`) or
     that are not finite go through ``scalar`` (the one-polynomial routine), so every row
     gets exactly the one-at-a-time treatment; the others share one LAPACK call.
     """
@@ -1048,7 +1048,7 @@ def _batch_peaks(st: dict[str, np.ndarray], kappa_max: float) -> np.ndarray:
     coefficients = np.stack(
         ph.curvature_critical_coefficients((q0, q1, q2), (s0, s1, s2, s3, s4)), axis=1
     )
-    roots, valid = _batch_roots(coefficients, False, ph._unit_roots)
+    roots, valid = batch_unit_roots(coefficients, False, ph.unit_interval_roots)
     t = np.concatenate([np.zeros((m, 1)), np.ones((m, 1)), roots], axis=1)
     valid = np.concatenate([np.ones((m, 2), dtype=bool), valid], axis=1)
     u = 1.0 - t
@@ -1116,7 +1116,7 @@ def _batch_distances(
             axis=1,
         )
         dcp.append(np.concatenate([zero[:, None], np.cumsum(dh / 5.0, axis=1)], axis=1))
-    # Re(conj(r - c) r') in power form (degree 9), as :func:`_distance_form` and
+    # Re(conj(r - c) r') in power form (degree 9), as :func:`distance_form` and
     # :func:`_distance_critical`.
     f = cp @ _B2P_MATRIX.T
     df = f * np.arange(1.0, 6.0)
@@ -1125,7 +1125,7 @@ def _batch_distances(
     for i in range(5):
         poly[:, i + 1 : i + 6] += (cf[:, i, None] * df).real
     poly[:, :5] += (np.conjugate(cp[:, 0] - centers)[:, None] * df).real
-    roots, valid = _batch_roots(poly, True, _unit_roots)
+    roots, valid = batch_unit_roots(poly, True, unit_roots)
     t = np.concatenate([np.zeros((P, 1)), np.ones((P, 1)), roots], axis=1)
     valid = np.concatenate([np.ones((P, 2), dtype=bool), valid], axis=1)
     u = 1.0 - t
