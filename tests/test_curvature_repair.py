@@ -621,7 +621,7 @@ def test_clothoid_failure_keeps_the_least_deep_step_of_all():
 
 # ------------------------------------------------ cheap bounds and lazy measurement (clothoid)
 
-#: Rounding allowance of the screen's bounds: the slack they take off (curvature._CULL_SLACK
+#: Rounding allowance of the screen's bounds: the slack they take off (curvature.CULL_SLACK
 #: times the problem's extent, well under 1e-6 here).
 BOUND_ROUNDING = 1e-6
 

@@ -322,7 +322,7 @@ def _arc_piece(x: float, y: float, h: float, d: int, r: float, length: float) ->
     return (d, x - d * r * math.sin(h), y + d * r * math.cos(h), r, h - d * _HALF_PI, length / r)
 
 
-def _piece_distance(piece: tuple, qx: float, qy: float) -> float:
+def piece_distance(piece: tuple, qx: float, qy: float) -> float:
     """Exact distance from ``(qx, qy)`` to a line or arc piece."""
     if piece[0] == 0:
         _, x, y, c, s, length = piece
@@ -432,7 +432,7 @@ def _evaluate_elements(path: Any, circles: _Circles) -> _Eval:
 
 
 def _clothoid_rows(path: Any) -> tuple[list[tuple], list[tuple]]:
-    """The line and arc pieces (see :func:`_piece_distance`) of a clothoid-family leg, and
+    """The line and arc pieces (see :func:`piece_distance`) of a clothoid-family leg, and
     its clothoids of positive length as rows ``(x0, y0, theta0, kappa0, sharpness, length)``."""
     from planner.curves.clothoid import Clothoid
     from planner.curves.path import Arc, Line, flatten
@@ -468,8 +468,8 @@ def _clothoid_points(rows: list[tuple]) -> tuple[np.ndarray, ...]:
     return x0 + u * z.real, y0 + u * z.imag, h0 + u * (k0 + 0.5 * sg * u), w, 0.5 * kb * w * w
 
 
-def _certain_pieces(path: Any) -> tuple[list[tuple], list[tuple[float, float]]]:
-    """The line and arc pieces (see :func:`_piece_distance`) of a clothoid-family leg, and
+def certain_pieces(path: Any) -> tuple[list[tuple], list[tuple[float, float]]]:
+    """The line and arc pieces (see :func:`piece_distance`) of a clothoid-family leg, and
     :data:`CERTAIN_CLOTHOID_POINTS` interior points of each of its clothoids (one batched
     generalised Fresnel evaluation)."""
     pieces, rows = _clothoid_rows(path)
@@ -502,7 +502,7 @@ def _leg_screen(path: Any, circles: _Circles) -> tuple[list[float], list[float]]
 
     The closed forms here and the screen's differ by rounding only (and the screen's
     Fresnel values by ~1e-15 of the path's extent), far less than the slack
-    :data:`_CULL_SLACK` allowed either way, so both bounds hold for the screen's numbers.
+    :data:`CULL_SLACK` allowed either way, so both bounds hold for the screen's numbers.
     """
     from planner.heuristics.clearance import SCREEN_PRECISION
 
@@ -535,8 +535,8 @@ def _leg_screen(path: Any, circles: _Circles) -> tuple[list[float], list[float]]
         tangent = (np.hypot(ex + t * c, ey + t * s) - slack[:, None]).min(axis=0).tolist()
     for i, k in enumerate(near):
         qx, qy, rho = circles.cx[k], circles.cy[k], circles.rho[k]
-        margin = _CULL_SLACK * (extent + abs(qx) + abs(qy) + rho)
-        exact = min((_piece_distance(pc, qx, qy) for pc in pieces), default=_INF)
+        margin = CULL_SLACK * (extent + abs(qx) + abs(qy) + rho)
+        exact = min((piece_distance(pc, qx, qy) for pc in pieces), default=_INF)
         up = min(exact - rho + margin, closest[i] - rho + margin + SCREEN_PRECISION * max(1.0, rho))
         pen[k] = max(0.0, -up)
         low[k] = min(exact, tangent[i]) - rho - margin
@@ -858,7 +858,7 @@ _CCC_WORDS = tuple(
 #: involved (~1e-15 of that scale; the Dubins end point may sit up to 1e-10 of the path's
 #: extent off the pose, see :data:`planner.curves.dubins.ANGLE_TOLERANCE`), so the exact
 #: evaluation would find that circle (or piece) clear too.
-_CULL_SLACK = 1e-9
+CULL_SLACK = 1e-9
 
 
 def _dubins_pieces(
@@ -893,7 +893,7 @@ class _DubinsMeter:
     A leg that clears is measured exactly as :func:`_measure_dubins` describes.  For a leg
     that does not, only the circles it enters (clearance < 0) matter: its hits, total
     penetration, the pieces inside and its margin (its deepest hit) use only those.  So
-    circles and pieces that a cheap bound keeps clear by :data:`_CULL_SLACK` are not
+    circles and pieces that a cheap bound keeps clear by :data:`CULL_SLACK` are not
     measured (:func:`_screen_dubins`); every negative clearance is still the exact one.
     """
 
@@ -915,14 +915,14 @@ class _DubinsMeter:
         )
         dx, dy = b.x - a.x, b.y - a.y
         scale = 1.0 + abs(a.x) + abs(a.y) + abs(b.x) + abs(b.y)
-        self._gap = math.hypot(dx, dy) - _CULL_SLACK * scale
+        self._gap = math.hypot(dx, dy) - CULL_SLACK * scale
         # Per circle: (qx, qy, rho, tol, reach, span, lim).  A leg shorter than reach stays
         # out of the circle (ellipse bound with the end pose, span = |a-c| + |b-c| - 2 rho);
         # a piece farther than lim from the centre by a bound is clear.
         screen = []
         for qx, qy, rho, tol in zip(circles.cx, circles.cy, circles.rho, circles.tol, strict=True):
             s = math.hypot(a.x - qx, a.y - qy) + math.hypot(b.x - qx, b.y - qy)
-            slack = _CULL_SLACK * (1.0 + abs(qx) + abs(qy) + rho + s)
+            slack = CULL_SLACK * (1.0 + abs(qx) + abs(qy) + rho + s)
             span = s - 2.0 * rho
             screen.append((qx, qy, rho, tol, span - 2.0 * slack, span, rho + slack))
         self._screen = screen
@@ -948,7 +948,7 @@ class _DubinsMeter:
                 best_i, best_len, best = i, total, p
         # The end circles are at least |b - a| - r1 - r3 apart, and a CCC word needs them
         # within r1 + 2 r2 + r3: a long leg has none (dubins.ccc_pieces would say infeasible).
-        if self._gap <= 2.0 * (r1 + r2 + r3) * (1.0 + _CULL_SLACK):
+        if self._gap <= 2.0 * (r1 + r2 + r3) * (1.0 + CULL_SLACK):
             for i, d in _CCC_WORDS:
                 p = dubins.ccc_pieces(d, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r2, r3)
                 total = p[0] + p[1] + p[2]
@@ -1005,7 +1005,7 @@ def _measure_dubins(path: Any, circles: _Circles) -> _Eval:
             clearance.append(bound - rho)
             inside.append(_EMPTY)
             continue
-        gaps = [_piece_distance(pc, qx, qy) - rho for pc in pieces]
+        gaps = [piece_distance(pc, qx, qy) - rho for pc in pieces]
         clearance.append(min(gaps))
         inside.append(frozenset(i for i, g in enumerate(gaps) if g < -tol))
     return _make_eval(path, clearance, inside, circles)
@@ -1044,7 +1044,7 @@ def _screen_dubins(meter: _DubinsMeter, path: Any) -> _Eval:
                 rp2 = rx * rx + ry * ry
                 if rp2 > (r + lim) * (r + lim) or (r > lim and rp2 < (r - lim) * (r - lim)):
                     continue
-            g = _piece_distance(pc, qx, qy) - rho
+            g = piece_distance(pc, qx, qy) - rho
             gaps.append((i, g))
             if g < low:
                 low = g

@@ -982,7 +982,7 @@ def _choose_leg(
 class _Prober:
     """Whether a clothoid-family leg certainly enters inflated circles, circle by circle, in
     closed form from its lines and arcs and a few points of its clothoids
-    (:func:`planner.heuristics.curvature._certain_pieces`): far cheaper than
+    (:func:`planner.heuristics.curvature.certain_pieces`): far cheaper than
     :func:`clearances` on the whole leg, and asked only until a question is answered.
 
     ``clearances`` gives a circle at most its exact distance to any line or arc of the leg
@@ -992,28 +992,28 @@ class _Prober:
     below the hit threshold whenever a point of a clothoid lies inside the circle by more
     than the tolerance plus that precision.  The closed forms (:mod:`math`) and the
     screen's (numpy) differ by rounding only, far less than the slack taken off
-    (:data:`planner.heuristics.curvature._CULL_SLACK`), so a circle this says is entered is
+    (:data:`planner.heuristics.curvature.CULL_SLACK`), so a circle this says is entered is
     one the screen finds entered by more than the tolerance.
     """
 
     __slots__ = ("_extent", "_pieces", "_points", "_screen")
 
     def __init__(self, path: Any, screen: _Screen) -> None:
-        from planner.heuristics.curvature import _certain_pieces
+        from planner.heuristics.curvature import certain_pieces
 
-        self._pieces, self._points = _certain_pieces(path)
+        self._pieces, self._points = certain_pieces(path)
         st = path.start
         self._extent = 1.0 + abs(st.x) + abs(st.y) + float(path.length)
         self._screen = screen
 
     def enters(self, j: int) -> bool:
         from planner.heuristics.clearance import SCREEN_PRECISION
-        from planner.heuristics.curvature import _CULL_SLACK, _piece_distance
+        from planner.heuristics.curvature import CULL_SLACK, piece_distance
 
         sc = self._screen
         qx, qy, rho = sc.px[j], sc.py[j], sc.radii_list[j]
-        limit = rho - sc.tol_list[j] - _CULL_SLACK * (self._extent + abs(qx) + abs(qy) + rho)
-        if any(_piece_distance(pc, qx, qy) < limit for pc in self._pieces):
+        limit = rho - sc.tol_list[j] - CULL_SLACK * (self._extent + abs(qx) + abs(qy) + rho)
+        if any(piece_distance(pc, qx, qy) < limit for pc in self._pieces):
             return True
         limit -= SCREEN_PRECISION * max(1.0, rho)
         return any(math.hypot(x - qx, y - qy) < limit for x, y in self._points)
