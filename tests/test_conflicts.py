@@ -339,3 +339,37 @@ def test_meets_obstacle_agrees_with_the_verifier_near_the_threshold() -> None:
             hits += want
         assert meets_obstacle(path, obstacles, r) == bool(obstacle_conflicts(path, obstacles, r))
     assert agree >= 300 and hits >= 50
+
+
+def test_pair_screen_on_ph_paths_is_rigorous() -> None:
+    # PH quintics are sampled in their own parameter: every point of the path is within
+    # half the reported spacing of a sample (dense arc-length check), and whenever the
+    # screen says "apart" a dense sampling proves the paths apart by more than the reach.
+    from scipy.spatial import cKDTree
+
+    from planner.curves import ph
+    from planner.curves.path import Chain
+    from planner.heuristics.conflicts import _apart, _Samples
+
+    rng = np.random.default_rng(13)
+    screened = 0
+    for _ in range(40):
+        paths = []
+        for _ in range(2):
+            poses = [Pose(*rng.uniform(0, 50, 2), float(rng.uniform(-3, 3))) for _ in range(3)]
+            legs = [ph.quintic_hermite(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)]
+            paths.append(Chain(legs))
+        a, b = paths
+        ra, rb = rng.uniform(0.2, 2.0, 2)
+        sa, sb = _Samples.of(a, 0.5 * ra), _Samples.of(b, 0.5 * rb)
+        n = 6000
+        pa = a.poses(np.linspace(0.0, a.length, n))[:, :2]
+        pb = b.poses(np.linspace(0.0, b.length, n))[:, :2]
+        assert sa.spacing <= 0.5 * ra * (1 + 1e-12)
+        gap_a = cKDTree(sa.points).query(pa, k=1)[0].max()
+        assert gap_a <= 0.5 * sa.spacing + 0.5 * a.length / (n - 1)
+        if _apart(sa, sb, ra + rb):
+            screened += 1
+            dense = float(np.min(cKDTree(pa).query(pb, k=1)[0]))
+            assert dense - 0.5 * (a.length + b.length) / (n - 1) > ra + rb
+    assert screened >= 10

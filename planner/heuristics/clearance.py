@@ -215,6 +215,17 @@ def _quintic_basis(n: int) -> np.ndarray:
     return basis
 
 
+def ph_points(seg: Any, spacing: float) -> tuple[np.ndarray, float]:
+    """Points ``(n + 1, 2)`` of a planar PH quintic at ``t = i / n`` and the arc length
+    ``h <= spacing`` that bounds the stretch between consecutive ones (``sigma_b / n``, the
+    speed's largest Bernstein coefficient over ``n``): every point of the piece is within
+    ``h / 2`` of one of them, without inverting the arc length."""
+    cp = seg.control_points
+    speed = float(np.max(seg.speed_coefficients))
+    n = max(1, math.ceil(speed / spacing))
+    return _quintic_basis(n) @ (cp - cp[0]) + cp[0], speed / n
+
+
 def _ph_distances(
     seg: Any,
     px: np.ndarray,

@@ -336,12 +336,34 @@ class _Samples:
 
     @classmethod
     def of(cls, path: Path, spacing: float) -> _Samples:
+        """Samples at most ``spacing`` apart in arc length: uniform in arc length, except
+        PH quintics, sampled in their own parameter (:func:`~planner.heuristics.clearance.
+        ph_points`: no arc-length inversion) when the path has any."""
+        from planner.curves.path import flatten
+        from planner.curves.ph import PHQuintic
+        from planner.heuristics.clearance import ph_points
+
         length = float(path.length)
         if not (math.isfinite(spacing) and spacing > 0.0):
             raise ValueError(f"safety radius must be > 0 for the pair screen, got {spacing!r}")
-        n = max(2, math.ceil(length / spacing) + 1)
-        pts = np.asarray(path.poses(np.linspace(0.0, length, n)), dtype=float)[:, :2]
-        return cls(pts, length / (n - 1), cKDTree(pts))
+        pieces = flatten(path)
+        if not any(type(p) is PHQuintic for p in pieces):
+            n = max(2, math.ceil(length / spacing) + 1)
+            pts = np.asarray(path.poses(np.linspace(0.0, length, n)), dtype=float)[:, :2]
+            return cls(pts, length / (n - 1), cKDTree(pts))
+        parts, widest = [], 0.0
+        for p in pieces:
+            if type(p) is PHQuintic:
+                pts, h = ph_points(p, spacing)
+            else:
+                piece_length = float(p.length)
+                n = max(2, math.ceil(piece_length / spacing) + 1)
+                pts = np.asarray(p.poses(np.linspace(0.0, piece_length, n)))[:, :2]
+                h = piece_length / (n - 1)
+            parts.append(pts)
+            widest = max(widest, h)
+        pts = np.concatenate(parts)
+        return cls(pts, widest, cKDTree(pts))
 
 
 def _apart(a: _Samples, b: _Samples, reach: float) -> bool:
