@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
+from planner import slsqp
 from planner.curves import ph
 from planner.geometry import Circle, Pose
 from planner.heuristics import ph_chain as pc
@@ -780,7 +781,7 @@ def test_direct_slsqp_matches_scipy_minimize() -> None:
     of ``scipy.optimize.minimize(method="SLSQP")`` on the same callables."""
     from scipy.optimize import minimize
 
-    if ph._slsqp_kernel() is None:
+    if slsqp.kernel() is None:
         pytest.skip("this SciPy's SLSQP kernel has another interface")
     for problem, y0 in _driver_problems():
         y, iterations, message = pc._slsqp(problem, y0)

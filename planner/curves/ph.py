@@ -38,6 +38,7 @@ from typing import Any, overload
 import numpy as np
 from numpy.typing import ArrayLike
 
+from planner import slsqp
 from planner.curves import bezier
 from planner.curves.path import as_arc_lengths, register_segment
 from planner.geometry import Pose, Pose3
@@ -1300,80 +1301,6 @@ class _BranchModel:
         return PHQuintic(w0, w1, w2, self.family.p0)
 
 
-@lru_cache(maxsize=1)
-def _slsqp_kernel() -> Any:
-    """SciPy's SLSQP step routine (reverse communication, SciPy >= 1.16), or None.
-
-    :func:`scipy.optimize.minimize` wraps every run in a ScalarFunction, constraint
-    wrappers and bound conversions that cost twice the fit's own evaluations for this
-    two-variable problem; :func:`_slsqp` drives the same routine with the same state and
-    buffers directly.  With another SciPy the kernel's interface may differ: then the
-    public ``minimize`` is used (the same iterates).
-    """
-    try:
-        from scipy.optimize import _slsqp_py
-        from scipy.optimize._slsqplib import slsqp
-    except ImportError:
-        return None
-    if getattr(_slsqp_py, "slsqp", None) is not slsqp:
-        return None
-    return slsqp
-
-
-@dataclass(frozen=True)
-class _SlsqpWorkspace:
-    """The state and buffers of SciPy's SLSQP kernel for ``m`` inequality constraints on
-    ``n`` variables (the set-up of ``scipy.optimize._slsqp_py._minimize_slsqp`` for
-    inequality constraints only; infinite bounds as NaN).  ``state`` and the arrays are
-    written by the kernel."""
-
-    state: dict[str, Any]
-    indices: np.ndarray
-    buffer: np.ndarray
-    xl: np.ndarray
-    xu: np.ndarray
-    mult: np.ndarray
-    c: np.ndarray
-    d: np.ndarray
-
-    @classmethod
-    def of(cls, m: int, n: int, lower: np.ndarray, upper: np.ndarray) -> _SlsqpWorkspace:
-        state = {
-            "acc": FLYABLE_FTOL,
-            "alpha": 0.0,
-            "f0": 0.0,
-            "gs": 0.0,
-            "h1": 0.0,
-            "h2": 0.0,
-            "h3": 0.0,
-            "h4": 0.0,
-            "t": 0.0,
-            "t0": 0.0,
-            "tol": 10.0 * FLYABLE_FTOL,
-            "exact": 0,
-            "inconsistent": 0,
-            "reset": 0,
-            "iter": 0,
-            "itermax": int(FLYABLE_MAXITER),
-            "line": 0,
-            "m": m,
-            "meq": 0,
-            "mode": 0,
-            "n": n,
-        }
-        size = n * (n + 1) // 2 + 3 * m * n + 9 * m + 8 * n * n + 35 * n + 28
-        return cls(
-            state,
-            np.zeros(max(m + 2 * n + 2, 1), dtype=np.int32),
-            np.zeros(max(size, 1), dtype=np.float64),
-            np.where(np.isfinite(lower), lower, np.nan),
-            np.where(np.isfinite(upper), upper, np.nan),
-            np.zeros(max(1, m + 2 * n + 2), dtype=np.float64),
-            np.zeros((max(1, m), n), dtype=np.float64, order="F"),
-            np.zeros(max(1, m), dtype=np.float64),
-        )
-
-
 def _slsqp(
     fun: Any,
     jac: Any,
@@ -1386,7 +1313,7 @@ def _slsqp(
     Options :data:`FLYABLE_FTOL` and :data:`FLYABLE_MAXITER`; one inequality constraint
     (vector valued) with its Jacobian.
     """
-    kernel = _slsqp_kernel()
+    kernel = slsqp.kernel()
     if kernel is None:
         from scipy.optimize import minimize
 
@@ -1408,7 +1335,7 @@ def _slsqp(
     cfun, cjac = constraint["fun"], constraint["jac"]
     n = x.size
     m = np.atleast_1d(cfun(x)).size
-    ws = _SlsqpWorkspace.of(m, n, lower, upper)
+    ws = slsqp.Workspace.of(m, 0, n, lower, upper, FLYABLE_FTOL, FLYABLE_MAXITER)
     state, c, d = ws.state, ws.c, ws.d
     fx = float(fun(x))
     g = np.array(jac(x), dtype=float).reshape(-1)
@@ -1825,7 +1752,7 @@ def _slsqp_on_model(model: _BranchModel, y0: np.ndarray, problem: int) -> np.nda
     """
     lo, hi = math.log(SPEED_MIN), math.log(SPEED_MAX)
     bound = 1.0 - FLYABLE_MARGIN
-    kernel = _slsqp_kernel()
+    kernel = slsqp.kernel()
     if kernel is None:
         return _slsqp(*_wrapped_problem(model, y0, problem))
     n = 2 if problem == _PLAIN else 3
@@ -1833,7 +1760,7 @@ def _slsqp_on_model(model: _BranchModel, y0: np.ndarray, problem: int) -> np.nda
     lower = np.array([lo, lo, 0.0][:n])
     upper = np.array([hi, hi, math.inf][:n])
     x = np.clip(np.asarray(y0, dtype=float).reshape(-1), lower, upper)
-    ws = _SlsqpWorkspace.of(m, n, lower, upper)
+    ws = slsqp.Workspace.of(m, 0, n, lower, upper, FLYABLE_FTOL, FLYABLE_MAXITER)
     state, c, d = ws.state, ws.c, ws.d
     g = np.zeros(n, dtype=np.float64)
     slots = range(m)

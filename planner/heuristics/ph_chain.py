@@ -69,6 +69,7 @@ from typing import Any
 
 import numpy as np
 
+from planner import slsqp
 from planner.curves import ph
 from planner.curves.path import Chain
 from planner.geometry import Pose
@@ -1629,7 +1630,7 @@ def _slsqp(
 ) -> tuple[np.ndarray, int, str]:
     """SLSQP from ``y0``; an elastic run stops early once it stalls (:data:`STALL_ITERATIONS`).
 
-    SciPy's SLSQP kernel driven directly (:func:`planner.curves.ph._slsqp_kernel`), the
+    SciPy's SLSQP kernel driven directly (:func:`planner.slsqp.kernel`), the
     problem's values and Jacobians written straight into its buffers: the set-up and the
     loop of ``scipy.optimize.minimize(method="SLSQP")`` with the problem's callables, whose
     per-call wrappers (ScalarFunction, constraint dicts, copies) cost as much as the
@@ -1642,7 +1643,7 @@ def _slsqp(
     (y, iterations, message)
         The final point (``y0`` if it is not finite), the iterations, SciPy's exit text.
     """
-    kernel = ph._slsqp_kernel()
+    kernel = slsqp.kernel()
     if kernel is None:
         return _slsqp_minimize(problem, y0, ftol, maxiter)
     bounds = problem.bounds()
@@ -1654,39 +1655,8 @@ def _slsqp(
     meq = problem.eq.size if (problem.joints or problem.target is not None) else 0
     mieq = problem.ineq.size if problem.free else 0
     m = meq + mieq
-    state = {
-        "acc": ftol,
-        "alpha": 0.0,
-        "f0": 0.0,
-        "gs": 0.0,
-        "h1": 0.0,
-        "h2": 0.0,
-        "h3": 0.0,
-        "h4": 0.0,
-        "t": 0.0,
-        "t0": 0.0,
-        "tol": 10.0 * ftol,
-        "exact": 0,
-        "inconsistent": 0,
-        "reset": 0,
-        "iter": 0,
-        "itermax": int(maxiter),
-        "line": 0,
-        "m": m,
-        "meq": meq,
-        "mode": 0,
-        "n": n,
-    }
-    # Workspace sizes as SciPy computes them (worst case over the kernel's subproblems).
-    size = n * (n + 1) // 2 + 3 * m * n - (m + 5 * n + 7) * meq + 9 * m + 8 * n * n
-    size += 35 * n + meq * meq + 28 + (2 * n * (n + 1) if mieq == 0 else 0)
-    buffer = np.zeros(max(size, 1), dtype=np.float64)
-    indices = np.zeros(max(m + 2 * n + 2, 1), dtype=np.int32)
-    mult = np.zeros(max(1, m + 2 * n + 2), dtype=np.float64)
-    xl = np.where(np.isfinite(lower), lower, np.nan)
-    xu = np.where(np.isfinite(upper), upper, np.nan)
-    c = np.zeros((max(1, m), n), dtype=np.float64, order="F")
-    d = np.zeros(max(1, m), dtype=np.float64)
+    ws = slsqp.Workspace.of(m, meq, n, lower, upper, ftol, maxiter)
+    state, c, d = ws.state, ws.c, ws.d
 
     def values() -> float:
         problem._evaluate(x)
@@ -1710,7 +1680,7 @@ def _slsqp(
     stopped = False
     iteration = 0
     while True:
-        kernel(state, fx, g, c, d, x, mult, xl, xu, buffer, indices)
+        kernel(state, fx, g, c, d, x, ws.mult, ws.xl, ws.xu, ws.buffer, ws.indices)
         mode = state["mode"]
         if mode == 1:
             fx = values()
