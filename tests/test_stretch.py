@@ -826,3 +826,43 @@ def _replace_knob(knob, name: str):
         return f"{name} {x!r}"
 
     return replace(knob, measure=measure, describe=describe, measure_many=None)
+
+
+def test_dropping_too_deep_multi_detours_keeps_the_least_deep_stretch(monkeypatch):
+    """Every stretch of five_uav_ellipses (Dubins, waypoint repair) is the one chosen when no
+    multi-detour is dropped before it is measured: the reference measures every candidate."""
+    from planner.heuristics import cooperative
+    from planner.heuristics import stretch as st
+    from planner.scenario import load_builtin
+
+    calls = []
+    original = st.stretch_to_length
+
+    def record(*args, **kwargs):
+        calls.append((args, kwargs))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(st, "stretch_to_length", record)
+    cooperative.waypoint_method(load_builtin("five_uav_ellipses"), "dubins")
+    monkeypatch.setattr(st, "stretch_to_length", original)
+    assert calls
+    pruned = [original(*a, **k) for a, k in calls]
+    multi = st._multi_detour_candidates
+
+    def measure_all(detours, tol, too_deep=None):
+        return multi(detours, tol)
+
+    monkeypatch.setattr(st, "_multi_detour_candidates", measure_all)
+    reference = [original(*a, **k) for a, k in calls]
+    assert any("least" in s.reason for s in reference)  # the drop has something to skip
+    for got, want in zip(pruned, reference, strict=True):
+        assert (got.how, got.exact, got.poses, got.added) == (
+            want.how,
+            want.exact,
+            want.poses,
+            want.added,
+        )
+        assert got.path.length == want.path.length
+        assert [repr(leg) for leg in got.legs] == [repr(leg) for leg in want.legs]
+        depth = lambda s: s.reason.rsplit("total depth", 1)[-1]  # noqa: E731
+        assert depth(got) == depth(want)

@@ -129,6 +129,11 @@ WRAP_TURNING = math.pi
 #: multi-detours) are checked against the obstacles: when they all hit, more of the same
 #: kind (another anchor or side) rarely clears, and each check costs a clearance analysis.
 STAGE_LIMIT = 12
+#: A multi-detour whose first detours' depths already sum to the best stretch's depth times
+#: ``1 +`` this is dropped unmeasured (it could not be strictly less deep, so never chosen):
+#: the margin is far above the relative rounding of summing a few dozen non-negative depths
+#: in two orders (~1e-14); it only makes the drop a little less eager.
+PRUNE_MARGIN = 1e-9
 #: Interior samples when a scan bracket has a turning jump (see :func:`_roots`).
 REFINE_SAMPLES = 8
 #: Turn geometries kept by :func:`_cc_geometry`: a detour scan measures every offset at its
@@ -840,12 +845,19 @@ class _Obstacles:
         radii = np.array([c.radius for c in circles], dtype=float) + safety_radius
         return cls(items, centers, radii, safety_radius)
 
-    def depth(self, legs: Sequence[Any], bound: float = math.inf) -> float:
+    def depth(
+        self,
+        legs: Sequence[Any],
+        bound: float = math.inf,
+        memo: dict[int, tuple[Any, float]] | None = None,
+    ) -> float:
         """Total penetration depth of ``legs`` into the inflated circles (0 when clear).
 
         The legs are summed in order, and the sum is returned as soon as it reaches
         ``bound``: a caller ranking candidates by depth needs no more of one that cannot be
-        below the best so far (the sum of the rest is not smaller).
+        below the best so far (the sum of the rest is not smaller).  ``memo``: the depths of
+        screened legs already judged in this call, by ``id`` (with the leg, so that a reused
+        ``id`` is never mistaken for it); the sum is the same, bit for bit.
 
         A leg of lines, arcs and clothoids (Dubins and CC legs and their loops) is judged by
         the repairs' clearance screen (:func:`planner.heuristics.clearance.clearances`:
@@ -866,7 +878,16 @@ class _Obstacles:
         for leg in legs:
             if total >= bound:
                 return total
+            known = None if memo is None else memo.get(id(leg))
+            if known is not None and known[0] is leg:
+                total += known[1]
+                continue
             margin = self._screened_margins(leg)
+            if margin is not None and memo is not None:
+                term = float(np.sum(-margin[margin < -tol]))
+                memo[id(leg)] = (leg, term)
+                total += term
+                continue
             if margin is not None:
                 total += float(np.sum(-margin[margin < -tol]))
                 continue
@@ -1160,6 +1181,7 @@ class _Detours:
         self._anchors: dict[int, Pose] = {}
         self._peaks: dict[int, float] = {}
         self._offset_cache: dict[int, np.ndarray] = {}
+        self._parts: dict[tuple[int, int, float, float], tuple[Any, Any]] = {}
 
     def measure_leg(self, i: int, a: Any, b: Any) -> tuple[float, float]:
         """A leg replacing part of leg ``i``: Dubins at the minimum radius; CC at leg
@@ -1324,6 +1346,16 @@ class _Detours:
             self._scans[(i, side, turn_at)] = self._scan(i, side, turn_at, measured)
             at += n
 
+    def part(self, sc: _DetourScan, d: float) -> tuple[Any, Any]:
+        """The two legs of leg ``sc.leg`` through ``sc.waypoint(d)``, built once per call (a
+        multi-detour's share may be judged before its candidate is made)."""
+        key = (sc.leg, sc.side, sc.turn_at, d)
+        if key not in self._parts:
+            w = sc.waypoint(d)
+            a, b = self.poses[sc.leg], self.poses[sc.leg + 1]
+            self._parts[key] = (self.build_leg(sc.leg, a, w), self.build_leg(sc.leg, w, b))
+        return self._parts[key]
+
     def candidate(self, parts: list[tuple[_DetourScan, float]]) -> _Candidate:
         """The candidate of detours ``(scan, offset)`` on distinct legs."""
         legs: dict[int, Any] = {}
@@ -1331,8 +1363,7 @@ class _Detours:
         notes = []
         for sc, d in sorted(parts, key=lambda t: t[0].leg):
             w = sc.waypoint(d)
-            a, b = self.poses[sc.leg], self.poses[sc.leg + 1]
-            legs[sc.leg] = (self.build_leg(sc.leg, a, w), self.build_leg(sc.leg, w, b))
+            legs[sc.leg] = self.part(sc, d)
             added.append((sc.leg, w))
             turned = f", heading turned {math.degrees(sc.turn_at):+.0f} deg" if sc.turn_at else ""
             notes.append(
@@ -1357,14 +1388,24 @@ def _detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candidate]:
                     break
 
 
-def _multi_detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candidate]:
+def _multi_detour_candidates(
+    detours: _Detours,
+    tol: float,
+    too_deep: Callable[[list[tuple[_DetourScan, float]]], bool] | None = None,
+) -> Iterator[_Candidate]:
     """Detours on several legs, for short legs each too short to take the deficit.
 
     First, each leg's continuous detour branch with the largest gain first, set to its
     longest sample, until the rest fits the next leg's branch, which is solved.  Then the
     deficit spread over the legs in proportion to their branches' gains (all legs, then all
     but one, for each leg left out in turn): other shapes for the obstacle check to choose
-    from when the first meets an obstacle."""
+    from when the first meets an obstacle.
+
+    ``too_deep(parts)``: True when the detours ``parts`` alone already meet the obstacles at
+    least as deeply as the best stretch so far, so that no candidate holding them can be
+    chosen; such a candidate is dropped before its remaining roots are solved.  Dropping
+    never changes which candidates the caller's :data:`STAGE_LIMIT` keeps: this stage yields
+    at most ``2 + legs`` candidates, and drops only while that is within the limit."""
     current, deficit = detours.current, detours.deficit
     # Parallel waypoints only: at offset 0 they reproduce the leg, so every share of a
     # branch's gain is reached on it (a turned waypoint's branch starts above the leg).
@@ -1382,10 +1423,14 @@ def _multi_detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candida
     best.sort(key=lambda t: -t[0])
     if len(best) < 2 or sum(max(g, 0.0) for g, _, _ in best) < deficit - tol:
         return
+    if too_deep is not None and 2 + len(best) > STAGE_LIMIT:
+        too_deep = None
     rest = deficit
     parts: list[tuple[_DetourScan, float]] = []
     for gain, sc, j in best:
         if gain >= rest - tol:
+            if too_deep is not None and parts and too_deep(parts):
+                break
             for d in sc.roots(current[sc.leg] + rest, tol, sc.prefix):
                 yield detours.candidate([*parts, (sc, d)])
                 break
@@ -1405,6 +1450,8 @@ def _multi_detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candida
             if d is None:
                 break
             spread.append((sc, d))
+            if too_deep is not None and too_deep(spread):
+                break
         else:
             yield detours.candidate(spread)
 
@@ -1603,10 +1650,25 @@ def stretch_to_length(
         loops = _loop_candidates(legs_t, poses_t, maker, knobs, current, deficit, tol)
         yield from free(loops)
         detours = _Detours(legs_t, poses_t, family, kappa_max, sigma, current, deficit, fixed)
+        detours_made.append(detours)
         yield from free(_detour_candidates(detours, tol))
-        yield from free(_multi_detour_candidates(detours, tol))
+        yield from free(_multi_detour_candidates(detours, tol, too_deep))
 
     best: tuple[float, Any] | None = None
+    leg_depths: dict[int, tuple[Any, float]] = {}
+
+    def too_deep(parts: list[tuple[_DetourScan, float]]) -> bool:
+        # The candidate's depth sums these parts' legs' depths and others' (none negative),
+        # in another order: PRUNE_MARGIN covers the rounding of the two sums.
+        if best is None:
+            return False
+        total = 0.0
+        for sc, d in parts:
+            for leg in detours_made[0].part(sc, d):
+                total += obs.depth((leg,), memo=leg_depths)
+        return total >= best[0] * (1.0 + PRUNE_MARGIN)
+
+    detours_made: list[_Detours] = []
     tried = 0
     for cand in candidates():
         new_legs, new_poses, changed = _assemble(cand, legs_t, poses_t)
@@ -1614,7 +1676,7 @@ def stretch_to_length(
         if abs(path.length - target) > STRETCH_TOLERANCE * target:
             continue  # a root that rebuilding did not reproduce; never expected
         tried += 1
-        depth = obs.depth(changed, math.inf if best is None else best[0])
+        depth = obs.depth(changed, math.inf if best is None else best[0], leg_depths)
         result = (cand, new_legs, new_poses, path)
         if depth == 0.0:
             return _result(result, uav_id, target, round_number, "")
@@ -1622,7 +1684,7 @@ def stretch_to_length(
             best = (depth, result)
     if best is not None:
         note = (
-            f"every one of the {tried} stretches found meets an obstacle's safety circle; "
+            f"every one of the {tried} stretches measured meets an obstacle's safety circle; "
             f"this one least (total depth {best[0]:.6g})"
         )
         return _result(best[1], uav_id, target, round_number, note)
