@@ -464,6 +464,41 @@ def test_meter_legs_are_dubins_own():
                 assert (got.word, got.radii, got.lengths) == (word, ref.radii, ref.lengths)
 
 
+def test_meter_answers_repeated_curvatures_as_a_fresh_meter():
+    # The stepwise trials ask one meter for the same curvatures again, and for triples that
+    # share the end arcs (CSC words ignore the middle one): every answer must be the one a
+    # meter that never saw another question gives, and dubins' own shortest word.
+    rng = np.random.default_rng(5)
+    levels = np.linspace(0.5 * KAPPA, KAPPA, 3)
+    for _ in range(40):
+        a, b = _random_leg(rng, 12.0)
+        leg = dubins.shortest(a, b, 1.0 / KAPPA)
+        pts = leg.poses(rng.uniform(0.0, leg.length, 4))
+        obstacles = [
+            Circle((float(p[0] + o[0]), float(p[1] + o[1])), float(rng.uniform(0.3, 2.0)))
+            for p, o in zip(pts, rng.normal(0.0, 2.0, (4, 2)), strict=True)
+        ]
+        circles = curvature._inflated(obstacles, R_UAV)
+        meter = curvature._DubinsMeter(a, b, circles)
+        for _ in range(30):
+            k = tuple(float(v) for v in rng.choice(levels, 3))
+            got = meter.shortest(k)
+            fresh = curvature._DubinsMeter(a, b, circles).shortest(k)
+            want = dubins.shortest_with_radii(a, b, tuple(1.0 / v for v in k))
+            assert (got.path.word, got.path.radii, got.path.lengths) == (
+                want.word,
+                want.radii,
+                want.lengths,
+            )
+            assert (got.clearance, got.pieces, got.hits, got.depth, got.margin) == (
+                fresh.clearance,
+                fresh.pieces,
+                fresh.hits,
+                fresh.depth,
+                fresh.margin,
+            )
+
+
 def test_screened_measure_agrees_with_the_exact_one_and_the_verifier():
     # Circles on, inside and beside random legs: the screen (used for legs that do not
     # clear) must give the exact measure's hits, pieces inside and every negative clearance,

@@ -897,7 +897,7 @@ class _DubinsMeter:
     measured (:func:`_screen_dubins`); every negative clearance is still the exact one.
     """
 
-    __slots__ = ("start", "circles", "_args", "_gap", "_screen", "_csc", "_cache")
+    __slots__ = ("start", "circles", "_args", "_gap", "_screen", "_csc", "_cache", "_shortest")
 
     def __init__(self, a: Pose, b: Pose, circles: _Circles) -> None:
         h0, h1 = a.heading, b.heading
@@ -928,9 +928,20 @@ class _DubinsMeter:
         self._screen = screen
         self._csc: dict[tuple[float, float], list[tuple[float, float, float]]] = {}
         self._cache: dict[tuple[int, tuple[float, ...]], _Eval] = {}
+        # The stepwise trials ask for the same curvatures again (a subset that raises only
+        # arcs already at kappa_max, the next step's state): the words are not compared again.
+        self._shortest: dict[tuple[float, float, float], _Eval] = {}
 
     def shortest(self, k: tuple[float, float, float]) -> _Eval:
         """The shortest word with first/middle/last arc curvatures ``k``."""
+        known = self._shortest.get(k)
+        if known is not None:
+            return known
+        ev = self._shortest_word(k)
+        self._shortest[k] = ev
+        return ev
+
+    def _shortest_word(self, k: tuple[float, float, float]) -> _Eval:
         r1, r2, r3 = 1.0 / k[0], 1.0 / k[1], 1.0 / k[2]
         dx, dy, h0, h1, sn0, cs0, sn1, cs1 = self._args
         csc = self._csc.get((r1, r3))
@@ -1021,20 +1032,27 @@ def _screen_dubins(meter: _DubinsMeter, path: Any) -> _Eval:
     slack.  A piece whose gap is negative is never skipped, so a negative minimum over the
     pieces measured is the minimum over all of them; it is kept unless the ellipse bound
     with the computed end point puts the circle out of reach, as in the exact rule.
+
+    The hits, depth and margin are those :func:`_make_eval` gives for these clearances
+    (the same comparisons, the penetrations summed in the same order), gathered on the way.
     """
     start = path.start
     ax, ay = start.x, start.y
-    pieces, bx, by = _dubins_pieces(ax, ay, start.heading, path.word, path.radii, path.lengths)
-    length = path.lengths[0] + path.lengths[1] + path.lengths[2]
-    clearance = []
-    inside = []
-    for qx, qy, rho, tol, reach, span, lim in meter._screen:
+    lengths = path.lengths
+    pieces, bx, by = _dubins_pieces(ax, ay, start.heading, path.word, path.radii, lengths)
+    length = lengths[0] + lengths[1] + lengths[2]
+    clearance: list[float] = []
+    inside: list[frozenset[int]] = []
+    hits: list[int] = []
+    depth: list[float] = []
+    for k, (qx, qy, rho, tol, reach, span, lim) in enumerate(meter._screen):
         if length < reach:
+            # span - length > 2 slack > 0: no hit, no penetration.
             clearance.append(0.5 * (span - length))
             inside.append(_EMPTY)
             continue
         low = _INF
-        gaps = []
+        into: list[int] = []
         for i, pc in enumerate(pieces):
             if pc[0] == 0:
                 if abs((qx - pc[1]) * pc[4] - (qy - pc[2]) * pc[3]) > lim:
@@ -1045,7 +1063,8 @@ def _screen_dubins(meter: _DubinsMeter, path: Any) -> _Eval:
                 if rp2 > (r + lim) * (r + lim) or (r > lim and rp2 < (r - lim) * (r - lim)):
                     continue
             g = piece_distance(pc, qx, qy) - rho
-            gaps.append((i, g))
+            if g < -tol:
+                into.append(i)
             if g < low:
                 low = g
         if low < 0.0:
@@ -1055,11 +1074,23 @@ def _screen_dubins(meter: _DubinsMeter, path: Any) -> _Eval:
                 inside.append(_EMPTY)
             else:
                 clearance.append(low)
-                inside.append(frozenset(i for i, g in gaps if g < -tol))
+                inside.append(frozenset(into))
+                depth.append(-low)
+                if not low >= -tol:
+                    hits.append(k)
         else:
             clearance.append(min(low, lim - rho))  # every piece skipped is clear by more
             inside.append(_EMPTY)
-    return _make_eval(path, clearance, inside, meter.circles)
+    return _Eval(
+        path,
+        tuple(clearance),
+        tuple(inside),
+        meter.circles,
+        tuple(hits),
+        sum(depth),
+        min(clearance, default=_INF),
+        float(length),
+    )
 
 
 # --------------------------------------------------------------------------------------
