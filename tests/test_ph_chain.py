@@ -906,3 +906,73 @@ def test_scan_starts_match_a_brute_force_scan() -> None:
                 np.testing.assert_allclose(p, q, rtol=0.0, atol=SCAN_ATOL)
             found[bool(got)] += 1
     assert found[True] > 0 and found[False] > 0
+
+
+def _distance_form_loops(cp: list[complex]) -> tuple[list[complex], list[float]]:
+    """The distance polynomial as the plain double loops the written-out form replaced:
+    power coefficients ``f_j = sum_k B2P[j][k] P_k`` (added from ``0j``, in order),
+    ``f'_m = (m + 1) f_{m+1}`` and ``poly[i + m] += Re(conj(f_i) f'_m)`` for ``i = 1..5``
+    in turn (from 0.0)."""
+    f = []
+    for j in range(1, 6):
+        acc = 0j
+        for k in range(j + 1):
+            acc = acc + float((-1) ** (j - k) * math.comb(5, j) * math.comb(j, k)) * cp[k]
+        f.append(acc)
+    df = [fj * k for fj, k in zip(f, (1, 2, 3, 4, 5), strict=True)]
+    poly = [0.0] * 10
+    for i, fi in enumerate(f, start=1):
+        for m, dm in enumerate(df):
+            poly[i + m] += (fi.conjugate() * dm).real
+    return df, poly
+
+
+#: A computed root of the degree-9 polynomial is exact to ~1e-12 in ``t`` (simple roots of
+#: well-scaled random curves): the derivative there is that times its slope, far below this.
+DISTANCE_ROOT_RTOL = 1e-8
+#: The polynomial and the Bézier form evaluate one function by different sums: they
+#: agree to rounding relative to the size of its terms (|cp|**2 scale, degree 9).
+DISTANCE_FORM_RTOL = 1e-11
+
+
+def test_distance_form_is_the_derivative_of_the_squared_distance() -> None:
+    """``distance_form`` plus the centre's terms (:func:`_distance_critical`'s polynomial)
+    is ``Re(conj(r - c) r')`` = half the derivative of ``|r - c|**2``, against the Bézier
+    curve and its hodograph evaluated independently; the roots it returns are where
+    that derivative vanishes, and the loop form gives the same bits (signed zeros too)."""
+    rng = np.random.default_rng(11)
+    t = np.linspace(0.0, 1.0, 41)
+    u = 1.0 - t
+    basis = np.stack([math.comb(5, k) * u ** (5 - k) * t**k for k in range(6)], axis=1)
+    dbasis = np.stack([math.comb(4, k) * u ** (4 - k) * t**k for k in range(5)], axis=1)
+    roots_seen = 0
+    for trial in range(200):
+        if trial % 10 == 0:
+            cp = [complex(*rng.choice([0.0, -0.0, 1.0, -2.0], size=2)) for _ in range(6)]
+        else:
+            cp = [complex(*v) for v in rng.normal(size=(6, 2)) * 10.0 ** rng.uniform(-2, 2)]
+        center = complex(*rng.normal(size=2) * 5.0)
+        df, poly = pc.distance_form(cp)
+        want_df, want_poly = _distance_form_loops(cp)
+        # Bytes, not ==: a -0.0 must stay a -0.0.
+        assert np.array(df).tobytes() == np.array(want_df).tobytes()
+        assert np.array(poly).tobytes() == np.array(want_poly).tobytes()
+        offset = cp[0] - center
+        full = list(poly)
+        for j, d in enumerate(df):
+            full[j] += (offset.conjugate() * d).real
+        cpa = np.array(cp)
+        r = basis @ cpa - center
+        dr = 5.0 * (dbasis @ np.diff(cpa))
+        want = (np.conj(r) * dr).real
+        got = np.polynomial.polynomial.polyval(t, full)
+        scale = float(np.max(np.abs(cpa - center))) ** 2 * 5.0
+        np.testing.assert_allclose(got, want, rtol=0.0, atol=DISTANCE_FORM_RTOL * scale * 2**9)
+        for root in pc._distance_critical((df, poly), offset):
+            roots_seen += 1
+            s = 1.0 - root
+            b = np.array([math.comb(5, k) * s ** (5 - k) * root**k for k in range(6)])
+            db = np.array([math.comb(4, k) * s ** (4 - k) * root**k for k in range(5)])
+            value = ((np.conj(b @ cpa - center)) * 5.0 * (db @ np.diff(cpa))).real
+            assert abs(value) <= DISTANCE_ROOT_RTOL * scale
+    assert roots_seen > 0

@@ -797,32 +797,58 @@ def distance_form(cp: Sequence[complex]) -> tuple[list[complex], list[float]]:
     returns ``(f', poly)`` where ``poly`` omits the ``f_0`` terms, which
     :func:`_distance_critical` adds per centre.
     """
-    # Power coefficients of r(t) from the Bernstein ones (f_0 = p0 is left out).
-    f = []
-    for row in _B2P[1:]:
-        # As ``sum`` adds them: from the integer 0, in order.
-        acc: complex = 0j
-        for bk, pk in zip(row, cp[: len(row)], strict=True):
-            acc = acc + bk * pk
-        f.append(acc)
-    df = [fj * k for fj, k in zip(f, (1, 2, 3, 4, 5), strict=True)]
-    poly = [0.0] * 10
-    for i, fi in enumerate(f, start=1):
-        cfi = fi.conjugate()
-        for j, dj in enumerate(df, start=i):
-            poly[j] += (cfi * dj).real
-    return df, poly
+    # Written out (the NLP's evaluations call this once per leg and point): the power
+    # coefficients f_j = sum_k _B2P[j][k] P_k added as ``sum`` adds them (from the integer
+    # 0, in order; ``0j`` here, the same bits), then ``poly[j] += Re(conj(f_i) f'_m)`` for
+    # i = 1..5 in turn, each from 0.0: the same operations in the same order as the loops
+    # they replace, hence the same bits (tested).
+    p0, p1, p2, p3, p4, p5 = cp
+    (b10, b11), (b20, b21, b22), (b30, b31, b32, b33), b4, b5 = _B2P[1:]
+    b40, b41, b42, b43, b44 = b4
+    b50, b51, b52, b53, b54, b55 = b5
+    f1 = 0j + b10 * p0 + b11 * p1
+    f2 = 0j + b20 * p0 + b21 * p1 + b22 * p2
+    f3 = 0j + b30 * p0 + b31 * p1 + b32 * p2 + b33 * p3
+    f4 = 0j + b40 * p0 + b41 * p1 + b42 * p2 + b43 * p3 + b44 * p4
+    f5 = 0j + b50 * p0 + b51 * p1 + b52 * p2 + b53 * p3 + b54 * p4 + b55 * p5
+    d0, d1, d2, d3, d4 = f1 * 1, f2 * 2, f3 * 3, f4 * 4, f5 * 5
+    c1, c2, c3, c4, c5 = (
+        f1.conjugate(),
+        f2.conjugate(),
+        f3.conjugate(),
+        f4.conjugate(),
+        f5.conjugate(),
+    )
+    poly = [
+        0.0,
+        0.0 + (c1 * d0).real,
+        0.0 + (c1 * d1).real + (c2 * d0).real,
+        0.0 + (c1 * d2).real + (c2 * d1).real + (c3 * d0).real,
+        0.0 + (c1 * d3).real + (c2 * d2).real + (c3 * d1).real + (c4 * d0).real,
+        0.0 + (c1 * d4).real + (c2 * d3).real + (c3 * d2).real + (c4 * d1).real + (c5 * d0).real,
+        0.0 + (c2 * d4).real + (c3 * d3).real + (c4 * d2).real + (c5 * d1).real,
+        0.0 + (c3 * d4).real + (c4 * d3).real + (c5 * d2).real,
+        0.0 + (c4 * d4).real + (c5 * d3).real,
+        0.0 + (c5 * d4).real,
+    ]
+    return [d0, d1, d2, d3, d4], poly
 
 
 def _distance_critical(form: tuple[list[complex], list[float]], offset: complex) -> list[float]:
     """Parameters in ``[0, 1]`` where ``|r(t) - c|**2`` is stationary: real roots of
     ``Re(conj(r - c) r')`` (degree 9), for ``offset = p0 - c``."""
-    df, base = form
+    (d0, d1, d2, d3, d4), base = form
     co = offset.conjugate()
-    poly = list(base)
-    for j, dj in enumerate(df):
-        poly[j] += (co * dj).real
-    return unit_roots(poly)
+    return unit_roots(
+        [
+            base[0] + (co * d0).real,
+            base[1] + (co * d1).real,
+            base[2] + (co * d2).real,
+            base[3] + (co * d3).real,
+            base[4] + (co * d4).real,
+            *base[5:],
+        ]
+    )
 
 
 def _hull_gap(cp: Sequence[complex], center: complex) -> float:
