@@ -373,3 +373,12 @@ def test_pair_screen_on_ph_paths_is_rigorous() -> None:
             dense = float(np.min(cKDTree(pa).query(pb, k=1)[0]))
             assert dense - 0.5 * (a.length + b.length) / (n - 1) > ra + rb
     assert screened >= 10
+
+
+@pytest.mark.parametrize("bad", ["fast", True, -1.0, math.nan])
+def test_separation_hits_name_a_bad_speed_even_for_crossing_paths(bad: Any) -> None:
+    # Two paths that cross (the spatial screen cannot drop them): the equal-time screen
+    # leaves a bad speed to the verifier, which names it.
+    paths = {"A": _straight(0.0, 0.0, 0.0, 10.0), "B": _straight(5.0, -5.0, math.pi / 2, 10.0)}
+    with pytest.raises(ValueError, match="speed_b"):
+        separation_hits(paths, {"A": 1.0, "B": bad}, {"A": 0.5, "B": 0.5})

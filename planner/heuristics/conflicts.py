@@ -392,9 +392,11 @@ def _apart_in_time(
     is farther than ``dt / 2`` from a sample and the distance is at least the samples' least
     distance minus ``(v_a + v_b) dt / 2``.
     """
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (speed_a, speed_b)):
+        return False  # the verifier says what is wrong with the value
     va, vb = float(speed_a), float(speed_b)
     if not (math.isfinite(va) and va > 0.0 and math.isfinite(vb) and vb > 0.0):
-        return False  # the verifier reports the bad value
+        return False
     horizon = min(float(path_a.length) / va, float(path_b.length) / vb)
     step = SCREEN_TIME_FRACTION * reach / (va + vb)
     n = max(2, math.ceil(horizon / step) + 1)
