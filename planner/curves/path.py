@@ -307,10 +307,10 @@ class Chain:
     @property
     def _line_arc_table(self) -> np.ndarray | None:
         """Rows ``offset, length, x, y, heading, curvature, cos, sin`` (of the heading) of
-        the primitive pieces with
-        length, when all are lines and arcs (a chain of Dubins paths): their poses are then
-        one vectorised evaluation instead of one call per nested segment.  Built on first
-        use (the dataclass is frozen, hence ``__dict__``)."""
+        the primitive pieces that have length, when all pieces are lines and arcs (a chain
+        of Dubins paths), else None: their poses are then one vectorised evaluation instead
+        of one call per nested segment.  Built on first use (the dataclass is frozen, hence
+        ``__dict__``)."""
         try:
             return self.__dict__["_table"]
         except KeyError:
