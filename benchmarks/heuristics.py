@@ -89,8 +89,28 @@ class Timing:
     value: Any
 
 
+def clear_memos() -> int:
+    """Empty every ``functools`` cache of the planner's modules (the memos of clothoid turn
+    families, CC geometries, Bernstein bases, ...): a timed run then pays for them as the
+    first plan with those limits does.  Returns how many caches were emptied."""
+    count = 0
+    for name, module in list(sys.modules.items()):
+        if name == "planner" or name.startswith("planner."):
+            for value in list(vars(module).values()):
+                clear = getattr(value, "cache_clear", None)
+                if callable(clear):
+                    clear()
+                    count += 1
+    return count
+
+
 def best_time(
-    run: Callable[[], Any], runs: int, *, warm_up: bool = True, budget_s: float = BUDGET_S
+    run: Callable[[], Any],
+    runs: int,
+    *,
+    warm_up: bool = True,
+    budget_s: float = BUDGET_S,
+    before: Callable[[], Any] | None = None,
 ) -> Timing:
     """The shortest wall time of up to ``runs`` calls of ``run()``.
 
@@ -98,7 +118,7 @@ def best_time(
     outside the measurement.  Repeats stop early once ``budget_s`` has been spent (at least
     one timed run is made): a case far above its floor gains nothing from more.  A warm-up
     longer than :data:`SLOW_WARM_UP_S` is the measurement (``runs`` 0): first-call setup is
-    negligible next to it.
+    negligible next to it.  ``before`` is called, untimed, before every timed run.
     """
     if warm_up:
         t0 = time.perf_counter()
@@ -108,6 +128,8 @@ def best_time(
             return Timing(elapsed, 0, value)
     best, spent, done, value = float("inf"), 0.0, 0, None
     while done < runs and (done == 0 or spent < budget_s):
+        if before is not None:
+            before()
         t0 = time.perf_counter()
         value = run()
         elapsed = time.perf_counter() - t0
@@ -122,6 +144,7 @@ def run_case(
     runs: int,
     options: dict[str, Any] | None = None,
     setting: str = "",
+    cold: bool = False,
 ) -> Result:
     from planner.workbench.api import plan
     from planner.workbench.registry import DEFAULT_REGISTRY
@@ -130,10 +153,14 @@ def run_case(
     floor = FLOORS_S[scenario.name]
     opts = options or {}
     try:
-        alone = best_time(lambda: function(scenario, family, **opts), runs)
+        before = clear_memos if cold else None
+        alone = best_time(lambda: function(scenario, family, **opts), runs, before=before)
         # The method is warm now: planner.plan needs no warm-up of its own.
         total = best_time(
-            lambda: plan(scenario, family=family, method=method, **opts), runs, warm_up=False
+            lambda: plan(scenario, family=family, method=method, **opts),
+            runs,
+            warm_up=False,
+            before=before,
         )
     except Exception as exc:  # a bug in the method: report it and go on with the others
         error = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
@@ -243,6 +270,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--quick", action="store_true", help=f"best of {QUICK_RUNS} runs instead of {RUNS}"
     )
+    parser.add_argument(
+        "--cold",
+        action="store_true",
+        help="empty the planner's memo caches before every timed run (as a first plan)",
+    )
     args = parser.parse_args(argv)
     runs = QUICK_RUNS if args.quick else RUNS
 
@@ -253,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_builtin(name)
         for family in FAMILIES:
             for method in METHODS:
-                results.append(run_case(scenario, family, method, runs))
+                results.append(run_case(scenario, family, method, runs, cold=args.cold))
     chapter = load_builtin(CHAPTER_CLOTHOID_SCENARIO)
     sigma = CHAPTER_SHARPNESS_FACTOR * chapter.defaults.kappa_max**2
     for method in METHODS:
@@ -265,10 +297,15 @@ def main(argv: list[str] | None = None) -> int:
                 runs,
                 {"sharpness_max": sigma},
                 f"sharpness {CHAPTER_SHARPNESS_FACTOR:g} kappa^2",
+                cold=args.cold,
             )
         )
 
-    print(f"cooperative heuristic, best of {runs} runs: the method alone; planner.plan with verify")
+    memos = "; memo caches emptied before each run" if args.cold else ""
+    print(
+        f"cooperative heuristic, best of {runs} runs{memos}: the method alone; planner.plan "
+        "with verify"
+    )
     print(_timing_table(results))
     print()
     print("lengths per stage (UAVs in scenario order, joined by /):")
