@@ -866,3 +866,125 @@ def test_dropping_too_deep_multi_detours_keeps_the_least_deep_stretch(monkeypatc
         assert [repr(leg) for leg in got.legs] == [repr(leg) for leg in want.legs]
         depth = lambda s: s.reason.rsplit("total depth", 1)[-1]  # noqa: E731
         assert depth(got) == depth(want)
+
+
+# --------------------------------------------------------------------------------------
+# A memo shared by the stretches of one plan
+# --------------------------------------------------------------------------------------
+
+
+def _signature(st: Stretch) -> tuple:
+    """Everything a stretch returns, exactly (legs by their full repr: every parameter)."""
+    return (
+        st.how,
+        st.exact,
+        st.reason,
+        st.path.length,
+        tuple((p.x, p.y, p.heading) for p in st.poses),
+        tuple(repr(leg) for leg in st.legs),
+        tuple(repr(w) for w in st.added),
+    )
+
+
+def _plan_like_calls() -> list[tuple[tuple, dict]]:
+    """Stretches as a plan makes them: the same UAV again with a leg kept fixed, and
+    others; obstacles next to the legs' middles, so that detours on several legs are tried
+    and the least deep of several hitting candidates is chosen."""
+    from planner.heuristics.stretch import SOLVE_TOLERANCE, _Detours, _multi_detour_candidates
+
+    poses = [Pose(10.0 * k, 0.0, 0.0) for k in range(4)]
+    legs = [dubins.shortest(a, b, R_MIN) for a, b in zip(poses[:-1], poses[1:], strict=True)]
+    current = [float(leg.length) for leg in legs]
+    deficit = 0.4
+    detours = _Detours(tuple(legs), tuple(poses), "dubins", KAPPA_MAX, math.nan, current, deficit)
+    multi = list(_multi_detour_candidates(detours, SOLVE_TOLERANCE * sum(current)))
+    assert len(multi) >= 2  # the stage the memo is for is reached
+    obstacles = [Circle((10.0 * k + 5.0, s * 1.2), 0.3) for k in range(3) for s in (1, -1)]
+    calls = []
+    target = sum(current) + deficit
+    for fixed in ((), (0,), (2,), ()):
+        kw = {"obstacles": obstacles, "safety_radius": 0.2, "fixed_legs": fixed}
+        calls.append((("U1", poses, legs, "dubins", target, KAPPA_MAX), kw))
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        ps = random_poses(rng, 4, 60.0, 3.0)
+        ls = legs_of("dubins", ps)
+        total = sum(leg.length for leg in ls)
+        for factor, fixed in ((1.02, ()), (1.02, (1,)), (1.3, ())):
+            calls.append(
+                (("U2", ps, ls, "dubins", factor * total, KAPPA_MAX), {"fixed_legs": fixed})
+            )
+    return calls
+
+
+def test_a_shared_memo_changes_no_stretch() -> None:
+    # The reference: each stretch without a memo.
+    from planner.heuristics.stretch import StretchMemo
+
+    calls = _plan_like_calls()
+    alone = [_signature(stretch_to_length(*a, **kw)) for a, kw in calls]
+    assert any("meets an obstacle" in s[2] for s in alone)
+    assert any(s[0] == "detour" for s in alone)
+    memo = StretchMemo()
+    for order in (calls, calls[::-1]):
+        shared = [_signature(stretch_to_length(*a, **kw, memo=memo)) for a, kw in order]
+        assert shared == (alone if order is calls else alone[::-1])
+
+
+def test_a_repeated_stretch_measures_no_detour_scan_again(monkeypatch) -> None:
+    from planner.heuristics.stretch import StretchMemo
+
+    (a, kw), (a_fixed, kw_fixed) = _plan_like_calls()[:2]
+    memo = StretchMemo()
+    first = stretch_to_length(*a, **kw, memo=memo)
+    assert first.how == "detour"
+    calls = {"batch": 0, "build": 0}
+    batch, build = dubins.lengths_and_turning, dubins.shortest
+
+    def count_batch(*args):
+        calls["batch"] += 1
+        return batch(*args)
+
+    def count_build(*args):
+        calls["build"] += 1
+        return build(*args)
+
+    monkeypatch.setattr(dubins, "lengths_and_turning", count_batch)
+    again = stretch_to_length(*a, **kw, memo=memo)
+    assert _signature(again) == _signature(first)
+    assert calls["batch"] == 0
+    # The same UAV with a leg kept fixed: its other legs' detour scans are not measured, nor
+    # their detour legs built, again.
+    monkeypatch.setattr(dubins, "shortest", count_build)
+    fixed = stretch_to_length(*a_fixed, **kw_fixed, memo=memo)
+    assert calls["batch"] == 0
+    assert _signature(fixed) == _signature(stretch_to_length(*a_fixed, **kw_fixed))
+
+
+def test_memo_keys_tell_signed_zeros_apart() -> None:
+    # 0.0 == -0.0 as floats and as dict keys, yet a kernel may tell them apart: a stretch
+    # from a pose at -0.0 must get its own scans, not those of the pose at 0.0.
+    from planner.heuristics.stretch import StretchMemo
+
+    memo = StretchMemo()
+    sizes = []
+    for y in (0.0, -0.0):
+        poses = [Pose(0.0, y, 0.0), Pose(10.0, 0.0, 0.0), Pose(20.0, 0.0, 0.0)]
+        legs = legs_of("dubins", poses)
+        target = sum(leg.length for leg in legs) + 0.4
+        got = stretch_to_length("U1", poses, legs, "dubins", target, KAPPA_MAX, memo=memo)
+        want = stretch_to_length("U1", poses, legs, "dubins", target, KAPPA_MAX)
+        assert _signature(got) == _signature(want)
+        assert got.how == "detour"
+        sizes.append(len(memo._scans))
+    # Leg 0's scans again (its start differs in the sign of a zero), not leg 1's (the same
+    # numbers): the two legs are alike, so each had half of the first stretch's scans.
+    assert sizes[0] > 0
+    assert sizes[1] - sizes[0] == sizes[0] // 2
+
+
+def test_memo_must_be_a_stretch_memo() -> None:
+    poses, legs = _two_turn_legs()
+    target = 1.05 * sum(leg.length for leg in legs)
+    with pytest.raises(ValueError, match="memo"):
+        stretch_to_length("U1", poses, legs, "dubins", target, KAPPA_MAX, memo={})

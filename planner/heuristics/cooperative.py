@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -221,6 +221,12 @@ class _Safe:
     note: str
 
 
+def _new_stretch_memo() -> Any:
+    from planner.heuristics.stretch import StretchMemo
+
+    return StretchMemo()
+
+
 @dataclass(frozen=True)
 class _Config:
     """The resolved options and the per-UAV constants every step needs."""
@@ -236,6 +242,8 @@ class _Config:
     radius: Mapping[str, float]
     speed: Mapping[str, float]
     equalise: bool
+    #: One per plan (per config): its stretches share their repeated detour measurements.
+    stretch_memo: Any = field(default_factory=_new_stretch_memo, compare=False, repr=False)
 
 
 def _chain(legs: Sequence[Any]) -> Any:
@@ -494,6 +502,7 @@ def _stretch(
         safety_radius=cfg.radius[uav_id],
         round_number=rnd,
         fixed_legs=fixed,
+        memo=cfg.stretch_memo,
     )
 
 

@@ -76,6 +76,7 @@ preference only: :func:`planner.verify` judges the plan.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property, lru_cache
@@ -1123,6 +1124,43 @@ def _loop_candidates(
                         )
 
 
+#: :class:`StretchMemo` keys: the bit patterns of the numbers a value is a function of
+#: (``0.0`` and ``-0.0`` are equal as floats, and as dict keys, but the kernels may tell them
+#: apart).
+_KEY12 = struct.Struct("<12d")
+_KEY2 = struct.Struct("<2d")
+_KEY1 = struct.Struct("<d")
+
+
+class StretchMemo:
+    """Detour measurements of one plan's Dubins stretches, kept for its later stretches.
+
+    A cooperative plan stretches the same UAV again in a later round (the same legs, one of
+    them kept fixed): the detour scans of its other legs, their roots, the legs through
+    those waypoints and their obstacle depths are then the same numbers again.  Each is
+    stored under the exact inputs it is a function of (bit patterns of numbers; a leg by
+    identity, kept alive here), so a value found is the value that would be computed: a
+    stretch returns the same with or without a memo, whatever other stretches share it.
+    Only those detour values are kept: the other stages are cheap or rarely repeated.
+
+    Create one per plan and pass it to each of its :func:`stretch_to_length` calls.
+    """
+
+    __slots__ = ("_depths", "_parts", "_roots", "_scans")
+
+    def __init__(self) -> None:
+        self._scans: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+        self._roots: dict[bytes, float | None] = {}
+        self._parts: dict[bytes, tuple[Any, Any]] = {}
+        self._depths: dict[bytes, dict[int, tuple[Any, float]]] = {}
+
+    def depths(self, obstacles: _Obstacles) -> dict[int, tuple[Any, float]]:
+        """The screened legs' depths into ``obstacles`` (:meth:`_Obstacles.depth`'s memo):
+        those depend on the inflated circles only."""
+        key = obstacles.centers.tobytes() + obstacles.radii.tobytes()
+        return self._depths.setdefault(key, {})
+
+
 @dataclass(frozen=True)
 class _DetourScan:
     """The length of leg ``leg`` through a waypoint ``d`` to one side of its anchor.
@@ -1139,6 +1177,8 @@ class _DetourScan:
     y: np.ndarray
     turn: np.ndarray
     measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+    #: What the scan is a function of, for a :class:`StretchMemo` (empty: not remembered).
+    key: bytes = b""
 
     @cached_property
     def prefix(self) -> int:
@@ -1172,9 +1212,11 @@ class _Detours:
         current: list[float],
         deficit: float,
         fixed: frozenset[int] = frozenset(),
+        memo: StretchMemo | None = None,
     ) -> None:
         self.legs, self.poses, self.family = legs, poses, family
         self.fixed = fixed
+        self.memo = memo
         self.kappa_max, self.sigma = kappa_max, sigma
         self.current, self.deficit = current, deficit
         self._scans: dict[tuple[int, int, float], _DetourScan] = {}
@@ -1248,9 +1290,10 @@ class _Detours:
         side: int,
         turn_at: float,
         measured: tuple[np.ndarray, np.ndarray] | None = None,
+        key: bytes = b"",
     ) -> _DetourScan:
         """The scan of leg ``i`` on ``side``; ``measured``: its lengths and turnings, when
-        computed in a batch."""
+        computed in a batch; ``key``: what they are a function of (:class:`StretchMemo`)."""
         a, b = self.poses[i], self.poses[i + 1]
         mid = self._anchor(i)
         nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
@@ -1289,7 +1332,7 @@ class _Detours:
             return s.length[:n] + s.length[n:], s.turning[:n] + s.turning[n:]
 
         y, turn = both_many(ds) if measured is None else measured
-        return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, both_many)
+        return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, both_many, key)
 
     def _batch(self, i: int) -> Callable[[np.ndarray, np.ndarray], Any]:
         """Lengths and turnings of the legs replacing part of leg ``i`` between many pose
@@ -1329,32 +1372,75 @@ class _Detours:
             )
             offsets.append(ds)
             sizes.append(len(ds))
+        r = 1.0 / self.kappa_max
+        memo = self.memo
+        if memo is not None:
+            # A row's numbers depend on its inputs and on whether the batch goes row by row
+            # or vectorised (the same to rounding only): the memo serves a batch only when
+            # it holds every scan of it, measured the same way.
+            how = b"v" if 2 * sum(sizes) >= dubins.SMALL_BATCH else b"s"
+            memo_keys = [
+                _KEY12.pack(*row, r) + how + ds.tobytes()
+                for row, ds in zip(per_key, offsets, strict=True)
+            ]
+            found = [memo._scans.get(k) for k in memo_keys]
+            if None not in found:
+                for (i, side, turn_at), k, measured in zip(keys, memo_keys, found, strict=True):
+                    self._scans[(i, side, turn_at)] = self._scan(i, side, turn_at, measured, k)
+                return
         rows = np.repeat(np.array(per_key), sizes, axis=0)
         d = np.concatenate(offsets)
         w = np.column_stack([rows[:, 0] + d * rows[:, 2], rows[:, 1] + d * rows[:, 3], rows[:, 4]])
         m = len(w)
         both = dubins.lengths_and_turning(
-            np.concatenate([rows[:, 5:8], w]),
-            np.concatenate([w, rows[:, 8:11]]),
-            1.0 / self.kappa_max,
+            np.concatenate([rows[:, 5:8], w]), np.concatenate([w, rows[:, 8:11]]), r
         )
         y = both.length[:m] + both.length[m:]
         turn = both.turning[:m] + both.turning[m:]
         at = 0
-        for (i, side, turn_at), n in zip(keys, sizes, strict=True):
+        for k, ((i, side, turn_at), n) in enumerate(zip(keys, sizes, strict=True)):
             measured = (y[at : at + n], turn[at : at + n])
-            self._scans[(i, side, turn_at)] = self._scan(i, side, turn_at, measured)
+            key = b""
+            if memo is not None:
+                key = memo_keys[k]
+                memo._scans[key] = measured
+            self._scans[(i, side, turn_at)] = self._scan(i, side, turn_at, measured, key)
             at += n
+
+    def first_root(
+        self, sc: _DetourScan, value: float, tol: float, stop: int | None = None
+    ) -> float | None:
+        """The first of ``sc.roots(value, tol, stop)`` (None: there is none), remembered
+        in the memo for a remembered scan."""
+        if self.memo is None or not sc.key:
+            return next(iter(sc.roots(value, tol, stop)), None)
+        n = len(sc.d) if stop is None else stop
+        key = sc.key + _KEY2.pack(value, tol) + n.to_bytes(4, "little")
+        roots = self.memo._roots
+        if key not in roots:
+            roots[key] = next(iter(sc.roots(value, tol, n)), None)
+        return roots[key]
 
     def part(self, sc: _DetourScan, d: float) -> tuple[Any, Any]:
         """The two legs of leg ``sc.leg`` through ``sc.waypoint(d)``, built once per call (a
         multi-detour's share may be judged before its candidate is made)."""
         key = (sc.leg, sc.side, sc.turn_at, d)
         if key not in self._parts:
-            w = sc.waypoint(d)
-            a, b = self.poses[sc.leg], self.poses[sc.leg + 1]
-            self._parts[key] = (self.build_leg(sc.leg, a, w), self.build_leg(sc.leg, w, b))
+            if self.memo is not None and sc.key:
+                # The same legs (objects) for every stretch: their depths are remembered too.
+                shared = self.memo._parts
+                memo_key = sc.key + _KEY1.pack(d)
+                if memo_key not in shared:
+                    shared[memo_key] = self._build_part(sc, d)
+                self._parts[key] = shared[memo_key]
+            else:
+                self._parts[key] = self._build_part(sc, d)
         return self._parts[key]
+
+    def _build_part(self, sc: _DetourScan, d: float) -> tuple[Any, Any]:
+        w = sc.waypoint(d)
+        a, b = self.poses[sc.leg], self.poses[sc.leg + 1]
+        return (self.build_leg(sc.leg, a, w), self.build_leg(sc.leg, w, b))
 
     def candidate(self, parts: list[tuple[_DetourScan, float]]) -> _Candidate:
         """The candidate of detours ``(scan, offset)`` on distinct legs."""
@@ -1383,9 +1469,9 @@ def _detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candidate]:
         for i in sorted(free, key=lambda j: -current[j]):
             for side in (1, -1):
                 sc = detours.scan(i, side, turn_at)
-                for d in sc.roots(current[i] + deficit, tol):
+                d = detours.first_root(sc, current[i] + deficit, tol)
+                if d is not None:
                     yield detours.candidate([(sc, d)])
-                    break
 
 
 def _multi_detour_candidates(
@@ -1431,9 +1517,9 @@ def _multi_detour_candidates(
         if gain >= rest - tol:
             if too_deep is not None and parts and too_deep(parts):
                 break
-            for d in sc.roots(current[sc.leg] + rest, tol, sc.prefix):
+            d = detours.first_root(sc, current[sc.leg] + rest, tol, sc.prefix)
+            if d is not None:
                 yield detours.candidate([*parts, (sc, d)])
-                break
             break
         parts.append((sc, float(sc.d[j])))
         rest -= gain
@@ -1446,7 +1532,7 @@ def _multi_detour_candidates(
         spread = []
         for gain, sc, _ in group:
             share = deficit * gain / total
-            d = next(iter(sc.roots(current[sc.leg] + share, tol, sc.prefix)), None)
+            d = detours.first_root(sc, current[sc.leg] + share, tol, sc.prefix)
             if d is None:
                 break
             spread.append((sc, d))
@@ -1518,6 +1604,7 @@ def stretch_to_length(
     safety_radius: float = 0.0,
     round_number: int = 1,
     fixed_legs: Sequence[int] = (),
+    memo: StretchMemo | None = None,
 ) -> Stretch:
     """Make one UAV's path exactly ``target_length`` long (see the module docstring).
 
@@ -1549,6 +1636,9 @@ def stretch_to_length(
     fixed_legs : sequence of int
         Dubins and clothoid: legs no candidate may change (e.g. legs whose stretch met an
         obstacle in an earlier round).  Ignored for PH, whose speeds are changed together.
+    memo : StretchMemo, optional
+        Dubins family: detour measurements shared with the other stretches of one plan.  The
+        result is the same with or without it; only repeated work is saved.
 
     Returns
     -------
@@ -1566,6 +1656,8 @@ def stretch_to_length(
     kappa_max = positive_number("kappa_max", kappa_max)
     if isinstance(round_number, bool) or not isinstance(round_number, int) or round_number < 1:
         raise ValueError(f"round_number must be an integer >= 1, got {round_number!r}")
+    if memo is not None and not isinstance(memo, StretchMemo):
+        raise ValueError(f"memo must be a StretchMemo or None, got {type(memo).__name__}")
     if family == "clothoid":
         from planner.heuristics.legs import default_sharpness_max
 
@@ -1649,13 +1741,18 @@ def stretch_to_length(
         yield from free(_greedy_candidates(scans, deficit, tol))
         loops = _loop_candidates(legs_t, poses_t, maker, knobs, current, deficit, tol)
         yield from free(loops)
-        detours = _Detours(legs_t, poses_t, family, kappa_max, sigma, current, deficit, fixed)
+        shared = memo if family == "dubins" else None
+        detours = _Detours(
+            legs_t, poses_t, family, kappa_max, sigma, current, deficit, fixed, shared
+        )
         detours_made.append(detours)
         yield from free(_detour_candidates(detours, tol))
         yield from free(_multi_detour_candidates(detours, tol, too_deep))
 
     best: tuple[float, Any] | None = None
-    leg_depths: dict[int, tuple[Any, float]] = {}
+    leg_depths: dict[int, tuple[Any, float]] = (
+        {} if memo is None or family != "dubins" else memo.depths(obs)
+    )
 
     def too_deep(parts: list[tuple[_DetourScan, float]]) -> bool:
         # The candidate's depth sums these parts' legs' depths and others' (none negative),
