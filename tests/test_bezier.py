@@ -453,6 +453,13 @@ def test_invert_monotone_stops_at_rounding_instead_of_dithering() -> None:
         assert np.min(np.abs(roots.real[keep] - ti)) <= 1e-13
 
 
+#: Each basis value is a product of at most six factors in [0, 1] and a binomial: a few
+#: roundings of numbers at most 1; their sum adds one rounding per term.
+BASIS_ROUNDING = 4 * np.finfo(float).eps
+#: Curve points from control points of order 1: the basis' rounding times a few terms.
+CURVE_ROUNDING = 1e-14
+
+
 @pytest.mark.parametrize("degree", [3, 4, 5])
 def test_bernstein_basis_is_the_binomial_form(degree: int) -> None:
     # The explicit products equal C(n, k) t^k (1 - t)^(n - k) to rounding on [0, 1], rows

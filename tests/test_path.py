@@ -178,6 +178,11 @@ def test_arc_end_is_its_last_pose() -> None:
         assert end.heading == pytest.approx(float(last[2]), abs=1e-14)
 
 
+#: The flat table subtracts a piece's offset once where the nesting subtracts two: local arc
+#: lengths differ by an ulp of s (~1e-14 on these 100-long chains), and so do the poses.
+FLAT_ROUNDING = 1e-12
+
+
 def test_chain_of_lines_and_arcs_poses_match_the_nested_evaluation() -> None:
     # The vectorised evaluation of a chain of Dubins paths (lines and arcs, some of length
     # zero) gives the poses of each piece's own poses(), evaluated through the nesting, to
@@ -198,7 +203,7 @@ def test_chain_of_lines_and_arcs_poses_match_the_nested_evaluation() -> None:
         fast = chain.poses(s)
         nested = chain._gather(s, "poses", 3)
         scale = 1.0 + np.abs(nested[:, :2]).max()
-        assert np.max(np.abs(fast[:, :2] - nested[:, :2])) <= 1e-12 * scale
+        assert np.max(np.abs(fast[:, :2] - nested[:, :2])) <= FLAT_ROUNDING * scale
         dh = np.abs(np.angle(np.exp(1j * (fast[:, 2] - nested[:, 2]))))
-        assert np.max(dh) <= 1e-12
+        assert np.max(dh) <= FLAT_ROUNDING
     assert chain._line_arc_table is not None

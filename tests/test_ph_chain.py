@@ -881,11 +881,6 @@ def _scan_reference(leg: pc._Leg, kappa_max: float, below: float) -> list[np.nda
     return starts[: pc.SCAN_STARTS]
 
 
-#: The brute force samples the curvature in scalar complex arithmetic, the scan in numpy:
-#: the same formulas, so the starts agree to rounding (a grid point of the scan is exact).
-SCAN_ATOL = 1e-12
-
-
 def test_scan_starts_match_a_brute_force_scan() -> None:
     """The scan (which samples the curvature at the points shorter than ``below`` only)
     finds the starts a full brute-force scan finds, for bounds ``below`` from none to all
@@ -903,7 +898,9 @@ def test_scan_starts_match_a_brute_force_scan() -> None:
             want = _scan_reference(leg, kappa, below)
             assert len(got) == len(want)
             for p, q in zip(got, want, strict=True):
-                np.testing.assert_allclose(p, q, rtol=0.0, atol=SCAN_ATOL)
+                # Starts are grid points: the same ones exactly (the brute force samples the
+                # curvature in scalar arithmetic, the scan in numpy; the same formulas).
+                np.testing.assert_array_equal(p, q)
             found[bool(got)] += 1
     assert found[True] > 0 and found[False] > 0
 

@@ -661,31 +661,33 @@ def _awkward_pose_pairs(rng: np.random.Generator) -> list[tuple[Pose, Pose]]:
     return pairs
 
 
-def test_shortest_length_and_turning_is_the_small_batch_kernel_bit_for_bit() -> None:
-    # The stretch measures single Dubins legs with dubins.shortest_length_and_turning where
-    # it used the batch (and shortest()): the same numbers exactly, so the scans' samples
-    # are unchanged; the stretch's light poses (_XYH) give the same as Poses.
+#: Turning summed from a path's pieces against the kernel's sum: a few roundings of
+#: lengths of order r apart.
+TURNING_RTOL = 1e-14
+
+
+def test_shortest_length_and_turning_is_the_shortest_paths() -> None:
+    # The stretch measures single Dubins legs with dubins.shortest_length_and_turning: the
+    # length of dubins.shortest() exactly, its turning (arc lengths over r) to rounding, and
+    # the stretch's light poses (_XYH) give the same as Poses.
     from planner.heuristics.stretch import _XYH
 
-    _shortest_row = dubins.shortest_length_and_turning
-
+    measure = dubins.shortest_length_and_turning
     rng = np.random.default_rng(11)
     pairs = _awkward_pose_pairs(rng)
     radii = rng.uniform(R_MIN, 6.0 * R_MIN, len(pairs))
-    for start in range(0, len(pairs), dubins.SMALL_BATCH - 1):
-        chunk = range(start, min(len(pairs), start + dubins.SMALL_BATCH - 1))
-        batch = dubins.lengths_and_turning(
-            np.array([pairs[k][0].to_array() for k in chunk]),
-            np.array([pairs[k][1].to_array() for k in chunk]),
-            radii[list(chunk)],
+    for (a, b), r in zip(pairs, radii.tolist(), strict=True):
+        length, turning = measure(a, b, r)
+        assert measure(_XYH(a.x, a.y, a.heading), _XYH(b.x, b.y, b.heading), r) == (
+            length,
+            turning,
         )
-        for j, k in enumerate(chunk):
-            a, b = pairs[k]
-            r = float(radii[k])
-            row = _shortest_row(a, b, r)
-            light = _shortest_row(_XYH(a.x, a.y, a.heading), _XYH(b.x, b.y, b.heading), r)
-            assert row == light == (batch.length[j], batch.turning[j])
-            assert row[0] == dubins.shortest(a, b, r).length
+        path = dubins.shortest(a, b, r)
+        assert length == path.length
+        arcs = sum(
+            piece for letter, piece in zip(path.word, path.lengths, strict=True) if letter != "S"
+        )
+        assert turning == pytest.approx(arcs / r, rel=TURNING_RTOL, abs=TURNING_RTOL)
 
 
 def _shortest_knob(leg, cap: float):

@@ -1531,25 +1531,6 @@ class _WordTable:
             k,
         )
 
-    def plans(self) -> list[_Plan]:
-        """The existing words, in :data:`WORDS` order then peak order."""
-        w_idx, k_idx = np.nonzero(np.isfinite(self.lengths))
-        return [self.plan(w, k) for w, k in zip(w_idx.tolist(), k_idx.tolist(), strict=True)]
-
-    def words(self) -> tuple[CCWord, ...]:
-        """:meth:`plans` as :class:`CCWord` (word, length, deflections) only."""
-        w_idx, k_idx = np.nonzero(np.isfinite(self.lengths))
-        deflections = self.deflections.T.tolist()
-        lengths = self.lengths.tolist()
-        return tuple(
-            CCWord(
-                WORDS[w],
-                lengths[w][k],
-                tuple(deflections[k][r] for r in self.rows(w, k)),
-            )
-            for w, k in zip(w_idx.tolist(), k_idx.tolist(), strict=True)
-        )
-
     def best(self) -> _Plan | None:
         """The shortest word; ties (to :data:`TIE_TOLERANCE`) go to the earlier word, then
         to the earlier peak."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -304,23 +305,16 @@ class Chain:
             return self._gather(s, "poses", 3)
         return _line_arc_poses(table, as_arc_lengths(s, self.length))
 
-    @property
+    @cached_property
     def _line_arc_table(self) -> np.ndarray | None:
         """Rows ``offset, length, x, y, heading, curvature, cos, sin`` (of the heading) of
         the primitive pieces that have length, when all pieces are lines and arcs (a chain
         of Dubins paths), else None: their poses are then one vectorised evaluation instead
-        of one call per nested segment.  Built on first use (the dataclass is frozen, hence
-        ``__dict__``)."""
-        try:
-            return self.__dict__["_table"]
-        except KeyError:
-            pass
-        rows = []
-        table = None
+        of one call per nested segment."""
+        rows: list[tuple[float, ...]] = []
         if _line_arc_rows(self, 0.0, rows) and rows:
-            table = np.array(rows, dtype=float)
-        self.__dict__["_table"] = table
-        return table
+            return np.array(rows, dtype=float)
+        return None
 
     def curvature(self, s: ArrayLike) -> np.ndarray:
         return self._gather(s, "curvature", None)
@@ -338,8 +332,9 @@ register_segment("chain", Chain.from_dict)
 
 def _line_arc_rows(path: Any, offset: float, rows: list[tuple[float, ...]]) -> bool:
     """Append the table rows of :attr:`Chain._line_arc_table` for ``path`` starting at arc
-    length ``offset``; False when some piece is neither a line nor an arc.  Offsets add up
-    as the nested evaluation's do (chain offset, then the piece's within its segment)."""
+    length ``offset``; False when some piece is neither a line nor an arc.  A piece's offset
+    is its chain offset plus its offset within its segment, added once: local arc lengths
+    then equal the nested evaluation's to rounding (an ulp of ``s``), not bit for bit."""
     if isinstance(path, Line | Arc):
         if path.length > 0.0:
             k = path.curvature_value if isinstance(path, Arc) else 0.0

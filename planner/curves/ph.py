@@ -408,19 +408,29 @@ def _unit_root_list(coefficients: Sequence[float]) -> list[float]:
     if degree == 1:
         real = [-coefficients[0] / lead]
     else:
-        row = [-coefficients[degree - 1 - k] / lead for k in range(degree)]
-        companion = _subdiagonal(degree).copy()
-        companion[0, :] = row
-        wr = wi = None
-        if all(map(math.isfinite, row)):
-            wr, wi, _, _, info = _dgeev()(companion, compute_vl=0, compute_vr=0)
-            if info != 0:
-                wr = wi = None
-        if wr is None:
-            # Non-finite entries (numpy raises, as it always did) or no convergence.
-            wr, wi = companion_eigenvalues(companion)
-        real = [r for r, i in zip(wr.tolist(), wi.tolist(), strict=True) if abs(i) <= ROOT_IMAG_TOL]
+        real = companion_real_roots([-coefficients[degree - 1 - k] / lead for k in range(degree)])
     return [min(max(r, 0.0), 1.0) for r in real if -1e-9 < r < 1.0 + 1e-9]
+
+
+def companion_real_roots(row: Sequence[float]) -> list[float]:
+    """The real eigenvalues (``|imag| <= ROOT_IMAG_TOL``, any order) of the companion matrix
+    whose first row is ``row`` (the monic polynomial's negated coefficients, highest
+    degree first below the leading one) and whose subdiagonal is ones: the roots of that
+    polynomial.  LAPACK's ``dgeev`` is called directly when the row is finite (its
+    finiteness test and imports cost as much as the solve for these 5 x 5 to 9 x 9
+    matrices), else :func:`companion_eigenvalues`."""
+    degree = len(row)
+    companion = _subdiagonal(degree).copy()
+    companion[0, :] = row
+    wr = wi = None
+    if all(map(math.isfinite, row)):
+        wr, wi, _, _, info = _dgeev()(companion, compute_vl=0, compute_vr=0)
+        if info != 0:
+            wr = wi = None
+    if wr is None:
+        # Non-finite entries (numpy raises, as it always did) or no convergence.
+        wr, wi = companion_eigenvalues(companion)
+    return [r for r, i in zip(wr.tolist(), wi.tolist(), strict=True) if abs(i) <= ROOT_IMAG_TOL]
 
 
 def unit_interval_roots(coefficients: Sequence[float]) -> np.ndarray:

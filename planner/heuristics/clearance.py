@@ -23,7 +23,10 @@ from typing import Any
 import numpy as np
 
 from planner.curves.bezier import bernstein_basis
+from planner.curves.clothoid import Clothoid, generalized_fresnel
 from planner.curves.path import Arc, Chain, Line, flatten
+from planner.curves.ph import PHQuintic
+from planner.heuristics.ph_chain import batch_unit_roots, distance_form, unit_roots
 from planner.safety import CLEARANCE_TOLERANCE
 
 #: Sampled pieces (clothoids, PH quintics) are screened at this many samples (clothoids:
@@ -134,8 +137,6 @@ def path_pieces(path: Any) -> list[tuple]:
         return out
     if isinstance(path, Chain):
         return [p for seg in path.segments for p in path_pieces(seg)]
-    from planner.curves.clothoid import Clothoid
-
     out = []
     for piece in flatten(path):
         # Only lines and arcs need their start pose (a PH quintic's costs a Pose each).
@@ -174,8 +175,6 @@ def _sampled_distances(
     per round), which finds a shallow dip between samples (a turn into a waypoint slightly
     sharper than its circle); the others are clear for certain.
     """
-    from planner.curves.ph import PHQuintic
-
     spacing = (float(np.min(radii)) if smallest is None else smallest) / SCREEN_SAMPLES_PER_RADIUS
     # Exact type: a subclass may override the evaluation, and only its ``poses`` is trusted.
     if type(seg) is PHQuintic:
@@ -253,8 +252,6 @@ def _ph_distances(
     Every value is the distance to a point of the piece, so the true minimum is never
     above it (to rounding).
     """
-    from planner.heuristics.ph_chain import batch_unit_roots, distance_form, unit_roots
-
     cp = seg.control_points
     x0, y0 = float(cp[0, 0]), float(cp[0, 1])
     # Coordinates relative to the start: the power form then carries no large constant.
@@ -283,8 +280,6 @@ def _ph_distances(
 def _clothoid_poses(par: np.ndarray, eid: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
     """Positions and headings at local arc lengths ``u`` of the clothoids ``par[eid]`` (rows
     ``x0, y0, theta0, kappa0, sharpness``), all in one generalised Fresnel evaluation."""
-    from planner.curves.clothoid import generalized_fresnel
-
     x0, y0, h0, k0, sg = par[eid].T
     z = generalized_fresnel(sg * u * u, k0 * u, h0)
     return x0 + u * z.real, y0 + u * z.imag, h0 + u * (k0 + 0.5 * sg * u)

@@ -112,7 +112,7 @@ SEARCH_REFINE_GRID_CCC = 3
 SEARCH_REFINE_ROUNDS = 4
 
 #: A clothoid-family leg that certainly meets a circle is told from its lines and arcs and
-#: from this many points of each clothoid (:func:`_certain_penetration`): enough to find a
+#: from this many points of each clothoid (:func:`_leg_screen`): enough to find a
 #: deep cut on a clothoid, few enough to cost a small share of the full screen.
 CERTAIN_CLOTHOID_POINTS = 8
 
@@ -543,17 +543,9 @@ def _leg_screen(path: Any, circles: _Circles) -> tuple[list[float], list[float]]
     return pen, low
 
 
-def _certain_penetration(path: Any, circles: _Circles) -> list[float]:
-    """Per circle, a lower bound (``>= 0``) on the penetration ``-clearance`` that
-    :func:`_evaluate_elements` gives the clothoid-family leg ``path`` (the ``pen`` of
-    :func:`_leg_screen`): a circle with a bound above its hit tolerance is certainly hit,
-    and the leg's depth is at least the sum of the bounds."""
-    return _leg_screen(path, circles)[0]
-
-
 def _certainly_hits(penetration: Sequence[float], circles: _Circles) -> bool:
-    """Whether lower bounds of :func:`_certain_penetration` decide that the leg meets a
-    circle (a penetration beyond the circle's hit tolerance)."""
+    """Whether lower bounds on the penetrations (the ``pen`` of :func:`_leg_screen`) decide
+    that the leg meets a circle (a penetration beyond the circle's hit tolerance)."""
     return any(p > t for p, t in zip(penetration, circles.tol, strict=True))
 
 
@@ -713,7 +705,6 @@ def _cut_back(
     hi_eval: Any,
     xtol: float,
     switch: Callable[[float, float, Any, Any], tuple[float, float] | None] | None = None,
-    misses: Callable[[float], bool] | None = None,
 ) -> tuple[Any, int]:
     """Smallest step fraction ``t`` in ``(0, 1]`` whose leg still clears.
 
@@ -736,12 +727,6 @@ def _cut_back(
     ``(t1, t2)`` of the change no wider than ``xtol`` found without measuring clearances
     (or None).  Both ends are then evaluated and classified like any other point, so the
     bracket stays one of a leg that does not clear and one that does.
-
-    ``misses(t)``, when given, says cheaply whether the leg at ``t`` certainly does not
-    clear (False when it cannot tell).  It is asked only where that answer ends the search
-    (the bracket would then be narrower than ``xtol``, and no later trial point falls in
-    it): the leg's clearance is then never used, so it is not measured.  The evaluations
-    counted are the same.
     """
     fhi = _Margin(hi_eval)
     if not fhi.above(0.0):
@@ -775,19 +760,9 @@ def _cut_back(
                 if lo < secant < hi:
                     x = secant
             trial = (x,)
-        for n, x in enumerate(trial):
+        for x in trial:
             if not lo < x < hi:
                 continue
-            if (
-                misses is not None
-                and hi - x <= xtol
-                and not any(x < y < hi for y in trial[n + 1 :])
-                and misses(x)
-            ):
-                # Not clearing, x would become the lower end and stop the search.
-                count += 1
-                lo = x
-                break
             ev = evaluate(x)
             count += 1
             if _clears(ev):

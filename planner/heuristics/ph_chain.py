@@ -64,7 +64,6 @@ import math
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -416,30 +415,12 @@ def _circles(obstacles: Sequence[Any], safety_radius: float) -> list[tuple[compl
 # polynomial helpers
 
 
-@lru_cache(maxsize=16)
-def _subdiagonal(degree: int) -> np.ndarray:
-    """The companion matrix's constant part, ones below the diagonal (read-only)."""
-    out = np.eye(degree, k=-1)
-    out.flags.writeable = False
-    return out
-
-
-@lru_cache(maxsize=1)
-def _dgeev() -> Any:
-    """LAPACK's ``dgeev``, the routine :func:`planner.curves.ph.companion_eigenvalues`
-    calls (imported on first use)."""
-    from scipy.linalg import lapack
-
-    return lapack.dgeev
-
-
 def unit_roots(coefficients: Sequence[float]) -> list[float]:
     """Real roots in ``[0, 1]`` of the polynomial with these ascending coefficients, as
     eigenvalues of its companion matrix.
 
-    The eigenvalues come from :func:`planner.curves.ph.companion_eigenvalues`' LAPACK call,
-    made here directly when the matrix is finite (its finiteness test and imports cost as
-    much as the solve for these 9 x 9 matrices); the same call, the same roots.
+    The eigenvalues are :func:`planner.curves.ph.companion_real_roots`'; the degree is
+    lowered where leading coefficients vanish relative to the rest.
     """
     c = [float(v) for v in coefficients]
     scale = max(map(abs, c)) if c else 0.0
@@ -455,19 +436,7 @@ def unit_roots(coefficients: Sequence[float]) -> list[float]:
     if degree == 1:
         roots = [-c[0] / lead]
     else:
-        companion = _subdiagonal(degree).copy()
-        row = [-c[degree - 1 - k] / lead for k in range(degree)]
-        companion[0, :] = row
-        wr = None
-        if all(map(math.isfinite, row)):
-            wr, wi, _, _, info = _dgeev()(companion, compute_vl=0, compute_vr=0)
-            if info != 0:
-                wr = None
-        if wr is None:
-            wr, wi = ph.companion_eigenvalues(companion)
-        roots = [
-            r for r, i in zip(wr.tolist(), wi.tolist(), strict=True) if abs(i) <= ROOT_IMAG_TOL
-        ]
+        roots = ph.companion_real_roots([-c[degree - 1 - k] / lead for k in range(degree)])
     return [min(max(t, 0.0), 1.0) for t in roots if -ROOT_EDGE_TOL <= t <= 1.0 + ROOT_EDGE_TOL]
 
 
@@ -649,10 +618,7 @@ class _Leg:
         b = self.scale * math.exp(x1)
         w0 = math.sqrt(a) * self.u0
         w2 = math.sqrt(b) * self.u2
-        root = cmath.sqrt(120.0 * self.dp - 15.0 * (a * self.e0 + b * self.e1) + 10.0 * w0 * w2)
-        rel = root * self.ref.conjugate()
-        if rel.real < 0.0 or (rel.real == 0.0 and rel.imag < 0.0):
-            root = -root
+        root = self._root(a, b, w0, w2)
         w1 = -0.75 * (w0 + w2) + 0.25 * root
         # d root = d radicand / (2 root); the radicand's x-derivatives are
         # -15 a e0 + 5 w0 w2 and -15 b e1 + 5 w0 w2 (d sqrt(a) / d x0 = sqrt(a) / 2).

@@ -857,8 +857,9 @@ class _Obstacles:
         The legs are summed in order, and the sum is returned as soon as it reaches
         ``bound``: a caller ranking candidates by depth needs no more of one that cannot be
         below the best so far (the sum of the rest is not smaller).  ``memo``: the depths of
-        screened legs already judged in this call, by ``id`` (with the leg, so that a reused
-        ``id`` is never mistaken for it); the sum is the same, bit for bit.
+        screened legs already judged against these circles (in this call, or by the plan's
+        :class:`StretchMemo` in any of its stretches), by ``id`` (with the leg, so that a
+        reused ``id`` is never mistaken for it); the sum is the same, bit for bit.
 
         A leg of lines, arcs and clothoids (Dubins and CC legs and their loops) is judged by
         the repairs' clearance screen (:func:`planner.heuristics.clearance.clearances`:
