@@ -2074,12 +2074,20 @@ def _locate(model: _Model, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     path's end is its last piece's end sample."""
     # minimum / maximum rather than clip: the same values at a fraction of the call cost
     # (these run once per Newton step on a handful of points).
-    s = np.minimum(np.maximum(s, 0.0), model.length)
-    idx = np.searchsorted(model.offsets, s, side="right") - 1
-    idx = np.minimum(np.maximum(idx, 0), len(model.pieces) - 1)
-    lengths = model.piece_lengths[idx]
-    local = np.minimum(np.maximum(s - model.offsets[idx], 0.0), lengths)
-    near_end = np.abs(local - lengths) <= 1e-13 * max(1.0, model.length)
+    return _locate_on(model.offsets, model.piece_lengths, model.length, s)
+
+
+def _locate_on(
+    offsets: np.ndarray, piece_lengths: np.ndarray, total: float, s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_locate` on the piece offsets ``(P + 1,)`` and lengths ``(P,)`` of a path
+    ``total`` long."""
+    s = np.minimum(np.maximum(s, 0.0), total)
+    idx = np.searchsorted(offsets, s, side="right") - 1
+    idx = np.minimum(np.maximum(idx, 0), piece_lengths.size - 1)
+    lengths = piece_lengths[idx]
+    local = np.minimum(np.maximum(s - offsets[idx], 0.0), lengths)
+    near_end = np.abs(local - lengths) <= 1e-13 * max(1.0, total)
     return idx, np.where(near_end, lengths, local)
 
 
@@ -2314,6 +2322,28 @@ def _local_eval(model: _Model, pid: np.ndarray, local: np.ndarray, second: bool)
     return _evaluate_pieces(model.sampler, pid, u, second)
 
 
+def _closed_poses(
+    x0: np.ndarray,
+    y0: np.ndarray,
+    h0: np.ndarray,
+    k: np.ndarray,
+    u: np.ndarray,
+    line: np.ndarray,
+) -> np.ndarray:
+    """Poses ``(N, 3)`` at local arc lengths ``u`` ``(N,)`` of lines (``line``) and arcs
+    starting at ``x0, y0, h0`` with signed curvatures ``k`` (0 on lines)."""
+    out = np.empty((u.size, 3))
+    # The arithmetic of Line.poses and Arc.poses, vectorised over pieces.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = h0 + k * u
+        ax = x0 + (np.sin(h) - np.sin(h0)) / k
+        ay = y0 - (np.cos(h) - np.cos(h0)) / k
+    out[:, 0] = np.where(line, x0 + u * np.cos(h0), ax)
+    out[:, 1] = np.where(line, y0 + u * np.sin(h0), ay)
+    out[:, 2] = np.where(line, h0, wrap_angle(h))
+    return out
+
+
 def _model_eval(
     model: _Model, s: np.ndarray, with_curvature: bool
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -2333,15 +2363,7 @@ def _model_eval(
     if closed.any():
         i, u = idx[closed], local[closed]
         x0, y0, h0, k = model.start_x[i], model.start_y[i], model.start_h[i], model.curv[i]
-        line = code[closed] == 0
-        # The arithmetic of Line.poses and Arc.poses, vectorised over pieces.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            h = h0 + k * u
-            ax = x0 + (np.sin(h) - np.sin(h0)) / k
-            ay = y0 - (np.cos(h) - np.cos(h0)) / k
-        out[closed, 0] = np.where(line, x0 + u * np.cos(h0), ax)
-        out[closed, 1] = np.where(line, y0 + u * np.sin(h0), ay)
-        out[closed, 2] = np.where(line, h0, wrap_angle(h))
+        out[closed] = _closed_poses(x0, y0, h0, k, u, code[closed] == 0)
         if with_curvature:
             kappa[closed] = k
     if not closed.all():
@@ -3159,11 +3181,24 @@ class _CircleProfile:
 
 def _closed_form_runs(piece: _Piece, center: np.ndarray, rho: float) -> list[_Run]:
     """Stretches of a line or arc strictly inside a circle, each with its nearest point."""
-    seg, off = piece.segment, piece.offset
+    end = (piece.end.x, piece.end.y) if piece.kind == "line" else ()
+    return _line_arc_runs(piece.kind, piece.segment, piece.offset, end, center, rho)
+
+
+def _line_arc_runs(
+    kind: str,
+    seg: Any,
+    off: float,
+    end: tuple[float, ...],
+    center: np.ndarray,
+    rho: float,
+) -> list[_Run]:
+    """:func:`_closed_form_runs` of the line or arc ``seg`` (``kind``) placed at ``off``,
+    given a line's end point ``end`` (unused for an arc)."""
     circle = Circle((float(center[0]), float(center[1])), rho)
-    if piece.kind == "line":
-        p0 = np.array([piece.start.x, piece.start.y])
-        p1 = np.array([piece.end.x, piece.end.y])
+    if kind == "line":
+        p0 = np.array([seg.start.x, seg.start.y])
+        p1 = np.array(end)
         crossing = segment_circle_crossings(p0, p1, circle)
         if not crossing.inside_intervals:
             return []
@@ -3173,7 +3208,7 @@ def _closed_form_runs(piece: _Piece, center: np.ndarray, rho: float) -> list[_Ru
         runs = []
         for lo, hi in crossing.inside_intervals:
             x = min(max(u, lo), hi)
-            point = p0 + x * np.asarray(piece.start.direction, dtype=float)
+            point = p0 + x * np.asarray(seg.start.direction, dtype=float)
             where = (float(point[0]), float(point[1]))
             runs.append(_Run(off + lo, off + hi, off + x, value, where))
         return runs
@@ -3750,16 +3785,41 @@ def obstacle_conflicts(
     if len(obstacles) == 0:
         return ()
     centers, radii = _circles_of(obstacles)
+    table = _line_arc_table(path)
+    if table.complete:
+        return _line_arc_conflicts(table, obstacles, centers, radii, r)
+    return _general_conflicts(path, obstacles, centers, radii, r)
+
+
+def _general_conflicts(
+    path: Any, obstacles: Sequence[Any], centers: np.ndarray, radii: np.ndarray, r: float
+) -> tuple[ObstacleConflict, ...]:
+    """:func:`obstacle_conflicts` through a full model of the path (any segments)."""
     # Only stretches that come within an inflated circle can overlap it.
     model = _single_model(
         path, SAMPLE_SPACING_FRACTION * r, math.inf, False, (centers, radii + r, False)
     )
     # Only pieces whose disc reaches into an inflated circle can overlap it.
     near = _nearest(model, centers, radii + r)
+    profiles = _circle_profiles(model, centers, radii + r, 0.0, near=near)
+    return _conflicts_of(
+        [p.runs for p in profiles], obstacles, radii, r, lambda x: _point_at(model, x)
+    )
+
+
+def _conflicts_of(
+    runs: Sequence[Sequence[_Run]],
+    obstacles: Sequence[Any],
+    radii: np.ndarray,
+    r: float,
+    point_at: Callable[[float], np.ndarray],
+) -> tuple[ObstacleConflict, ...]:
+    """The merged runs below zero of each obstacle deeper than the tolerance, as conflicts
+    (``point_at`` places a run's worst point when the run does not carry it)."""
     out = []
-    for j, prof in enumerate(_circle_profiles(model, centers, radii + r, 0.0, near=near)):
+    for j, circle_runs in enumerate(runs):
         tol = CLEARANCE_TOLERANCE * max(1.0, radii[j] + r)
-        for run in prof.runs:
+        for run in circle_runs:
             if run.value < -tol:
                 out.append(
                     ObstacleConflict(
@@ -3769,10 +3829,151 @@ def obstacle_conflicts(
                         run.end,
                         run.x,
                         -run.value,
-                        np.array(run.point) if run.point else _point_at(model, run.x),
+                        np.array(run.point) if run.point else point_at(run.x),
                     )
                 )
     return tuple(out)
+
+
+@dataclass(frozen=True)
+class _LineArcTable:
+    """A path's primitive segments (flat arcs straightened) when every one is exactly a
+    :class:`Line` or an :class:`Arc` with finite end points (``complete``): what
+    :func:`_build_model` would hold for them, without the sampling machinery: ``offsets``
+    ``(P + 1,)``, ``lengths``, start points ``start`` ``(P, 2)`` and ``heading`` ``(P,)``,
+    end points ``end`` ``(P, 2)`` (``Line.end`` / ``Arc.end``, same arithmetic), signed
+    curvatures ``curv`` (0 on lines) and the batched line and arc tables."""
+
+    complete: bool
+    segments: tuple[Any, ...]
+    offsets: np.ndarray
+    lengths: np.ndarray
+    start: np.ndarray
+    heading: np.ndarray
+    end: np.ndarray
+    is_arc: np.ndarray
+    curv: np.ndarray
+    lines: _LineTable
+    arcs: _ArcTable
+
+
+_NO_INDEX = np.zeros(0, dtype=int)
+_NOT_LINE_ARC = _LineArcTable(
+    False,
+    (),
+    _EMPTY,
+    _EMPTY,
+    _EMPTY2,
+    _EMPTY,
+    _EMPTY2,
+    np.zeros(0, dtype=bool),
+    _EMPTY,
+    _LineTable(_NO_INDEX, _EMPTY2, _EMPTY2, _EMPTY2, _EMPTY),
+    _ArcTable(_NO_INDEX, _EMPTY2, _EMPTY, _EMPTY, _EMPTY, _EMPTY, _EMPTY2, _EMPTY2),
+)
+
+
+def _line_arc_table(path: Any) -> _LineArcTable:
+    """:class:`_LineArcTable` of ``path``, or one not ``complete`` (anything else: sampled
+    segments, subclasses that may override ``end``, non-finite values) whose checks and
+    errors are left to :func:`_build_model`."""
+    segments = [_straighten(seg) for seg in flatten(path)]
+    rows = []
+    for seg in segments:
+        kind = type(seg)
+        if kind is not Line and kind is not Arc:
+            return _NOT_LINE_ARC
+        start = seg.start
+        x0, y0, h0 = start.x, start.y, start.heading
+        length = float(seg.length)
+        if kind is Line:
+            # Line.end
+            c, s = math.cos(h0), math.sin(h0)
+            rows.append((x0, y0, h0, x0 + seg.length * c, y0 + seg.length * s, length, 0.0))
+        else:
+            # Arc.end
+            k = seg.curvature_value
+            h = h0 + k * seg.length
+            x1 = x0 + (math.sin(h) - math.sin(h0)) / k
+            y1 = y0 - (math.cos(h) - math.cos(h0)) / k
+            rows.append((x0, y0, h0, x1, y1, length, k))
+    if not segments:
+        return _NOT_LINE_ARC
+    a = np.array(rows, dtype=float)
+    if not (np.isfinite(a).all() and (a[:, 5] >= 0.0).all()):
+        return _NOT_LINE_ARC
+    start, end, lengths, curv = a[:, :2], a[:, 3:5], a[:, 5], a[:, 6]
+    is_arc = curv != 0.0
+    li, ai = np.flatnonzero(~is_arc), np.flatnonzero(is_arc)
+    # Pose.direction's libm cos and sin (numpy's may differ in the last bit).
+    direction = np.array([[math.cos(h), math.sin(h)] for h in a[li, 2].tolist()]).reshape(-1, 2)
+    lines = _LineTable(li, start[li], end[li], direction, lengths[li])
+    arcs = [segments[i] for i in ai]
+    centers = np.array([g.center for g in arcs]).reshape(-1, 2)
+    a0 = start[ai]
+    at = _ArcTable(
+        ai,
+        centers,
+        np.array([g.radius for g in arcs], dtype=float),
+        np.arctan2(a0[:, 1] - centers[:, 1], a0[:, 0] - centers[:, 0]),
+        np.array([g.direction for g in arcs], dtype=float),
+        np.array([g.length / g.radius for g in arcs], dtype=float),
+        a0,
+        end[ai],
+    )
+    offsets = np.concatenate([[0.0], np.cumsum(lengths)])
+    return _LineArcTable(
+        True, tuple(segments), offsets, lengths, start, a[:, 2], end, is_arc, curv, lines, at
+    )
+
+
+def _line_arc_conflicts(
+    table: _LineArcTable,
+    obstacles: Sequence[Any],
+    centers: np.ndarray,
+    radii: np.ndarray,
+    r: float,
+) -> tuple[ObstacleConflict, ...]:
+    """:func:`_general_conflicts` of a path of lines and arcs only, the same operations on
+    the same values (so the same result, bit for bit) without building a model: every
+    clearance profile is closed form there."""
+    rho = radii + r
+    total = float(table.offsets[-1])
+    n_p, m = table.lengths.size, centers.shape[0]
+    value = np.full((n_p, m), np.inf)
+    if table.lines.index.size:
+        value[table.lines.index] = _line_distances(table.lines, centers)[0]
+    if table.arcs.index.size:
+        value[table.arcs.index] = _arc_distances(table.arcs, centers)[0]
+    runs: list[list[_Run]] = [[] for _ in range(m)]
+    for i, j in zip(*np.nonzero(value - rho[None, :] < 0.0), strict=True):
+        arc = bool(table.is_arc[i])
+        end = () if arc else (float(table.end[i, 0]), float(table.end[i, 1]))
+        runs[j].extend(
+            _line_arc_runs(
+                "arc" if arc else "line",
+                table.segments[i],
+                float(table.offsets[i]),
+                end,
+                centers[j],
+                float(rho[j]),
+            )
+        )
+
+    def point_at(x: float) -> np.ndarray:
+        idx, local = _locate_on(table.offsets, table.lengths, total, np.array([x]))
+        st = table.start[idx]
+        return _closed_poses(
+            st[:, 0],
+            st[:, 1],
+            table.heading[idx],
+            table.curv[idx],
+            local,
+            ~table.is_arc[idx],
+        )[0, :2]
+
+    merged = [_merge_runs(runs[j], total) for j in range(m)]
+    return _conflicts_of(merged, obstacles, radii, r, point_at)
 
 
 def _pair_inputs(path_a, speed_a, radius_a, path_b, speed_b, radius_b):

@@ -16,7 +16,7 @@ from scipy.special import erf
 
 from planner import safety
 from planner.curves import bezier, clothoid, dubins, ph
-from planner.curves.path import Arc, Chain, Line, as_arc_lengths
+from planner.curves.path import Arc, Chain, Line, as_arc_lengths, flatten
 from planner.geometry import (
     Circle,
     Ellipse,
@@ -1599,3 +1599,95 @@ def test_exact_ph_peaks_of_all_pieces_at_once_match_piece_by_piece(seed):
     # could have been false).
     assert lost and not set(lost) & set(got)
     assert set(got) == set(roots_of.ids.tolist()) - set(lost)
+
+
+# --- obstacle_conflicts: the line/arc fast path against the general model ------------------
+
+
+def _bits(c: safety.ObstacleConflict) -> tuple:
+    """Every float of a conflict as its exact bit pattern."""
+    floats = (c.start, c.end, c.s, c.depth, *np.asarray(c.point, dtype=float).tolist())
+    return (c.obstacle_index, id(c.obstacle), *(float(v).hex() for v in floats))
+
+
+def _random_line_arc_path(rng: np.random.Generator) -> Any:
+    """A Dubins path or a chain of two to four of them between random poses."""
+
+    def pose() -> Pose:
+        x, y = rng.uniform(-40.0, 40.0, 2)
+        return Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+
+    radius = float(rng.uniform(2.0, 8.0))
+    if rng.random() < 0.5:
+        return dubins.shortest(pose(), pose(), radius)
+    poses = [pose() for _ in range(int(rng.integers(3, 6)))]
+    legs = [dubins.shortest(a, b, radius) for a, b in zip(poses[:-1], poses[1:], strict=True)]
+    return Chain(tuple(legs))
+
+
+def _circles_around(path: Any, r: float, rng: np.random.Generator) -> list[Circle]:
+    """Obstacle circles that cut the path deeply, graze it within and just beyond the
+    tolerance band, contain its start or end, coincide with its arcs or miss it."""
+    length = float(path.length)
+    out = []
+    for _ in range(3):
+        p = path.poses(np.array([rng.uniform(0.0, length)]))[0]
+        out.append(Circle((float(p[0]), float(p[1])), float(rng.uniform(1.0, 10.0))))
+    for _ in range(4):
+        # Offset along the normal by d: the inflated circle reaches d + eps past the path.
+        p = path.poses(np.array([rng.uniform(0.0, length)]))[0]
+        big = float(rng.uniform(2.0, 6.0))
+        d = big + r
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        c = (p[0] - side * d * math.sin(p[2]), p[1] + side * d * math.cos(p[2]))
+        tol = safety.CLEARANCE_TOLERANCE * max(1.0, big + r)
+        eps = float(rng.choice([0.0, 0.3 * tol, 0.999 * tol, 1.001 * tol, 3.0 * tol, 1e-6]))
+        out.append(Circle((float(c[0]), float(c[1])), big + eps))
+    for end in (path.start, path.end):
+        out.append(Circle((end.x, end.y), float(rng.uniform(0.5, 5.0))))
+    for seg in flatten(path):
+        if isinstance(seg, Arc) and seg.radius > r:
+            c = seg.center
+            out.append(Circle((float(c[0]), float(c[1])), seg.radius - r))
+    out.append(Circle((1e3, 1e3), 1.0))
+    return out
+
+
+def test_obstacle_conflicts_line_arc_fast_path_is_the_general_path_bit_for_bit() -> None:
+    rng = np.random.default_rng(20240611)
+    found = 0
+    for _ in range(150):
+        path = _random_line_arc_path(rng)
+        r = float(rng.uniform(0.2, 2.0))
+        circles = _circles_around(path, r, rng)
+        table = safety._line_arc_table(path)
+        assert table.complete
+        centers, radii = safety._circles_of(circles)
+        general = safety._general_conflicts(path, circles, centers, radii, r)
+        fast = safety.obstacle_conflicts(path, circles, r)
+        assert [_bits(c) for c in fast] == [_bits(c) for c in general]
+        found += len(fast)
+        # One circle at a time too (other orders of the batched tables).
+        for k in rng.choice(len(circles), 3, replace=False).tolist():
+            one = [circles[k]]
+            c1, r1 = safety._circles_of(one)
+            assert [_bits(c) for c in safety.obstacle_conflicts(path, one, r)] == [
+                _bits(c) for c in safety._general_conflicts(path, one, c1, r1, r)
+            ]
+    # The comparison is not vacuous: many conflicts were compared.
+    assert found > 300
+
+
+def test_obstacle_conflicts_fast_path_only_for_exact_lines_and_arcs() -> None:
+    line = Line(Pose(0.0, 0.0, 0.0), 10.0)
+    assert safety._line_arc_table(Chain((line, Arc(line.end, 0.2, 3.0)))).complete
+    # A nearly flat arc is straightened into a line, as in the general model.
+    flat = safety._line_arc_table(Arc(Pose(0.0, 0.0, 0.0), 1e-20, 5.0))
+    assert flat.complete and not flat.is_arc.any()
+    clo = clothoid.Clothoid(Pose(0.0, 0.0, 0.0), 0.0, 0.01, 10.0)
+    assert not safety._line_arc_table(clo).complete
+
+    class MyLine(Line):
+        pass
+
+    assert not safety._line_arc_table(MyLine(Pose(0.0, 0.0, 0.0), 1.0)).complete
