@@ -926,13 +926,43 @@ def segment_circle_crossings(p0: ArrayLike, p1: ArrayLike, circle: Circle) -> Ci
     a = _point("segment_circle_crossings", "p0", p0)
     b_pt = _point("segment_circle_crossings", "p1", p1)
     circle = _check_circle("segment_circle_crossings", circle)
+    length, d, intervals, starts_inside, ends_inside, entry, exit_ = _segment_crossing(
+        a, b_pt, np.array(circle.center), circle.radius
+    )
+    if length == 0.0:
+
+        def point_at(u: float) -> np.ndarray:
+            return a.copy()
+
+    else:
+
+        def point_at(u: float) -> np.ndarray:
+            return a + u * d if u <= 0.5 * length else b_pt - (length - u) * d
+
+    return _crossing(
+        length=length,
+        intervals=intervals,
+        starts_inside=starts_inside,
+        ends_inside=ends_inside,
+        entry=entry,
+        exit_=exit_,
+        point_at=point_at,
+    )
+
+
+def _segment_crossing(
+    a: np.ndarray, b_pt: np.ndarray, c: np.ndarray, r: float
+) -> tuple[float, np.ndarray, list[tuple[float, float]], bool, bool, float, float]:
+    """Unchecked kernel of :func:`segment_circle_crossings` (``a``, ``b_pt``, ``c`` finite
+    ``(2,)`` float arrays, ``r`` a positive finite float), for callers that already hold
+    valid values: ``(length, unit direction, inside intervals, starts_inside, ends_inside,
+    entry, exit)``.  A zero-length segment is a point (direction zero, no crossing)."""
     chord = b_pt - a
     length = math.hypot(chord[0], chord[1])
     if length == 0.0:
-        return _point_piece(a, circle)
+        inside = bool(math.hypot(*(a - c)) < r)
+        return 0.0, chord, [(0.0, 0.0)] if inside else [], inside, inside, math.nan, math.nan
     d = chord / length
-    c = np.array(circle.center)
-    r = circle.radius
     w0, w1 = a - c, b_pt - c
     n0, n1 = math.hypot(w0[0], w0[1]), math.hypot(w1[0], w1[1])
     cq0, cq1 = (n0 - r) * (n0 + r), (n1 - r) * (n1 + r)
@@ -940,39 +970,27 @@ def segment_circle_crossings(p0: ArrayLike, p1: ArrayLike, circle: Circle) -> Ci
     # disc = b^2 - c >= -c exactly; the max keeps rounding from losing the crossing of a
     # segment with an end point inside.
     disc = max((r - h) * (r + h), -cq0, -cq1)
-
-    def point_at(u: float) -> np.ndarray:
-        return a + u * d if u <= 0.5 * length else b_pt - (length - u) * d
-
     if not disc > 0.0:
-        return _crossing(
-            length=length,
-            intervals=[],
-            starts_inside=False,
-            ends_inside=False,
-            entry=math.nan,
-            exit_=math.nan,
-            point_at=point_at,
-        )
+        return length, d, [], False, False, math.nan, math.nan
     sq = math.sqrt(disc)
     f1, f2 = _line_circle_roots(w0, d, cq0, sq)  # about p0, forward
     b1, b2 = _line_circle_roots(w1, -d, cq1, sq)  # about p1, backward
     u1 = f1 if f1 <= 0.5 * length else length - b2
     u2 = f2 if f2 <= 0.5 * length else length - b1
-    starts_inside, ends_inside = cq0 < 0.0, cq1 < 0.0
+    starts_inside, ends_inside = bool(cq0 < 0.0), bool(cq1 < 0.0)
     lo = 0.0 if starts_inside else max(u1, 0.0)
     hi = length if ends_inside else min(u2, length)
     # A crossing needs a stretch inside after (or before) it; near tangency rounding can
     # leave the two roots equal or swapped, which is a touch, not a crossing.
     hits = lo < hi
-    return _crossing(
-        length=length,
-        intervals=[(lo, hi)] if hits else [],
-        starts_inside=starts_inside,
-        ends_inside=ends_inside,
-        entry=u1 if hits and not starts_inside and 0.0 <= u1 < length else math.nan,
-        exit_=u2 if hits and not ends_inside and 0.0 < u2 <= length else math.nan,
-        point_at=point_at,
+    return (
+        length,
+        d,
+        [(lo, hi)] if hits else [],
+        starts_inside,
+        ends_inside,
+        u1 if hits and not starts_inside and 0.0 <= u1 < length else math.nan,
+        u2 if hits and not ends_inside and 0.0 < u2 <= length else math.nan,
     )
 
 
@@ -1009,41 +1027,50 @@ def arc_circle_crossings(
     centre, rho, phi0, sigma = _check_arc(where, arc_center, arc_radius, start_angle, sweep)
     circle = _check_circle(where, circle)
     sgn = 1.0 if sigma >= 0.0 else -1.0
-    turn = abs(sigma)  # the sweep in the direction of travel
-    length = rho * turn
 
     def point_at(u: float) -> np.ndarray:
         phi = phi0 + sgn * (u / rho)
         return centre + rho * np.array([math.cos(phi), math.sin(phi)])
 
-    if turn == 0.0:
-        return _point_piece(point_at(0.0), circle)
-
-    c = np.array(circle.center)
-    r = circle.radius
-    delta = c - centre
-    dist = math.hypot(delta[0], delta[1])
-    miss = _crossing(
+    length, intervals, starts_inside, ends_inside, entry, exit_ = _arc_crossing(
+        centre, rho, phi0, sigma, np.array(circle.center), circle.radius
+    )
+    return _crossing(
         length=length,
-        intervals=[],
-        starts_inside=False,
-        ends_inside=False,
-        entry=math.nan,
-        exit_=math.nan,
+        intervals=intervals,
+        starts_inside=starts_inside,
+        ends_inside=ends_inside,
+        entry=entry,
+        exit_=exit_,
         point_at=point_at,
     )
 
+
+def _arc_crossing(
+    centre: np.ndarray, rho: float, phi0: float, sigma: float, c: np.ndarray, r: float
+) -> tuple[float, list[tuple[float, float]], bool, bool, float, float]:
+    """Unchecked kernel of :func:`arc_circle_crossings` (``centre``, ``c`` finite ``(2,)``
+    float arrays, ``rho`` and ``r`` positive finite floats, ``phi0`` and ``sigma`` finite
+    floats), for callers that already hold valid values: ``(length, inside intervals,
+    starts_inside, ends_inside, entry, exit)``."""
+    sgn = 1.0 if sigma >= 0.0 else -1.0
+    turn = abs(sigma)  # the sweep in the direction of travel
+    length = rho * turn
+    nan = math.nan
+
+    if turn == 0.0:
+        # A point: inside or not, never crossing.
+        phi = phi0 + sgn * (0.0 / rho)
+        point = centre + rho * np.array([math.cos(phi), math.sin(phi)])
+        inside = bool(math.hypot(*(point - c)) < r)
+        return length, [(0.0, 0.0)] if inside else [], inside, inside, nan, nan
+
+    delta = c - centre
+    dist = math.hypot(delta[0], delta[1])
+
     gap = r - rho
     if dist < gap:
-        return _crossing(
-            length=length,
-            intervals=[(0.0, length)],
-            starts_inside=True,
-            ends_inside=True,
-            entry=math.nan,
-            exit_=math.nan,
-            point_at=point_at,
-        )
+        return length, [(0.0, length)], True, True, nan, nan
     if dist == gap and dist > 0.0:
         # Internally tangent: inside everywhere but the touching point, which faces away from
         # the circle's centre; each touching instant splits the inside set.
@@ -1053,30 +1080,29 @@ def arc_circle_crossings(
         touches = touches[touches <= turn]
         cuts = [0.0, *[float(t) for t in touches if 0.0 < t < turn], turn]
         intervals = [(rho * lo, rho * hi) for lo, hi in zip(cuts[:-1], cuts[1:], strict=True)]
-        return _crossing(
-            length=length,
-            intervals=intervals,
-            starts_inside=not np.any(touches == 0.0),
-            ends_inside=not np.any(touches == turn),
-            entry=math.nan,
-            exit_=math.nan,
-            point_at=point_at,
+        return (
+            length,
+            intervals,
+            not np.any(touches == 0.0),
+            not np.any(touches == turn),
+            nan,
+            nan,
         )
     if dist >= rho + r or dist <= -gap:
-        return miss
+        return length, [], False, False, nan, nan
 
     x, y, z = sorted((dist, rho, r), reverse=True)
     prod = (x + (y + z)) * (z - (x - y)) * (z + (x - y)) * (x + (y - z))
     area4 = math.sqrt(max(prod, 0.0))
     alpha = math.atan2(area4, (dist - r) * (dist + r) + rho * rho)
     if alpha == 0.0:
-        return miss
+        return length, [], False, False, nan, nan
     beta = math.atan2(delta[1], delta[0])
     # Travel-direction angle (from the start) of the first inward crossing at or after 0.
     first_entry = (sgn * (beta - phi0) - alpha) % _TWO_PI
     width = 2.0 * alpha
     starts = first_entry + _TWO_PI * np.arange(-1, int(turn // _TWO_PI) + 2)
-    intervals: list[tuple[float, float]] = []
+    intervals = []
     entries: list[float] = []
     exits: list[float] = []
     starts_inside = ends_inside = False
@@ -1092,14 +1118,13 @@ def arc_circle_crossings(
             exits.append(rho * e_out)
         starts_inside |= e_in < 0.0 < e_out
         ends_inside |= e_in < turn < e_out
-    return _crossing(
-        length=length,
-        intervals=intervals,
-        starts_inside=starts_inside,
-        ends_inside=ends_inside,
-        entry=entries[0] if entries else math.nan,
-        exit_=exits[-1] if exits else math.nan,
-        point_at=point_at,
+    return (
+        length,
+        intervals,
+        starts_inside,
+        ends_inside,
+        entries[0] if entries else nan,
+        exits[-1] if exits else nan,
     )
 
 
@@ -1140,12 +1165,21 @@ def min_distance_to_segment(points: ArrayLike, p0: ArrayLike, p1: ArrayLike) -> 
     p = _finite_points(points)
     a = _point("min_distance_to_segment", "p0", p0)
     b = _point("min_distance_to_segment", "p1", p1)
+    return _piece_distance(*_segment_distance(p, a, b))
+
+
+def _segment_distance(
+    p: np.ndarray, a: np.ndarray, b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unchecked kernel of :func:`min_distance_to_segment` (``p`` finite ``(N, 2)``, ``a``
+    and ``b`` finite ``(2,)`` float arrays), for callers that already hold valid values:
+    ``(distance, parameter, nearest)``."""
     chord = b - a
     length = math.hypot(chord[0], chord[1])
     w = p - a
     to_start = np.hypot(w[:, 0], w[:, 1])
     if length == 0.0:
-        return _piece_distance(to_start, np.zeros(p.shape[0]), np.tile(a, (p.shape[0], 1)))
+        return to_start, np.zeros(p.shape[0]), np.tile(a, (p.shape[0], 1))
     d = chord / length
     t = w @ d
     perp = np.abs(w[:, 0] * d[1] - w[:, 1] * d[0])
@@ -1155,7 +1189,7 @@ def min_distance_to_segment(points: ArrayLike, p0: ArrayLike, p1: ArrayLike) -> 
     u = np.clip(t, 0.0, length)
     nearest = a + u[:, None] * d
     nearest[after] = b
-    return _piece_distance(dist, u, nearest)
+    return dist, u, nearest
 
 
 def min_distance_to_arc(
@@ -1176,6 +1210,16 @@ def min_distance_to_arc(
     centre, rho, phi0, sigma = _check_arc(
         "min_distance_to_arc", arc_center, arc_radius, start_angle, sweep
     )
+    return _piece_distance(*_arc_distance(p, centre, rho, phi0, sigma))
+
+
+def _arc_distance(
+    p: np.ndarray, centre: np.ndarray, rho: float, phi0: float, sigma: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unchecked kernel of :func:`min_distance_to_arc` (``p`` finite ``(N, 2)``, ``centre``
+    a finite ``(2,)`` float array, ``rho`` a positive finite float, ``phi0`` and ``sigma``
+    finite floats), for callers that already hold valid values: ``(distance, parameter,
+    nearest)``."""
     sgn = 1.0 if sigma >= 0.0 else -1.0
     turn = abs(sigma)
     length = rho * turn
@@ -1199,4 +1243,4 @@ def min_distance_to_arc(
     radial = centre + rho * np.column_stack([np.cos(theta), np.sin(theta)])
     radial[at_centre] = start
     nearest = np.where(within[:, None], radial, np.where(end_nearer[:, None], end, start))
-    return _piece_distance(dist, param, nearest)
+    return dist, param, nearest

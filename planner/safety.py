@@ -90,11 +90,11 @@ from planner.curves.path import (
 )
 from planner.geometry import (
     Circle,
-    arc_circle_crossings,
-    min_distance_to_arc,
-    min_distance_to_segment,
+    _arc_crossing,
+    _arc_distance,
+    _segment_crossing,
+    _segment_distance,
     positive_number,
-    segment_circle_crossings,
     wrap_angle,
 )
 from planner.report import Report, Violation, ViolationKind
@@ -3195,38 +3195,41 @@ def _line_arc_runs(
 ) -> list[_Run]:
     """:func:`_closed_form_runs` of the line or arc ``seg`` (``kind``) placed at ``off``,
     given a line's end point ``end`` (unused for an arc)."""
-    circle = Circle((float(center[0]), float(center[1])), rho)
+    # The unchecked geometry kernels: every value here is already valid (finite points, a
+    # positive radius), and the public functions' checks cost more than the arithmetic.
+    c = np.array((float(center[0]), float(center[1])))
     if kind == "line":
-        p0 = np.array([seg.start.x, seg.start.y])
-        p1 = np.array(end)
-        crossing = segment_circle_crossings(p0, p1, circle)
-        if not crossing.inside_intervals:
+        p0 = np.array([float(seg.start.x), float(seg.start.y)])
+        p1 = np.array([float(end[0]), float(end[1])])
+        intervals = _segment_crossing(p0, p1, c, rho)[2]
+        if not intervals:
             return []
         # The distance to the centre is convex along a line: its nearest point is in the chord.
-        near = min_distance_to_segment(center[None, :], p0, p1)
-        u, value = float(near.parameter[0]), float(near.distance[0]) - rho
+        dist, param, _nearest_pt = _segment_distance(c[None, :], p0, p1)
+        u, value = float(param[0]), float(dist[0]) - rho
         runs = []
-        for lo, hi in crossing.inside_intervals:
+        for lo, hi in intervals:
             x = min(max(u, lo), hi)
             point = p0 + x * np.asarray(seg.start.direction, dtype=float)
             where = (float(point[0]), float(point[1]))
             runs.append(_Run(off + lo, off + hi, off + x, value, where))
         return runs
-    o, r = seg.center, seg.radius
+    o, r = seg.center, float(seg.radius)
+    centre = np.array((float(o[0]), float(o[1])))
     phi0 = math.atan2(seg.start.y - o[1], seg.start.x - o[0])
     sign = float(seg.direction)
-    crossing = arc_circle_crossings(o, r, phi0, sign * seg.length / r, circle)
+    intervals = _arc_crossing(centre, r, float(phi0), float(sign * seg.length / r), c, rho)[1]
     runs = []
-    for lo, hi in crossing.inside_intervals:
-        near = min_distance_to_arc(
-            center[None, :], o, r, phi0 + sign * lo / r, sign * (hi - lo) / r
+    for lo, hi in intervals:
+        dist, param, _nearest_pt = _arc_distance(
+            c[None, :], centre, r, float(phi0 + sign * lo / r), float(sign * (hi - lo) / r)
         )
         runs.append(
             _Run(
                 off + lo,
                 off + hi,
-                off + lo + float(near.parameter[0]),
-                float(near.distance[0]) - rho,
+                off + lo + float(param[0]),
+                float(dist[0]) - rho,
             )
         )
     return _merge_runs(runs, off + seg.length)
