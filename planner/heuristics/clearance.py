@@ -219,10 +219,21 @@ def ph_points(seg: Any, spacing: float) -> tuple[np.ndarray, float]:
     ``h <= spacing`` that bounds the stretch between consecutive ones (``sigma_b / n``, the
     speed's largest Bernstein coefficient over ``n``): every point of the piece is within
     ``h / 2`` of one of them, without inverting the arc length."""
+    _, pts, n, speed = _ph_grid(seg, spacing, 1)
+    return pts + seg.control_points[0], speed / n
+
+
+def _ph_grid(seg: Any, spacing: float, least: int) -> tuple[np.ndarray, np.ndarray, int, float]:
+    """``(rel, pts, n, sigma_b)``: a PH quintic's control points relative to its start
+    ``(6, 2)``, its points ``(n + 1, 2)`` relative to the start at ``t = i / n`` (``n`` at
+    least ``least``, consecutive points at most ``spacing`` apart in arc length) and the
+    speed's largest Bernstein coefficient, which bounds it."""
     cp = seg.control_points
+    # Coordinates relative to the start: the power form then carries no large constant.
+    rel = cp - cp[0]
     speed = float(np.max(seg.speed_coefficients))
-    n = max(1, math.ceil(speed / spacing))
-    return _quintic_basis(n) @ (cp - cp[0]) + cp[0], speed / n
+    n = max(least, math.ceil(speed / spacing))
+    return rel, _quintic_basis(n) @ rel, n, speed
 
 
 def _ph_distances(
@@ -252,14 +263,9 @@ def _ph_distances(
     Every value is the distance to a point of the piece, so the true minimum is never
     above it (to rounding).
     """
+    rel, pts, n, speed = _ph_grid(seg, spacing, SCREEN_MIN_SAMPLES)
     cp = seg.control_points
-    x0, y0 = float(cp[0, 0]), float(cp[0, 1])
-    # Coordinates relative to the start: the power form then carries no large constant.
-    rel = cp - cp[0]
-    speed = float(np.max(seg.speed_coefficients))
-    n = max(SCREEN_MIN_SAMPLES, math.ceil(speed / spacing))
-    pts = _quintic_basis(n) @ rel  # (n + 1, 2)
-    qx, qy = px - x0, py - y0
+    qx, qy = px - float(cp[0, 0]), py - float(cp[0, 1])
     d = np.hypot(pts[:, 0, None] - qx, pts[:, 1, None] - qy).min(axis=0)
     near = np.flatnonzero((d - radii < 0.5 * speed / n) | exact)
     if near.size == 0:
