@@ -358,8 +358,13 @@ def test_a_ph_chain_with_a_curvature_jump_is_not_called_continuous() -> None:
     assert "tangent-continuous" in flyable.note and "curvature jump" in flyable.note
 
 
-def _length_detour(length_at: Callable[[float], float], calls: list[float]) -> Any:
-    """A length detour whose re-planned track at offset ``d`` has length ``length_at(d)``."""
+def _length_detour(
+    length_at: Callable[[float], float],
+    calls: list[float],
+    bound_at: Callable[[float], float] = lambda d: -math.inf,
+) -> Any:
+    """A length detour whose re-planned track at offset ``d`` has length ``length_at(d)``
+    and whose lower bound there is ``bound_at(d)`` (by default none)."""
     from types import SimpleNamespace
 
     from planner.heuristics import cooperative
@@ -368,6 +373,9 @@ def _length_detour(length_at: Callable[[float], float], calls: list[float]) -> A
         def through(self, d: float, cfg: Any) -> Any:
             calls.append(d)
             return SimpleNamespace(path=SimpleNamespace(length=length_at(d)))
+
+        def bound(self, d: float, cfg: Any) -> float:
+            return bound_at(d)
 
     start = SimpleNamespace(path=SimpleNamespace(length=length_at(0.0)))
     return Detour("UAV1", start, 0, np.zeros(3), 1.0, 50.0, 1)

@@ -105,7 +105,9 @@ DETOUR_RULE = (
     "right) is moved outward, past offsets whose re-planned legs are not flyable or clear, "
     "until the re-planned path is flyable, clear and within 1% below the target; the "
     "stretch then makes it exact, or the bisection on the offset does (a bracket across which "
-    "the length jumps, a loop appearing, is given up)"
+    "the length jumps, a loop appearing, is given up); an offset through which even the "
+    "shortest Dubins legs at kappa_max are too long is not re-planned and counts as beyond "
+    "the target"
 )
 DETOUR_FIRST_FRACTION = 0.02
 DETOUR_GROWTH = 1.6
@@ -115,10 +117,20 @@ DETOUR_SHORTFALL = 0.01
 #: The bisection of DETOUR_RULE gives up on a bracket whose length difference is still more
 #: than DETOUR_JUMP_SHARE of its first value after DETOUR_JUMP_HALVINGS halvings: a length
 #: continuous in the offset (even like a square root, at a tangency) would have shrunk it
-#: 32-fold or more by then, so the length jumps inside (the word changes, a loop appears)
-#: and no offset in the bracket has the target length.
-DETOUR_JUMP_HALVINGS = 10
+#: 4-fold or more by then (to half the share), so the length jumps inside (the word
+#: changes, a loop appears) and no offset in the bracket has the target length.  (10
+#: halvings, 32-fold, gave up on the same brackets of the built-in scenarios, each of the
+#: 6 extra halvings costing a family re-plan.)
+DETOUR_JUMP_HALVINGS = 4
 DETOUR_JUMP_SHARE = 0.5
+#: An offset of DETOUR_RULE is not re-planned when a lower bound on its length exceeds the
+#: target: the two shortest Dubins paths at kappa_max through the waypoint plus the other
+#: legs (no tangent-continuous path within kappa_max is shorter than the Dubins path between
+#: the same poses, Dubins 1957; clothoid and PH legs are such paths).  The bound is taken at
+#: a turn radius and a length smaller by DETOUR_BOUND_SLACK (relative), far more than the
+#: curvature tolerance of the flyability checks (1e-9) and the rounding of the lengths
+#: (1e-15 per leg) need; pruned offsets exceed the target by percents, so it costs nothing.
+DETOUR_BOUND_SLACK = 1e-6
 #: Where along a leg (fractions of its length) a detour waypoint is offset from, in order:
 #: the midpoint first; off-centre anchors for legs whose halves are not flyable through it.
 DETOUR_ANCHORS = (0.5, 0.3, 0.7)
@@ -564,11 +576,9 @@ class _Detour:
         from planner.heuristics import conflicts
 
         r = cfg.radius[self.uav_id]
-        normal = np.array([-math.sin(self.point[2]), math.cos(self.point[2])])
-        xy = self.point[:2] + self.sign * d * normal
-        if _inside_any(xy, r, cfg.obstacles):
+        pose = self.pose_at(d)
+        if _inside_any(np.array([pose.x, pose.y]), r, cfg.obstacles):
             return None
-        pose = Pose(float(xy[0]), float(xy[1]), float(self.point[2]))
         why = (
             f"{d:.6g} to the {_side_word(self.sign)} of leg {self.leg} at {self.fraction:g} of "
             f"its length, so that "
@@ -584,18 +594,42 @@ class _Detour:
             return None
         return split
 
+    def pose_at(self, d: float) -> Pose:
+        """The waypoint at offset ``d`` (the path's heading there)."""
+        h = float(self.point[2])
+        return Pose(
+            float(self.point[0]) - self.sign * d * math.sin(h),
+            float(self.point[1]) + self.sign * d * math.cos(h),
+            h,
+        )
+
+    def bound(self, d: float, cfg: _Config) -> float:
+        """A lower bound on the length of the track :meth:`through` would give at offset
+        ``d`` if it is flyable (:func:`_detour_bound` of the re-planned leg, plus the other
+        legs)."""
+        a, b = self.track.poses[self.leg], self.track.poses[self.leg + 1]
+        rest = math.fsum(float(x.length) for j, x in enumerate(self.track.legs) if j != self.leg)
+        return rest + _detour_bound(a, self.pose_at(d), b, cfg.kappa[self.uav_id])
+
     def search(self, chord: float, cfg: _Config) -> Iterator[_Track]:
         """The scan and bisection of :data:`DETOUR_RULE`: tracks within
         :data:`DETOUR_SHORTFALL` below the target (or exact), nearest the target last.
 
         An offset whose re-planned legs are not flyable or not clear is passed over (the
-        scan goes on outward), so one bad offset does not end the search; the bisection
-        runs on the last bracket of valid offsets, to the length tolerance if need be."""
+        scan goes on outward), so one bad offset does not end the search; an offset whose
+        :meth:`bound` exceeds the target is not re-planned (no flyable legs through it are
+        short enough) and ends the scan like a length above the target, and in the
+        bisection it narrows the bracket from above the same way; the bisection runs on
+        the last bracket of valid offsets, to the length tolerance if need be."""
         floor = self.target * (1.0 - DETOUR_SHORTFALL)
         lo, hi = 0.0, math.nan
         lo_length = hi_length = float(self.track.path.length)
         d = DETOUR_FIRST_FRACTION * chord
         for _ in range(DETOUR_SCAN_STEPS):
+            bound = self.bound(d, cfg)
+            if bound > self.target:
+                hi, hi_length = d, bound
+                break
             t = self.through(d, cfg)
             if t is not None:
                 length = float(t.path.length)
@@ -613,6 +647,10 @@ class _Detour:
             if k >= DETOUR_JUMP_HALVINGS and hi_length - lo_length > DETOUR_JUMP_SHARE * first_gap:
                 return
             mid = 0.5 * (lo + hi)
+            bound = self.bound(mid, cfg)
+            if bound > self.target:
+                hi, hi_length = mid, bound
+                continue
             t = self.through(mid, cfg)
             if t is None:
                 return
@@ -626,6 +664,20 @@ class _Detour:
                 lo, lo_length = mid, length
             else:
                 hi, hi_length = mid, length
+
+
+def _detour_bound(a: Pose, p: Pose, b: Pose, kappa_max: float) -> float:
+    """A lower bound on the length of every tangent-continuous path from ``a`` through ``p``
+    (with its heading) to ``b`` whose curvature is within ``kappa_max`` (to
+    :data:`DETOUR_BOUND_SLACK`): the two shortest Dubins paths at the bound (Dubins 1957:
+    no such path between two poses is shorter), at a radius and a length reduced by the
+    slack."""
+    from planner.curves import dubins
+
+    r = (1.0 - DETOUR_BOUND_SLACK) / kappa_max
+    first = dubins.shortest_length_and_turning(a, p, r)[0]
+    second = dubins.shortest_length_and_turning(p, b, r)[0]
+    return (1.0 - DETOUR_BOUND_SLACK) * (first + second)
 
 
 def _detour_to_length(

@@ -1,0 +1,194 @@
+"""The length detour of the cooperative loop (DETOUR_RULE): its Dubins lower bound against the
+family's real re-planned legs, and the search's use of it."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from planner.geometry import Pose
+from planner.heuristics import cooperative
+from planner.heuristics.cooperative import LENGTH_TOLERANCE, _detour_bound
+from planner.heuristics.legs import LegBuilder
+from planner.scenario import load_builtin
+
+#: Random cases per family for the bound against the family's legs (PH legs cost ~10 ms).
+CASES = {"dubins": 300, "clothoid": 300, "ph": 80}
+
+#: At least this share of the random cases must have flyable legs, so that the bound is
+#: checked on many of them and not passed vacuously.
+MIN_CHECKED_SHARE = 0.5
+
+
+def _random_case(rng: np.random.Generator) -> tuple[Pose, Pose, Pose, float]:
+    """Two poses a few turn radii to tens of them apart and a waypoint between them, near
+    the chord (as the detour places it) or anywhere around, with any heading."""
+    kappa = float(rng.uniform(0.1, 1.0))
+    a = Pose(*rng.uniform(-5.0, 5.0, 2), float(rng.uniform(-math.pi, math.pi)))
+    length = float(rng.uniform(0.5, 12.0)) / kappa
+    phi = float(rng.uniform(-math.pi, math.pi))
+    b = Pose(
+        a.x + length * math.cos(phi),
+        a.y + length * math.sin(phi),
+        float(rng.uniform(-math.pi, math.pi)),
+    )
+    t = float(rng.uniform(0.1, 0.9))
+    side = float(rng.normal(0.0, 0.3 * length))
+    heading = phi if rng.random() < 0.5 else float(rng.uniform(-math.pi, math.pi))
+    p = Pose(
+        a.x + t * (b.x - a.x) - side * math.sin(phi),
+        a.y + t * (b.y - a.y) + side * math.cos(phi),
+        heading,
+    )
+    return a, p, b, kappa
+
+
+@pytest.mark.parametrize("family", ["dubins", "clothoid", "ph"])
+def test_detour_bound_is_below_every_flyable_leg_pair_of_the_family(family: str) -> None:
+    """No pair of flyable legs a -> p -> b that LegBuilder builds (the legs a detour waypoint
+    is re-planned with) is shorter than the bound: Dubins paths at kappa_max are the shortest
+    of all paths within it."""
+    rng = np.random.default_rng(20240917)
+    checked = 0
+    for _ in range(CASES[family]):
+        a, p, b, kappa = _random_case(rng)
+        builder = LegBuilder(family, kappa)
+        try:
+            first, second = builder.pieces(a, p), builder.pieces(p, b)
+        except ValueError:
+            continue  # no leg of the family: nothing the detour could re-plan there
+        if not (first.flyable and second.flyable):
+            continue
+        checked += 1
+        real = first.length + second.length
+        bound = _detour_bound(a, p, b, kappa)
+        assert bound <= real, (family, a, p, b, kappa, bound, real)
+    assert checked >= MIN_CHECKED_SHARE * CASES[family]
+
+
+def test_detour_bound_is_the_dubins_length_to_its_slack() -> None:
+    """For Dubins legs the bound is the real length (the legs are those Dubins paths) up to
+    the slack: it is a bound that prunes, not a trivially small number."""
+    rng = np.random.default_rng(7)
+    slack = cooperative.DETOUR_BOUND_SLACK
+    close = 0
+    for _ in range(CASES["dubins"]):
+        a, p, b, kappa = _random_case(rng)
+        builder = LegBuilder("dubins", kappa)
+        real = builder.pieces(a, p).length + builder.pieces(p, b).length
+        bound = _detour_bound(a, p, b, kappa)
+        assert bound <= real
+        # The radius is smaller by the slack too: a few slacks of the arcs' length, or a
+        # word switch (rare) where the length is discontinuous in the radius.
+        close += bound >= real * (1.0 - 20.0 * slack)
+    assert close >= 0.95 * CASES["dubins"]
+
+
+def _captured_detours(name: str, family: str, method: str) -> list[tuple[Any, ...]]:
+    """The arguments of every length detour a built-in plan searches."""
+    seen: list[tuple[Any, ...]] = []
+    original = cooperative._detour_to_length
+
+    def capture(*args: Any) -> Any:
+        seen.append(args)
+        return original(*args)
+
+    plan = cooperative.waypoint_method if method == "waypoint" else cooperative.curvature_method
+    mp = pytest.MonkeyPatch()
+    mp.setattr(cooperative, "_detour_to_length", capture)
+    try:
+        plan(load_builtin(name), family)
+    finally:
+        mp.undo()
+    return seen
+
+
+@pytest.mark.parametrize(
+    "case", [("two_uav_polygons", "clothoid", "waypoint"), ("two_uav_ph", "ph", "waypoint")]
+)
+def test_detour_bound_is_below_the_real_re_planned_track(case: tuple[str, str, str]) -> None:
+    """On the built-in plans that search a detour, at the scan's offsets and between them
+    (every leg, anchor and side), every flyable and clear re-planned track is at least as
+    long as :meth:`_Detour.bound`; and the bound does exceed some targets (it prunes)."""
+    detours = _captured_detours(*case)
+    assert detours
+    checked = pruned = 0
+    for uav_id, track, target, cfg, rnd in detours:
+        legs = track.legs
+        ends = np.concatenate([[0.0], np.cumsum([float(x.length) for x in legs])])
+        for i in range(len(legs)):
+            a, b = track.poses[i], track.poses[i + 1]
+            chord = math.hypot(b.x - a.x, b.y - a.y)
+            offsets = cooperative.DETOUR_FIRST_FRACTION * chord * np.geomspace(1.0, 150.0, 9)
+            for fraction in cooperative.DETOUR_ANCHORS:
+                s = ends[i] + fraction * (ends[i + 1] - ends[i])
+                point = np.asarray(track.path.poses([s])[0], dtype=float)
+                for sign in (1.0, -1.0):
+                    detour = cooperative._Detour(
+                        uav_id, track, i, point, sign, target, rnd, fraction
+                    )
+                    for d in offsets:
+                        bound = detour.bound(float(d), cfg)
+                        pruned += bound > target
+                        t = detour.through(float(d), cfg)
+                        if t is not None:
+                            checked += 1
+                            assert bound <= float(t.path.length), (case, i, fraction, sign, d)
+    assert checked >= 20 and pruned >= 1
+
+
+def _mock(length_at: Any, bound_at: Any, calls: list[float], target: float = 50.0) -> Any:
+    class Detour(cooperative._Detour):
+        def through(self, d: float, cfg: Any) -> Any:
+            calls.append(d)
+            return SimpleNamespace(path=SimpleNamespace(length=length_at(d)))
+
+        def bound(self, d: float, cfg: Any) -> float:
+            return bound_at(d)
+
+    start = SimpleNamespace(path=SimpleNamespace(length=length_at(0.0)))
+    return Detour("UAV1", start, 0, np.zeros(3), 1.0, target, 1)
+
+
+def test_search_never_re_plans_an_offset_whose_bound_exceeds_the_target() -> None:
+    """A continuous length through the target, with a bound 1 below it: the bisection still
+    reaches the target length, and no offset whose bound is above the target is re-planned
+    (in the scan, such an offset ends it like a length above the target)."""
+    calls: list[float] = []
+    length = lambda d: 30.0 + 4.0 * d  # noqa: E731
+    bound = lambda d: length(d) - 1.0  # noqa: E731
+    found = list(_mock(length, bound, calls).search(10.0, None))
+    assert found and abs(found[-1].path.length - 50.0) <= LENGTH_TOLERANCE * 50.0
+    assert calls and all(bound(d) <= 50.0 for d in calls)
+    # The scan offset that the bound pruned would have been re-planned without it.
+    scan = cooperative.DETOUR_FIRST_FRACTION * 10.0 * cooperative.DETOUR_GROWTH ** np.arange(12)
+    first_over = scan[np.argmax(length(scan) > 50.0)]
+    assert bound(first_over) > 50.0 and first_over not in calls
+
+
+def test_search_with_an_unflyable_offset_past_the_bound_stops_scanning() -> None:
+    """Offsets beyond ~3 are not flyable (None) and those beyond 5 have a bound above the
+    target: the scan passes over the unflyable ones below 5 and stops at the first bound
+    above the target instead of re-planning every offset out to the last scan step."""
+    calls: list[float] = []
+
+    class Detour(cooperative._Detour):
+        def through(self, d: float, cfg: Any) -> Any:
+            calls.append(d)
+            if d > 3.0:
+                return None
+            return SimpleNamespace(path=SimpleNamespace(length=30.0 + d))
+
+        def bound(self, d: float, cfg: Any) -> float:
+            return 30.0 + (30.0 if d > 5.0 else d)
+
+    start = SimpleNamespace(path=SimpleNamespace(length=30.0))
+    detour = Detour("UAV1", start, 0, np.zeros(3), 1.0, 50.0, 1)
+    assert list(detour.search(10.0, None)) == []
+    scan = cooperative.DETOUR_FIRST_FRACTION * 10.0 * cooperative.DETOUR_GROWTH ** np.arange(12)
+    assert max(calls) <= 5.0
+    assert len(calls) < int(np.sum(scan <= 5.0)) + 2
