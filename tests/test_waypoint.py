@@ -740,3 +740,117 @@ def test_prober_says_entered_only_where_the_screen_finds_a_hit(along, offset, ra
     if abs(offset) < 0.5 * radius:
         assert probe.enters(0)
     assert not probe.enters(1)
+
+
+# ------------------------------------------------- work the repair reuses, against redoing it
+
+
+def _unpruned(monkeypatch) -> None:
+    """The repair without its reuse: every waypoint's legs chosen afresh, every leg probed
+    afresh, and every round's options weighed even when the last round left the path as it
+    was."""
+    from planner.heuristics import waypoint as wp
+
+    monkeypatch.setattr(wp, "_through", wp._through_at)
+    monkeypatch.setattr(wp._Screen, "prober", lambda self, path: wp._Prober(path, self))
+    monkeypatch.setattr(wp, "_unchanged", lambda choice, legs, flyable: False)
+
+
+def _same_repair(got: WaypointRepair, ref: WaypointRepair) -> None:
+    assert got.poses == ref.poses
+    assert (got.rounds, got.cleared, got.flyable, got.reason) == (
+        ref.rounds,
+        ref.cleared,
+        ref.flyable,
+        ref.reason,
+    )
+    assert got.added == ref.added
+    assert len(got.hits) == len(ref.hits)
+    for h, k in zip(got.hits, ref.hits, strict=True):
+        assert (h.obstacle_index, h.entry_s, h.exit_s, h.deepest_s, h.depth) == (
+            k.obstacle_index,
+            k.entry_s,
+            k.exit_s,
+            k.deepest_s,
+            k.depth,
+        )
+        for u, v in ((h.entry_point, k.entry_point), (h.exit_point, k.exit_point)):
+            assert np.array_equal(u, v)
+    assert [w.pose for w in got.waypoints] == [w.pose for w in ref.waypoints]
+    assert [w.note for w in got.waypoints] == [w.note for w in ref.waypoints]
+    assert len(got.legs) == len(ref.legs)
+    for p, q in zip(got.legs, ref.legs, strict=True):
+        assert p.length == q.length
+        s = np.linspace(0.0, float(p.length), 33)
+        assert np.array_equal(p.poses(s), q.poses(s))
+
+
+def _random_cluster_case(rng: np.random.Generator):
+    """Two poses across a field with a few overlapping circles between them (clusters need
+    several rounds; some rounds re-plan a leg to the leg it has)."""
+    a = Pose(0.0, float(rng.uniform(-5, 5)), float(rng.uniform(-0.6, 0.6)))
+    b = Pose(60.0, float(rng.uniform(-5, 5)), float(rng.uniform(-0.6, 0.6)))
+    n = int(rng.integers(3, 8))
+    x0 = rng.uniform(20.0, 40.0)
+    centres = [(x0 + rng.uniform(-9, 9), rng.uniform(-7, 7)) for _ in range(n)]
+    return [a, b], [Circle(c, float(rng.uniform(2.0, 6.0))) for c in centres]
+
+
+def _repairs(poses, obstacles, family, kappa):
+    builder = LegBuilder(family, kappa)
+    return repair_with_waypoints("U", poses, builder, obstacles, RS)
+
+
+@pytest.mark.parametrize("family", ["dubins", "clothoid"])
+def test_reuse_gives_the_repair_that_redoes_everything(family, monkeypatch):
+    rng = np.random.default_rng(20240611)
+    cases = [_random_cluster_case(rng) for _ in range(12)]
+    got = [_repairs(p, o, family, 0.2) for p, o in cases]
+    _unpruned(monkeypatch)
+    for (p, o), g in zip(cases, got, strict=True):
+        _same_repair(g, _repairs(p, o, family, 0.2))
+
+
+def test_rounds_that_leave_the_path_as_it_was_are_not_weighed_again(monkeypatch):
+    # five_uav_ellipses UAV5 (clothoid) ends in rounds that re-plan a leg to the leg it has:
+    # the next rounds are not weighed again, and the repair is the one that weighs them.
+    from planner.heuristics import waypoint as wp
+
+    sc = load_builtin("five_uav_ellipses")
+    uav = sc.uav("UAV5")
+    poses, _ = waypoint_poses(uav)
+    builder = LegBuilder("clothoid", uav.kappa_max)
+    options = wp._replan_options
+    calls: list[int] = []
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return options(*args, **kwargs)
+
+    monkeypatch.setattr(wp, "_replan_options", counting)
+    got = repair_with_waypoints(uav.id, poses, builder, sc.obstacles, uav.safety_radius)
+    weighed = len(calls)
+    calls.clear()
+    _unpruned(monkeypatch)
+    ref = repair_with_waypoints(uav.id, poses, builder, sc.obstacles, uav.safety_radius)
+    _same_repair(got, ref)
+    assert not ref.cleared and "re-planned" in ref.reason
+    # Every round weighed its options there; here some were not weighed again.
+    assert len(calls) == ref.rounds
+    assert weighed < ref.rounds
+
+
+def test_a_probe_asked_again_answers_as_a_fresh_one():
+    from planner.heuristics import waypoint as wp
+
+    rng = np.random.default_rng(7)
+    a, b = Pose(0.0, 0.0, 0.3), Pose(30.0, 12.0, -1.0)
+    path = clothoid.cc_path(a, b, 0.25, 0.0625)
+    centres = np.column_stack([rng.uniform(-5, 35, 40), rng.uniform(-10, 20, 40)])
+    radii = rng.uniform(0.5, 6.0, 40)
+    screen = wp._Screen(centres, radii)
+    probe = screen.prober(path)
+    assert screen.prober(path) is probe
+    order = rng.permutation(np.repeat(np.arange(40), 2))
+    for j in order:
+        assert probe.enters(int(j)) == wp._Prober(path, screen).enters(int(j))

@@ -481,7 +481,24 @@ class _Screen:
         # and the circles each judged one enters (positions into the centres).
         self.built: dict[tuple, Leg | None] = {}
         self.entered: dict[tuple, tuple[int, ...]] = {}
+        # The closed-form probes of each leg (:class:`_Prober`): a leg kept by the cache above
+        # is probed again whenever a later search meets it.
+        self._probers: dict[int, tuple[Any, _Prober]] = {}
+        # The legs through a waypoint (:func:`_through`) by line and offset: the outward
+        # searches of a hit's insertion and of its adjustment, and the rounds that answer the
+        # same hit again, ask for the same points; legs and judgements are values, so the
+        # answer is the same.
+        self.throughs: dict[tuple, _Through | None] = {}
         self.labels = _cluster_labels(centres, radii) if len(radii) else np.zeros(0, dtype=int)
+
+    def prober(self, path: Any) -> _Prober:
+        """The :class:`_Prober` of a clothoid-family leg, made once per leg."""
+        got = self._probers.get(id(path))
+        if got is not None and got[0] is path:
+            return got[1]
+        probe = _Prober(path, self)
+        self._probers[id(path)] = (path, probe)
+        return probe
 
     def distances(self, pose: Pose) -> list[float]:
         """``|c_k - p|`` for every centre (:mod:`math`), of a pose's position, kept for the
@@ -901,7 +918,7 @@ def _choose_leg(
         length = leg.path.length
         if (not leg.flyable) != best.key[0]:
             return not leg.flyable
-        probe = _Prober(leg.path, screen)
+        probe = screen.prober(leg.path)
         hits_own = any(probe.enters(j) for j in own)
         if hits_own != best.key[1]:
             return hits_own
@@ -996,7 +1013,7 @@ class _Prober:
     one the screen finds entered by more than the tolerance.
     """
 
-    __slots__ = ("_extent", "_pieces", "_points", "_screen")
+    __slots__ = ("_answers", "_extent", "_pieces", "_points", "_screen")
 
     def __init__(self, path: Any, screen: _Screen) -> None:
         from planner.heuristics.curvature import certain_pieces
@@ -1005,8 +1022,15 @@ class _Prober:
         st = path.start
         self._extent = 1.0 + abs(st.x) + abs(st.y) + float(path.length)
         self._screen = screen
+        self._answers: dict[int, bool] = {}
 
     def enters(self, j: int) -> bool:
+        got = self._answers.get(j)
+        if got is None:
+            got = self._answers[j] = self._enters(j)
+        return got
+
+    def _enters(self, j: int) -> bool:
         from planner.heuristics.clearance import SCREEN_PRECISION
         from planner.heuristics.curvature import CULL_SLACK, piece_distance
 
@@ -1112,7 +1136,27 @@ def _follow_margin(
 
 def _through(builder: LegBuilder, line: _Line, s: float, screen: _Screen) -> _Through | None:
     """The waypoint at ``s`` on ``line`` (moved on out of any inflated circle it lands in) and
-    the best legs through it; None when it coincides with an end pose or no leg builds."""
+    the best legs through it; None when it coincides with an end pose or no leg builds.
+    Each asked once per repair (:attr:`_Screen.throughs`)."""
+    key = (
+        line.centre.tobytes(),
+        line.direction.tobytes(),
+        line.heading,
+        line.a,
+        line.b,
+        line.own,
+        line.wrap,
+        s,
+    )
+    if key in screen.throughs:
+        return screen.throughs[key]
+    t = _through_at(builder, line, s, screen)
+    screen.throughs[key] = t
+    return t
+
+
+def _through_at(builder: LegBuilder, line: _Line, s: float, screen: _Screen) -> _Through | None:
+    """:func:`_through`, computed."""
     s_w, pushed, w = _waypoint_at(line, s, screen)
     scale = COINCIDENT_TOLERANCE * max(1.0, math.hypot(w.x, w.y))
     if any(math.hypot(q.x - w.x, q.y - w.y) <= scale for q in (line.a, line.b)):
@@ -1427,6 +1471,13 @@ def _replan_options(
     return out
 
 
+def _unchanged(choice: _Replan, legs: list[Any], flyable: list[bool]) -> bool:
+    """Whether the re-plan ``choice`` gives leg ``choice.index`` the leg it has (the same
+    value: the repair's caches hand out one object per leg)."""
+    leg = choice.choice.leg
+    return leg.path is legs[choice.index] and leg.flyable == flyable[choice.index]
+
+
 def _moved_note(moved: float, margin0: float, evaluations: int) -> str:
     return (
         f"moved {moved:.6g} further outward along the line (the legs through it entered the "
@@ -1731,6 +1782,10 @@ def repair_with_waypoints(
     best: tuple | None = None  # (key, rounds, poses, legs, flyable, origin, hits)
     rounds = 0
     stale = 0
+    # A re-plan that gave the leg it already had leaves the path as it was: the next round
+    # meets the same hit on the same path, and the options (values of the path, the hit and
+    # the repair's caches) choose it again, so they are not weighed again.
+    again: _Replan | None = None
     while True:
         hits = _current_hits(legs, obstacles, r, screen)
         if not hits:
@@ -1766,26 +1821,30 @@ def repair_with_waypoints(
         name = _obstacle_name(obstacles, hit.obstacle_index)
         i = min(int(np.searchsorted(ends, hit.deepest_s)), len(legs) - 1)
         total = float(ends[-1])
-        options, why = _insert_options(
-            builder, hit, push, screen, i, poses, legs, total, rounds, name
-        )
-        options += _adjust_options(
-            builder, hit, screen, labels, i, poses, legs, origin, total, rounds, name
-        )
-        replans = _replan_options(builder, hit, screen, i, poses, legs, total)
-        if not options and not replans:
-            return result(rounds, False, f"no intermediate waypoint for {name}: {why}", hits)
-        choice = min([*options, *replans], key=lambda o: o.key)
-        rep = min(replans, key=lambda o: o.key, default=None)
-        if (
-            rep is not None
-            and rep.key[:3] == (False, False, 0)
-            and choice.key[:3] == (False, False, 0)
-            and rep.length <= choice.length * (1.0 + LENGTH_TIE_TOLERANCE)
-        ):
-            choice = rep  # the same path without another waypoint
+        if again is not None:
+            choice: _Option | _Replan = again
+        else:
+            options, why = _insert_options(
+                builder, hit, push, screen, i, poses, legs, total, rounds, name
+            )
+            options += _adjust_options(
+                builder, hit, screen, labels, i, poses, legs, origin, total, rounds, name
+            )
+            replans = _replan_options(builder, hit, screen, i, poses, legs, total)
+            if not options and not replans:
+                return result(rounds, False, f"no intermediate waypoint for {name}: {why}", hits)
+            choice = min([*options, *replans], key=lambda o: o.key)
+            rep = min(replans, key=lambda o: o.key, default=None)
+            if (
+                rep is not None
+                and rep.key[:3] == (False, False, 0)
+                and choice.key[:3] == (False, False, 0)
+                and rep.length <= choice.length * (1.0 + LENGTH_TIE_TOLERANCE)
+            ):
+                choice = rep  # the same path without another waypoint
         rounds += 1
         if isinstance(choice, _Replan):
+            again = choice if _unchanged(choice, legs, flyable) else None
             legs[i] = choice.choice.leg.path
             flyable[i] = choice.choice.leg.flyable
             replanned.append(
@@ -1793,6 +1852,7 @@ def repair_with_waypoints(
                 f"({choice.choice.how})"
             )
             continue
+        again = None
         meta = replace(choice.meta, reason=f"{choice.meta.reason}; {choice.legs_note()}")
         t = choice.through
         new_legs = [t.into.leg.path, t.out.leg.path]
