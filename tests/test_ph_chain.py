@@ -785,10 +785,13 @@ def test_direct_slsqp_matches_scipy_minimize() -> None:
         pytest.skip("this SciPy's SLSQP kernel has another interface")
     for problem, y0 in _driver_problems():
         y, iterations, message = pc._slsqp(problem, y0)
-        if problem.elastic:
-            # The stall rule (a callback) is the driver's own; minimize runs it too.
-            ref_y, ref_it, ref_message = pc._slsqp_minimize(problem, y0)
-        else:
+        # The stall rules (a callback) are the driver's own; minimize runs them too.
+        ref_y, ref_it, ref_message = pc._slsqp_minimize(problem, y0)
+        assert y.tobytes() == np.asarray(ref_y, dtype=float).tobytes()
+        assert iterations == ref_it
+        assert message == ref_message
+        if not problem.elastic and message != pc._SLSQP_STOPPED:
+            # A plain run the rule did not stop is minimize's own, callback or not.
             res = minimize(
                 problem.fun,
                 y0,
@@ -798,10 +801,9 @@ def test_direct_slsqp_matches_scipy_minimize() -> None:
                 constraints=problem.constraints(),
                 options={"ftol": pc.NLP_FTOL, "maxiter": pc.NLP_MAXITER},
             )
-            ref_y, ref_it, ref_message = res.x, res.nit, res.message
-        assert y.tobytes() == np.asarray(ref_y, dtype=float).tobytes()
-        assert iterations == ref_it
-        assert message == ref_message
+            assert y.tobytes() == np.asarray(res.x, dtype=float).tobytes()
+            assert iterations == res.nit
+            assert message == res.message
 
 
 def test_direct_slsqp_honours_the_iteration_limit() -> None:
@@ -973,3 +975,89 @@ def test_distance_form_is_the_derivative_of_the_squared_distance() -> None:
             value = ((np.conj(b @ cpa - center)) * 5.0 * (db @ np.diff(cpa))).real
             assert abs(value) <= DISTANCE_ROOT_RTOL * scale
     assert roots_seen > 0
+
+
+def _random_leg_families(rng: np.random.Generator, count: int) -> list[tuple[pc._Leg, float]]:
+    """Legs between random poses on every one of their four Hermite branches."""
+    out = []
+    for _ in range(count):
+        kappa = float(rng.uniform(0.05, 0.5))
+        a = Pose(0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))
+        r = float(rng.uniform(0.2, 4.0)) / kappa
+        phi = float(rng.uniform(-math.pi, math.pi))
+        b = Pose(r * math.cos(phi), r * math.sin(phi), float(rng.uniform(-math.pi, math.pi)))
+        for sol in ph.quintic_hermite_solutions(a, b, (r, r)):
+            out.append((pc._Leg.from_curve(sol, a, b, kappa), kappa))
+    return out
+
+
+def test_flyable_floor_bounds_every_flyable_curve() -> None:
+    """:meth:`_Leg.flyable_floor` is a lower bound on the length of every curve of the
+    family within the curvature bound (checked on dense samples: the tangent turns by
+    ``rotation`` modulo 4 pi, and a flyable curve is at least as long as the floor)."""
+    rng = np.random.default_rng(2024)
+    t = np.linspace(0.0, 1.0, 2001)
+    grid = np.linspace(-2.5, 1.5, 9)
+    flyable = 0
+    for leg, kappa in _random_leg_families(rng, 40):
+        for x in np.stack(np.meshgrid(grid, grid), axis=-1).reshape(-1, 2):
+            curve = leg.curve(x)
+            w0, w1, w2 = curve.preimage
+            u = 1.0 - t
+            w = u * u * w0 + 2.0 * u * t * w1 + t * t * w2
+            if np.min(np.abs(w)) < 1e-9 * np.max(np.abs(w)):
+                continue  # a stop: no tangent, never flyable
+            turning = 2.0 * np.sum(np.angle(w[1:] / w[:-1]))
+            turns = (turning - leg.rotation) / (4.0 * math.pi)
+            turns_other = (turning + leg.rotation) / (4.0 * math.pi)
+            assert min(abs(turns - round(turns)), abs(turns_other - round(turns_other))) < 1e-6
+            assert abs(turning) >= leg.rotation - 1e-9
+            if np.max(np.abs(curve.curvature_at(t))) <= kappa:
+                # The turning bound is the one that can cut: count where it binds.
+                flyable += leg.rotation / kappa > leg.chord
+                assert curve.length >= leg.flyable_floor(kappa) * (1.0 - 1e-12)
+    assert flyable >= 5
+
+
+def test_scalar_stretch_floor_prunes_only_empty_scans() -> None:
+    """The flyable floor in :func:`_scalar_stretch` only skips scans that find nothing:
+    the same steps, bit for bit, as the scan without it, on random legs of every branch,
+    every direction and lengths to reach on both sides of the floor."""
+    rng = np.random.default_rng(77)
+    pruned = 0
+    compared = 0
+    for leg, kappa in _random_leg_families(rng, 12):
+        x = np.array([[float(rng.uniform(-1.5, 1.5)), float(rng.uniform(-1.5, 1.5))]])
+        floor = leg.flyable_floor(kappa)
+        for need in (0.5 * floor, 0.999 * floor, 1.01 * floor, 1.5 * floor, 3.0 * floor):
+            for direction in range(len(pc._DIRECTIONS)):
+                got = pc._scalar_stretch([leg], x, [0], direction, need, kappa, [])
+                saved = pc.FLOOR_RTOL
+                try:
+                    pc.FLOOR_RTOL = math.inf  # a floor of -inf: no pruning
+                    ref = pc._scalar_stretch([leg], x, [0], direction, need, kappa, [])
+                finally:
+                    pc.FLOOR_RTOL = saved
+                assert [(s.cost, s.x.tobytes(), s.how) for s in got] == [
+                    (s.cost, s.x.tobytes(), s.how) for s in ref
+                ]
+                compared += 1
+                pruned += need < floor
+    assert pruned > 100 and compared > 400
+
+
+def test_plain_stall_stops_only_a_stuck_run() -> None:
+    """The plain-run stop rule: a run stuck at one large violation stops after
+    ``STALL_ITERATIONS`` iterations; a converging run (violations swinging, dipping near
+    zero), a slowly shrinking violation, and a stuck run that is nearly feasible do not."""
+    stuck = pc._PlainStall()
+    history = [5.0, 3.0, 1.2] + [1.076376 + 1e-7 * k for k in range(30)]
+    stops = [stuck.stalled(v) for v in history]
+    assert stops.index(True) == 3 + pc.STALL_ITERATIONS
+    for values in (
+        [10.0 ** -(k % 7) for k in range(60)],  # converging: dips near zero
+        [1.0 * 0.99**k for k in range(60)],  # 1% less each iteration: progress
+        [5e-3] * 60,  # stuck but within the violation the polish may still repair
+    ):
+        rule = pc._PlainStall()
+        assert not any(rule.stalled(v) for v in values)

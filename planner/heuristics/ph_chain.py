@@ -158,6 +158,16 @@ CONFIRM_RTOL_LEGS = 0.01
 STALL_ITERATIONS = 10
 STALL_SLACK = 1e-9
 STALL_RTOL = 1e-5
+#: A plain run stops when over :data:`STALL_ITERATIONS` iterations every iterate violated
+#: its constraints (the largest equality residual or inequality violation, in the
+#: problem's relative units) by more than ``STALL_INFEASIBILITY`` and these violations
+#: spread by at most ``STALL_SPREAD`` relative: on the chapter's cases without a continuous
+#: chain the run sits at one violation (~1, the same to 1e-6) from its tenth iteration to
+#: the iteration limit, and its result is refused for the elastic run's anyway.  Runs that
+#: converge change their violation by far more than 1e-3 between iterations, and dip below
+#: 1e-2 again and again, however slowly their objective settles.
+STALL_INFEASIBILITY = 1e-2
+STALL_SPREAD = 1e-3
 #: Penalty on the slack ``z`` of the elastic formulation (minimise ``objective + penalty z``
 #: subject to every inequality relaxed by ``z``): exact once above the constraints' Lagrange
 #: multipliers, which are O(1) in these units (log speeds, lengths over chords).
@@ -207,6 +217,12 @@ SCAN_GRID = 16
 SCAN_SAMPLES = 17
 SCAN_STARTS = 2
 SCAN_BASIN = 2
+
+#: :func:`_scalar_stretch` skips a scan whose length to reach is below the legs'
+#: :meth:`_Leg.flyable_floor` by more than this (relative): a step it could accept is
+#: flyable by the computed peaks, which match the true maximum of ``|kappa|`` to rounding
+#: (~1e-12 relative), so 1e-6 leaves a wide margin for the bound to hold.
+FLOOR_RTOL = 1e-6
 
 #: Problems with at least this many inequality rows are evaluated as one numpy batch
 #: (:class:`_Batch`), smaller ones leg by leg: measured crossover of the two on this
@@ -483,6 +499,17 @@ class _Leg:
         self.e0 = self.u0 * self.u0
         self.e1 = self.u2 * self.u2
         self.ref = ref if ref != 0 else 1.0 + 0j
+        # The hodograph is ``w(t)**2`` with ``w(0)`` along ``u0`` and ``w(1)`` along ``u2``
+        # whatever the speeds, so a regular curve of the family turns its tangent by
+        # ``2 (arg u2 - arg u0) + 4 pi n`` for some integer ``n``: by at least ``|rotation|``
+        # (``2 phase`` lies in (-2 pi, 2 pi], the other turns are 2 pi or more).
+        self.rotation = abs(2.0 * cmath.phase(self.u2 / self.u0))
+
+    def flyable_floor(self, kappa_max: float) -> float:
+        """A lower bound on the length of every curve of the family with ``|kappa| <=
+        kappa_max`` everywhere: its chord, and its turning over ``kappa_max`` (the integral
+        of ``|kappa|`` over the length is at least the net turning :attr:`rotation`)."""
+        return max(self.chord, self.rotation / kappa_max)
 
     @classmethod
     def from_curve(cls, curve: ph.PHQuintic, start: Pose, end: Pose, kappa_max: float) -> _Leg:
@@ -1617,10 +1644,36 @@ class _Stall:
         return z0 - z1 <= STALL_SLACK and f0 - f1 <= STALL_RTOL * abs(f0)
 
 
+class _PlainStall:
+    """The stop rule of a plain run (:data:`STALL_INFEASIBILITY`), fed once per iteration
+    with the largest constraint violation: a run that stays far from feasible without
+    getting nearer is stuck (its result would only be refused); a converging run is never
+    stopped, since it comes near feasible again and again."""
+
+    def __init__(self) -> None:
+        self.history: list[float] = []
+
+    def stalled(self, infeasibility: float) -> bool:
+        self.history.append(infeasibility)
+        if len(self.history) <= STALL_ITERATIONS:
+            return False
+        window = self.history[-1 - STALL_ITERATIONS :]
+        low = min(window)
+        return low > STALL_INFEASIBILITY and max(window) - low <= STALL_SPREAD * low
+
+
+def _plain_infeasibility(problem: _Problem, y: np.ndarray) -> float:
+    """The largest violation at ``y`` of any constraint of plain ``problem``."""
+    problem._evaluate(y)
+    v = float(max(0.0, -problem.ineq.min())) if problem.ineq.size else 0.0
+    return max(v, float(np.max(np.abs(problem.eq)))) if problem.eq.size else v
+
+
 def _slsqp(
     problem: _Problem, y0: np.ndarray, ftol: float = NLP_FTOL, maxiter: int = NLP_MAXITER
 ) -> tuple[np.ndarray, int, str]:
-    """SLSQP from ``y0``; an elastic run stops early once it stalls (:data:`STALL_ITERATIONS`).
+    """SLSQP from ``y0``; an elastic run stops early once it stalls (:data:`STALL_ITERATIONS`),
+    a plain one once it is stuck far from feasible (:data:`STALL_INFEASIBILITY`).
 
     SciPy's SLSQP kernel driven directly (:func:`planner.slsqp.kernel`), the
     problem's values and Jacobians written straight into its buffers: the set-up and the
@@ -1669,6 +1722,7 @@ def _slsqp(
     fx = values()
     g = gradients()
     stall = _Stall() if problem.elastic else None
+    plain = None if problem.elastic or not (meq or mieq) else _PlainStall()
     stopped = False
     iteration = 0
     while True:
@@ -1678,8 +1732,11 @@ def _slsqp(
             fx = values()
         elif mode == -1:
             g = gradients()
-        if stall is not None and state["iter"] > iteration:
-            if stall.stalled(float(x[-1]), problem.fun(x)):
+        if state["iter"] > iteration:
+            if stall is not None and stall.stalled(float(x[-1]), problem.fun(x)):
+                stopped = True
+                break
+            if plain is not None and plain.stalled(_plain_infeasibility(problem, x)):
                 stopped = True
                 break
         if abs(mode) != 1:
@@ -1697,9 +1754,14 @@ def _slsqp_minimize(
     from scipy.optimize import minimize
 
     stall = _Stall()
+    plain = _PlainStall()
+    constrained = bool(problem.joints or problem.target is not None or problem.free)
 
     def callback(yk: np.ndarray) -> None:
-        if stall.stalled(float(yk[-1]), problem.fun(yk)):
+        if problem.elastic:
+            if stall.stalled(float(yk[-1]), problem.fun(yk)):
+                raise StopIteration
+        elif plain.stalled(_plain_infeasibility(problem, yk)):
             raise StopIteration
 
     res = minimize(
@@ -1710,7 +1772,7 @@ def _slsqp_minimize(
         bounds=problem.bounds(),
         constraints=problem.constraints(),
         options={"ftol": ftol, "maxiter": maxiter},
-        callback=callback if problem.elastic else None,
+        callback=callback if problem.elastic or constrained else None,
     )
     y = res.x if np.all(np.isfinite(res.x)) else y0
     return np.asarray(y, dtype=float), int(res.nit), str(res.message)
@@ -2654,6 +2716,11 @@ def _scalar_stretch(
     and clear: ``brentq`` on the brackets of a scan, in order away from 0."""
     from scipy.optimize import brentq
 
+    # Every step it can accept makes the legs flyable: none exists when ``need`` is below
+    # their flyable floor (sound, :meth:`_Leg.flyable_floor`; other Hermite branches turn
+    # by 2 pi or more and are mostly cut here).
+    if need < (1.0 - FLOOR_RTOL) * sum(legs[i].flyable_floor(kappa_max) for i in indices):
+        return []
     v = np.asarray(_DIRECTIONS[direction])
     lo, hi = -math.inf, math.inf
     for i in indices:
