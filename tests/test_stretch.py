@@ -990,3 +990,104 @@ def test_memo_must_be_a_stretch_memo() -> None:
     target = 1.05 * sum(leg.length for leg in legs)
     with pytest.raises(ValueError, match="memo"):
         stretch_to_length("U1", poses, legs, "dubins", target, KAPPA_MAX, memo={})
+
+
+#: ulps the loop's curvature may be lowered by to keep its sweep within its full turns.
+LOOP_CURVATURE_ULPS = 4
+
+
+def test_dubins_loops_sweep_at_most_their_full_turns() -> None:
+    # A PH guide follows each 45 degrees of arc with one quintic: a sweep an ulp above
+    # 2 pi k would add a ninth sliver piece, making the guided length jump between targets.
+    from planner.heuristics.legs import PH_FOLLOW_TURN, ph_following
+    from planner.heuristics.stretch import _LoopMaker
+
+    rng = np.random.default_rng(11)
+    maker = _LoopMaker("dubins", KAPPA_MAX, math.nan)
+    raised = 0
+    for _ in range(400):
+        turns = int(rng.integers(1, 4))
+        net = maker.net_min(turns) * float(rng.uniform(1.0, 3.0))
+        direction = int(rng.choice([1, -1]))
+        pose = Pose(*rng.uniform(-50.0, 50.0, 2), rng.uniform(-math.pi, math.pi))
+        (loop,) = maker.make(pose, net, turns, direction, 0.0)
+        arc = loop.path
+        assert arc.length == net
+        assert abs(arc.sweep) <= 2.0 * math.pi * turns
+        assert math.ceil(abs(arc.sweep) / PH_FOLLOW_TURN) == 8 * turns
+        assert arc.radius >= R_MIN * (1 - BOUND_RTOL)
+        assert arc.direction == direction
+        # Only rounding separates it from the radius net / (2 pi k).
+        plain = direction * (2.0 * math.pi * turns) / net
+        assert abs(arc.curvature_value - plain) <= LOOP_CURVATURE_ULPS * math.ulp(plain)
+        raised += abs(plain * net) > 2.0 * math.pi * turns
+        assert_pose(arc.end, pose)
+        if turns == 1:
+            pieces = ph_following(arc, 2.0 * KAPPA_MAX)
+            assert len(pieces.paths) == 8
+    # The rounding the guard is for does occur: some plain curvatures over-sweep.
+    assert raised > 0
+
+
+def test_cached_knob_rows_are_the_batch_rows_in_any_order() -> None:
+    # The clothoid knobs remember their rows (tier scan, joint knob and shrink share grids):
+    # every request must return what a fresh batch of exactly those parameters returns.
+    from planner.heuristics.stretch import _clothoid_knobs, _scan_grid, cc_leg_peak
+
+    rng = np.random.default_rng(5)
+    poses = random_poses(rng, 4, 60.0, 6.0)
+    legs = legs_of("clothoid", poses)
+    checked = 0
+    for i, leg in enumerate(legs):
+        knobs = _clothoid_knobs(i, leg, KAPPA_MAX, 200.0)
+        for k, kn in enumerate(knobs):
+            up, down = _scan_grid(kn.lo, kn.hi)
+            grid = np.array(up + down)
+            for _ in range(6):
+                size = int(rng.integers(1, len(grid) + 1))
+                xs = rng.choice(grid, size=size)
+                if rng.random() < 0.5:
+                    xs = np.concatenate([xs, rng.uniform(kn.lo, kn.hi, 3)])
+                got = kn.measure_many(xs)
+                # The kernel itself, on exactly these parameters (duplicates included).
+                n = len(xs)
+                rows = clothoid.cc_lengths_and_turning_at(
+                    np.tile(leg.start.to_array(), (n, 1)),
+                    np.tile(leg.end.to_array(), (n, 1)),
+                    cc_leg_peak(leg) / xs,
+                    leg.sharpness_max,
+                    word=leg.word if k == 0 else None,
+                )
+                ref = (rows.length, rows.turning)
+                for g, r in zip(got, ref, strict=True):
+                    assert g.shape == r.shape == xs.shape
+                    assert np.array_equal(g, r, equal_nan=True)
+                checked += 1
+    assert checked >= 8 * len(legs)
+
+
+def test_remembered_detour_roots_are_the_roots_solved_again() -> None:
+    # The single detour and the multi-detour may solve one scan for one length: the second
+    # answer comes from the call's memory and must be what solving again gives.
+    from planner.heuristics.stretch import SOLVE_TOLERANCE, _Detours
+
+    rng = np.random.default_rng(3)
+    for family in ("clothoid", "dubins"):
+        poses = random_poses(rng, 3, 40.0, 4.0)
+        legs = legs_of(family, poses)
+        current = [float(leg.length) for leg in legs]
+        deficit = 0.3 * max(current)
+        detours = _Detours(tuple(legs), tuple(poses), family, KAPPA_MAX, SIGMA, current, deficit)
+        tol = SOLVE_TOLERANCE * (sum(current) + deficit)
+        asked = []
+        for i in range(len(legs)):
+            for side in (1, -1):
+                sc = detours.scan(i, side)
+                for share in (1.0, 0.5, 1.0, 0.25, 0.5):
+                    for stop in (None, sc.prefix, len(sc.d) + 3):
+                        value = current[i] + share * deficit
+                        got = detours.first_root(sc, value, tol, stop)
+                        want = next(iter(sc.roots(value, tol, stop)), None)
+                        assert got == want
+                        asked.append(got)
+        assert any(x is not None for x in asked)

@@ -692,7 +692,7 @@ def _clothoid_knobs(i: int, leg: Any, kappa_max: float, cap: float) -> list[_Kno
             what = word if word is not None else f"shortest word {p.word}"
             return f"leg {i} ({what}): turn curvature {k0:.6g} -> {k0 / x:.6g}"
 
-        def measure_many(xs: np.ndarray, word: str | None = word) -> tuple[np.ndarray, np.ndarray]:
+        def batch(xs: np.ndarray, word: str | None = word) -> tuple[np.ndarray, np.ndarray]:
             # The peak from_limits-built per sample, which may differ from _cc_geometry's
             # in the last bit: lengths agree to ~1e-16, far inside the scan's use.
             n = len(xs)
@@ -715,10 +715,32 @@ def _clothoid_knobs(i: int, leg: Any, kappa_max: float, cap: float) -> list[_Kno
                 measure,
                 build,
                 describe,
-                measure_many,
+                _rows_memo(batch),
             )
         )
     return knobs
+
+
+def _rows_memo(
+    batch: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """``batch`` remembering its rows: the tier scan, the joint knob and the shrink scan of a
+    leg's knob sample the same grid (:func:`_scan_grid` from ``x = 1``, which differs only
+    where it is clamped), so only the parameters not seen before are computed, in one call.
+    ``batch`` must compute each row independently of the others in the call (elementwise
+    kernels), so a remembered row is the row it would compute again."""
+    seen: dict[float, tuple[float, float]] = {}
+
+    def many(xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        keys = xs.tolist()
+        new = [x for x in dict.fromkeys(keys) if x not in seen]
+        if new:
+            ys, ts = batch(np.array(new))
+            seen.update(zip(new, zip(ys.tolist(), ts.tolist(), strict=True), strict=True))
+        rows = [seen[x] for x in keys]
+        return np.array([y for y, _ in rows]), np.array([t for _, t in rows])
+
+    return many
 
 
 # --------------------------------------------------------------------------------------
@@ -783,7 +805,14 @@ class _LoopMaker:
         side = "left" if direction == 1 else "right"
         if self.family == "dubins":
             rho = net / (_TWO_PI * turns)
-            arc = Arc(pose, direction / rho, net)
+            curvature = direction / rho
+            # Rounding may make the sweep ``curvature * net`` exceed the k full turns by an
+            # ulp; whatever counts the loop's turns (the PH guide's pieces, one per 45 degrees
+            # of arc) would then see a sliver more, and the guided PH length would jump
+            # between nearby targets.  The curvature is lowered (the radius raised) by ulps.
+            while abs(curvature) * net > _TWO_PI * turns:
+                curvature = math.nextafter(curvature, 0.0)
+            arc = Arc(pose, curvature, net)
             return [_Loop(arc, 0.0, f"{turns} full turn(s) {side} of radius {rho:.6g}")]
         top = self._top(turns)
         lo = top
@@ -1225,6 +1254,10 @@ class _Detours:
         self._peaks: dict[int, float] = {}
         self._offset_cache: dict[int, np.ndarray] = {}
         self._parts: dict[tuple[int, int, float, float], tuple[Any, Any]] = {}
+        # First roots by (leg, side, turn, value, tol, samples): the single detour and the
+        # multi-detour whose first leg takes the whole deficit solve the same scan for the
+        # same length, and a failing solve (brentq converging onto a jump) is the costliest.
+        self._first_roots: dict[tuple[int, int, float, float, float, int], float | None] = {}
 
     def measure_leg(self, i: int, a: Any, b: Any) -> tuple[float, float]:
         """A leg replacing part of leg ``i``: Dubins at the minimum radius; CC at leg
@@ -1414,7 +1447,11 @@ class _Detours:
         """The first of ``sc.roots(value, tol, stop)`` (None: there is none), remembered
         in the memo for a remembered scan."""
         if self.memo is None or not sc.key:
-            return next(iter(sc.roots(value, tol, stop)), None)
+            n = len(sc.d) if stop is None else min(stop, len(sc.d))
+            local = (sc.leg, sc.side, sc.turn_at, value, tol, n)
+            if local not in self._first_roots:
+                self._first_roots[local] = next(iter(sc.roots(value, tol, stop)), None)
+            return self._first_roots[local]
         n = len(sc.d) if stop is None else stop
         key = sc.key + _KEY2.pack(value, tol) + n.to_bytes(4, "little")
         roots = self.memo._roots
