@@ -404,3 +404,31 @@ def test_detour_search_bisects_a_continuous_length_to_the_tolerance() -> None:
     found = list(detour.search(10.0, None))
     assert found
     assert abs(found[-1].path.length - 50.0) <= LENGTH_TOLERANCE * 50.0
+
+
+def test_the_continuous_chain_is_fitted_once_per_poses_and_plans_are_as_without_memo(
+    monkeypatch,
+) -> None:
+    """Step (i) and the safety-circle repair ask for the chain on the same poses (UAVs the
+    repair starts from their flyable track): fitted once per plan, and the plan is the one
+    fitting it every time gives."""
+    from planner.heuristics import cooperative, ph_chain
+    from planner.scenario import load_builtin
+
+    scenario = load_builtin("five_uav_ellipses")
+    fit = ph_chain.continuous_chain
+    asked: list[tuple[Any, ...]] = []
+
+    def counted(poses, kappa, *args, **kwargs):
+        asked.append((tuple(poses), kappa))
+        return fit(poses, kappa, *args, **kwargs)
+
+    monkeypatch.setattr(ph_chain, "continuous_chain", counted)
+    memo = cooperative_plan(scenario, "ph", repair="curvature")
+    assert len(asked) == len(set(asked))
+    monkeypatch.setattr(
+        cooperative, "_continuous_chain", lambda poses, kappa, cfg: fit(poses, kappa)
+    )
+    fresh = cooperative_plan(scenario, "ph", repair="curvature")
+    assert dict(memo.lengths) == dict(fresh.lengths)
+    assert memo.status == fresh.status and memo.reason == fresh.reason

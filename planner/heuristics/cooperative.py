@@ -256,6 +256,21 @@ class _Config:
     equalise: bool
     #: One per plan (per config): its stretches share their repeated detour measurements.
     stretch_memo: Any = field(default_factory=_new_stretch_memo, compare=False, repr=False)
+    #: One per plan: the curvature-continuous PH chain by (poses, kappa_max), which step (i)
+    #: and both repairs ask for on the same poses (the fit is deterministic).
+    chain_memo: dict[tuple[tuple[Pose, ...], float], Any] = field(
+        default_factory=dict, compare=False, repr=False
+    )
+
+
+def _continuous_chain(poses: Sequence[Pose], kappa: float, cfg: _Config) -> Any:
+    """:func:`planner.heuristics.ph_chain.continuous_chain`, remembered in ``cfg``."""
+    from planner.heuristics import ph_chain
+
+    key = (tuple(poses), kappa)
+    if key not in cfg.chain_memo:
+        cfg.chain_memo[key] = ph_chain.continuous_chain(poses, kappa)
+    return cfg.chain_memo[key]
 
 
 def _chain(legs: Sequence[Any]) -> Any:
@@ -301,7 +316,7 @@ def _flyable(uav_id: str, poses: tuple[Pose, ...], cfg: _Config) -> _Flyable:
         from planner.heuristics import ph_chain
 
         initial = ph_chain.initial_chain(poses)
-        fly = ph_chain.continuous_chain(poses, kappa)
+        fly = _continuous_chain(poses, kappa, cfg)
         if fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa):
             track = _Track(tuple(fly.poses), tuple(fly.path.segments), fly.path, chain=fly)
             return _Flyable(initial.path, track, "", "")
@@ -392,7 +407,7 @@ def _ph_continuous_if_clear(uav_id: str, track: _Track, cfg: _Config) -> tuple[_
     from planner.heuristics import conflicts, ph_chain
 
     kappa = cfg.kappa[uav_id]
-    fly = ph_chain.continuous_chain(track.poses, kappa)
+    fly = _continuous_chain(track.poses, kappa, cfg)
     if not (fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)):
         return track, f"{uav_id}: legs through the added waypoints kept (no continuous chain)"
     if conflicts.meets_obstacle(fly.path, cfg.obstacles, cfg.radius[uav_id]):
@@ -417,7 +432,7 @@ def _by_curvature_once(
 
         fly = track.chain
         if fly is None or tuple(fly.poses) != track.poses:
-            fly = ph_chain.continuous_chain(track.poses, kappa)
+            fly = _continuous_chain(track.poses, kappa, cfg)
         good = fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)
         hit = known_hit and fly.path is track.path
         if good and not hit and not conflicts.meets_obstacle(fly.path, cfg.obstacles, r):
