@@ -690,6 +690,7 @@ class _Model:
 
 _EMPTY = np.zeros(0)
 _EMPTY2 = np.zeros((0, 2))
+_NO_INT = np.zeros(0, dtype=int)
 _TWO_PI = 2.0 * math.pi
 
 
@@ -3377,27 +3378,119 @@ def _time_grid(specs: Sequence[tuple[float, float, float]]) -> np.ndarray:
     return np.unique(np.concatenate([np.linspace(0.0, horizon, n + 1), arrivals]))
 
 
-def _fleet(specs: Sequence[tuple[Any, float, float, float]]) -> tuple[np.ndarray, list[_Flight]]:
-    """Models of paths ``(path, speed, radius, kappa_level)`` on a common time grid."""
+def _fleet(
+    specs: Sequence[tuple[Any, float, float, float]], motion_only: bool = False
+) -> tuple[np.ndarray, list[_Flight]]:
+    """Models of paths ``(path, speed, radius, kappa_level)`` on a common time grid.
+
+    With ``motion_only`` (only the separation is analysed) paths of lines, arcs and
+    clothoids get the :func:`_motion_model`, the part of the full model that analysis reads.
+    """
     times = _time_grid([(sum(float(g.length) for g in flatten(p)), v, r) for p, v, r, _ in specs])
     flights = []
     parts = [_path_parts(path) for path, _v, _r, _level in specs]
-    roots = _ph_roots([p.sampler for p in parts])
-    for (path, v, r, level), part, root in zip(specs, parts, roots, strict=True):
-        total = sum(float(g.length) for g in flatten(path))
+    totals = [sum(float(g.length) for g in flatten(path)) for path, _v, _r, _level in specs]
+    light = [
+        _motion_model(path, np.array([0.0, total]), part) if motion_only else None
+        for (path, _v, _r, _level), total, part in zip(specs, totals, parts, strict=True)
+    ]
+    # The roots of each polynomial do not depend on the batch (see _ph_roots).
+    full = [i for i, m in enumerate(light) if m is None]
+    roots = dict(zip(full, _ph_roots([parts[i].sampler for i in full]), strict=True))
+    for i, (path, v, r, level) in enumerate(specs):
+        total = totals[i]
         arrival = total / v
         # The common grid is evaluated per pair, window by window (see _pair_problem).
-        model = _build_model(
-            path,
-            np.array([0.0, total]),
-            level,
-            SAMPLE_SPACING_FRACTION * r,
-            need_kappa=True,
-            parts=part,
-            roots=root,
-        )
+        model = light[i]
+        if model is None:
+            model = _build_model(
+                path,
+                np.array([0.0, total]),
+                level,
+                SAMPLE_SPACING_FRACTION * r,
+                need_kappa=True,
+                parts=parts[i],
+                roots=roots[i],
+            )
         flights.append(_Flight(model, v, r, arrival, _GridPoses(model, v, times)))
     return times, flights
+
+
+_NO_LINES = _LineTable(_NO_INT, _EMPTY2, _EMPTY2, _EMPTY2, _EMPTY)
+_NO_ARCS = _ArcTable(_NO_INT, _EMPTY2, _EMPTY, _EMPTY, _EMPTY, _EMPTY, _EMPTY2, _EMPTY2)
+
+
+def _motion_model(path: Any, grid_s: np.ndarray, parts: _PathParts) -> _Model | None:
+    """The model :func:`_fleet` would build for a path of lines, arcs and (exact)
+    clothoids, reduced to what the separation analysis reads: piece offsets, lengths, kinds,
+    start poses, curvatures and curvature bounds, and the sampler (every value as
+    :func:`_build_model` computes it; ``None`` for any other path, or a non-finite value).
+
+    The separation evaluates pieces from these alone (no clothoid sample enters
+    :func:`_model_eval`: only PH pieces use the sample table, to invert their arc length).
+    The one value of :func:`_build_model` its samples could change is a clothoid's
+    ``kappa_bound``, the larger of the end bound ``max(|kappa_0|, |kappa_1|)`` and the
+    largest sampled ``|kappa|``; the samples' ``kappa_0 + c s`` is rounded monotonically in
+    ``s`` (a product and a sum, each rounded monotonically) on ``s`` in ``[0, L]`` with
+    both ends sampled, so that largest sampled value is an end's and the bound is the end
+    bound.  The model holds no pieces and no line or arc tables (the clearance and curvature
+    checks need them, and never see this model).
+    """
+    code = parts.code
+    if not bool(np.all((code < 0) | (code == _CLOTHOID))):
+        return None
+    rows = []
+    for seg in parts.segments:
+        st = seg.start
+        if isinstance(seg, Arc):
+            k = seg.curvature_value
+            rows.append((1.0, st.x, st.y, st.heading, k, abs(k)))
+        elif isinstance(seg, Line):
+            rows.append((0.0, st.x, st.y, st.heading, 0.0, 0.0))
+        else:
+            # _build_model's end bound: the larger |kappa| of the two ends.
+            end_k = max(abs(seg.kappa0), abs(seg.kappa0 + seg.sharpness * seg.length))
+            rows.append((2.0, st.x, st.y, st.heading, 0.0, float(end_k)))
+    a = np.array(rows, dtype=float).reshape(-1, 6)
+    lengths = parts.lengths
+    if not (rows and np.isfinite(a).all() and np.isfinite(parts.sampler.clo).all()):
+        return None
+    offsets = np.concatenate([[0.0], np.cumsum(lengths)])
+    total = float(offsets[-1])
+    grid_s = np.minimum(np.asarray(grid_s, dtype=float), total)
+    model = _Model(
+        path,
+        (),
+        offsets,
+        total,
+        grid_s,
+        np.empty((0, 3)),
+        _NO_LINES,
+        _NO_ARCS,
+        a[:, 0].astype(int),
+        np.array(lengths, dtype=float),
+        a[:, 1].copy(),
+        a[:, 2].copy(),
+        a[:, 3].copy(),
+        a[:, 4].copy(),
+        a[:, 5].copy(),
+        parts.sampler,
+        np.zeros(0, dtype=int),
+        _EMPTY2,
+        _EMPTY,
+        np.zeros(0, dtype=int),
+        (),
+        _InverseTable(
+            _EMPTY,
+            _EMPTY,
+            _EMPTY,
+            _EMPTY,
+            np.zeros(a.shape[0]),
+            np.zeros(a.shape[0], int),
+            np.zeros(a.shape[0], int),
+        ),
+    )
+    return replace(model, grid_poses=_model_poses(model, grid_s))
 
 
 @dataclass(frozen=True)
@@ -3984,7 +4077,9 @@ def _pair_inputs(path_a, speed_a, radius_a, path_b, speed_b, radius_b):
     _check_path("path_b", path_b)
     va, vb = positive_number("speed_a", speed_a), positive_number("speed_b", speed_b)
     ra, rb = positive_number("radius_a", radius_a), positive_number("radius_b", radius_b)
-    times, (a, b) = _fleet([(path_a, va, ra, math.inf), (path_b, vb, rb, math.inf)])
+    times, (a, b) = _fleet(
+        [(path_a, va, ra, math.inf), (path_b, vb, rb, math.inf)], motion_only=True
+    )
     return times, a, b
 
 

@@ -276,27 +276,20 @@ def test_obstacle_hits_after_the_screen_are_the_verifiers() -> None:
 
 
 def test_time_screen_never_drops_a_pair_that_comes_within_reach_at_equal_times() -> None:
-    # Random Dubins paths flown at random speeds: whenever the equal-time screen says
-    # "apart", a dense time sampling (step ~1/100 of the screen's) must prove the UAVs apart
-    # by more than the reach for every t up to the first arrival; and it drops pairs whose
-    # paths cross (at different times), which the spatial screen cannot.
-    from planner.curves import dubins
+    # Random Dubins, clothoid and PH paths flown at random speeds: whenever the equal-time
+    # screen says "apart", a dense time sampling (step ~1/100 of the screen's) must prove the
+    # UAVs apart by more than the reach for every t up to the first arrival; and it drops
+    # pairs whose paths cross (at different times), which the spatial screen cannot.
     from planner.heuristics.conflicts import _apart, _apart_in_time, _Samples
 
     rng = np.random.default_rng(12)
     screened = crossing = 0
-    for _ in range(120):
-        a, b = (
-            dubins.shortest(
-                Pose(*rng.uniform(0, 20, 2), rng.uniform(-3, 3)),
-                Pose(*rng.uniform(0, 20, 2), rng.uniform(-3, 3)),
-                2.0,
-            )
-            for _ in range(2)
-        )
+    for k in range(240):
+        a, b = _random_path(rng, k), _random_path(rng, k // 3)
         va, vb = rng.uniform(0.5, 2.0, 2)
         reach = float(rng.uniform(0.4, 3.0))
-        if not _apart_in_time(a, va, b, vb, reach):
+        sa, sb = _Samples.of(a, 0.25 * reach), _Samples.of(b, 0.25 * reach)
+        if not _apart_in_time(sa, va, sb, vb, reach):
             continue
         screened += 1
         horizon = min(a.length / va, b.length / vb)
@@ -305,9 +298,122 @@ def test_time_screen_never_drops_a_pair_that_comes_within_reach_at_equal_times()
         pa, pb = a.poses(np.minimum(va * t, a.length)), b.poses(np.minimum(vb * t, b.length))
         dense = float(np.min(np.hypot(*(pa[:, :2] - pb[:, :2]).T)))
         assert dense - 0.5 * (va + vb) * horizon / (n - 1) > reach
-        crossing += not _apart(_Samples.of(a, 0.25 * reach), _Samples.of(b, 0.25 * reach), reach)
-    assert screened >= 20
+        crossing += not _apart(sa, sb, reach)
+    assert screened >= 40
     assert crossing >= 5
+
+
+#: Sample points and the path's own poses at their arc lengths agree to this (the PH
+#: quintic's poses invert its arc length by Newton's method to ~1e-13 of the parameter).
+SAMPLE_POSITION_TOL = 1e-9
+
+
+@pytest.mark.parametrize("chain", [False, True])
+def test_samples_are_points_of_the_path_at_their_arc_lengths_and_cover_it(chain: bool) -> None:
+    # Every family (lines, arcs, clothoids, PH quintics, chains of them): a sample is the
+    # path's pose at its arc length; consecutive samples of one piece are at most the
+    # spacing apart in arc length, and every point of the path is within half the spacing
+    # of a sample (dense arc-length check); the intervals tile [0, length].
+    from scipy.spatial import cKDTree
+
+    from planner.heuristics.conflicts import _Samples
+
+    rng = np.random.default_rng(14)
+    for k in range(24):
+        path = _random_path(rng, k)
+        if chain:
+            # A second leg (another family) from the first's end to a random pose.
+            path = Chain([path, _leg_from(path.end, _random_path(rng, k + 1), k + 1)])
+        spacing = float(rng.uniform(0.1, 1.5))
+        smp = _Samples.of(path, spacing)
+        assert smp.spacing <= spacing * (1.0 + 1e-12)
+        np.testing.assert_allclose(
+            smp.points, path.poses(smp.s)[:, :2], rtol=0.0, atol=SAMPLE_POSITION_TOL
+        )
+        lo, hi, mid, half = smp.intervals
+        assert lo[0] == 0.0 and hi[-1] == pytest.approx(path.length, rel=1e-12)
+        np.testing.assert_allclose(lo[1:], hi[:-1], rtol=0.0, atol=1e-12 * path.length)
+        assert np.all(hi >= lo) and np.all(2.0 * half <= smp.spacing * (1.0 + 1e-12))
+        n = 20000
+        dense = path.poses(np.linspace(0.0, path.length, n))[:, :2]
+        far = cKDTree(smp.points).query(dense, k=1)[0].max()
+        assert far <= 0.5 * smp.spacing + 0.5 * path.length / (n - 1)
+        # Every dense point is within its interval's half length of that chord's midpoint.
+        s = np.linspace(0.0, path.length, n)
+        i = np.minimum(np.searchsorted(lo, s, side="right") - 1, lo.size - 1)
+        gap = np.hypot(*(dense - mid[i]).T) - half[i]
+        assert gap.max() <= 0.5 * path.length / (n - 1) + SAMPLE_POSITION_TOL
+
+
+def _leg_from(start: Pose, like: Any, k: int) -> Any:
+    """A leg of the family of ``like`` from ``start`` to ``like``'s end."""
+    from planner.curves import clothoid, dubins, ph
+
+    if k % 3 == 0:
+        return dubins.shortest(start, like.end, 3.0)
+    if k % 3 == 1:
+        return clothoid.cc_path(start, like.end, 0.3, 0.09)
+    return ph.quintic_hermite(start, like.end)
+
+
+def _all_pairs_bits(paths, speeds, radii) -> list[tuple]:
+    """The verifier's conflicts of every pair, in separation_hits' order, as bit patterns."""
+    from planner.safety import conflict_intervals
+
+    ids = list(paths)
+    out = []
+    for i, a in enumerate(ids):
+        for b in ids[i + 1 :]:
+            for c in conflict_intervals(
+                paths[a], speeds[a], radii[a], paths[b], speeds[b], radii[b]
+            ):
+                vals = (c.t_start, c.t_end, c.t, c.depth, c.s_a, c.s_b)
+                pts = (*c.point_a.tolist(), *c.point_b.tolist())
+                out.append(((a, b), *(float(v).hex() for v in (*vals, *pts))))
+    return sorted(out, key=lambda row: float.fromhex(row[1]))
+
+
+def _hits_bits(hits) -> list[tuple]:
+    return [
+        (
+            h.uavs,
+            *(float(v).hex() for v in (h.t_start, h.t_end, h.t, h.depth, *h.s)),
+            *(float(v).hex() for v in h.points.ravel().tolist()),
+        )
+        for h in hits
+    ]
+
+
+def test_separation_hits_are_the_verifiers_for_every_pair_bit_for_bit() -> None:
+    # Fleets of three or four UAVs on Dubins, clothoid and PH paths in a small field, at
+    # random speeds, with safety radii that make some pairs overlap deeply and others
+    # graze within and just beyond the tolerance band: the screened hits are exactly the
+    # verifier's conflicts of every pair (a screen never drops a pair the verifier finds).
+    from planner.safety import SEPARATION_TOLERANCE, separation
+
+    rng = np.random.default_rng(15)
+    seen = grazing = 0
+    for k in range(30):
+        ids = [f"U{j}" for j in range(3 + k % 2)]
+        paths = {u: _random_path(rng, k + j) for j, u in enumerate(ids)}
+        speeds = {u: float(rng.uniform(0.5, 2.0)) for u in ids}
+        radii = {u: float(rng.uniform(0.2, 1.5)) for u in ids}
+        a, b = ids[0], ids[1]
+        gap = separation(paths[a], speeds[a], radii[a], paths[b], speeds[b], radii[b]).distance
+        trials = [dict(radii)]
+        if gap > 0.0:
+            tol = SEPARATION_TOLERANCE * max(1.0, radii[a] + radii[b] + gap)
+            for m in (0.0, 0.999, 1.001, 3.0):
+                trials.append({**radii, b: radii[b] + gap + m * tol})
+        for rr in trials:
+            got = _hits_bits(separation_hits(paths, speeds, rr))
+            want = _all_pairs_bits(paths, speeds, rr)
+            assert sorted(got) == sorted(want)
+            starts = [float.fromhex(row[1]) for row in got]
+            assert starts == sorted(starts)
+            seen += len(got)
+            grazing += rr is not trials[0] and rr[b] > radii[b] + gap + tol
+    assert seen >= 20 and grazing >= 10
 
 
 def test_meets_obstacle_agrees_with_the_verifier_near_the_threshold() -> None:

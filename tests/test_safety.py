@@ -1691,3 +1691,109 @@ def test_obstacle_conflicts_fast_path_only_for_exact_lines_and_arcs() -> None:
         pass
 
     assert not safety._line_arc_table(MyLine(Pose(0.0, 0.0, 0.0), 1.0)).complete
+
+
+# --- separation: the motion-only model of line/arc/clothoid paths against the full model ----
+
+
+def _random_cc_path(rng: np.random.Generator) -> Any:
+    """A continuous-curvature path, a chain of two or three of them, a Dubins path, or a
+    chain of a clothoid and Dubins legs, in a 40 x 40 field."""
+
+    def pose() -> Pose:
+        x, y = rng.uniform(0.0, 40.0, 2)
+        return Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+
+    kappa = float(rng.uniform(0.1, 0.5))
+    kind = int(rng.integers(4))
+    if kind == 0:
+        return clothoid.cc_path(pose(), pose(), kappa, kappa * kappa)
+    if kind == 1:
+        poses = [pose() for _ in range(int(rng.integers(3, 5)))]
+        legs = [
+            clothoid.cc_path(a, b, kappa, 2.0 * kappa * kappa)
+            for a, b in zip(poses[:-1], poses[1:], strict=True)
+        ]
+        return Chain(tuple(legs))
+    if kind == 2:
+        return dubins.shortest(pose(), pose(), 1.0 / kappa)
+    first = clothoid.Clothoid(pose(), 0.0, float(rng.uniform(-0.05, 0.05)), 6.0)
+    return Chain((first, dubins.shortest(first.end, pose(), 1.0 / kappa)))
+
+
+def _separation_bits(res: Any) -> tuple:
+    """Every float of a SeparationResult or SeparationConflict as its bit pattern."""
+    out = []
+    for name in res.__dataclass_fields__:
+        v = getattr(res, name)
+        out.extend(float(x).hex() for x in np.asarray(v, dtype=float).ravel().tolist())
+    return tuple(out)
+
+
+def _full_model_pair(path_a, va, ra, path_b, vb, rb):
+    """conflict_intervals and separation through the full models of _build_model."""
+    times, (a, b) = safety._fleet([(path_a, va, ra, math.inf), (path_b, vb, rb, math.inf)])
+    knots, evaluate = safety._pair_analysis(a, b, times, 0.0)
+    conflicts = safety._pair_conflicts(knots, evaluate, a, b)
+    knots, _ = safety._pair_analysis(a, b, times, None)
+    t, value = safety._knots_min(knots)
+    return conflicts, safety._separation_at(t, value, a, b)
+
+
+def test_motion_model_holds_the_full_models_values_bit_for_bit() -> None:
+    rng = np.random.default_rng(20240612)
+    for _ in range(40):
+        path = _random_cc_path(rng)
+        total = sum(float(g.length) for g in flatten(path))
+        parts = safety._path_parts(path)
+        grid = np.array([0.0, total])
+        light = safety._motion_model(path, grid, parts)
+        full = safety._build_model(path, grid, math.inf, float(rng.uniform(0.05, 1.0)))
+        assert light is not None
+        for name in (
+            "offsets",
+            "grid_s",
+            "grid_poses",
+            "kind_code",
+            "piece_lengths",
+            "start_x",
+            "start_y",
+            "start_h",
+            "curv",
+            "kappa_bounds",
+        ):
+            got, want = getattr(light, name), getattr(full, name)
+            assert got.dtype == want.dtype and got.tobytes() == want.tobytes(), name
+        assert light.length == full.length
+    # PH quintics invert their arc length through the samples: they keep the full model.
+    leg = ph.quintic_hermite(Pose(0.0, 0.0, 0.0), Pose(10.0, 5.0, 1.0))
+    assert safety._motion_model(leg, np.array([0.0, leg.length]), safety._path_parts(leg)) is None
+
+
+def test_separation_through_the_motion_model_is_the_full_models_bit_for_bit() -> None:
+    # Random pairs of clothoid, Dubins and mixed paths at random speeds, with safety radii
+    # that make the pair cross deeply, graze within and just beyond the tolerance band, or
+    # miss: conflict_intervals and separation (motion-only models) report the very floats
+    # of the analysis on the full models.
+    rng = np.random.default_rng(20240613)
+    found = grazing = 0
+    for _ in range(60):
+        a, b = _random_cc_path(rng), _random_cc_path(rng)
+        va, vb = (float(v) for v in rng.uniform(0.5, 2.0, 2))
+        ra = float(rng.uniform(0.2, 2.0))
+        gap = safety.separation(a, va, ra, b, vb, ra).distance
+        tol = safety.SEPARATION_TOLERANCE * max(1.0, 2.0 * ra + gap)
+        choices = [ra, ra + 0.5 * max(gap, 0.0) + 0.5]
+        if gap > 0.0:
+            # Radii for which the closest approach overlaps by 0 to 3 tolerances.
+            choices += [ra + gap + m * tol for m in (0.0, 0.999, 1.001, 3.0)]
+        for k, rb in enumerate(choices):
+            got = safety.conflict_intervals(a, va, ra, b, vb, rb)
+            got_sep = safety.separation(a, va, ra, b, vb, rb)
+            want, want_sep = _full_model_pair(a, va, ra, b, vb, rb)
+            assert [_separation_bits(c) for c in got] == [_separation_bits(c) for c in want]
+            assert _separation_bits(got_sep) == _separation_bits(want_sep)
+            found += len(got)
+            grazing += k >= 2 and bool(got)
+    # Not vacuous: deep and grazing conflicts (overlaps of about a tolerance) compared.
+    assert found >= 20 and grazing >= 10

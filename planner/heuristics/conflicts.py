@@ -12,7 +12,8 @@ penetration shallower than :data:`planner.safety.CLEARANCE_TOLERANCE`, is not a 
 functions here only reshape those results into the values the heuristics need: entry and
 exit points, arc lengths, the inflated circle, and for pairs of UAVs their positions at the
 deepest moment.  Pairs whose paths are apart in space by more than their safety radii (a
-rigorous bound from samples, :func:`_apart`) cannot meet at any time and are not asked.
+rigorous bound from samples, :func:`_apart`), or at equal times (:func:`_apart_in_time`),
+cannot meet and are not asked.
 """
 
 from __future__ import annotations
@@ -20,24 +21,25 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from planner.curves.path import Path
+from planner.curves.ph import PHQuintic
 from planner.geometry import Circle
 from planner.safety import CLEARANCE_TOLERANCE, conflict_intervals, obstacle_conflicts
 
-#: Paths are sampled for the pair screen of :func:`separation_hits` at this fraction of
+_EMPTY2 = np.zeros((0, 2))
+
+#: Paths are sampled for the pair screens of :func:`separation_hits` at this fraction of
 #: the UAV's safety radius: a pair is screened out when its samples keep more than the
-#: radii plus the sampling error apart, which the spacing keeps small next to the radii.
+#: radii plus the sampling error apart (anywhere, or at equal times: then each UAV is
+#: within half a sample interval of that interval's chord midpoint), which the spacing
+#: keeps small next to the radii.
 SCREEN_SPACING_FRACTION = 0.5
-#: A pair that comes within reach somewhere is screened again at equal times: both paths
-#: sampled at a time step in which the two UAVs together fly this fraction of their safety
-#: radii's sum, so the equal-time distance (Lipschitz in time with the sum of the speeds)
-#: is known within half of that between samples.
-SCREEN_TIME_FRACTION = 0.5
 #: :func:`meets_obstacle` takes a screened overlap deeper than this many times the
 #: verifier's tolerance as a hit without asking the verifier: the screen's distance is that
 #: of a point of the path, and the two computations differ by rounding, far below the
@@ -305,7 +307,7 @@ def separation_hits(
     for k, (a, b) in enumerate(pairs):
         reach = safety_radii[a] + safety_radii[b]
         if _apart(samples[a], samples[b], reach) or _apart_in_time(
-            paths[a], speeds[a], paths[b], speeds[b], reach
+            samples[a], speeds[a], samples[b], speeds[b], reach
         ):
             continue
         found = conflict_intervals(
@@ -328,42 +330,111 @@ def separation_hits(
 
 @dataclass(frozen=True)
 class _Samples:
-    """Points of a path ``spacing`` apart in arc length (its ends included)."""
+    """Points of a path at most ``spacing`` apart in arc length, piece by piece (each
+    piece's ends included), with their arc lengths along the path.
 
-    points: np.ndarray  # (n, 2)
+    ``points`` ``(n, 2)`` and ``s`` ``(n,)`` (non-decreasing); ``joined`` ``(n - 1,)`` marks
+    the consecutive samples on one piece, the intervals of the path between samples (the
+    last sample of a piece and the first of the next are the same point of the path, to
+    rounding, and bound no interval).  ``spacing`` is the longest interval.
+    """
+
+    points: np.ndarray
+    s: np.ndarray
+    joined: np.ndarray
     spacing: float
-    tree: Any  # cKDTree of the points
+
+    @cached_property
+    def tree(self) -> Any:
+        """cKDTree of the points (built on first use: the equal-time screen needs none)."""
+        return cKDTree(self.points)
+
+    @cached_property
+    def intervals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Arc lengths where the intervals start ``(m,)`` and end ``(m,)``, the midpoints of
+        their chords ``(m, 2)`` and their half lengths ``(m,)``, in order along the path."""
+        i = np.flatnonzero(self.joined)
+        lo, hi = self.s[i], self.s[i + 1]
+        mid = 0.5 * (self.points[i] + self.points[i + 1])
+        return lo, hi, mid, 0.5 * (hi - lo)
 
     @classmethod
     def of(cls, path: Path, spacing: float) -> _Samples:
-        """Samples at most ``spacing`` apart in arc length: uniform in arc length, except
-        PH quintics, sampled in their own parameter (:func:`~planner.heuristics.clearance.
-        ph_points`: no arc-length inversion) when the path has any."""
-        from planner.curves.path import flatten
-        from planner.curves.ph import PHQuintic
-        from planner.heuristics.clearance import ph_points
+        """Samples at most ``spacing`` apart in arc length: lines, arcs and clothoids
+        uniform in arc length (closed forms; every clothoid in one generalised Fresnel
+        evaluation), PH quintics in their own parameter (:func:`~planner.heuristics.
+        clearance.ph_points`: no arc-length inversion; their arc lengths from the closed
+        form ``S(t)``), other pieces uniform in arc length through their ``poses``."""
+        from planner.heuristics.clearance import (
+            _clothoid_poses,
+            _ph_grid,
+            _quintic_basis,
+            path_pieces,
+        )
 
-        length = float(path.length)
         if not (math.isfinite(spacing) and spacing > 0.0):
             raise ValueError(f"safety radius must be > 0 for the pair screen, got {spacing!r}")
-        pieces = flatten(path)
-        if not any(type(p) is PHQuintic for p in pieces):
-            n = max(2, math.ceil(length / spacing) + 1)
-            pts = np.asarray(path.poses(np.linspace(0.0, length, n)), dtype=float)[:, :2]
-            return cls(pts, length / (n - 1), cKDTree(pts))
-        parts, widest = [], 0.0
-        for p in pieces:
-            if type(p) is PHQuintic:
-                pts, h = ph_points(p, spacing)
+        pieces = path_pieces(path)
+        pts: list[np.ndarray] = []
+        loc: list[np.ndarray] = []
+        lengths: list[float] = []
+        clothoids: list[tuple[int, Any, np.ndarray]] = []
+        for k, piece in enumerate(pieces):
+            kind = piece[0]
+            if kind == "P" and type(piece[1]) is PHQuintic:
+                seg = piece[1]
+                rel, xy, n, _ = _ph_grid(seg, spacing, 1)
+                pts.append(xy + seg.control_points[0])
+                loc.append(_quintic_basis(n) @ seg.arc_length_coefficients)
+                lengths.append(float(seg.length))
+                continue
+            length = float(piece[-1].length) if kind in ("K", "P") else float(piece[-1])
+            n = max(1, math.ceil(length / spacing))
+            u = np.arange(n + 1) * (length / n)
+            u[-1] = length
+            lengths.append(length)
+            loc.append(u)
+            if kind == "S":
+                _, x, y, h, _ = piece
+                pts.append(np.column_stack([x + u * math.cos(h), y + u * math.sin(h)]))
+            elif kind == "C":
+                # The chord u sinc(c u / 2) at the mean heading: the arc's closed form
+                # without the cancellation of (sin(h + c u) - sin h) / c on flat arcs.
+                _, x, y, h, c, _ = piece
+                half = 0.5 * c * u
+                chord = u * np.sinc(half / math.pi)
+                pts.append(
+                    np.column_stack([x + chord * np.cos(h + half), y + chord * np.sin(h + half)])
+                )
+            elif kind == "K":
+                clothoids.append((k, piece[1], u))
+                pts.append(_EMPTY2)
             else:
-                piece_length = float(p.length)
-                n = max(2, math.ceil(piece_length / spacing) + 1)
-                pts = np.asarray(p.poses(np.linspace(0.0, piece_length, n)))[:, :2]
-                h = piece_length / (n - 1)
-            parts.append(pts)
-            widest = max(widest, h)
-        pts = np.concatenate(parts)
-        return cls(pts, widest, cKDTree(pts))
+                pts.append(np.asarray(piece[1].poses(u), dtype=float)[:, :2])
+        if clothoids:
+            par = np.array(
+                [
+                    [e.start.x, e.start.y, e.start.heading, e.kappa0, e.sharpness]
+                    for _, e, _ in clothoids
+                ]
+            )
+            eid = np.concatenate([np.full(u.size, j) for j, (_, _, u) in enumerate(clothoids)])
+            x, y, _ = _clothoid_poses(par, eid, np.concatenate([u for _, _, u in clothoids]))
+            xy = np.column_stack([x, y])
+            first = 0
+            for k, _, u in clothoids:
+                pts[k] = xy[first : first + u.size]
+                first += u.size
+        if not pieces:
+            p = np.asarray(path.poses(np.zeros(1)), dtype=float)[:, :2]
+            return cls(p, np.zeros(1), np.zeros(0, dtype=bool), 0.0)
+        offsets = np.concatenate([[0.0], np.cumsum(lengths)])
+        sizes = np.array([a.shape[0] for a in pts])
+        s = np.concatenate([offsets[k] + u for k, u in enumerate(loc)])
+        joined = np.ones(s.size - 1, dtype=bool)
+        joined[np.cumsum(sizes)[:-1] - 1] = False
+        widest = float(np.max(np.diff(s)[joined], initial=0.0))
+        return cls(np.concatenate(pts), s, joined, widest)
 
 
 def _apart(a: _Samples, b: _Samples, reach: float) -> bool:
@@ -381,27 +452,33 @@ def _apart(a: _Samples, b: _Samples, reach: float) -> bool:
     return float(np.min(nearest)) - half > reach
 
 
-def _apart_in_time(
-    path_a: Path, speed_a: float, path_b: Path, speed_b: float, reach: float
-) -> bool:
+def _apart_in_time(a: _Samples, speed_a: Any, b: _Samples, speed_b: Any, reach: float) -> bool:
     """The two UAVs keep more than ``reach`` apart at equal times while both fly.
 
     Both leave at ``t = 0``; a UAV that has arrived has left (``t <= min(T_a, T_b)``, the
-    verifier's convention).  The equal-time distance changes at most at ``v_a + v_b`` per
-    unit time (both paths are parametrised by arc length), so at a time step ``dt`` no time
-    is farther than ``dt / 2`` from a sample and the distance is at least the samples' least
-    distance minus ``(v_a + v_b) dt / 2``.
+    verifier's convention).  The UAV flying an interval of its samples (arc length ``L``
+    between chord ends ``p_0``, ``p_1``) is within ``L / 2`` of the chord's midpoint, since
+    ``|p - p_0| + |p - p_1| <= L``.  The times at which either UAV passes a sample cut
+    ``[0, min(T_a, T_b)]`` into pieces on each of which both stay on one interval, so there
+    the distance is at least that of the midpoints minus the two half lengths.
     """
     if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (speed_a, speed_b)):
         return False  # the verifier says what is wrong with the value
     va, vb = float(speed_a), float(speed_b)
     if not (math.isfinite(va) and va > 0.0 and math.isfinite(vb) and vb > 0.0):
         return False
-    horizon = min(float(path_a.length) / va, float(path_b.length) / vb)
-    step = SCREEN_TIME_FRACTION * reach / (va + vb)
-    n = max(2, math.ceil(horizon / step) + 1)
-    t = np.linspace(0.0, horizon, n)
-    pa = np.asarray(path_a.poses(np.minimum(va * t, float(path_a.length))), dtype=float)
-    pb = np.asarray(path_b.poses(np.minimum(vb * t, float(path_b.length))), dtype=float)
-    gap = np.hypot(pa[:, 0] - pb[:, 0], pa[:, 1] - pb[:, 1])
-    return float(np.min(gap)) - 0.5 * (va + vb) * (horizon / (n - 1)) > reach
+    lo_a, _, mid_a, half_a = a.intervals
+    lo_b, _, mid_b, half_b = b.intervals
+    if lo_a.size == 0 or lo_b.size == 0:
+        return False
+    ta, tb = lo_a / va, lo_b / vb
+    horizon = min(float(a.s[-1]) / va, float(b.s[-1]) / vb)
+    cuts = np.concatenate([ta[ta < horizon], tb[tb < horizon], [horizon]])
+    cuts.sort()
+    # One time inside each piece between consecutive cuts (the cut itself for a piece of
+    # no duration): both UAVs' intervals are then the ones that piece lies on.
+    t = np.append(0.5 * (cuts[:-1] + cuts[1:]), cuts[-1])
+    ia = np.maximum(np.searchsorted(ta, t, side="right") - 1, 0)
+    ib = np.maximum(np.searchsorted(tb, t, side="right") - 1, 0)
+    gap = np.hypot(mid_a[ia, 0] - mid_b[ib, 0], mid_a[ia, 1] - mid_b[ib, 1])
+    return float(np.min(gap - half_a[ia] - half_b[ib])) > reach
