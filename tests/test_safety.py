@@ -459,39 +459,44 @@ def test_ph_curvature_maximum_matches_its_critical_points(h0, dx, dy, h1, f0, f1
     assert got.ratio == pytest.approx(curve.max_curvature / 0.1, rel=REFINED)
 
 
-def _exact_kappa_slope_root(w: tuple[complex, complex, complex], lo: float, hi: float) -> float:
+def _kappa_slope_numerator(wr: list[tuple[Any, Any]], t: Any) -> Any:
+    """``Im(conj(w) w'')|w|**2 - 4 Im(conj(w) w') Re(conj(w) w')`` at ``t`` in exact rational
+    arithmetic (the numerator of ``kappa'`` up to a positive factor), from ``w(t)`` itself."""
+    u = 1 - t
+    b = [u * u, 2 * u * t, t * t]
+    db = [-2 * u, 2 * u - 2 * t, 2 * t]
+    x, y = (
+        sum(c * z[0] for c, z in zip(b, wr, strict=True)),
+        sum(c * z[1] for c, z in zip(b, wr, strict=True)),
+    )
+    dx, dy = (
+        sum(c * z[0] for c, z in zip(db, wr, strict=True)),
+        sum(c * z[1] for c, z in zip(db, wr, strict=True)),
+    )
+    ddx = 2 * (wr[0][0] - 2 * wr[1][0] + wr[2][0])
+    ddy = 2 * (wr[0][1] - 2 * wr[1][1] + wr[2][1])
+    q, dq = x * dy - y * dx, x * ddy - y * ddx
+    sigma, dsigma = x * x + y * y, 2 * (x * dx + y * dy)
+    return dq * sigma - 2 * q * dsigma
+
+
+def _exact_kappa_slope_root(
+    w: tuple[complex, complex, complex], lo: float, hi: float
+) -> float | None:
     """A root of d kappa / dt of the PH quintic with preimage ``w`` in ``[lo, hi]`` by
-    bisection in exact rational arithmetic on ``Im(conj(w) w'')|w|**2 - 4 Im(conj(w) w')
-    Re(conj(w) w')`` (the numerator of ``kappa'`` up to a positive factor), evaluated from
-    ``w(t)`` itself: independent of the verifier's power forms and of floating rounding."""
+    bisection in exact rational arithmetic on :func:`_kappa_slope_numerator`: independent
+    of the verifier's power forms and of floating rounding.  None when the numerator has
+    the same sign at both ends (no root, or an even number of them)."""
     from fractions import Fraction
 
     wr = [(Fraction(z.real), Fraction(z.imag)) for z in w]
-
-    def numerator(t: Fraction) -> Fraction:
-        u = 1 - t
-        b = [u * u, 2 * u * t, t * t]
-        db = [-2 * u, 2 * u - 2 * t, 2 * t]
-        x, y = (
-            sum(c * z[0] for c, z in zip(b, wr, strict=True)),
-            sum(c * z[1] for c, z in zip(b, wr, strict=True)),
-        )
-        dx, dy = (
-            sum(c * z[0] for c, z in zip(db, wr, strict=True)),
-            sum(c * z[1] for c, z in zip(db, wr, strict=True)),
-        )
-        ddx = 2 * (wr[0][0] - 2 * wr[1][0] + wr[2][0])
-        ddy = 2 * (wr[0][1] - 2 * wr[1][1] + wr[2][1])
-        q, dq = x * dy - y * dx, x * ddy - y * ddx
-        sigma, dsigma = x * x + y * y, 2 * (x * dx + y * dy)
-        return dq * sigma - 2 * q * dsigma
-
     a, b = Fraction(lo), Fraction(hi)
-    fa = numerator(a)
-    assert fa * numerator(b) <= 0
+    fa = _kappa_slope_numerator(wr, a)
+    if fa * _kappa_slope_numerator(wr, b) > 0:
+        return None
     for _ in range(70):
         m = (a + b) / 2
-        fm = numerator(m)
+        fm = _kappa_slope_numerator(wr, m)
         if (fm > 0) == (fa > 0):
             a, fa = m, fm
         else:
@@ -520,10 +525,17 @@ def test_ph_curvature_peak_is_located_exactly(h0, dx, dy, h1, f0, f1):
     k = np.abs(curve.curvature_at(t))
     i = int(np.argmax(k))
     got = safety.curvature_profile_max(curve, 0.1)
-    if 0 < i < t.size - 1:
-        t_star = _exact_kappa_slope_root(curve.preimage, float(t[i - 1]), float(t[i + 1]))
-    else:
-        t_star = float(t[i])
+    # The largest |kappa| is at an end or at a root of d kappa / dt next to the largest
+    # sample; a sample at an end may hide a peak inside its first interval (the grid is
+    # 5e-5 wide), so that interval is searched too.
+    lo, hi = float(t[max(i - 1, 0)]), float(t[min(i + 1, t.size - 1)])
+    candidates = [float(t[i])] if i in (0, t.size - 1) else []
+    root = _exact_kappa_slope_root(curve.preimage, lo, hi)
+    if root is not None:
+        candidates.append(root)
+    assert candidates, "an interior sample maximum brackets a root of d kappa / dt"
+    kappas = np.abs(curve.curvature_at(np.array(candidates)))
+    t_star = candidates[int(np.argmax(kappas))]
     s_star = float(curve.arc_length(np.array([t_star]))[0])
     k_star = float(np.abs(curve.curvature_at(np.array([t_star])))[0])
     # Where is ill-posed when another local maximum (symmetric data) or the whole curve
