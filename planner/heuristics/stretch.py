@@ -23,8 +23,9 @@ Candidates, in this order; the first whose changed legs clear every obstacle win
    closed-form and continuous in ``x`` while the word exists and no sweep wraps to a full
    turn.  A geometric scan (:data:`SCAN_RATIO`) from ``x = 1`` brackets the needed length and
    :func:`scipy.optimize.brentq` solves it to :data:`SOLVE_TOLERANCE`; every root is
-   checked, and brackets across a jump of the total turning (a wrap, a word ending) are
-   resampled so only continuous pieces are solved.
+   checked, brackets across a jump of the total turning (a wrap, a word ending) are
+   resampled so only continuous pieces are solved, and a solve narrowing onto a jump of the
+   length that the turning did not show is given up (:data:`JUMP_RULE`).
 
    *Distribution rule*: knobs that can take the whole deficit alone come first (those
    keeping the word before the any-word ones), in increasing order of the change
@@ -137,6 +138,27 @@ STAGE_LIMIT = 12
 PRUNE_MARGIN = 1e-9
 #: Interior samples when a scan bracket has a turning jump (see :func:`_roots`).
 REFINE_SAMPLES = 8
+#: :data:`JUMP_RULE`'s parameters: the width of the sign-changing sub-bracket, as a fraction
+#: of the bracket's, and the share of the bracket's first length difference still across it.
+#: Where the word is fixed and exists, the length is a closed form in the knob, smooth except
+#: where the word ends at a tangency, where it goes like a square root; either way a sub-bracket
+#: of a fraction ``f`` of the width has at most about ``sqrt(f) = 1e-3`` of the difference
+#: (500 times below the share).  Measured on every root solved in the 18 built-in plans and the
+#: two chapter-setting rows: a sub-bracket at a real root keeps at most ``1.0e-6`` of the first
+#: difference, and every give-up happens where the old solve converged onto a jump (no root).
+#: (1e-10 gives up on the same brackets with ~1.6x the evaluations; 1e-3 with ~0.7x, but
+#: with only 16x margin on a square root.)
+JUMP_WIDTH_FRACTION = 1e-6
+JUMP_SHARE = 0.5
+#: How a root-find handles a bracket across which the length jumps.
+JUMP_RULE = (
+    "a root-find on a sign-changing bracket of a scan is given up (no root) once the bracket "
+    "it has narrowed to is below JUMP_WIDTH_FRACTION of the bracket's width while the length "
+    "still differs across it by more than JUMP_SHARE of its first difference: a length "
+    "continuous there (even like a square root, at a tangency) would differ by about "
+    "sqrt(JUMP_WIDTH_FRACTION) of it, so the length jumps inside (a word ends, an arc wraps) and "
+    "the sign change is no root"
+)
 #: Turn geometries kept by :func:`_cc_geometry`: a detour scan measures every offset at its
 #: leg's one peak, and the geometry carries its turn family (built on first use).
 GEOMETRY_CACHE_SIZE = 256
@@ -259,6 +281,10 @@ def _check_inputs(
 
 class _Infeasible(Exception):
     """The word does not exist at a parameter inside a bracket (breaks brentq out)."""
+
+
+class _Jump(Exception):
+    """:data:`JUMP_RULE`: the length jumps inside a bracket (breaks brentq out)."""
 
 
 class _Converged(Exception):
@@ -460,29 +486,60 @@ def _roots(
 def _brent(
     measure: Callable[[float], tuple[float, float]], lo: float, hi: float, value: float, tol: float
 ) -> Iterator[float]:
-    """The root of ``length = value`` in a sign-changing bracket, if brentq finds one."""
+    """The root of ``length = value`` in a sign-changing bracket, if brentq finds one.
+
+    :data:`JUMP_RULE`: every parameter brentq evaluates lies inside the sign-changing
+    sub-bracket of its previous ones, so that sub-bracket is followed here; brentq is stopped
+    (no root) once it is narrower than :data:`JUMP_WIDTH_FRACTION` of ``hi - lo`` while the
+    length still differs across it by more than :data:`JUMP_SHARE` of its difference across
+    ``[lo, hi]``.  Without the rule brentq spends ~50 more evaluations converging onto the
+    jump, and then finds no root there either (the residual test fails at the jump)."""
+    # The sign-changing sub-bracket: ends and their residuals (None until evaluated).
+    bracket: list[Any] = [lo, None, hi, None]
+    width = (hi - lo) * JUMP_WIDTH_FRACTION
+    first_gap = [math.nan]
 
     def h(t: float) -> float:
         v = measure(t)[0]
         if not math.isfinite(v):
             raise _Infeasible
-        if abs(v - value) <= tol:
+        g = v - value
+        if abs(g) <= tol:
             # brentq has no residual test; stopping here saves its last few ulp-level steps.
             raise _Converged(t)
-        return v - value
+        a, ga, b, gb = bracket
+        if ga is None or gb is None:
+            # brentq evaluates the two ends first.
+            if t == a:
+                bracket[1] = g
+            elif t == b:
+                bracket[3] = g
+            if bracket[1] is not None and bracket[3] is not None:
+                first_gap[0] = abs(bracket[3] - bracket[1])
+        elif a < t < b:
+            if (g < 0.0) == (ga < 0.0):
+                bracket[0], bracket[1] = t, g
+            else:
+                bracket[2], bracket[3] = t, g
+            if (
+                bracket[2] - bracket[0] <= width
+                and abs(bracket[3] - bracket[1]) > JUMP_SHARE * first_gap[0]
+            ):
+                raise _Jump
+        return g
 
     try:
         root = brentq(h, lo, hi, xtol=1e-300, rtol=_RTOL, maxiter=200)
     except _Converged as done:
         yield done.x
         return
-    except (_Infeasible, RuntimeError, ValueError):
+    except (_Infeasible, _Jump, RuntimeError, ValueError):
         return
     try:
         h(root)
     except _Converged:
         yield float(root)
-    except _Infeasible:
+    except (_Infeasible, _Jump):
         pass
 
 
