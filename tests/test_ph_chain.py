@@ -1061,3 +1061,91 @@ def test_plain_stall_stops_only_a_stuck_run() -> None:
     ):
         rule = pc._PlainStall()
         assert not any(rule.stalled(v) for v in values)
+
+
+def test_scalar_stretches_batched_are_each_direction_alone() -> None:
+    """:func:`_scalar_stretches` evaluates every direction's scan lines as one array: the
+    steps, bit for bit, of each direction scanned alone, on random chains of one to three
+    legs (every leg and all of them), with and without circles across them, and lengths
+    to reach on both sides of the current one."""
+    rng = np.random.default_rng(314)
+    compared = 0
+    found = 0
+    for _ in range(25):
+        kappa = float(rng.uniform(0.05, 0.5))
+        poses = [Pose(0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))]
+        for _ in range(int(rng.integers(1, 4))):
+            r = float(rng.uniform(0.3, 4.0)) / kappa
+            phi = float(rng.uniform(-math.pi, math.pi))
+            p = poses[-1]
+            heading = float(rng.uniform(-math.pi, math.pi))
+            poses.append(Pose(p.x + r * math.cos(phi), p.y + r * math.sin(phi), heading))
+        curves = [ph.quintic_hermite(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)]
+        legs, x = pc._legs_from(curves, poses, kappa)
+        x = np.clip(x + rng.normal(scale=0.5, size=x.shape), pc._LOG_MIN, pc._LOG_MAX)
+        circles = []
+        for c in curves:
+            mid = c.point([0.5])[0]
+            center = complex(mid[0] + rng.normal(), mid[1] + rng.normal())
+            circles.append((center, 0.3 * float(rng.uniform(0.1, 1.0)) / kappa))
+        families = [list(range(len(legs)))] + [[i] for i in range(len(legs))]
+        for indices in families:
+            now = sum(legs[i].length_at(*x[i]) for i in indices)
+            for factor in (0.9, 0.99, 1.01, 1.1, 1.5):
+                for circ in ([], circles):
+                    every = range(len(pc._DIRECTIONS))
+                    batch = pc._scalar_stretches(legs, x, indices, every, factor * now, kappa, circ)
+                    for d in every:
+                        alone = pc._scalar_stretches(
+                            legs, x, indices, [d], factor * now, kappa, circ
+                        )
+                        assert [(s.cost, s.x.tobytes(), s.how) for s in batch[d]] == [
+                            (s.cost, s.x.tobytes(), s.how) for s in alone[0]
+                        ]
+                        compared += 1
+                        found += bool(alone[0])
+    assert compared > 2000 and found > 50
+
+
+#: The coupled NLP stops at ``NLP_FTOL`` on an objective of the order of the number of legs
+#: (lengths over chords): its optimum is within a few 1e-10 of the legs' own where both are
+#: the same optimum; 1e-9 is the project's accuracy.
+OPTIMUM_RTOL = 1e-9
+
+
+def test_continuous_chain_no_longer_than_continuous_legs_alone() -> None:
+    """Where the legs' own shortest flyable curves already join curvature-continuously
+    (poses on a circle, tangent headings: every leg is the same curve turned, symmetric
+    end for end, so its end curvatures agree), the coupled result, found without solving
+    the legs alone, is flyable, continuous and no longer than those legs (each solved
+    independently as a one-leg chain)."""
+    checked = 0
+    for kappa in (0.1, 0.3):
+        for radius in (1.5, 3.0):
+            for step in (0.5, 1.0, 1.6, 2.2):
+                for n in (2, 3):
+                    r = radius / kappa
+                    poses = [
+                        Pose(r * math.sin(k * step), r * (1.0 - math.cos(k * step)), k * step)
+                        for k in range(n + 1)
+                    ]
+                    alone = [pc.continuous_chain(poses[i : i + 2], kappa) for i in range(n)]
+                    assert all(a.ok for a in alone)
+                    ends = [
+                        (
+                            float(a.legs[0].curvature_at(0.0)[0]),
+                            float(a.legs[0].curvature_at(1.0)[0]),
+                        )
+                        for a in alone
+                    ]
+                    gaps = [abs(e[1] - f[0]) for e, f in zip(ends[:-1], ends[1:], strict=True)]
+                    assert max(gaps) <= pc.CONTINUITY_RTOL * kappa  # the case the test is for
+                    chain = pc.continuous_chain(poses, kappa)
+                    assert chain.ok
+                    assert_passes_through(chain, poses)
+                    assert_continuous(chain)
+                    assert_flyable(chain, kappa)
+                    total = math.fsum(a.length for a in alone)
+                    assert chain.length <= total * (1.0 + OPTIMUM_RTOL)
+                    checked += 1
+    assert checked == 32

@@ -2165,10 +2165,11 @@ def continuous_chain(
     of ``kappa`` of every leg (exact); elastic (penalised slack on the curvature bound)
     when a run ends infeasible; the continuity equalities Newton-polished to rounding.
     With one leg there are no joints: it is the shortest flyable interpolant on the branch.
-    Each leg is first solved alone (from the default speeds and from the best points of a
-    coarse scan of its branch); for several legs, if every leg is flyable alone, the coupled
-    NLP starts from the default speeds, then (if that fails) from the legs' own optima; the
-    best result is kept.  A leg that is not flyable alone ends the search (reported).
+    For several legs the coupled NLP starts from the default speeds; if that fails, each
+    leg is solved alone (from the default speeds and from the best points of a coarse scan
+    of its branch; with one leg that is the whole search) and, if every leg is flyable
+    alone, the coupled NLP starts again from the legs' own optima; the best result is
+    kept.  A leg that is not flyable alone ends the search (reported).
 
     Parameters
     ----------
@@ -2234,15 +2235,31 @@ def continuous_chain(
     def alone(x_start: np.ndarray) -> np.ndarray:
         return np.array([shortest_alone(i, x_start[i]) for i in range(n)])
 
-    # Each leg alone first (small 2-D problems with a scan of the branch): the answer for
-    # one leg; for several, a leg that cannot be flyable even alone settles it (the joints
-    # only add constraints), and otherwise the second start of the coupled problem.
-    xa = alone(x0)
-    candidates.append(xa)
-    if n > 1 and all(measures.violation([i], xa[i : i + 1], k, False) == 0.0 for i in every):
-        if not coupled(x0):
+    # For several legs the coupled problem from the default speeds first: when it meets
+    # every constraint, the legs alone are not solved.  They could only add the candidate
+    # of each leg's own optimum, which is continuous only where the legs' own optima meet
+    # a joint at one curvature (both at the bound, turning the same way); on the chapter's
+    # cases the coupled run then ends at that same optimum to its tolerance (NLP_FTOL; on
+    # the two-UAV case 7e-12 relative longer), but as both searches are local it could
+    # end at a longer one.  Otherwise that candidate is not continuous and loses to the
+    # coupled result.  The legs alone cost a third of this stage.  Otherwise each leg alone
+    # (small 2-D problems with a scan of the branch): the answer for one leg; for several,
+    # a leg that cannot be flyable even alone settles it (the joints only add constraints;
+    # the best attempt is then the legs alone, as if the coupled run had not been made),
+    # and otherwise the second start of the coupled problem.
+    if n > 1 and coupled(x0):
+        best = candidates[0]
+    else:
+        xa = alone(x0)
+        flyable_alone = all(measures.violation([i], xa[i : i + 1], k, False) == 0.0 for i in every)
+        if n > 1 and not flyable_alone:
+            candidates.clear()
+        candidates.insert(0, xa)
+        if n > 1 and flyable_alone:
             coupled(xa)
-    best = min(candidates, key=lambda x: (measures.violation(every, x, k, n > 1), _total(legs, x)))
+        best = min(
+            candidates, key=lambda x: (measures.violation(every, x, k, n > 1), _total(legs, x))
+        )
     out = _chain(ps, measures.curves(every, best), k, measures.peaks(every, best))
     what = "flyable" if n == 1 else "continuous and flyable"
     problems = _shortfalls(out, k, n > 1)
@@ -2714,35 +2731,61 @@ def _scalar_stretch(
     """The step nearest 0 on each side along ``_DIRECTIONS[direction]`` (log speeds of the
     legs ``indices``) that makes their total length ``need`` with every changed leg flyable
     and clear: ``brentq`` on the brackets of a scan, in order away from 0."""
+    return _scalar_stretches(legs, x, indices, [direction], need, kappa_max, circles)[0]
+
+
+def _scalar_stretches(
+    legs: list[_Leg],
+    x: np.ndarray,
+    indices: Sequence[int],
+    directions: Sequence[int],
+    need: float,
+    kappa_max: float,
+    circles: Sequence[tuple[complex, float]],
+) -> list[list[_Step]]:
+    """:func:`_scalar_stretch` for each of ``directions``, the scans of every direction and
+    side evaluated as one array per leg (numpy's fixed cost per call, not the points,
+    dominates these short scans); each point's value is the same elementwise arithmetic,
+    so the steps are those of the direction alone, bit for bit (tested)."""
     from scipy.optimize import brentq
 
     # Every step it can accept makes the legs flyable: none exists when ``need`` is below
     # their flyable floor (sound, :meth:`_Leg.flyable_floor`; other Hermite branches turn
     # by 2 pi or more and are mostly cut here).
     if need < (1.0 - FLOOR_RTOL) * sum(legs[i].flyable_floor(kappa_max) for i in indices):
-        return []
-    v = np.asarray(_DIRECTIONS[direction])
-    lo, hi = -math.inf, math.inf
-    for i in indices:
-        for c in range(2):
-            if v[c] != 0.0:
-                a, b = sorted(((_LOG_MIN - x[i, c]) / v[c], (_LOG_MAX - x[i, c]) / v[c]))
-                lo, hi = max(lo, a), min(hi, b)
-    lo, hi = min(lo, 0.0), max(hi, 0.0)
-
-    def excess(mu: float) -> float:
-        return sum(legs[i].length_at(*(x[i] + mu * v)) for i in indices) - need
-
+        return [[] for _ in directions]
+    # The scan lines: per direction, each side (the upper end first) from 0 to the box.
+    lines: list[tuple[int, np.ndarray, np.ndarray]] = []
+    for direction in directions:
+        v = np.asarray(_DIRECTIONS[direction])
+        lo, hi = -math.inf, math.inf
+        for i in indices:
+            for c in range(2):
+                if v[c] != 0.0:
+                    a, b = sorted(((_LOG_MIN - x[i, c]) / v[c], (_LOG_MAX - x[i, c]) / v[c]))
+                    lo, hi = max(lo, a), min(hi, b)
+        lo, hi = min(lo, 0.0), max(hi, 0.0)
+        for end in (hi, lo):
+            if end == 0.0:
+                continue
+            count = max(2, math.ceil(abs(end) * STRETCH_GRID_PER_UNIT)) + 1
+            lines.append((direction, v, np.linspace(0.0, end, count)))
+    if not lines:
+        return [[] for _ in directions]
+    bounds = np.cumsum([0] + [grid.size for _, _, grid in lines])
+    m0 = np.concatenate([grid * v[0] for _, v, grid in lines])
+    m1 = np.concatenate([grid * v[1] for _, v, grid in lines])
+    values = sum(legs[i].lengths(x[i, 0] + m0, x[i, 1] + m1) for i in indices)
     which = f"leg {indices[0]}" if len(indices) == 1 else "every leg"
-    found = []
-    for end in (hi, lo):
-        if end == 0.0:
-            continue
-        grid = np.linspace(0.0, end, max(2, math.ceil(abs(end) * STRETCH_GRID_PER_UNIT)) + 1)
-        values = sum(legs[i].lengths(x[i, 0] + grid * v[0], x[i, 1] + grid * v[1]) for i in indices)
-        values = values - need
-        for m in np.flatnonzero((values[:-1] == 0.0) | (values[:-1] * values[1:] < 0.0)):
-            if values[m] == 0.0:
+    found: dict[int, list[_Step]] = {direction: [] for direction in directions}
+    for (direction, v, grid), first, last in zip(lines, bounds[:-1], bounds[1:], strict=True):
+
+        def excess(mu: float, v: np.ndarray = v) -> float:
+            return sum(legs[i].length_at(*(x[i] + mu * v)) for i in indices) - need
+
+        side = values[first:last] - need
+        for m in np.flatnonzero((side[:-1] == 0.0) | (side[:-1] * side[1:] < 0.0)):
+            if side[m] == 0.0:
                 mu = float(grid[m])
             else:
                 mu = float(brentq(excess, grid[m], grid[m + 1], xtol=BRENT_XTOL, rtol=BRENT_RTOL))
@@ -2755,9 +2798,9 @@ def _scalar_stretch(
                     direction, f"the speeds along log-speed direction ({v[0]:.3g}, {v[1]:.3g})"
                 )
                 how = f"brentq on a scale of {name} of {which}"
-                found.append(_Step(cost, xs, how))
+                found[direction].append(_Step(cost, xs, how))
                 break
-    return found
+    return [found[direction] for direction in directions]
 
 
 def _other_branches(
@@ -2780,8 +2823,9 @@ def _other_branches(
             alt = list(legs)
             alt[i] = _Leg.from_curve(sol, a, b, kappa_max)
             need = target - (sum(lengths) - lengths[i])
-            for direction in range(len(_DIRECTIONS)):
-                for step in _scalar_stretch(alt, x, [i], direction, need, kappa_max, circles):
+            every = range(len(_DIRECTIONS))
+            for steps in _scalar_stretches(alt, x, [i], every, need, kappa_max, circles):
+                for step in steps:
                     if best is None or step.cost < best[1].cost:
                         how = f"{step.how}, moved onto another Hermite branch"
                         best = (alt, _Step(step.cost, step.x, how))
