@@ -854,3 +854,172 @@ def test_a_probe_asked_again_answers_as_a_fresh_one():
     order = rng.permutation(np.repeat(np.arange(40), 2))
     for j in order:
         assert probe.enters(int(j)) == wp._Prober(path, screen).enters(int(j))
+
+
+#: Dense samples along a ray for the straight-line bound: the sum of distances is
+#: 2-Lipschitz in the ray parameter, so a sampled minimum is within one spacing of the
+#: true one.
+RAY_SAMPLES = 200_001
+#: The bound takes off a relative rounding slack of 1e-9 (waypoint._BOUND_SLACK); a bound
+#: within twice that of the sampled minimum is tight.
+RAY_BOUND_SLACK = 2e-9
+
+
+def test_ray_chord_bound_is_the_minimum_over_the_ray():
+    from planner.heuristics.waypoint import _ray_chord_bound
+
+    rng = np.random.default_rng(5)
+    below_start = 0
+    for n in range(300):
+        a = Pose(*rng.uniform(-20.0, 20.0, 2), 0.0)
+        b = Pose(*rng.uniform(-20.0, 20.0, 2), 0.0)
+        if n % 10 == 0:  # a and b on the line
+            b = Pose(a.x + 3.0, a.y - 1.0, 0.0)
+        centre = rng.uniform(-10.0, 10.0, 2)
+        phi = rng.uniform(-math.pi, math.pi)
+        u = np.array([math.cos(phi), math.sin(phi)])
+        if n % 10 == 0:
+            centre = np.array([a.x, a.y]) - 2.0 * np.array([3.0, -1.0]) / math.hypot(3.0, -1.0)
+            u = np.array([3.0, -1.0]) / math.hypot(3.0, -1.0)
+        s0 = float(rng.uniform(0.0, 15.0))
+        far = s0 + 4.0 * (np.hypot(*(centre - a.position)) + np.hypot(*(centre - b.position)))
+        s = np.linspace(s0, far + 10.0, RAY_SAMPLES)
+        p = centre[None, :] + s[:, None] * u[None, :]
+        f = np.hypot(p[:, 0] - a.x, p[:, 1] - a.y) + np.hypot(p[:, 0] - b.x, p[:, 1] - b.y)
+        bound = _ray_chord_bound(a, b, centre, u, s0)
+        spacing = s[1] - s[0]
+        assert bound <= float(np.min(f))
+        assert bound >= float(np.min(f)) - 2.0 * spacing - RAY_BOUND_SLACK * (1.0 + bound)
+        below_start += bool(float(np.min(f)) < f[0] - 1e-6)
+    # The minimum is often farther out than the ray's start, where a bound taken at the
+    # start alone would overstate it.
+    assert below_start > 30
+
+
+def _no_other_side_rule(monkeypatch) -> None:
+    from planner.heuristics import waypoint as wp
+
+    monkeypatch.setattr(wp, "_other_side_bound", lambda builder, a, w, b: -math.inf)
+
+
+@pytest.mark.parametrize("family", ["dubins", "clothoid"])
+def test_the_other_side_skipped_by_the_ray_bound_would_not_have_won(family, monkeypatch):
+    # The straight-line bound over the other waypoint's whole ray is sound: the repairs
+    # that search the other side whatever the bound says are the same.
+    from planner.heuristics import waypoint as wp
+
+    _no_other_side_rule(monkeypatch)
+    through = wp._through_at
+    calls: list[int] = []
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return through(*args, **kwargs)
+
+    monkeypatch.setattr(wp, "_through_at", counting)
+    rng = np.random.default_rng(20240612)
+    cases = [_random_cluster_case(rng) for _ in range(12)]
+    got = [_repairs(p, o, family, 0.2) for p, o in cases]
+    pruned = len(calls)
+    calls.clear()
+    monkeypatch.setattr(wp, "_ray_chord_bound", lambda *args: -math.inf)
+    for (p, o), g in zip(cases, got, strict=True):
+        _same_repair(g, _repairs(p, o, family, 0.2))
+    # The bound did skip other sides (fewer legs through waypoints were asked for).
+    assert pruned < len(calls)
+
+
+@pytest.mark.parametrize("family", ["dubins", "clothoid", "ph"])
+def test_other_side_bound_is_below_every_flyable_pair_of_legs_through_it(family):
+    # OTHER_SIDE_RULE compares with the Dubins legs at kappa_max where the other waypoint is
+    # first placed: no flyable legs through it are shorter (built here by the family).
+    from planner.heuristics.waypoint import _other_side_bound
+
+    rng = np.random.default_rng(3)
+    kappa = 0.2
+    builder = LegBuilder(family, kappa)
+    n = 6 if family == "ph" else 30
+    for _ in range(n):
+        a = Pose(0.0, float(rng.uniform(-5, 5)), float(rng.uniform(-1.0, 1.0)))
+        b = Pose(40.0, float(rng.uniform(-5, 5)), float(rng.uniform(-1.0, 1.0)))
+        w = Pose(float(rng.uniform(10, 30)), float(rng.uniform(-12, 12)), float(rng.uniform(-1, 1)))
+        bound = _other_side_bound(builder, a, w, b)
+        first, second = builder.build(a, w), builder.build(w, b)
+        if first.flyable and second.flyable:
+            assert bound <= first.path.length + second.path.length
+
+
+def test_two_uav_ph_other_side_not_searched_and_nothing_lost(monkeypatch):
+    # two_uav_ph, PH legs: the other waypoint of each UAV's hit needs Dubins loops at
+    # kappa_max (about 110 and 187 long against legs of 38 and 37 on the chapter's side),
+    # so it is not searched; searching it finds nothing better.
+    from planner.heuristics import waypoint as wp
+
+    sc = load_builtin("two_uav_ph")
+    through = wp._through_at
+    calls: list[int] = []
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return through(*args, **kwargs)
+
+    for uav in sc.uavs:
+        poses, _ = waypoint_poses(uav)
+        builder = LegBuilder("ph", uav.kappa_max)
+        calls.clear()
+        monkeypatch.setattr(wp, "_through_at", counting)
+        got = repair_with_waypoints(uav.id, poses, builder, sc.obstacles, uav.safety_radius)
+        pruned = len(calls)
+        calls.clear()
+        _no_other_side_rule(monkeypatch)
+        ref = repair_with_waypoints(uav.id, poses, builder, sc.obstacles, uav.safety_radius)
+        monkeypatch.undo()
+        assert got.cleared and pruned < len(calls)
+        _same_repair(got, ref)
+
+
+def test_ph_hugging_leg_is_clean_and_within_the_slack_of_the_ladders_leg(monkeypatch):
+    # PH_HUG_RULE against the ladder from kappa_max down (the rule with the slack off), on
+    # the legs the repairs of five_uav_ellipses ask for: a hugging leg taken is clean and at
+    # most PH_HUG_SLACK longer than the Dubins path at kappa_max, hence than the ladder's.
+    from planner.curves import dubins
+    from planner.heuristics import waypoint as wp
+
+    sc = load_builtin("five_uav_ellipses")
+    choose = wp._choose_leg
+    asked: list[tuple] = []
+
+    def recording(builder, a, b, own, screen, wrap, rho_w, at_end):
+        asked.append((builder, a, b, tuple(own), screen, wrap, rho_w, at_end))
+        return choose(builder, a, b, own, screen, wrap, rho_w, at_end)
+
+    monkeypatch.setattr(wp, "_choose_leg", recording)
+    for uav_id in ("UAV1", "UAV4"):
+        uav = sc.uav(uav_id)
+        poses, _ = waypoint_poses(uav)
+        builder = LegBuilder("ph", uav.kappa_max)
+        repair_with_waypoints(uav.id, poses, builder, sc.obstacles, uav.safety_radius)
+    monkeypatch.undo()
+    taken = 0
+    for builder, a, b, own, screen, wrap, rho_w, at_end in asked:
+        fresh = wp._Screen(screen.centres, screen.radii)
+        got = wp._choose_leg(builder, a, b, own, fresh, wrap, rho_w, at_end)
+        with monkeypatch.context() as m:
+            m.setattr(wp, "PH_HUG_SLACK", -1.0)
+            ladder = wp._choose_leg(
+                builder, a, b, own, wp._Screen(screen.centres, screen.radii), wrap, rho_w, at_end
+            )
+        if got.how == ladder.how:
+            assert got.leg.path.length == ladder.leg.path.length
+            continue
+        taken += 1
+        shortest = float(
+            dubins.shortest(a, b, 1.0 / builder.kappa_max).length
+        )  # no flyable leg is shorter
+        assert got.key[:3] == (False, False, 0)
+        assert got.leg.path.max_curvature <= builder.kappa_max
+        assert shortest <= ladder.leg.path.length
+        assert got.leg.path.length <= (1.0 + wp.PH_HUG_SLACK) * shortest
+        assert got.leg.path.length <= (1.0 + wp.PH_HUG_SLACK) * ladder.leg.path.length
+        assert "curvature bound" in got.how
+    assert taken > 0

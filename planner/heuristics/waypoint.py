@@ -61,9 +61,16 @@ Choices this module makes where the chapter is silent (each is recorded in the w
   length could reach are measured: a point of a path of length ``L`` from ``a`` to ``b``
   lies in the ellipse ``|p - a| + |p - b| <= L``); clothoid and PH candidates are built
   tightest bound first and the first fully clear one ends the search (each one built and
-  judged once per repair).  Obstacles a new leg still hits are left to later rounds.
+  judged once per repair), except that a PH leg with the hugging bound ``1 / rho_w`` is
+  built first and taken when it is fully clear and within :data:`PH_HUG_SLACK` of the
+  Dubins length at ``kappa_max`` (:data:`PH_HUG_RULE`: PH legs are costly, and the one at
+  ``kappa_max`` often dips into the circle next to the waypoint).  Obstacles a new leg
+  still hits are left to later rounds.
 * **The other candidate**: when the chapter's side gives no pair of flyable legs clear of
-  the obstacle, the waypoint on the other side is tried too and the better pair taken.
+  the obstacle, the waypoint on the other side is tried too and the better pair taken;
+  not when the chapter's legs are no longer than the straight lines through any point of
+  the other waypoint's ray (no legs there could beat them), nor than the shortest Dubins
+  legs at ``kappa_max`` through it where it is first placed (:data:`OTHER_SIDE_RULE`).
 * **Adjusting a waypoint** (step (vii) of the chapter's loop, "adjust the waypoint and
   repeat"): when the hit lies on a leg that ends at a waypoint added for the same cluster,
   moving that waypoint further outward along its own line (by the hit's depth) is weighed
@@ -116,6 +123,32 @@ NO_PROGRESS_ROUNDS = 4
 #: ``f = 1`` keeps the turn next to the waypoint outside the inflated circle, the gentler
 #: ones change which word is shortest.
 CURVATURE_LADDER = (1.0, 0.75, 0.5)
+#: PH legs are costly to build (a search over the quintic's end speeds), and next to a
+#: waypoint the leg at ``kappa_max`` often turns into the circle where the hugging one, with
+#: the bound ``CURVATURE_LADDER[0] / rho_w``, stays outside.  So the hugging PH leg is built
+#: first, and taken without building the one at ``kappa_max`` when it is flyable, clear of
+#: every circle and at most this fraction longer than the Dubins path at ``kappa_max``: no
+#: flyable leg is shorter than that path, so the leg at ``kappa_max`` could have been at
+#: most this much shorter (0.25%: the PH legs at ``kappa_max`` of the chapter's scenarios
+#: come within 0.01-0.3% of that bound, the hugging ones within 0.01-0.2% when clean).
+PH_HUG_SLACK = 2.5e-3
+#: What :data:`PH_HUG_SLACK` does, in words; recorded with the PH waypoint plans' options.
+PH_HUG_RULE = (
+    "a PH leg next to an added waypoint is first built with the curvature bound that hugs "
+    "the inflated circle (1 / the waypoint's distance from the centre, when below "
+    "kappa_max, and when the shortest Dubins path at that bound is at most "
+    f"{PH_HUG_SLACK:.2%} longer than the one at kappa_max) and taken when it is flyable, "
+    f"enters no inflated circle and is at most {PH_HUG_SLACK:.2%} longer than the shortest "
+    "Dubins path at kappa_max; otherwise the bounds are tried from kappa_max down and the "
+    "first such leg is taken"
+)
+#: When the other candidate is tried (:func:`_insert_options`), in words.
+OTHER_SIDE_RULE = (
+    "the waypoint on the other side is tried only when the chapter's side gives no "
+    "flyable legs clear of every circle, or when the shortest Dubins legs at kappa_max "
+    "through the other waypoint, where it is first placed, and the straight lines through "
+    "any point farther out along its line, are shorter than the chapter's side's legs"
+)
 #: The outward search (:func:`_outward_search`): a waypoint whose legs still enter the
 #: obstacle is moved outward along its line, first by the depth of the cut (at least
 #: OUTWARD_FIRST_STEP * rho), each next step twice as long, at most OUTWARD_LIMIT * rho
@@ -854,6 +887,23 @@ def _dubins_leg(
     return _DubinsLeg(a, cands, own, screen.reach(a, b))
 
 
+def _dubins_bound(a: Pose, b: Pose, kappa_max: float) -> float:
+    """The shortest Dubins length from ``a`` to ``b`` at radius ``1 / kappa_max``: no path
+    within ``kappa_max`` between the poses is shorter (Dubins 1957)."""
+    from planner.curves import dubins
+
+    return float(dubins.lengths(a.to_array()[None], b.to_array()[None], 1.0 / kappa_max)[0])
+
+
+def _other_side_bound(builder: LegBuilder, a: Pose, w: Pose, b: Pose) -> float:
+    """The shortest Dubins legs at ``kappa_max`` from ``a`` through ``w`` to ``b``, less a
+    rounding slack (:data:`_BOUND_SLACK`): no flyable legs through ``w`` are shorter
+    (:data:`OTHER_SIDE_RULE`)."""
+    k = builder.kappa_max
+    bound = _dubins_bound(a, w, k) + _dubins_bound(w, b, k)
+    return bound - _BOUND_SLACK * (1.0 + bound)
+
+
 def _bounded_leg(builder: LegBuilder, a: Pose, b: Pose, kappa: float) -> Leg:
     """The clothoid / PH leg with curvature bound ``kappa <= kappa_max``.
 
@@ -953,36 +1003,57 @@ def _choose_leg(
         tried: list[_Choice] = []
         best: _Choice | None = None
         entered: list[int] = []  # circles the legs judged so far enter, to probe first
-        for kappa in kappas:
+
+        def candidate(kappa: float) -> _Choice | None:
+            """The judged leg with bound ``kappa`` (None: no leg within it, or one left
+            unjudged because it cannot beat ``best``)."""
             # The searches of a repair ask for the same legs again and again (the rounds
             # revisit a hit's waypoint lines): each is built and judged once.
             key = (a, b, kappa, tuple(own))
             if key in screen.choices:
-                choice = screen.choices[key]
+                return screen.choices[key]
+            if key in screen.built:
+                leg = screen.built[key]
             else:
-                if key in screen.built:
-                    leg = screen.built[key]
-                else:
-                    try:
-                        leg = _bounded_leg(builder, a, b, kappa)
-                    except ValueError:
-                        leg = None  # no leg of the family within this bound: not a candidate
-                    screen.built[key] = leg
-                if leg is None:
-                    screen.choices[key] = None
-                    continue
-                # A leg whose key cannot be less than the best one's changes nothing: not
-                # the least, and not clean (the best would be, and would have ended the
-                # search), so it is left unjudged.
-                if best is not None and beaten(leg, best, entered):
-                    continue
-                how = (
-                    f"{builder.family} leg at kappa_max"
-                    if kappa == builder.kappa_max
-                    else f"{builder.family} leg with curvature bound {kappa:.6g}"
-                )
-                choice, screen.entered[key] = judge(leg, how)
-                screen.choices[key] = choice
+                try:
+                    leg = _bounded_leg(builder, a, b, kappa)
+                except ValueError:
+                    leg = None  # no leg of the family within this bound: not a candidate
+                screen.built[key] = leg
+            if leg is None:
+                screen.choices[key] = None
+                return None
+            # A leg whose key cannot be less than the best one's changes nothing: not the
+            # least, and not clean (the best would be, and would have ended the search), so
+            # it is left unjudged.
+            if best is not None and beaten(leg, best, entered):
+                return None
+            how = (
+                f"{builder.family} leg at kappa_max"
+                if kappa == builder.kappa_max
+                else f"{builder.family} leg with curvature bound {kappa:.6g}"
+            )
+            choice, screen.entered[key] = judge(leg, how)
+            screen.choices[key] = choice
+            return choice
+
+        if builder.family == "ph" and len(kappas) > 1 and kappas[1] == CURVATURE_LADDER[0] / rho_w:
+            # PH_HUG_RULE: the hugging bound first, a clean leg within PH_HUG_SLACK of the
+            # Dubins length at kappa_max (which no flyable leg undercuts) taken; not tried
+            # first when the Dubins path at the hugging bound, which a leg within that bound
+            # does not undercut, is already longer than that.
+            limit = (1.0 + PH_HUG_SLACK) * _dubins_bound(a, b, builder.kappa_max)
+            if _dubins_bound(a, b, kappas[1]) <= limit:
+                hug = candidate(kappas[1])
+                if (
+                    hug is not None
+                    and hug.key[:3] == (False, False, 0)
+                    and hug.leg.path.length <= limit
+                ):
+                    return hug
+        for kappa in kappas:
+            choice = candidate(kappa)
+            key = (a, b, kappa, tuple(own))
             if choice is None:
                 continue
             tried.append(choice)
@@ -1478,6 +1549,37 @@ def _unchanged(choice: _Replan, legs: list[Any], flyable: list[bool]) -> bool:
     return leg.path is legs[choice.index] and leg.flyable == flyable[choice.index]
 
 
+def _ray_chord_bound(
+    a: Pose, b: Pose, centre: np.ndarray, direction: np.ndarray, s0: float
+) -> float:
+    """``min |a - p| + |p - b|`` over the points ``p = centre + s * direction`` with
+    ``s >= s0``, in closed form, less a rounding slack (:data:`_BOUND_SLACK`): no pair of
+    legs ``a -> p -> b`` through a waypoint anywhere on that ray is shorter.
+
+    Along a line the sum is convex in ``s``; its minimum over the whole line is where the
+    segment from ``a`` to ``b`` (``a`` reflected across the line when both lie on one side)
+    crosses it, ``hypot(t_b - t_a, |d_a| + |d_b|)`` (``t``: positions along the line, ``d``:
+    signed distances from it).  A minimiser before ``s0`` leaves the sum increasing on the
+    ray, whose minimum is then at ``s0``.
+    """
+    ux, uy = float(direction[0]), float(direction[1])
+    cx, cy = float(centre[0]), float(centre[1])
+    ta = ux * (a.x - cx) + uy * (a.y - cy)
+    tb = ux * (b.x - cx) + uy * (b.y - cy)
+    da = abs(ux * (a.y - cy) - uy * (a.x - cx))
+    db = abs(ux * (b.y - cy) - uy * (b.x - cx))
+    if da + db > 0.0:
+        t_min = ta + (tb - ta) * da / (da + db)
+    else:  # both on the line: the sum is |t_b - t_a| anywhere between them
+        t_min = max(ta, tb)
+    if t_min >= s0:
+        best = math.hypot(tb - ta, da + db)
+    else:
+        px, py = cx + s0 * ux, cy + s0 * uy
+        best = math.hypot(px - a.x, py - a.y) + math.hypot(b.x - px, b.y - py)
+    return best - _BOUND_SLACK * (1.0 + best)
+
+
 def _moved_note(moved: float, margin0: float, evaluations: int) -> str:
     return (
         f"moved {moved:.6g} further outward along the line (the legs through it entered the "
@@ -1499,7 +1601,8 @@ def _insert_options(
     name: str,
 ) -> tuple[list[_Option], str]:
     """The chapter's waypoint for ``hit`` in leg ``i``, and the other candidate unless the
-    chapter's legs are clean and no longer than the other's straight-line bound; each moved
+    chapter's legs are clean and no longer than the straight lines through any point of the
+    other's ray (:func:`_ray_chord_bound`); each moved
     further outward along its line by :func:`_outward_search` when its legs still enter the
     obstacle.  The string says why no waypoint could be placed, when none could."""
     a, b = poses[i], poses[i + 1]
@@ -1520,14 +1623,19 @@ def _insert_options(
         except ValueError as exc:
             return out, str(exc)
         w = wp.pose
-        if attempt == "other" and out and out[0].clean:
-            # No legs through the other candidate are shorter than the straight lines.
-            bound = math.hypot(w.x - a.x, w.y - a.y) + math.hypot(b.x - w.x, b.y - w.y)
-            if out[0].through.length <= bound:
-                break
-        chapter_side = chapter_side or wp.side
         s_w = math.hypot(w.x - centre[0], w.y - centre[1])
         direction = (w.position - centre) / s_w
+        if attempt == "other" and out and out[0].clean:
+            # Every waypoint the other candidate's search may reach lies on its ray beyond
+            # s_w (the outward search and the pushes out of circles only move it outward),
+            # and no legs through one are shorter than the straight lines.
+            if out[0].through.length <= _ray_chord_bound(a, b, centre, direction, s_w):
+                break
+            # OTHER_SIDE_RULE: nor where it is placed, by the Dubins legs at kappa_max,
+            # which no flyable leg undercuts (farther out the search is not started).
+            if out[0].through.length <= _other_side_bound(builder, a, w, b):
+                break
+        chapter_side = chapter_side or wp.side
         wrap = "L" if wp.side == "right" else "R"
         line = _Line(centre, direction, w.heading, a, b, (j,), wrap)
         t = _through(builder, line, s_w, screen)
