@@ -171,9 +171,11 @@ def test_search_never_re_plans_an_offset_whose_bound_exceeds_the_target() -> Non
 
 
 def test_search_with_an_unflyable_offset_past_the_bound_stops_scanning() -> None:
-    """Offsets beyond ~3 are not flyable (None) and those beyond 5 have a bound above the
+    """Offsets beyond 3 are not flyable (None) and those beyond 5 have a bound above the
     target: the scan passes over the unflyable ones below 5 and stops at the first bound
-    above the target instead of re-planning every offset out to the last scan step."""
+    above the target instead of re-planning every offset out to the last scan step.  (The
+    bound is within DETOUR_SCREEN_SHORTFALL of the target below 5, so those offsets are
+    re-planned at all.)"""
     calls: list[float] = []
 
     class Detour(cooperative._Detour):
@@ -181,14 +183,153 @@ def test_search_with_an_unflyable_offset_past_the_bound_stops_scanning() -> None
             calls.append(d)
             if d > 3.0:
                 return None
-            return SimpleNamespace(path=SimpleNamespace(length=30.0 + d))
+            return SimpleNamespace(path=SimpleNamespace(length=47.6 + 0.1 * d))
 
         def bound(self, d: float, cfg: Any) -> float:
-            return 30.0 + (30.0 if d > 5.0 else d)
+            return 60.0 if d > 5.0 else 47.55 + 0.1 * d
+
+    start = SimpleNamespace(path=SimpleNamespace(length=47.6))
+    detour = Detour("UAV1", start, 0, np.zeros(3), 1.0, 50.0, 1)
+    assert 47.55 >= 50.0 * (1.0 - cooperative.DETOUR_SCREEN_SHORTFALL)
+    assert list(detour.search(10.0, None)) == []
+    scan = cooperative.DETOUR_FIRST_FRACTION * 10.0 * cooperative.DETOUR_GROWTH ** np.arange(12)
+    assert any(d > 3.0 for d in calls) and max(calls) <= 5.0
+    assert len(calls) < int(np.sum(scan <= 5.0)) + 2
+
+
+def _screen_off(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every offset whose bound is at most the target re-planned (the search without
+    DETOUR_SCREEN_SHORTFALL's screen)."""
+    monkeypatch.setattr(cooperative, "DETOUR_SCREEN_SHORTFALL", 1.0)
+
+
+def test_screen_re_plans_only_offsets_whose_bound_is_near_the_target(monkeypatch) -> None:
+    """A continuous length through the target, with a bound 1 below it: only offsets whose
+    bound is within DETOUR_SCREEN_SHORTFALL below the target are re-planned, and the
+    bisection still reaches the target length, with fewer re-plans than without the
+    screen."""
+    length = lambda d: 30.0 + 4.0 * d  # noqa: E731
+    bound = lambda d: length(d) - 1.0  # noqa: E731
+    screen = 50.0 * (1.0 - cooperative.DETOUR_SCREEN_SHORTFALL)
+    calls: list[float] = []
+    found = list(_mock(length, bound, calls).search(10.0, None))
+    assert found and abs(found[-1].path.length - 50.0) <= LENGTH_TOLERANCE * 50.0
+    assert calls and all(screen <= bound(d) <= 50.0 for d in calls)
+    _screen_off(monkeypatch)
+    unscreened: list[float] = []
+    again = list(_mock(length, bound, unscreened).search(10.0, None))
+    assert abs(again[-1].path.length - 50.0) <= LENGTH_TOLERANCE * 50.0
+    assert any(bound(d) < screen for d in unscreened) and len(calls) < len(unscreened)
+
+
+def test_screen_a_dubins_length_jumping_over_the_target_costs_no_re_plan(monkeypatch) -> None:
+    """A loop appearing at offset 2.6 makes both the family's and the Dubins length jump
+    from ~31 to ~58 over the target 50 (two_uav_polygons' failing detours): the screened
+    search re-plans nothing; without the screen it re-plans the scan and the bisection and
+    finds nothing either."""
+    length = lambda d: 30.0 + 0.4 * d + (27.0 if d > 2.6 else 0.0)  # noqa: E731
+    bound = lambda d: length(d) - 0.1  # noqa: E731
+    calls: list[float] = []
+    assert list(_mock(length, bound, calls).search(10.0, None)) == []
+    assert calls == []
+    _screen_off(monkeypatch)
+    assert list(_mock(length, bound, calls).search(10.0, None)) == []
+    assert len(calls) > cooperative.DETOUR_JUMP_HALVINGS
+
+
+def test_bracket_from_offset_zero_ends_at_the_re_planned_on_path_waypoint() -> None:
+    """The first scan offset is already above the target and the waypoint on the path
+    itself (offset 0) re-plans to a loop above the target too (a clothoid or PH leg
+    through a point of its own path is not that path): the bracket from 0 holds no
+    crossing and is given up after that one re-plan, instead of DETOUR_JUMP_HALVINGS
+    halvings towards the unsplit track (length 30, below the target)."""
+    calls: list[float] = []
+
+    class Detour(cooperative._Detour):
+        def through(self, d: float, cfg: Any) -> Any:
+            calls.append(d)
+            return SimpleNamespace(path=SimpleNamespace(length=55.0 + d))
+
+        def bound(self, d: float, cfg: Any) -> float:
+            return 48.0
 
     start = SimpleNamespace(path=SimpleNamespace(length=30.0))
     detour = Detour("UAV1", start, 0, np.zeros(3), 1.0, 50.0, 1)
     assert list(detour.search(10.0, None)) == []
-    scan = cooperative.DETOUR_FIRST_FRACTION * 10.0 * cooperative.DETOUR_GROWTH ** np.arange(12)
-    assert max(calls) <= 5.0
-    assert len(calls) < int(np.sum(scan <= 5.0)) + 2
+    assert calls == [cooperative.DETOUR_FIRST_FRACTION * 10.0, 0.0]
+
+
+def test_bracket_from_offset_zero_is_bisected_from_the_re_planned_length() -> None:
+    """A length 49 + 20 d re-planned through the waypoint, the target 50 at d = 0.05 below
+    the first scan offset 0.2: the bisection runs from the re-planned length at offset 0
+    (not the unsplit track's, here 10) and reaches the target; ``at_zero`` stands in for
+    the re-plan at 0 (shared by the two sides of an anchor)."""
+    calls: list[float] = []
+    zero: list[int] = []
+    length = lambda d: 49.0 + 20.0 * d  # noqa: E731
+
+    class Detour(cooperative._Detour):
+        def through(self, d: float, cfg: Any) -> Any:
+            calls.append(d)
+            return SimpleNamespace(path=SimpleNamespace(length=length(d)))
+
+        def bound(self, d: float, cfg: Any) -> float:
+            return length(d) - 0.5
+
+    def at_zero() -> Any:
+        zero.append(1)
+        return SimpleNamespace(path=SimpleNamespace(length=length(0.0)))
+
+    start = SimpleNamespace(path=SimpleNamespace(length=10.0))
+    detour = Detour("UAV1", start, 0, np.zeros(3), 1.0, 50.0, 1)
+    found = list(detour.search(10.0, None, at_zero))
+    assert found and abs(found[-1].path.length - 50.0) <= LENGTH_TOLERANCE * 50.0
+    assert zero == [1] and 0.0 not in calls
+    assert all(0.0 < d < cooperative.DETOUR_FIRST_FRACTION * 10.0 for d in calls[1:])
+
+
+def test_screen_keeps_the_built_in_detours_and_the_ph_lengths_track_the_bound(
+    monkeypatch,
+) -> None:
+    """On the built-in PH detour searches (PH is the family whose screen has a closeness
+    claim to check): with and without the screen, the same outcome (none, or the same
+    track); and at the scan's offsets and between them on every side, each flyable, clear
+    re-planned track at most the target long is within the screen's margin of its Dubins
+    bound, so it would not have been passed over had its length been within
+    DETOUR_SHORTFALL of the target."""
+    margin = (1.0 - cooperative.DETOUR_SHORTFALL) / (1.0 - cooperative.DETOUR_SCREEN_SHORTFALL)
+    # The scan's offsets (in chords) and the midpoints between them.
+    steps = math.sqrt(cooperative.DETOUR_GROWTH) ** np.arange(2 * cooperative.DETOUR_SCAN_STEPS)
+    checked = 0
+    for case in (("two_uav_ph", "ph", "waypoint"), ("two_uav_polygons", "ph", "waypoint")):
+        for uav_id, track, target, cfg, rnd in _captured_detours(*case):
+            screened = cooperative._detour_to_length(uav_id, track, target, cfg, rnd)
+            with monkeypatch.context() as mp:
+                _screen_off(mp)
+                plain = cooperative._detour_to_length(uav_id, track, target, cfg, rnd)
+            assert (screened is None) == (plain is None), case
+            if screened is not None:
+                assert screened[0].poses == plain[0].poses
+                assert float(screened[0].path.length) == float(plain[0].path.length)
+            legs = track.legs
+            ends = np.concatenate([[0.0], np.cumsum([float(x.length) for x in legs])])
+            for i in range(len(legs)):
+                a, b = track.poses[i], track.poses[i + 1]
+                scan = cooperative.DETOUR_FIRST_FRACTION * math.hypot(b.x - a.x, b.y - a.y) * steps
+                for fraction in cooperative.DETOUR_ANCHORS:
+                    s = ends[i] + fraction * (ends[i + 1] - ends[i])
+                    point = np.asarray(track.path.poses([s])[0], dtype=float)
+                    for sign in (1.0, -1.0):
+                        detour = cooperative._Detour(
+                            uav_id, track, i, point, sign, target, rnd, fraction
+                        )
+                        for d in scan:
+                            bound = detour.bound(float(d), cfg)
+                            if bound > target:
+                                break
+                            t = detour.through(float(d), cfg)
+                            if t is not None and float(t.path.length) <= target:
+                                checked += 1
+                                length = float(t.path.length)
+                                assert length <= bound * margin, (case, i, fraction, d)
+    assert checked >= 50

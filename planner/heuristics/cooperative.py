@@ -52,8 +52,9 @@ and inter-UAV conflicts are still resolved.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -105,9 +106,11 @@ DETOUR_RULE = (
     "right) is moved outward, past offsets whose re-planned legs are not flyable or clear, "
     "until the re-planned path is flyable, clear and within 1% below the target; the "
     "stretch then makes it exact, or the bisection on the offset does (a bracket across which "
-    "the length jumps, a loop appearing, is given up); an offset through which even the "
+    "the length jumps, a loop appearing, is given up; at offset 0 the bracket ends at the "
+    "path re-planned through the point on the path itself); an offset through which even the "
     "shortest Dubins legs at kappa_max are too long is not re-planned and counts as beyond "
-    "the target"
+    "the target, and one through which they are more than 5% shorter than the target is "
+    "not re-planned either and counts as short of it"
 )
 DETOUR_FIRST_FRACTION = 0.02
 DETOUR_GROWTH = 1.6
@@ -131,6 +134,22 @@ DETOUR_JUMP_SHARE = 0.5
 #: curvature tolerance of the flyability checks (1e-9) and the rounding of the lengths
 #: (1e-15 per leg) need; pruned offsets exceed the target by percents, so it costs nothing.
 DETOUR_BOUND_SLACK = 1e-6
+#: DETOUR_RULE's screen: an offset is re-planned with the family's legs only when its
+#: Dubins lower bound (:meth:`_Detour.bound`) is at most the target and within
+#: DETOUR_SCREEN_SHORTFALL below it; further below, it counts in the scan and the
+#: bisection as a length below the target (at the bound) without a re-plan.  This is a
+#: heuristic, not a bound.  On the branch that grows continuously from the unsplit path the
+#: family's legs through a waypoint are within a fraction of a percent of the Dubins legs
+#: (PH on the built-in detours: median 0.01%, 90% within 0.15%), so a family length within
+#: DETOUR_SHORTFALL of the target there has a Dubins length within DETOUR_SCREEN_SHORTFALL
+#: (five times as wide) of it.  Passed over are family legs that loop where the Dubins legs
+#: do not (clothoid legs through waypoints near two_uav_polygons' paths: 55-77 against
+#: Dubins 30), whose length lands within DETOUR_SHORTFALL of a target only by chance.
+#: Where the Dubins length jumps over the whole window (its legs loop before they are long
+#: enough: ~31 -> ~55 for targets of 41-50 on two_uav_polygons) a side costs no re-plan
+#: instead of 5-20; where it reaches the window only far out (~13 for a target of 55
+#: there) only offsets near that are re-planned.
+DETOUR_SCREEN_SHORTFALL = 0.05
 #: Where along a leg (fractions of its length) a detour waypoint is offset from, in order:
 #: the midpoint first; off-centre anchors for legs whose halves are not flyable through it.
 DETOUR_ANCHORS = (0.5, 0.3, 0.7)
@@ -626,59 +645,91 @@ class _Detour:
         rest = math.fsum(float(x.length) for j, x in enumerate(self.track.legs) if j != self.leg)
         return rest + _detour_bound(a, self.pose_at(d), b, cfg.kappa[self.uav_id])
 
-    def search(self, chord: float, cfg: _Config) -> Iterator[_Track]:
-        """The scan and bisection of :data:`DETOUR_RULE`: tracks within
-        :data:`DETOUR_SHORTFALL` below the target (or exact), nearest the target last.
+    def search(
+        self, chord: float, cfg: _Config, at_zero: Callable[[], _Track | None] | None = None
+    ) -> Iterator[_Track]:
+        """The scan and bisection of :data:`DETOUR_RULE` (:func:`_offset_search`) with the
+        family's re-planned legs: tracks within :data:`DETOUR_SHORTFALL` below the target
+        (or exact), nearest the target last.
 
-        An offset whose re-planned legs are not flyable or not clear is passed over (the
-        scan goes on outward), so one bad offset does not end the search; an offset whose
-        :meth:`bound` exceeds the target is not re-planned (no flyable legs through it are
-        short enough) and ends the scan like a length above the target, and in the
-        bisection it narrows the bracket from above the same way; the bisection runs on
-        the last bracket of valid offsets, to the length tolerance if need be."""
-        floor = self.target * (1.0 - DETOUR_SHORTFALL)
-        lo, hi = 0.0, math.nan
-        lo_length = hi_length = float(self.track.path.length)
-        d = DETOUR_FIRST_FRACTION * chord
-        for _ in range(DETOUR_SCAN_STEPS):
+        An offset is re-planned only when its :meth:`bound` is within
+        :data:`DETOUR_SCREEN_SHORTFALL` below the target or closer; above the target (no
+        flyable legs through it are short enough) it counts as a length above the target,
+        further below as one below it, at the bound.  ``at_zero`` gives the track re-planned
+        through the point itself (offset 0, the same for both sides, so a caller may share
+        it; by default :meth:`through` at 0)."""
+        screen = self.target * (1.0 - DETOUR_SCREEN_SHORTFALL)
+
+        def value(d: float) -> tuple[float, _Track | None] | None:
             bound = self.bound(d, cfg)
-            if bound > self.target:
-                hi, hi_length = d, bound
+            if not screen <= bound <= self.target:
+                return bound, None
+            t = at_zero() if d == 0.0 and at_zero is not None else self.through(d, cfg)
+            return None if t is None else (float(t.path.length), t)
+
+        yield from _offset_search(value, DETOUR_FIRST_FRACTION * chord, self.target)
+
+
+def _offset_search(
+    value: Callable[[float], tuple[float, Any] | None], first: float, target: float
+) -> Iterator[Any]:
+    """The scan and bisection of :data:`DETOUR_RULE` over the offset: the items whose
+    length is within :data:`DETOUR_SHORTFALL` below ``target`` (or exact), nearest the
+    target last.
+
+    ``value(d)`` is ``(length, item)`` at offset ``d``, or None for an offset that is passed
+    over (not flyable or not clear): the scan goes on outward past it, so one bad offset
+    does not end the search, while in the bisection it ends it.  An item of None is an
+    offset that was not re-planned: its length (a bound) only says on which side of the
+    target it is.  The scan runs outward from ``first`` to the first length above the
+    target; the bisection runs on the last bracket, to the length tolerance if need be,
+    and gives up on one across which the length jumps (:data:`DETOUR_JUMP_HALVINGS`).  A
+    bracket from offset 0 ends at ``value(0)``, the waypoint on the path itself: for
+    clothoid and PH legs the path re-planned there is not the unsplit one (a sub-path of a
+    shortest Dubins path is a shortest Dubins path, but a piece of a clothoid or PH leg is
+    not the family's leg between its ends), and where it is above the target too the
+    bracket holds no crossing."""
+    floor = target * (1.0 - DETOUR_SHORTFALL)
+    lo, hi = 0.0, math.nan
+    lo_length = hi_length = math.nan
+    d = first
+    for _ in range(DETOUR_SCAN_STEPS):
+        v = value(d)
+        if v is not None:
+            length, item = v
+            if item is not None and floor <= length <= target:
+                yield item
+            if length > target:
+                hi, hi_length = d, length
                 break
-            t = self.through(d, cfg)
-            if t is not None:
-                length = float(t.path.length)
-                if floor <= length <= self.target:
-                    yield t
-                if length > self.target:
-                    hi, hi_length = d, length
-                    break
-                lo, lo_length = d, length
-            d *= DETOUR_GROWTH
-        if not math.isfinite(hi):
+            lo, lo_length = d, length
+        d *= DETOUR_GROWTH
+    if not math.isfinite(hi):
+        return
+    first_gap = hi_length - lo_length
+    # k = -1: the bracket's lower end at offset 0 (no offset below the target was scanned).
+    for k in range(-1 if lo == 0.0 else 0, DETOUR_BISECTIONS):
+        if k == 0:
+            first_gap = hi_length - lo_length
+        elif k >= DETOUR_JUMP_HALVINGS and hi_length - lo_length > DETOUR_JUMP_SHARE * first_gap:
             return
-        first_gap = hi_length - lo_length
-        for k in range(DETOUR_BISECTIONS):
-            if k >= DETOUR_JUMP_HALVINGS and hi_length - lo_length > DETOUR_JUMP_SHARE * first_gap:
+        mid = 0.0 if k < 0 else 0.5 * (lo + hi)
+        v = value(mid)
+        if v is None:
+            return
+        length, item = v
+        if item is not None:
+            if abs(length - target) <= LENGTH_TOLERANCE * target:
+                yield item
                 return
-            mid = 0.5 * (lo + hi)
-            bound = self.bound(mid, cfg)
-            if bound > self.target:
-                hi, hi_length = mid, bound
-                continue
-            t = self.through(mid, cfg)
-            if t is None:
-                return
-            length = float(t.path.length)
-            if abs(length - self.target) <= LENGTH_TOLERANCE * self.target:
-                yield t
-                return
-            if floor <= length <= self.target:
-                yield t
-            if length < self.target:
-                lo, lo_length = mid, length
-            else:
-                hi, hi_length = mid, length
+            if floor <= length <= target:
+                yield item
+        if length < target:
+            lo, lo_length = mid, length
+        elif k < 0:
+            return  # the bracket from offset 0 is above the target at both ends
+        else:
+            hi, hi_length = mid, length
 
 
 def _detour_bound(a: Pose, p: Pose, b: Pose, kappa_max: float) -> float:
@@ -710,9 +761,15 @@ def _detour_to_length(
         for fraction in DETOUR_ANCHORS:
             s = offsets[i] + fraction * (offsets[i + 1] - offsets[i])
             pm = np.asarray(track.path.poses([s])[0], dtype=float)
+            # The waypoint at offset 0 is the same on both sides: re-planned once.
+            at_zero = functools.cache(
+                functools.partial(
+                    _Detour(uav_id, track, i, pm, 1.0, target, rnd, fraction).through, 0.0, cfg
+                )
+            )
             for sign in (1.0, -1.0):
                 detour = _Detour(uav_id, track, i, pm, sign, target, rnd, fraction)
-                for found in detour.search(chord, cfg):
+                for found in detour.search(chord, cfg, at_zero):
                     if abs(float(found.path.length) - target) <= LENGTH_TOLERANCE * target:
                         return found, f"{uav_id}: detour waypoint (exact)", ""
                     st = _stretch(uav_id, found, target, cfg, rnd)
