@@ -325,13 +325,20 @@ def test_registry_serves_both_methods_in_every_family():
 
 def test_ph_plans_record_their_leg_and_stretch_rules():
     from planner.heuristics.legs import PH_FOLLOW_RULE
-    from planner.heuristics.stretch import PH_GUIDE_RULE
+    from planner.heuristics.stretch import JUMP_RULE, PH_GUIDE_RULE
+    from planner.heuristics.waypoint import OTHER_SIDE_RULE, PH_HUG_RULE
 
     plan = cooperative_plan(crossing_apart(), "ph", repair="waypoint")
     assert plan.options["ph_leg_rule"] == PH_FOLLOW_RULE
     assert plan.options["ph_stretch_rule"] == PH_GUIDE_RULE
+    assert plan.options["ph_hug_rule"] == PH_HUG_RULE
     dubins_plan = cooperative_plan(crossing_apart(), "dubins", repair="waypoint")
     assert "ph_leg_rule" not in dubins_plan.options
+    assert "ph_hug_rule" not in dubins_plan.options
+    # Rules of every family: the stretch's root-finding and the other waypoint candidate.
+    for p in (plan, dubins_plan):
+        assert p.options["stretch_jump_rule"] == JUMP_RULE
+        assert p.options["other_side_rule"] == OTHER_SIDE_RULE
     # The rules survive the plan's JSON form.
     assert load_plan(json.loads(plan.to_json())).options["ph_leg_rule"] == PH_FOLLOW_RULE
 

@@ -1246,6 +1246,9 @@ def cooperative_plan(
     )
     equalise = cfg.equalise
 
+    from planner.heuristics.stretch import JUMP_RULE
+    from planner.heuristics.waypoint import OTHER_SIDE_RULE
+
     options: dict[str, Any] = {
         "repair": repair,
         "max_rounds": max_rounds,
@@ -1257,15 +1260,19 @@ def cooperative_plan(
         "raised_arrival_rule": RAISED_ARRIVAL_RULE,
         "detour_rule": DETOUR_RULE,
         "adjustment_rule": ADJUSTMENT_RULE,
+        "stretch_jump_rule": JUMP_RULE,
+        "other_side_rule": OTHER_SIDE_RULE,
     }
     if family == "clothoid":
         options["sharpness_max"] = sharpness
     if family == "ph":
         from planner.heuristics.legs import PH_FOLLOW_RULE
         from planner.heuristics.stretch import PH_GUIDE_RULE
+        from planner.heuristics.waypoint import PH_HUG_RULE
 
         options["ph_leg_rule"] = PH_FOLLOW_RULE
         options["ph_stretch_rule"] = PH_GUIDE_RULE
+        options["ph_hug_rule"] = PH_HUG_RULE
     if repair == "curvature":
         options["curvature_fallback_rule"] = CURVATURE_FALLBACK_RULE
 
