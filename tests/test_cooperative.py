@@ -444,3 +444,39 @@ def test_the_continuous_chain_is_fitted_once_per_poses_and_plans_are_as_without_
     fresh = cooperative_plan(scenario, "ph", repair="curvature")
     assert dict(memo.lengths) == dict(fresh.lengths)
     assert memo.status == fresh.status and memo.reason == fresh.reason
+
+
+@pytest.mark.parametrize("family", ["ph", "dubins"])
+def test_the_ph_waypoint_repair_starts_from_the_flyable_track(monkeypatch, family) -> None:
+    """PH_REPAIR_START_RULE: a PH path is repaired as the loop has it (its curvature-
+    continuous chain), not re-built between its poses; other families as before."""
+    from planner.heuristics import waypoint
+    from planner.heuristics.cooperative import PH_REPAIR_START_RULE
+    from planner.scenario import load_builtin
+
+    repair = waypoint.repair_with_waypoints
+    given: list[Any] = []
+
+    def recorded(uav_id, poses, *args, **kwargs):
+        given.append((tuple(poses), kwargs.get("initial_legs")))
+        return repair(uav_id, poses, *args, **kwargs)
+
+    monkeypatch.setattr(waypoint, "repair_with_waypoints", recorded)
+    plan = cooperative_plan(load_builtin("two_uav_ph"), family, repair="waypoint")
+    assert given
+    flyable = plan.history[1]
+    assert flyable.name == "flyable"
+    for poses, legs in given:
+        if family != "ph":
+            assert legs is None
+            continue
+        assert legs is not None and len(legs) == len(poses) - 1
+        assert all(leg.flyable for leg in legs)
+    if family == "ph":
+        assert plan.options["ph_repair_start_rule"] == PH_REPAIR_START_RULE
+        # The first repair of each UAV starts from its flyable track, whose length the
+        # history's flyable stage records.
+        firsts = {}
+        for poses, legs in given:
+            firsts.setdefault(poses[0], sum(float(leg.path.length) for leg in legs))
+        assert sorted(firsts.values()) == pytest.approx(sorted(flyable.lengths.values()), rel=1e-12)

@@ -1023,3 +1023,45 @@ def test_ph_hugging_leg_is_clean_and_within_the_slack_of_the_ladders_leg(monkeyp
         assert got.leg.path.length <= (1.0 + wp.PH_HUG_SLACK) * ladder.leg.path.length
         assert "curvature bound" in got.how
     assert taken > 0
+
+
+def test_the_repair_starts_from_given_legs():
+    """``initial_legs``: the builder's own legs give the default repair; legs that already
+    clear are left alone where the builder's would need a waypoint."""
+    from planner.curves import dubins
+    from planner.heuristics.legs import Leg
+
+    obstacles = [Circle((20.0, 0.5), R)]
+    poses = _straight_poses()
+    builder = LegBuilder("dubins", 0.5)
+    default = repair_with_waypoints("U", poses, builder, obstacles, RS)
+    own = [builder.build(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)]
+    same = repair_with_waypoints("U", poses, builder, obstacles, RS, initial_legs=own)
+    assert same.poses == default.poses and same.rounds == default.rounds
+    assert same.path.length == default.path.length and same.added == default.added
+    assert default.rounds >= 1
+    # Around the circle already: two Dubins paths through a pose 6 above its centre.
+    over = Pose(20.0, 6.5, 0.0)
+    around = Chain([dubins.shortest(poses[0], over, 2.0), dubins.shortest(over, poses[1], 2.0)])
+    assert min_clearance(around, obstacles[0], RS).distance > 0.0
+    given = repair_with_waypoints(
+        "U", poses, builder, obstacles, RS, initial_legs=[Leg(around, True)]
+    )
+    assert given.cleared and given.rounds == 0 and given.added == ()
+    assert given.path.length == pytest.approx(around.length, rel=1e-15)
+
+
+def test_given_legs_must_match_the_poses():
+    from planner.curves import dubins
+    from planner.heuristics.legs import Leg
+
+    poses = _straight_poses()
+    builder = LegBuilder("dubins", 0.5)
+    leg = Leg(dubins.shortest(poses[0], poses[1], 2.0), True)
+    with pytest.raises(ValueError, match="initial_legs must be 1 Leg"):
+        repair_with_waypoints("U", poses, builder, [], RS, initial_legs=[leg, leg])
+    with pytest.raises(ValueError, match="initial_legs must be 1 Leg"):
+        repair_with_waypoints("U", poses, builder, [], RS, initial_legs=[leg.path])
+    off = Leg(dubins.shortest(poses[0], Pose(40.0, 1e-3, 0.0), 2.0), True)
+    with pytest.raises(ValueError, match=r"initial_legs\[0\] must end at poses\[1\]"):
+        repair_with_waypoints("U", poses, builder, [], RS, initial_legs=[off])

@@ -64,6 +64,7 @@ from planner.families import OptionError, check_family
 from planner.geometry import Pose
 from planner.heuristics.legs import (
     FREE_HEADING_RULE,
+    Leg,
     LegBuilder,
     sharpness_option,
     waypoint_poses,
@@ -79,6 +80,14 @@ DEFAULT_MAX_ROUNDS = 8
 #: Lengths count as equal (and a path as already long enough) to this, relative to the
 #: target: the accuracy the stretch root-finder promises (brief of issue 3).
 LENGTH_TOLERANCE = 1e-9
+
+#: Where the intermediate-waypoint repair of a PH path starts (shown with PH plans).
+PH_REPAIR_START_RULE = (
+    "the intermediate-waypoint repair of a PH path starts from the UAV's flyable track (its "
+    "curvature-continuous chain, or its tangent-continuous legs when there is none), not "
+    "from the shortest PH legs re-built between its poses; only legs through an added "
+    "waypoint are re-planned"
+)
 
 #: A PH chain is flyable when ``max |kappa| / kappa_max`` is at most ``1 +`` this: the
 #: verifier's own allowance (:data:`planner.safety.CURVATURE_TOLERANCE`).
@@ -408,6 +417,7 @@ def _by_waypoints(uav_id: str, track: _Track, cfg: _Config, rnd: int) -> _Safe:
         cfg.builders[uav_id],
         cfg.obstacles,
         cfg.radius[uav_id],
+        initial_legs=_repair_start(uav_id, track, cfg),
     )
     added = _added_from(wr.added, rnd)
     legs = tuple(wr.path.segments)
@@ -419,6 +429,19 @@ def _by_waypoints(uav_id: str, track: _Track, cfg: _Config, rnd: int) -> _Safe:
         new, extra = _ph_continuous_if_clear(uav_id, new, cfg)
         note = "; ".join(x for x in (note, extra) if x)
     return _Safe(new, bool(wr.cleared), "" if wr.cleared else f"{uav_id}: {wr.reason}", note)
+
+
+def _repair_start(uav_id: str, track: _Track, cfg: _Config) -> tuple[Leg, ...] | None:
+    """:data:`PH_REPAIR_START_RULE`: the legs the waypoint repair starts from (None: the
+    builder's legs between the poses)."""
+    from planner.curves import ph
+
+    if cfg.family != "ph" or len(track.legs) != len(track.poses) - 1:
+        return None
+    if not all(isinstance(leg, ph.PHQuintic) for leg in track.legs):
+        return None
+    bound = cfg.kappa[uav_id] * (1.0 + FLYABLE_TOLERANCE)
+    return tuple(Leg(leg, float(leg.max_curvature) <= bound) for leg in track.legs)
 
 
 def _ph_continuous_if_clear(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track, str]:
@@ -1273,6 +1296,7 @@ def cooperative_plan(
         options["ph_leg_rule"] = PH_FOLLOW_RULE
         options["ph_stretch_rule"] = PH_GUIDE_RULE
         options["ph_hug_rule"] = PH_HUG_RULE
+        options["ph_repair_start_rule"] = PH_REPAIR_START_RULE
     if repair == "curvature":
         options["curvature_fallback_rule"] = CURVATURE_FALLBACK_RULE
 

@@ -1775,6 +1775,37 @@ def _trap_note(
     return "".join(f"; {n}" for n in notes)
 
 
+#: How far (relative to the larger of 1 and the poses' coordinates) an ``initial_legs``
+#: path's ends may lie from its poses: far below any geometry of the field, far above the
+#: rounding of a path's end evaluated from its start (1e-12 relative).
+INITIAL_POSE_TOLERANCE = 1e-9
+
+
+def _checked_initial_legs(initial_legs: Any, poses: Sequence[Pose]) -> list[Leg]:
+    """``initial_legs`` as a list, after checking it has one :class:`Leg` per pair of
+    consecutive ``poses``, each running from its pose to the next."""
+    legs = list(initial_legs)
+    if len(legs) != len(poses) - 1 or not all(isinstance(leg, Leg) for leg in legs):
+        raise ValueError(
+            f"initial_legs must be {len(poses) - 1} Leg values (one per pair of consecutive "
+            f"poses), got {initial_legs!r}"
+        )
+    scale = max(1.0, *(max(abs(p.x), abs(p.y)) for p in poses))
+    for i, leg in enumerate(legs):
+        for name, got, want in (
+            ("start", leg.path.start, poses[i]),
+            ("end", leg.path.end, poses[i + 1]),
+        ):
+            off = math.hypot(got.x - want.x, got.y - want.y)
+            turn = abs(math.remainder(got.heading - want.heading, 2.0 * math.pi))
+            if off > INITIAL_POSE_TOLERANCE * scale or turn > INITIAL_POSE_TOLERANCE:
+                raise ValueError(
+                    f"initial_legs[{i}] must {name} at poses[{i if name == 'start' else i + 1}] "
+                    f"{want}, got {got} ({off:.3g} away, heading off by {turn:.3g} rad)"
+                )
+    return legs
+
+
 def repair_with_waypoints(
     uav_id: str,
     poses: Sequence[Pose],
@@ -1784,6 +1815,7 @@ def repair_with_waypoints(
     *,
     max_rounds: int = 12,
     push: str = "cluster",
+    initial_legs: Sequence[Leg] | None = None,
 ) -> WaypointRepair:
     """Clear one UAV's path of obstacles by intermediate waypoints, round by round.
 
@@ -1814,6 +1846,11 @@ def repair_with_waypoints(
         Round limit (>= 0).
     push : {"cluster", "inside"}
         How far waypoints are moved outward (:func:`intermediate_waypoint`).
+    initial_legs : sequence of Leg, optional
+        The path to repair, one leg per pair of consecutive poses (e.g. the flyable track
+        the cooperative loop has, rather than the builder's shortest legs between the
+        poses); each must run from its pose to the next (to :data:`INITIAL_POSE_TOLERANCE`).
+        Default: ``builder.build`` between consecutive poses.
 
     Returns
     -------
@@ -1840,7 +1877,10 @@ def repair_with_waypoints(
     screen = _Screen(centres, radii)
     labels = screen.labels
 
-    built = [builder.build(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)]
+    if initial_legs is None:
+        built = [builder.build(a, b) for a, b in zip(poses[:-1], poses[1:], strict=True)]
+    else:
+        built = _checked_initial_legs(initial_legs, poses)
     legs = [leg.path for leg in built]
     flyable = [leg.flyable for leg in built]
     origin: list[_Added | None] = [None] * len(poses)  # None for a given pose
