@@ -1404,6 +1404,42 @@ def test_cc_lengths_and_turning_at_per_pair_peaks_matches_cc_words_bitwise():
     assert peaks.flags.writeable  # the caller's array is not frozen by the family
 
 
+def test_cc_lengths_and_turning_at_per_pair_words_match_cc_words_bitwise():
+    """A word per pair (a name or None, mixed): each pair as cc_words' shortest of its own
+    word with its peak's from_limits geometry, bit for bit, and as the batch of that one
+    word; the random words reach pairs where the asked word does not exist."""
+    rng = np.random.default_rng(2024)
+    choices = [None, *WORDS]
+    missing = 0
+    for kappa, sigma in BATCH_LIMITS:
+        starts, ends = batch_pose_pairs(rng, kappa, sigma, 80)
+        n = len(starts)
+        peaks = kappa / rng.uniform(0.5, 3.0, n)
+        words = [choices[j] for j in rng.integers(0, len(choices), n)]
+        got = cc_lengths_and_turning_at(starts, ends, peaks, sigma, word=tuple(words))
+        for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            geo = CCTurnGeometry.from_limits(peaks[i], sigma)
+            ref = shortest_word_reference(a, b, geo, words[i])
+            assert (got.length[i], got.turning[i], got.word_index[i]) == ref
+            missing += ref[2] == -1 and words[i] is not None
+        for w in choices:
+            rows = [i for i in range(n) if words[i] == w]
+            alone = cc_lengths_and_turning_at(starts[rows], ends[rows], peaks[rows], sigma, word=w)
+            for field_name in ("length", "turning", "word_index"):
+                assert np.array_equal(getattr(alone, field_name), getattr(got, field_name)[rows])
+    assert missing > 0
+
+
+def test_cc_lengths_and_turning_at_rejects_bad_per_pair_words():
+    s, e = np.zeros((2, 3)), np.ones((2, 3))
+    with pytest.raises(ValueError, match="a sequence of 2, got 3"):
+        cc_lengths_and_turning_at(s, e, 0.1, 0.01, word=["LSL", None, "RSR"])
+    with pytest.raises(ValueError, match="word must be one of"):
+        cc_lengths_and_turning_at(s, e, 0.1, 0.01, word=["LSL", "lsl"])
+    with pytest.raises(ValueError, match="word must be one of"):
+        cc_lengths_and_turning_at(s, e, 0.1, 0.01, word=[3, None])
+
+
 def test_cc_lengths_and_turning_results_are_read_only_and_empty_batches_work():
     geo = CCTurnGeometry.from_limits(0.1, 0.01)
     got = cc_lengths_and_turning([[0.0, 0.0, 0.0]], [[30.0, 5.0, 1.0]], geo)

@@ -1066,6 +1066,46 @@ def test_cached_knob_rows_are_the_batch_rows_in_any_order() -> None:
     assert checked >= 8 * len(legs)
 
 
+def test_knob_rows_filled_together_are_each_knobs_own_rows() -> None:
+    # The tier and joint scans fill several clothoid knobs' rows in one kernel call (words
+    # and peaks per row): each knob's rows must be what its own fresh call computes, and
+    # the scans then ask the kernel for nothing more.
+    from planner.heuristics.stretch import _clothoid_knobs, _fill_rows, _grid_rows, _scan
+
+    rng = np.random.default_rng(17)
+    poses = random_poses(rng, 5, 60.0, 6.0)
+    legs = legs_of("clothoid", poses)
+    knobs = [kn for i, leg in enumerate(legs) for kn in _clothoid_knobs(i, leg, KAPPA_MAX, 200.0)]
+    fresh = [kn for i, leg in enumerate(legs) for kn in _clothoid_knobs(i, leg, KAPPA_MAX, 200.0)]
+    assert len({kn.measure_many.word for kn in knobs}) >= 2
+    requests = _grid_rows(knobs)
+    _fill_rows(requests)
+    calls = []
+    original = clothoid.cc_lengths_and_turning_at
+
+    def spy(*args, **kwargs):
+        calls.append(len(args[0]))
+        return original(*args, **kwargs)
+
+    clothoid.cc_lengths_and_turning_at = spy
+    try:
+        for kn in knobs:
+            _scan(kn, math.inf, -math.inf)
+    finally:
+        clothoid.cc_lengths_and_turning_at = original
+    assert calls == []
+    for (rows, xs), kn in zip(requests, fresh, strict=True):
+        assert xs
+        want = kn.measure_many(np.array(xs))
+        got = rows(np.array(xs))
+        for g, w in zip(got, want, strict=True):
+            assert np.array_equal(g, w, equal_nan=True)
+    # A joint range clamps the grid: only the clamped points are new.
+    hi = min(kn.hi for kn in knobs) * 0.9
+    new = [len(xs) for _, xs in _grid_rows(knobs, 1.0, hi)]
+    assert max(new) == 1
+
+
 def test_remembered_detour_roots_are_the_roots_solved_again() -> None:
     # The single detour and the multi-detour may solve one scan for one length: the second
     # answer comes from the call's memory and must be what solving again gives.

@@ -79,6 +79,7 @@ from __future__ import annotations
 
 import cmath
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from functools import cached_property, lru_cache
 from typing import Any
@@ -1086,7 +1087,7 @@ class _TurnFamily:
         for name, value in derived.items():
             object.__setattr__(self, name, value)
         # Families are shared (memoised, cached on geometries): nothing may change them.
-        for value in (*derived.values(), *(getattr(self, f.name) for f in fields(self))):
+        for value in (*derived.values(), *(getattr(self, name) for name in _FAMILY_FIELDS)):
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
 
@@ -1153,6 +1154,11 @@ class _TurnFamily:
         length = np.where(full, self.two_lc + (deflection - dmin) / self.kappa, 2.0 * half)
         length = np.where(deflection == 0.0, self.two_cx, length)
         return length, sigma, half
+
+
+#: The fields of :class:`_TurnFamily` (``dataclasses.fields`` costs more than a family's
+#: arithmetic on a few pairs).
+_FAMILY_FIELDS = tuple(f.name for f in fields(_TurnFamily))
 
 
 @dataclass(frozen=True)
@@ -2332,15 +2338,38 @@ def _word_rows(p0: np.ndarray, p1: np.ndarray, fam: _TurnFamily) -> tuple[np.nda
     return total, turning
 
 
-def _shortest_rows(total: np.ndarray, turning: np.ndarray, word: int | None) -> CCShortestSummary:
+def _check_pair_words(word: Any, n: int) -> int | None | np.ndarray:
+    """``word`` as :func:`_check_word_name`, or a sequence of ``n`` words (``str`` or None)
+    as an ``(n,)`` index array, ``-1`` for None."""
+    if word is None or isinstance(word, str | bytes):
+        return _check_word_name(word)
+    try:
+        words = list(word)
+    except TypeError:
+        return _check_word_name(word)  # raises its error
+    if len(words) != n:
+        raise ValueError(f"word must be one word, None or a sequence of {n}, got {len(words)}")
+    return np.array(
+        [-1 if w is None else _check_word_name(w) for w in words], dtype=np.intp
+    ).reshape(n)
+
+
+def _shortest_rows(
+    total: np.ndarray, turning: np.ndarray, word: int | None | np.ndarray
+) -> CCShortestSummary:
     """Per column the shortest finite word (ties to the earlier word, exactly, like
-    :func:`cc_words` then ``min`` by ``(length, WORDS index)``), or only ``word``'s row."""
+    :func:`cc_words` then ``min`` by ``(length, WORDS index)``), or only ``word``'s row
+    (``word`` an ``(N,)`` index array: per column, ``-1`` for the shortest)."""
     n = total.shape[1]
     cols = np.arange(n)
-    if word is None:
+    if word is None or isinstance(word, np.ndarray):
         # cc_words leaves out non-finite lengths; inf keeps them out of argmin too.
-        total = np.where(np.isfinite(total), total, np.inf)
-        index = np.argmin(total, axis=0) if n else np.zeros(0, dtype=np.intp)
+        finite = np.where(np.isfinite(total), total, np.inf)
+        index = np.argmin(finite, axis=0) if n else np.zeros(0, dtype=np.intp)
+        if word is None:
+            total = finite
+        else:
+            index = np.where(word < 0, index, word)
     else:
         index = np.full(n, word, dtype=np.intp)
     length = total[index, cols]
@@ -2398,7 +2427,7 @@ def cc_lengths_and_turning_at(
     kappa: float | ArrayLike,
     sharpness: float,
     *,
-    word: str | None = None,
+    word: str | None | Sequence[str | None] = None,
 ) -> CCShortestSummary:
     """:func:`cc_lengths_and_turning` with a peak curvature per pair and one sharpness.
 
@@ -2415,8 +2444,9 @@ def cc_lengths_and_turning_at(
         ``> 0``.
     sharpness : float
         Sharpness of every turn's clothoids; finite and ``> 0``.
-    word : str or None, keyword-only
-        As for :func:`cc_lengths_and_turning`.
+    word : str, None or sequence of str or None, keyword-only
+        As for :func:`cc_lengths_and_turning`, one for all pairs or one per pair (length
+        ``N``), so that the scans of several legs' words are one call.
 
     Returns
     -------
@@ -2424,8 +2454,8 @@ def cc_lengths_and_turning_at(
     """
     p0, p1 = _pose_pairs(starts, ends)
     sigma = _check_positive("sharpness", sharpness)
-    w = _check_word_name(word)
     n = p0.shape[0]
+    w = _check_pair_words(word, n)
     try:
         if isinstance(kappa, str | bytes):
             raise TypeError

@@ -749,19 +749,6 @@ def _clothoid_knobs(i: int, leg: Any, kappa_max: float, cap: float) -> list[_Kno
             what = word if word is not None else f"shortest word {p.word}"
             return f"leg {i} ({what}): turn curvature {k0:.6g} -> {k0 / x:.6g}"
 
-        def batch(xs: np.ndarray, word: str | None = word) -> tuple[np.ndarray, np.ndarray]:
-            # The peak from_limits-built per sample, which may differ from _cc_geometry's
-            # in the last bit: lengths agree to ~1e-16, far inside the scan's use.
-            n = len(xs)
-            s = clothoid.cc_lengths_and_turning_at(
-                np.tile(start.to_array(), (n, 1)),
-                np.tile(end.to_array(), (n, 1)),
-                k0 / xs,
-                sigma,
-                word=word,
-            )
-            return s.length, s.turning
-
         knobs.append(
             _Knob(
                 i,
@@ -772,32 +759,83 @@ def _clothoid_knobs(i: int, leg: Any, kappa_max: float, cap: float) -> list[_Kno
                 measure,
                 build,
                 describe,
-                _rows_memo(batch),
+                _CCRows(start, end, k0, sigma, word),
             )
         )
     return knobs
 
 
-def _rows_memo(
-    batch: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
-) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """``batch`` remembering its rows: the tier scan, the joint knob and the shrink scan of a
-    leg's knob sample the same grid (:func:`_scan_grid` from ``x = 1``, which differs only
-    where it is clamped), so only the parameters not seen before are computed, in one call.
-    ``batch`` must compute each row independently of the others in the call (elementwise
-    kernels), so a remembered row is the row it would compute again."""
-    seen: dict[float, tuple[float, float]] = {}
+class _CCRows:
+    """A clothoid knob's ``measure_many``:
+    :func:`~planner.curves.clothoid.cc_lengths_and_turning_at` of the leg's poses at the
+    peaks ``k0 / x`` (of ``word``, the shortest word for None), remembering its rows.  The
+    tier scan, the joint knob and the shrink scan of a leg's knob
+    sample the same grid (:func:`_scan_grid` from ``x = 1``, which differs only where it is
+    clamped), so only the parameters not seen before are computed; :func:`_fill_rows`
+    computes those of several knobs in one call.  The kernel computes each row on its own
+    (elementwise, a peak, a word and a pose pair per row), so a remembered row, or one
+    computed beside other knobs' rows, is the row a call of its own would compute.
 
-    def many(xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    The peak is built per row by the kernel as ``from_limits`` builds it, which may differ
+    from :func:`_cc_geometry`'s in the last bit: lengths agree to ~1e-16, far inside the
+    scan's use."""
+
+    __slots__ = ("end", "k0", "seen", "sigma", "start", "word")
+
+    def __init__(self, start: Pose, end: Pose, k0: float, sigma: float, word: str | None):
+        self.start, self.end, self.k0, self.sigma, self.word = start, end, k0, sigma, word
+        self.seen: dict[float, tuple[float, float]] = {}
+
+    def missing(self, xs: list[float]) -> list[float]:
+        """The distinct parameters of ``xs`` not computed yet, in order."""
+        seen = self.seen
+        return [x for x in dict.fromkeys(xs) if x not in seen]
+
+    def __call__(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         keys = xs.tolist()
-        new = [x for x in dict.fromkeys(keys) if x not in seen]
+        new = self.missing(keys)
         if new:
-            ys, ts = batch(np.array(new))
-            seen.update(zip(new, zip(ys.tolist(), ts.tolist(), strict=True), strict=True))
-        rows = [seen[x] for x in keys]
+            _fill_rows([(self, new)])
+        rows = [self.seen[x] for x in keys]
         return np.array([y for y, _ in rows]), np.array([t for _, t in rows])
 
-    return many
+
+def _fill_rows(requests: list[tuple[_CCRows, list[float]]]) -> None:
+    """Compute and remember the rows ``xs`` (new to it) of each ``_CCRows``: one kernel call
+    per sharpness, the pairs of every request side by side (the kernel's cost is mostly per
+    call, not per row)."""
+    by_sigma: dict[float, list[tuple[_CCRows, list[float]]]] = {}
+    for rows, xs in requests:
+        if xs:
+            by_sigma.setdefault(rows.sigma, []).append((rows, xs))
+    for sigma, group in by_sigma.items():
+        starts = np.concatenate([np.tile(r.start.to_array(), (len(xs), 1)) for r, xs in group])
+        ends = np.concatenate([np.tile(r.end.to_array(), (len(xs), 1)) for r, xs in group])
+        peaks = np.concatenate([r.k0 / np.array(xs) for r, xs in group])
+        words = [r.word for r, xs in group for _ in xs]
+        s = clothoid.cc_lengths_and_turning_at(starts, ends, peaks, sigma, word=words)
+        ys, ts = s.length.tolist(), s.turning.tolist()
+        at = 0
+        for r, xs in group:
+            n = len(xs)
+            r.seen.update(zip(xs, zip(ys[at : at + n], ts[at : at + n], strict=True), strict=True))
+            at += n
+
+
+def _grid_rows(
+    knobs: Sequence[_Knob], lo: float | None = None, hi: float | None = None
+) -> list[tuple[_CCRows, list[float]]]:
+    """The grid rows (:func:`_scan_grid` of each knob's range, or of ``[lo, hi]`` for a joint
+    knob) that the clothoid knobs' scans are about to ask for, one knob at a time, and have
+    not computed yet: :func:`_fill_rows` computes them in one go, the same rows as the scans
+    would compute, so the same numbers."""
+    requests = []
+    for kn in knobs:
+        rows = kn.measure_many
+        if isinstance(rows, _CCRows):
+            up, down = _scan_grid(kn.lo if lo is None else lo, kn.hi if hi is None else hi)
+            requests.append((rows, rows.missing(up + down)))
+    return requests
 
 
 # --------------------------------------------------------------------------------------
@@ -1060,12 +1098,19 @@ def _joint_candidates(
     groups: dict[str, list[_Knob]] = {}
     for kn in knobs:
         groups.setdefault(kn.name, []).append(kn)
+    joints = []
+    requests = []
     for name, group in groups.items():
         if len(group) < 2 or name.startswith("arc"):
             continue
         lo, hi = max(k.lo for k in group), min(k.hi for k in group)
         if hi <= 1.0:
             continue
+        joints.append((name, group, lo, hi))
+        # The joint scan's grid (_scan of its range below), new only where it is clamped.
+        requests += _grid_rows(group, min(lo, 1.0), hi)
+    _fill_rows(requests)
+    for name, group, lo, hi in joints:
 
         def measure(x: float, group: list[_Knob] = group) -> tuple[float, float]:
             parts = [k.measure(x) for k in group]
@@ -1825,11 +1870,9 @@ def stretch_to_length(
         # no word-keeping knob suffices.  Scans up to the deficit serve the greedy split too.
         scans = []
         for tier in (False, True):
-            tier_scans = [
-                _scan(kn, current[kn.leg] + deficit, -math.inf)
-                for kn in knobs
-                if (kn.name in _ANY_WORD) == tier
-            ]
+            tier_knobs = [kn for kn in knobs if (kn.name in _ANY_WORD) == tier]
+            _fill_rows(_grid_rows(tier_knobs))
+            tier_scans = [_scan(kn, current[kn.leg] + deficit, -math.inf) for kn in tier_knobs]
             yield from free(_knob_candidates(tier_scans, current, deficit, tol))
             scans += tier_scans
         yield from free(_joint_candidates(knobs, current, deficit, tol))
