@@ -1244,3 +1244,43 @@ def test_newton_optima_are_flyable_and_locally_shortest() -> None:
                     assert ratio > 1.0 - ph.NEWTON_MARGIN, (start, end, x, d0, d1)
             checked += 1
     assert checked >= 6
+
+
+#: A pose pair of the curves benchmark (kappa_max 0.1) whose shortest branch-0 optimum lies
+#: at the end of a long, almost flat valley along a curved stretch of the bound: steps
+#: along the linearised bound land inside it (ratio ~0.999), where the length is higher.
+FLAT_BOUND_CASE = (
+    Pose(4.998289061880246, 197.89918651501418, -1.1136901515479924),
+    Pose(89.14409125473355, 148.94500550648215, 1.8989834967327521),
+    0.1,
+)
+#: Converged optima agree to this in log speeds (Newton converges to ~1e-12 there).
+SAME_OPTIMUM_XTOL = 1e-6
+
+
+def test_newton_follows_a_curved_flat_bound_to_one_optimum() -> None:
+    """Four scan starts of one basin, up to 2.2 log-speed units apart along the bound,
+    all converge (no fallback) to the same optimum, which the exact maximum curvature
+    confirms flyable; before the second-order correction back onto the bound from inside
+    it, two of them ran out of steps creeping along the valley."""
+    start, end, kappa_max = FLAT_BOUND_CASE
+    p0 = complex(start.x, start.y)
+    dp = complex(end.x, end.y) - p0
+    family = ph._HermiteFamily(p0, dp, start.heading, end.heading, max(abs(dp), 1 / kappa_max))
+    scan = ph._scan(family, kappa_max, math.log(ph.SPEED_MIN), math.log(ph.SPEED_MAX))
+    starts = [s for s in ph._starts(scan) if s.branch == 0][:4]
+    assert len(starts) == 4
+    optima = []
+    for s in starts:
+        root = complex(scan.root[s.branch, s.i, s.j])
+        model = ph._BranchModel(family, ph._BRANCHES[s.branch][0], root, kappa_max)
+        x = ph._kkt_newton(model, scan.grid[[s.i, s.j]])
+        assert isinstance(x, np.ndarray), s
+        curve = model.curve(x)
+        cp = curve.control_points[:, 0] + 1j * curve.control_points[:, 1]
+        assert exact_max_abs_curvature(cp) <= kappa_max
+        optima.append(x)
+    spread = max(np.max(np.abs(scan.grid[[s.i, s.j]] - optima[0])) for s in starts)
+    assert spread > 1.0  # the starts really are far apart along the valley
+    for x in optima[1:]:
+        np.testing.assert_allclose(x, optima[0], atol=SAME_OPTIMUM_XTOL)

@@ -1375,11 +1375,12 @@ NEWTON_QUADRATIC = 1e-3
 NEWTON_RESIDUAL = 1e-12
 #: A run that after a step of at most ``NEWTON_SAME_STEP`` is within ``NEWTON_SAME`` (log
 #: speeds, and in ``w1`` relative to the preimage) of an optimum found before on its branch
-#: is taken to converge there and stopped: converging runs contracted from 0.03 to 6e-4 in
-#: one step, and starts seven times further apart are already taken to share a basin
-#: (:data:`CONVERGED_CELLS`).
-NEWTON_SAME = 0.05
-NEWTON_SAME_STEP = 0.5
+#: is taken to converge there and stopped.  Such runs start up to ~4 log-speed units away and
+#: descend along the bound into the known basin; at 0.05 they spent ~9 steps there on the
+#: plans' legs, stopping at 0.3 after any step (NEWTON_MAX_RADIUS) returned the same fits
+#: on 2369 random and recorded cases (distinct optima on a branch lie further apart).
+NEWTON_SAME = 0.3
+NEWTON_SAME_STEP = 2.0
 #: It gives up (the SLSQP path takes over) after this many steps, or after
 #: ``NEWTON_PATIENCE`` steps at a point whose largest peak is still above
 #: ``NEWTON_HOPELESS`` times the bound: mostly starts with no flyable optimum nearby (on
@@ -1633,7 +1634,9 @@ def _kkt_newton(
     and the peak envelope's, :func:`_envelope_hessian`).  The multipliers of a step are
     carried to the next by the peaks' parameters.  Steps longer than
     :data:`NEWTON_LOCAL` must lower the l1 merit ``length + penalty * violation`` (the
-    penalty above the multipliers seen), or the region shrinks.
+    penalty above the multipliers seen), if need be after a second-order correction that
+    puts the step's active peaks back on the bound (from outside or inside it: along a
+    curved bound a step on its linearisation leaves it either way), or the region shrinks.
 
     Returns the log speeds; or None if the run does not converge within
     :data:`NEWTON_MAXITER` steps, is still far above the bound after
@@ -1721,10 +1724,11 @@ def _kkt_newton(
             tp = trial[2]
             if not model.length + penalty * (max(0.0, tp[0][0] - bound) if tp else 0.0) < merit:
                 # Second-order correction: back onto the bound of the peaks the step made
-                # active (least-norm), where a long step along a curved bound overshoots.
+                # active (least-norm), where a long step along a curved bound leaves it:
+                # outside (it overshoots), or inside, where the length is higher than on it.
                 n_active = sum(1 for k in active if k < n_peaks)
                 correction = None
-                if n_active and tp and tp[0][0] > bound:
+                if n_active and tp and tp[0][0] != bound:
                     correction = _onto_bound(tp[: min(n_active, 2)], bound)
                 if correction is not None and max(map(abs, correction)) <= size:
                     t0 = min(max(t0 + correction[0], lo), hi)
