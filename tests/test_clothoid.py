@@ -16,6 +16,7 @@ from planner.curves import dubins
 from planner.curves.clothoid import (
     ELEMENTARY_DEFLECTION_LIMIT,
     GAUSS_RATE_LIMIT,
+    LIMIT_TOLERANCE,
     SERIES_A_THRESHOLD_SCALAR,
     WORDS,
     CCPath,
@@ -928,7 +929,10 @@ def test_elementary_paths_exist_exactly_below_the_limit(ratio, fraction):
     kappa, sigma = 1.0, 1.0 / ratio
     g = CCTurnGeometry.from_limits(kappa, sigma)
     deflection = fraction * min(ratio, 2.0 * math.pi)
-    assume(0.0 < deflection < ratio and abs(deflection - ELEMENTARY_DEFLECTION_LIMIT) > 1e-6)
+    # Within LIMIT_TOLERANCE of the full-clothoid deflection the elementary turn is the full
+    # turn itself, at the sharpness bound to rounding and so feasible: not "below" it.
+    assume(0.0 < deflection < ratio * (1.0 - LIMIT_TOLERANCE))
+    assume(abs(deflection - ELEMENTARY_DEFLECTION_LIMIT) > 1e-6)
     below = deflection < ELEMENTARY_DEFLECTION_LIMIT
     assert g.elementary(deflection).feasible == below
     if below:
