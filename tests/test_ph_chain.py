@@ -1149,3 +1149,147 @@ def test_continuous_chain_no_longer_than_continuous_legs_alone() -> None:
                     assert chain.length <= total * (1.0 + OPTIMUM_RTOL)
                     checked += 1
     assert checked == 32
+
+
+# --------------------------------------------------------------------------------------
+# the flyable-length ceiling of a stretch
+
+#: Dense reference grid of log speeds per axis and parameters per curve for the ceiling's
+#: tests: an independent brute force (curvature sampled, then confirmed exactly).
+CEILING_REF_GRID = 120
+CEILING_REF_T = 257
+
+
+def _random_leg(rng: np.random.Generator) -> tuple[pc._Leg, float]:
+    kappa = float(rng.uniform(0.05, 0.5))
+    a = Pose(0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))
+    d = float(rng.uniform(0.2, 6.0)) / kappa
+    phi = float(rng.uniform(-math.pi, math.pi))
+    b = Pose(d * math.cos(phi), d * math.sin(phi), float(rng.uniform(-math.pi, math.pi)))
+    sol = ph.quintic_hermite_solutions(a, b, (d, d))[int(rng.integers(4))]
+    return pc._Leg.from_curve(sol, a, b, kappa), kappa
+
+
+def _flyable_lengths(leg: pc._Leg, kappa: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Lengths of the grid's curves over ``[lo, hi]`` (log speeds) that are flyable: |kappa|
+    sampled densely, those within 1% of the bound then checked exactly."""
+    g0 = np.linspace(lo[0], hi[0], CEILING_REF_GRID)
+    g1 = np.linspace(lo[1], hi[1], CEILING_REF_GRID)
+    x0, x1 = (v.ravel() for v in np.meshgrid(g0, g1, indexing="ij"))
+    w0, w1, w2 = leg.preimages(x0, x1)
+    t = np.linspace(0.0, 1.0, CEILING_REF_T)[:, None]
+    u = 1.0 - t
+    w = u * u * w0 + 2.0 * u * t * w1 + t * t * w2
+    dw = -2.0 * u * w0 + 2.0 * (u - t) * w1 + 2.0 * t * w2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sampled = np.abs(2.0 * (np.conj(w) * dw).imag / np.abs(w) ** 4).max(axis=0)
+    keep = np.flatnonzero(np.isfinite(sampled) & (sampled <= 1.01 * kappa))
+    exact = [i for i in keep if leg.curve(np.array([x0[i], x1[i]])).max_curvature <= kappa]
+    return leg.lengths(x0[exact], x1[exact])
+
+
+def test_cell_bounds_hold_for_every_sampled_curve_of_random_cells() -> None:
+    # Every curve sampled in a cell is no longer than the cell's bound, and none of a cell
+    # ruled unflyable is flyable (exact curvature).
+    rng = np.random.default_rng(11)
+    checked = unflyable_seen = 0
+    for _ in range(60):
+        leg, kappa = _random_leg(rng)
+        width = float(rng.choice([2.0, 0.5, 0.05]))
+        lo = rng.uniform(pc._LOG_MIN, pc._LOG_MAX - width, size=(8, 2))
+        li = np.zeros(8, dtype=int)
+        w = np.full(8, width)
+        upper, unflyable, _, _ = pc._cell_bounds([leg], li, lo[:, 0], lo[:, 1], w, w, kappa)
+        for c in range(8):
+            pts = lo[c] + width * rng.uniform(0.0, 1.0, size=(40, 2))
+            pts = np.vstack([pts, lo[c], lo[c] + width, lo[c] + [0.0, width]])
+            lengths = leg.lengths(pts[:, 0], pts[:, 1])
+            assert np.all(lengths <= upper[c]), (lengths.max(), upper[c])
+            if unflyable[c]:
+                unflyable_seen += 1
+                for p in pts:
+                    assert leg.curve(p).max_curvature > kappa
+            checked += 1
+    assert checked == 480
+    assert 0 < unflyable_seen < checked  # both kinds of cell are met
+
+
+def test_ceilings_never_below_a_flyable_curve_on_random_legs() -> None:
+    # Against a dense grid: asked for a target just above the grid's longest flyable
+    # length, the ceiling, when it is proved, is at least every flyable length found (and
+    # it is proved on most legs: it prunes).
+    rng = np.random.default_rng(5)
+    proved = trials = 0
+    while trials < 40:
+        leg, kappa = _random_leg(rng)
+        x = np.array([[float(rng.uniform(pc._LOG_MIN, pc._LOG_MAX))] * 2])
+        lo, hi = np.minimum(pc._LOG_MIN, x[0]), np.maximum(pc._LOG_MAX, x[0])
+        lengths = _flyable_lengths(leg, kappa, lo, hi)
+        if lengths.size == 0:
+            continue
+        trials += 1
+        best = float(lengths.max())
+        for factor in (1.02, 1.2):
+            ceiling = pc._ceilings([leg], x, kappa, factor * best)
+            if ceiling is not None:
+                assert ceiling[0] >= best, (ceiling[0], best)
+                assert ceiling[0] < factor * best
+                proved += 1
+    assert proved >= 40  # of 80 asks
+
+
+def test_ceilings_prove_several_legs_and_stop_when_reached() -> None:
+    # A continuous chain: twice its length is far beyond what its legs can fly, proved;
+    # its own length is reached (no proof).
+    chain = pc.continuous_chain(MULTI_POSES, 0.2)
+    legs, x = pc._legs_of(chain, 0.2)
+    ceiling = pc._ceilings(legs, x, 0.2, 2.0 * chain.length)
+    assert ceiling is not None and sum(ceiling) < 2.0 * chain.length
+    for leg, xi, top in zip(legs, x, ceiling, strict=True):
+        assert top >= leg.length_at(*xi)  # each leg's own (flyable) curve
+    assert pc._ceilings(legs, x, 0.2, chain.length) is None
+
+
+@pytest.mark.parametrize("factor", [1.5, 2.0])
+def test_a_stretch_past_the_ceilings_ends_as_without_them(
+    monkeypatch: pytest.MonkeyPatch, factor: float
+) -> None:
+    # A pruned stretch fails, as the unpruned one does, with the same best attempt (the
+    # reach): only the searches that cannot succeed are skipped.
+    kappa, r = 0.08, 1.0
+    for chain, obstacles in (
+        (pc.continuous_chain(list(S_CURVE), kappa), S_CURVE_OBSTACLES),
+        (pc.continuous_chain(MULTI_POSES, 0.2), ()),
+    ):
+        k = kappa if obstacles else 0.2
+        target = factor * chain.length
+        legs, x = pc._legs_of(chain, k)
+        assert pc._ceilings(legs, x, k, target) is not None  # pruned
+        pruned = pc.stretch_by_speeds(chain, target, k, obstacles, r)
+        with monkeypatch.context() as m:
+            m.setattr(pc, "_ceilings", lambda *args: None)
+            full = pc.stretch_by_speeds(chain, target, k, obstacles, r)
+        assert not pruned.ok and not full.ok
+        assert pruned.speeds == full.speeds
+
+
+def test_an_out_of_reach_stretch_quotes_its_certified_ceiling() -> None:
+    """The reason of a stretch the ceilings prove out of reach quotes their sum: below the
+    target, and no shorter than the best attempt or any flyable curve of a speed grid."""
+    import re
+
+    kappa, r = 0.08, 1.0
+    chain = pc.continuous_chain(list(S_CURVE), kappa)
+    target = 2.0 * chain.length
+    out = pc.stretch_by_speeds(chain, target, kappa, S_CURVE_OBSTACLES, r)
+    assert not out.ok
+    found = re.search(r"more than ([0-9.e+-]+) flyable \(a certified upper bound\)", out.reason)
+    assert found, out.reason
+    ceiling = float(found.group(1))
+    assert out.length <= ceiling * (1.0 + 1e-9) and ceiling < target
+    legs, x = pc._legs_of(chain, kappa)
+    for d0 in np.linspace(-3.0, 3.0, 31):
+        for d1 in np.linspace(-3.0, 3.0, 31):
+            c = legs[0].curve(x[0] + np.array([d0, d1]))
+            if c.max_curvature <= kappa:
+                assert c.length <= ceiling * (1.0 + 1e-9)

@@ -229,6 +229,19 @@ FLOOR_RTOL = 1e-6
 #: machine (numpy's fixed cost per call against Python's per-element cost).
 BATCH_MIN_ROWS = 40
 
+#: The flyable-length ceiling (:func:`_ceilings`, a branch and bound over cells of log
+#: speeds): the first cells per log speed, the halvings of a cell at most, the live cells
+#: per leg at most (past either limit the search stops without a proof: the stretch runs
+#: as without it), the parameters ``t`` at which a cell's curvature is bounded from below
+#: (more find unflyable cells sooner, each costs a column), and the relative allowance for
+#: rounding in the interval arithmetic (far above its ~1e-15, far below any margin that
+#: matters: a stretch meets its target to :data:`LENGTH_RTOL`).
+CEILING_GRID = 8
+CEILING_LEVELS = 10
+CEILING_CELLS = 512
+CEILING_SAMPLES = 17
+CEILING_ROUND = 1e-9
+
 _LOG_MIN = math.log(SPEED_MIN)
 _LOG_MAX = math.log(SPEED_MAX)
 #: Ratio reported for a candidate where the curve stops (``w = 0``): no curvature bound.
@@ -260,6 +273,28 @@ def _scan_constants() -> tuple[np.ndarray, ...]:
 (_SCAN_G, _SCAN_X0, _SCAN_X1, _SCAN_B0, _SCAN_B1, _SCAN_B2, _SCAN_E0, _SCAN_E1, _SCAN_E2) = (
     _scan_constants()
 )
+
+
+def _quadratic_basis(t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """At parameters ``t``, the coefficients of ``w(t)`` and ``w'(t)`` written in the
+    speeds' square roots and the root ``q`` of a leg (:func:`_cell_bounds`): ``w = al s0 u0
+    + be s2 u2 + ga q`` and ``w' = ald s0 u0 + bed s2 u2 + gad q`` (``w1 = -3/4 (w0 + w2) +
+    q / 4`` in the quadratic Bernstein form), each shaped like ``t``."""
+    u = 1.0 - t
+    b1 = 2.0 * u * t
+    return (
+        u * u - 0.75 * b1,
+        t * t - 0.75 * b1,
+        0.25 * b1,
+        -2.0 * u - 1.5 * (u - t),
+        2.0 * t - 1.5 * (u - t),
+        0.5 * (u - t),
+    )
+
+
+_CEILING_BASIS = _quadratic_basis(np.linspace(0.0, 1.0, CEILING_SAMPLES)[:, None])
+for _column in _CEILING_BASIS:
+    _column.flags.writeable = False
 
 
 # ---------------------------------------------------------------------------------------
@@ -2698,6 +2733,184 @@ def _reach(
     return xr
 
 
+def _cell_bounds(
+    legs: Sequence[_Leg],
+    li: np.ndarray,
+    lo0: np.ndarray,
+    lo1: np.ndarray,
+    width0: np.ndarray,
+    width1: np.ndarray,
+    kappa_max: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Interval bounds on cells of log speeds ``[lo0, lo0 + width0] x [lo1, lo1 + width1]``
+    of the legs ``legs[li]`` (arrays ``(C,)``): ``(upper, unflyable, length, flyable)``,
+    ``upper`` a bound on the length of every curve of the cell, ``unflyable`` True when
+    every curve of it has ``|kappa| > kappa_max`` somewhere, and the length and sampled
+    flyability (at :data:`CEILING_SAMPLES` parameters, an estimate) of one curve of it.
+
+    In the speeds' square roots ``s0 = sqrt(|d0|)``, ``s2 = sqrt(|d1|)`` (``w0 = s0 u0``,
+    ``w2 = s2 u2``) and the root ``q`` of ``w1`` (:meth:`_Leg.preimage`), the length is
+    ``s0**2 / 8 + s2**2 / 8 - Re(u0 conj(u2)) s0 s2 / 12 + |q|**2 / 120`` (expanding the
+    closed form: the terms in ``q`` and the speeds cancel), ``q**2 = R`` the radicand,
+    a quadratic polynomial in ``(s0, s2)``; both are bounded on a cell by their Taylor
+    expansions at its centre (exact for quadratics).  ``R`` lies in a disc ``D(Rc, rho)``,
+    so the root on the side of ``sqrt(Rc)`` lies in ``D(sqrt(Rc), rho / sqrt|Rc|)`` (``|r -
+    sqrt(Rc)| |r + sqrt(Rc)| = |R - Rc|``, the second factor at least ``sqrt|Rc|``); a leg
+    takes the root on the side of its reference, which is that disc or, when the disc
+    crosses the reference's side line, either it or its negative (both are then tried).
+    At each sampled ``t``, ``w`` and ``w'`` are linear in ``(s0, s2, q)``: discs, and so
+    ``|kappa| = 2 |Im(conj(w) w')| / |w|**4`` has a lower bound on the cell; it exceeding
+    ``kappa_max`` at one ``t`` rules the whole cell out (a sound test whatever the samples).
+    Radii carry :data:`CEILING_ROUND` of the terms' magnitudes for rounding.
+    """
+    rs = np.array([math.sqrt(leg.scale) for leg in legs])[li]
+    u0 = np.array([leg.u0 for leg in legs])[li]
+    u2 = np.array([leg.u2 for leg in legs])[li]
+    e0, e1, uu = u0 * u0, u2 * u2, u0 * u2
+    dp = np.array([leg.dp for leg in legs])[li]
+    ref = np.array([leg.ref / abs(leg.ref) for leg in legs])[li]
+    c = (u0 * np.conjugate(u2)).real
+    a0, b0 = rs * np.exp(0.5 * lo0), rs * np.exp(0.5 * (lo0 + width0))
+    a2, b2 = rs * np.exp(0.5 * lo1), rs * np.exp(0.5 * (lo1 + width1))
+    m0, m2 = 0.5 * (a0 + b0), 0.5 * (a2 + b2)
+    h0 = 0.5 * (b0 - a0) + CEILING_ROUND * m0
+    h2 = 0.5 * (b2 - a2) + CEILING_ROUND * m2
+    p = m0 * m0 / 8.0 + m2 * m2 / 8.0 - c * m0 * m2 / 12.0
+    p0, p2 = m0 / 4.0 - c * m2 / 12.0, m2 / 4.0 - c * m0 / 12.0
+    rc = 120.0 * dp - 15.0 * (m0 * m0 * e0 + m2 * m2 * e1) + 10.0 * uu * m0 * m2
+    g0, g2 = -30.0 * m0 * e0 + 10.0 * m2 * uu, -30.0 * m2 * e1 + 10.0 * m0 * uu
+    # The second-order terms of both quadratics, bounded; the first-order ones exactly:
+    # ``P + |R| / 120`` with ``R`` affine is convex, so its maximum over the cell is at a
+    # corner (the linear terms of P and of |R| may cancel, as on a straight leg).
+    quad = 15.0 * (h0 * h0 + h2 * h2) + 10.0 * h0 * h2
+    rounding = CEILING_ROUND * (120.0 * np.abs(dp) + 15.0 * (m0 * m0 + m2 * m2) + 10.0 * m0 * m2)
+    corner = np.maximum.reduce(
+        [
+            p0 * d0 + p2 * d2 + np.abs(rc + g0 * d0 + g2 * d2) / 120.0
+            for d0 in (-h0, h0)
+            for d2 in (-h2, h2)
+        ]
+    )
+    size = np.abs(rc)
+    upper = (
+        p
+        + corner
+        + (h0 * h0 + h2 * h2) / 8.0
+        + np.abs(c) * h0 * h2 / 12.0
+        + (quad + rounding) / 120.0
+    ) * (1.0 + CEILING_ROUND)
+    length = p + size / 120.0
+    rho = np.abs(g0) * h0 + np.abs(g2) * h2 + quad + rounding
+    q = np.sqrt(rc)
+    side = (q * np.conjugate(ref)).real
+    q = np.where(side < 0.0, -q, q)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rq = rho / np.sqrt(size) + CEILING_ROUND * np.sqrt(size)
+    rq = np.where(np.isfinite(rq), rq, np.inf)
+    crossing = np.abs(side) <= rq
+    w0c, w2c = m0 * u0, m2 * u2
+
+    def lower(
+        qs: np.ndarray, rows: np.ndarray | slice, basis: tuple[np.ndarray, ...]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        # At each parameter (row of ``basis``): the least |kappa| over the cell and the
+        # |kappa| of its centre curve.
+        al, be, ga, ald, bed, gad = basis
+        r0, r2, r1 = h0[rows], h2[rows], rq[rows]
+        wc = al * w0c[rows] + be * w2c[rows] + ga * qs
+        dc = ald * w0c[rows] + bed * w2c[rows] + gad * qs
+        rw = np.abs(al) * r0 + np.abs(be) * r2 + np.abs(ga) * r1
+        rd = np.abs(ald) * r0 + np.abs(bed) * r2 + np.abs(gad) * r1
+        aw, ad = np.abs(wc), np.abs(dc)
+        cross = np.abs((np.conjugate(wc) * dc).imag)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            low = 2.0 * (cross - (aw * rd + ad * rw + rw * rd)) / (aw + rw) ** 4
+            centre = 2.0 * cross / aw**4
+        return np.where(np.isfinite(low), low, 0.0), np.where(np.isnan(centre), np.inf, centre)
+
+    bar = kappa_max * (1.0 + CEILING_ROUND)
+    low, centre = lower(q, slice(None), _CEILING_BASIS)
+    # Fixed samples miss the top of a curvature peak between them, and with it the cells
+    # just past the flyable boundary: also the vertex of the parabola through the centre
+    # curve's highest sample and its neighbours (any parameter is sound; this one lets
+    # the test converge to the boundary as the cells shrink).
+    top = np.clip(np.argmax(centre, axis=0), 1, CEILING_SAMPLES - 2)
+    cols = np.arange(top.size)
+    k_left, k_mid, k_right = (centre[top + d, cols] for d in (-1, 0, 1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift = 0.5 * (k_left - k_right) / (k_left - 2.0 * k_mid + k_right)
+    shift = np.where(np.isfinite(shift), np.clip(shift, -1.0, 1.0), 0.0)
+    t = ((top + shift) / (CEILING_SAMPLES - 1))[None, :]
+    peak = _quadratic_basis(t)
+    low_t, centre_t = lower(q, slice(None), peak)
+    unflyable = np.maximum(low.max(axis=0), low_t[0]) > bar
+    rows = np.flatnonzero(crossing & unflyable)
+    if rows.size:
+        other = np.maximum(
+            lower(-q[rows], rows, _CEILING_BASIS)[0].max(axis=0),
+            lower(-q[rows], rows, tuple(b[:, rows] for b in peak))[0][0],
+        )
+        unflyable[rows] = other > bar
+    flyable = np.maximum(centre.max(axis=0), centre_t[0]) <= kappa_max
+    return upper, unflyable, length, flyable
+
+
+def _ceilings(
+    legs: Sequence[_Leg], x: np.ndarray, kappa_max: float, target: float
+) -> list[float] | None:
+    """Upper bounds ``U_i`` on the length of every flyable curve of each leg's family over
+    its log speeds (the box, widened to hold ``x[i]``: every stage's search stays there)
+    whose sum is below ``target`` by more than :data:`LENGTH_RTOL`, or ``None`` when none
+    were found within :data:`CEILING_LEVELS` and :data:`CEILING_CELLS`.  Clearance and
+    continuity only remove chains, so no chain of these families reaches ``target`` when
+    the sum is below.
+
+    Branch and bound over cells (:func:`_cell_bounds`), all legs a level at a time: cells
+    proved unflyable are dropped, and so are those whose bound is below the leg's share of
+    the target (its longest sampled-flyable length, or its :meth:`_Leg.flyable_floor`,
+    plus half the slack over the legs; the dropped bounds still count in ``U_i``, so the
+    share only steers the search).  The search stops, with no bound, as soon as the
+    sampled-flyable lengths reach ``target`` (nothing to prove)."""
+    n = len(legs)
+    lo = np.minimum(_LOG_MIN, x)
+    base = (np.maximum(_LOG_MAX, x) - lo) / CEILING_GRID
+    cells = np.arange(CEILING_GRID)
+    g0, g1 = (v.ravel() for v in np.meshgrid(cells, cells, indexing="ij"))
+    li = np.repeat(np.arange(n), g0.size)
+    lo0 = lo[li, 0] + np.tile(g0, n) * base[li, 0]
+    lo1 = lo[li, 1] + np.tile(g1, n) * base[li, 1]
+    dropped = np.full(n, -math.inf)
+    best = np.array([leg.flyable_floor(kappa_max) for leg in legs])
+    for level in range(CEILING_LEVELS + 1):
+        width = base / 2.0**level
+        upper, unflyable, length, flyable = _cell_bounds(
+            legs, li, lo0, lo1, width[li, 0], width[li, 1], kappa_max
+        )
+        if flyable.any():
+            np.maximum.at(best, li[flyable], length[flyable])
+        live = ~unflyable
+        li, lo0, lo1, upper = li[live], lo0[live], lo1[live], upper[live]
+        top = dropped.copy()
+        np.maximum.at(top, li, upper)
+        if top.sum() < target * (1.0 - LENGTH_RTOL):
+            return [float(v) for v in top]
+        slack = target - best.sum()
+        if slack <= 0.0 or level == CEILING_LEVELS:
+            return None
+        share = best + 0.5 * slack / n
+        low = upper <= share[li]
+        np.maximum.at(dropped, li[low], upper[low])
+        keep = ~low
+        li, lo0, lo1 = li[keep], lo0[keep], lo1[keep]
+        if 4 * np.bincount(li, minlength=n).max(initial=0) > CEILING_CELLS:
+            return None
+        half = width[li] / 2.0
+        li = np.tile(li, 4)
+        lo0 = np.concatenate([lo0, lo0 + half[:, 0], lo0, lo0 + half[:, 0]])
+        lo1 = np.concatenate([lo1, lo1, lo1 + half[:, 1], lo1 + half[:, 1]])
+    return None
+
+
 #: Scalar speed scalings tried by :func:`stretch_by_speeds`: unit directions in the log
 #: speeds ``(log |d0|, log |d1|)`` of a leg, every 22.5 degrees over a half turn (the scan
 #: runs both ways), the chapter's common scale of both speeds first.  Along one scaling the
@@ -2862,6 +3075,11 @@ def stretch_by_speeds(
     answer is the best attempt: flyable, clear and continuous first (the reach, the
     confirming run or the input), then the nearest in length.
 
+    A stretch first bounds each leg's flyable lengths over the speed bounds from above
+    (:func:`_ceilings`, sound): when the ceilings fall short of the target, no scalar step
+    and no NLP on the legs' branches can meet it, so those are skipped (the reach still
+    runs, for the best attempt, and then the other Hermite branches).
+
     Parameters
     ----------
     chain : PHChain
@@ -2904,13 +3122,26 @@ def stretch_by_speeds(
             + ("; but " + "; ".join(problems) if problems else ""),
         )
     legs, x = _legs_of(chain, k)
+    # A stretch past what the legs' families can fly within the bounds fails whatever the
+    # search: with the ceilings (sound) a family of legs that falls short of what it needs
+    # is not scanned, and the confirming NLP does not run.  (A shrink has its floor.)
+    ceilings = _ceilings(legs, x, k, target) if target > length else None
+    lengths = [leg.length_at(*xi) for leg, xi in zip(legs, x, strict=True)]
+
+    def short(indices: Sequence[int], need: float) -> bool:
+        # Within LENGTH_RTOL below ``need`` a chain still meets it.
+        return ceilings is not None and sum(ceilings[i] for i in indices) < need * (
+            1.0 - LENGTH_RTOL
+        )
+
     steps: list[_Step] = []
     if not continuous:
-        lengths = [leg.length_at(*xi) for leg, xi in zip(legs, x, strict=True)]
         families = ([list(range(n))] if n > 1 else []) + [[i] for i in range(n)]
         for direction in range(len(_DIRECTIONS)):
             for indices in families:
                 need = target - (sum(lengths) - sum(lengths[i] for i in indices))
+                if short(indices, need):
+                    continue
                 steps.extend(_scalar_stretch(legs, x, indices, direction, need, k, circles))
                 if steps:
                     break
@@ -2934,7 +3165,7 @@ def stretch_by_speeds(
         if reach is None:
             solved = _solve(problem, x)
             new_x, iterations = solved.x, solved.iterations
-        elif (
+        elif not short(range(n), target) and (
             abs(_total(legs, reach) - target)
             <= (CONFIRM_RTOL if continuous else CONFIRM_RTOL_LEGS) * target
         ):
@@ -2968,11 +3199,17 @@ def stretch_by_speeds(
     out = _with(_chain(chain.poses, curves, k), cleared=not hits)
     problems = _shortfalls(out, k, continuous, hits, target)
     if problems:
+        certified = ""
+        if ceilings is not None and short(range(n), target):
+            certified = (
+                f"; no speeds within the bounds give the legs' own Hermite branches more "
+                f"than {sum(ceilings):.9g} flyable (a certified upper bound)"
+            )
         return _with(
             out,
             ok=False,
             reason=f"target length {target:.9g} out of reach by speeds within the bounds "
-            f"(from {length:.9g}): the best found has " + "; ".join(problems),
+            f"(from {length:.9g}): the best found has " + "; ".join(problems) + certified,
         )
     return _with(out, reason=f"equal: {length:.9g} -> {out.length:.9g} by {how}")
 
