@@ -480,3 +480,55 @@ def test_the_ph_waypoint_repair_starts_from_the_flyable_track(monkeypatch, famil
         for poses, legs in given:
             firsts.setdefault(poses[0], sum(float(leg.path.length) for leg in legs))
         assert sorted(firsts.values()) == pytest.approx(sorted(flyable.lengths.values()), rel=1e-12)
+
+
+def test_certain_conflict_screen_is_sound_against_the_exact_check():
+    # Whenever the separation screen calls two paths certainly in conflict, the exact
+    # check (separation_hits) finds a conflict of the pair, deeper than zero; and the
+    # screen does decide a good share of these crossing pairs.
+    from types import SimpleNamespace
+
+    from planner.curves import dubins
+    from planner.geometry import Pose
+    from planner.heuristics import conflicts, cooperative
+
+    rng = np.random.default_rng(20240611)
+    decided = 0
+    for _ in range(300):
+        poses = [Pose(*rng.uniform(0.0, 40.0, 2), rng.uniform(-math.pi, math.pi)) for _ in range(4)]
+        paths = {
+            "A": dubins.shortest(poses[0], poses[1], rng.uniform(1.0, 6.0)),
+            "B": dubins.shortest(poses[2], poses[3], rng.uniform(1.0, 6.0)),
+        }
+        speed = {"A": rng.uniform(0.5, 2.0), "B": rng.uniform(0.5, 2.0)}
+        radius = {"A": rng.uniform(0.5, 4.0), "B": rng.uniform(0.5, 4.0)}
+        cfg = SimpleNamespace(speed=speed, radius=radius)
+        if not cooperative._certainly_in_conflict(paths, ("A", "B"), cfg):
+            continue
+        decided += 1
+        hits = conflicts.separation_hits(paths, speed, radius)
+        assert hits and max(h.depth for h in hits) > 0.0
+    assert decided >= 20
+
+
+def test_separation_choice_is_the_same_without_the_screen_or_the_repair_memo(monkeypatch):
+    # The two-UAV polygon case resolves a conflict with four candidates, three of them
+    # screened out as certainly conflicting, and repairs legs shared through the plan's
+    # repair memo: the plan is the one measured in full without either.
+    from planner.heuristics import cooperative, curvature
+
+    scenario = planner.scenario.load_builtin("two_uav_polygons")
+    screened = []
+    screen = cooperative._certainly_in_conflict
+    monkeypatch.setattr(
+        cooperative,
+        "_certainly_in_conflict",
+        lambda *a: screened.append(screen(*a)) or screened[-1],
+    )
+    fast = cooperative.curvature_method(scenario, "clothoid")
+    assert screened.count(True) >= 1
+    monkeypatch.setattr(cooperative, "_certainly_in_conflict", lambda *a: False)
+    monkeypatch.setattr(curvature, "RepairMemo", lambda: None)  # no memo for the plan
+    assert cooperative._Config.__dataclass_fields__["repair_memo"].default_factory() is None
+    slow = cooperative.curvature_method(scenario, "clothoid")
+    assert fast.to_dict() == slow.to_dict()

@@ -9,6 +9,7 @@ and the obstacles are placed with distances from :mod:`planner.geometry`'s close
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -757,3 +758,79 @@ def test_lazy_repair_is_the_fully_measured_one(x, y, heading, centres):
         m.setattr(curvature, "_LazyEval", _Eager)
         eager = _repair_key(curvature.repair_with_curvature(*args, sharpness_max=SHARPNESS))
     assert lazy == eager
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    family=st.sampled_from(["dubins", "clothoid"]),
+    x=st.floats(12.0, 30.0),
+    y=st.floats(-10.0, 10.0),
+    heading=st.floats(-math.pi, math.pi),
+    centres=st.lists(
+        st.tuples(st.floats(0.1, 1.9), st.floats(-6.0, 6.0), st.floats(0.5, 3.0)),
+        min_size=1,
+        max_size=4,
+    ),
+)
+def test_memo_repairs_are_the_memo_free_ones(family, x, y, heading, centres):
+    # One memo shared by repairs that share pose pairs (a waypoint added in the first leg,
+    # another UAV, so other leg indices and names in the reasons), and by repairs whose
+    # obstacles or radius differ (nothing of those may be reused): each repair equals the
+    # same repair without a memo.
+    a, m, b = Pose(0.0, 0.0, 0.0), Pose(x, y, heading), Pose(2.0 * x, -y, 0.0)
+    obstacles = [Circle((t * x, t * y + d), r) for t, d, r in centres]
+    t0, d0, _ = centres[0]
+    extra = [*obstacles, Circle((t0 * x + 0.5, d0), 1.0)]
+    mid = Pose(0.5 * x, 0.5 * y + 8.0, 0.5 * heading)
+    sharp = SHARPNESS if family == "clothoid" else None
+    calls = [
+        ("U", [a, m, b], obstacles, R_UAV),
+        ("V", [a, mid, m, b], obstacles, R_UAV),
+        ("U", [a, m, b], extra, R_UAV),
+        ("W", [a, m, b], obstacles, 2.0 * R_UAV),
+        ("U", [m, b], obstacles, R_UAV),
+    ]
+    memo = curvature.RepairMemo()
+    for uav, poses, obs, r in calls:
+        args = (uav, poses, family, KAPPA, r, obs)
+        try:
+            plain = curvature.repair_with_curvature(*args, sharpness_max=sharp)
+        except ValueError as exc:
+            with pytest.raises(ValueError, match=re.escape(str(exc))):
+                curvature.repair_with_curvature(*args, sharpness_max=sharp, memo=memo)
+            continue
+        shared = curvature.repair_with_curvature(*args, sharpness_max=sharp, memo=memo)
+        assert _repair_key(shared) == _repair_key(plain)
+        assert [rep.index for rep in shared.leg_repairs] == list(range(len(poses) - 1))
+
+
+def test_memo_reuses_a_repaired_leg_under_its_new_index_and_name():
+    # The second repair's last leg is the first repair's last leg (same poses, circles and
+    # settings): the memo hands back that very repair, renamed for the new UAV and index.
+    a, m, b = Pose(0.0, 0.0, 0.0), Pose(20.0, 0.0, 0.0), Pose(20.0, 16.0, math.pi)
+    wide = curvature.initial_legs([m, b], "clothoid", KAPPA, sharpness_max=SHARPNESS)[0]
+    tight = clothoid.cc_path(m, b, KAPPA, SHARPNESS)
+    obstacle, _ = _between(wide, tight)
+    memo = curvature.RepairMemo()
+    first = curvature.repair_with_curvature(
+        "U", [a, m, b], "clothoid", KAPPA, R_UAV, [obstacle], sharpness_max=SHARPNESS, memo=memo
+    )
+    assert first.leg_repairs[1].steps > 0 and first.leg_repairs[1].cleared
+    second = curvature.repair_with_curvature(
+        "V", [m, b], "clothoid", KAPPA, R_UAV, [obstacle], sharpness_max=SHARPNESS, memo=memo
+    )
+    rep = second.leg_repairs[0]
+    assert rep.path is first.leg_repairs[1].path
+    assert rep.index == 0 and rep.reason.startswith("V leg 0 (pose 0 -> 1): curvature raised")
+    assert (
+        rep.reason[len("V leg 0 (pose 0 -> 1)") :]
+        == first.leg_repairs[1].reason[len("U leg 1 (pose 1 -> 2)") :]
+    )
+
+
+def test_memo_must_be_a_repair_memo():
+    poses = [Pose(0.0, 0.0, 0.0), Pose(20.0, 0.0, 0.0)]
+    with pytest.raises(ValueError, match="memo must be a RepairMemo"):
+        curvature.repair_with_curvature("U", poses, "dubins", KAPPA, R_UAV, [], memo={})
+    with pytest.raises(ValueError, match="memo must be a RepairMemo"):
+        curvature.initial_legs(poses, "dubins", KAPPA, memo={})

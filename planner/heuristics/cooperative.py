@@ -267,6 +267,12 @@ def _new_stretch_memo() -> Any:
     return StretchMemo()
 
 
+def _new_repair_memo() -> Any:
+    from planner.heuristics.curvature import RepairMemo
+
+    return RepairMemo()
+
+
 @dataclass(frozen=True)
 class _Config:
     """The resolved options and the per-UAV constants every step needs."""
@@ -284,6 +290,9 @@ class _Config:
     equalise: bool
     #: One per plan (per config): its stretches share their repeated detour measurements.
     stretch_memo: Any = field(default_factory=_new_stretch_memo, compare=False, repr=False)
+    #: One per plan: its safety-circle repairs share the legs (Dubins, clothoid) of pose
+    #: pairs repaired before (the fallback's second attempt, every separation candidate).
+    repair_memo: Any = field(default_factory=_new_repair_memo, compare=False, repr=False)
     #: One per plan: the curvature-continuous PH chain by (poses, kappa_max), which step (i)
     #: and both repairs ask for on the same poses (the fit is deterministic).
     chain_memo: dict[tuple[tuple[Pose, ...], float], Any] = field(
@@ -378,6 +387,7 @@ def _flyable(uav_id: str, poses: tuple[Pose, ...], cfg: _Config) -> _Flyable:
                     kappa,
                     curvature_ratio=cfg.curvature_ratio,
                     sharpness_max=cfg.sharpness.get(uav_id),
+                    memo=cfg.repair_memo,
                 )
             )
         except ValueError as exc:
@@ -495,6 +505,7 @@ def _by_curvature_once(
         cfg.obstacles,
         curvature_ratio=cfg.curvature_ratio,
         sharpness_max=cfg.sharpness.get(uav_id),
+        memo=cfg.repair_memo,
     )
     new = replace(track, legs=tuple(res.legs), path=res.path)
     return new, bool(res.cleared), res.reason, int(res.iterations)
@@ -1020,6 +1031,35 @@ def _separation_candidates(
     return out
 
 
+#: Instants at which :func:`_certainly_in_conflict` compares two predicted paths: enough to
+#: catch the conflicts a rejected separation candidate leaves (a few UAV radii deep, lasting
+#: a visible share of the flight), few enough to cost a small share of the exact check.
+CONFLICT_SCREEN_SAMPLES = 64
+#: A sampled overlap of two UAVs' safety circles counts as a certain conflict only beyond
+#: this share of ``r_a + r_b``: far above the verifier's SEPARATION_TOLERANCE and rounding
+#: of the sampled positions, so the exact check finds a conflict there too.
+CONFLICT_SCREEN_MARGIN = 1e-6
+
+
+def _certainly_in_conflict(paths: Mapping[str, Any], pair: tuple[str, str], cfg: _Config) -> bool:
+    """Whether the pair's safety circles certainly overlap at some time (so the exact
+    :func:`planner.heuristics.conflicts.separation_hits` finds a conflict of the pair):
+    their positions at :data:`CONFLICT_SCREEN_SAMPLES` instants before either arrives,
+    closer than ``(r_a + r_b) (1 - CONFLICT_SCREEN_MARGIN)``.  False decides nothing."""
+    a, b = pair
+    pa, pb = paths[a], paths[b]
+    va, vb = cfg.speed[a], cfg.speed[b]
+    end = min(float(pa.length) / va, float(pb.length) / vb)
+    if not end > 0.0:
+        return False
+    t = end * (np.arange(CONFLICT_SCREEN_SAMPLES) + 0.5) / CONFLICT_SCREEN_SAMPLES
+    qa = np.asarray(pa.poses(np.minimum(va * t, float(pa.length))), dtype=float)[:, :2]
+    qb = np.asarray(pb.poses(np.minimum(vb * t, float(pb.length))), dtype=float)[:, :2]
+    reach = (cfg.radius[a] + cfg.radius[b]) * (1.0 - CONFLICT_SCREEN_MARGIN)
+    d = np.hypot(qa[:, 0] - qb[:, 0], qa[:, 1] - qb[:, 1])
+    return bool(np.any(d < reach))
+
+
 @dataclass(frozen=True)
 class _Prediction:
     """The next round of a pair if a separation candidate is taken."""
@@ -1033,13 +1073,11 @@ class _Prediction:
         return (not self.stretched, self.depth, self.length)
 
 
-def _predict(
+def _predicted_paths(
     x: str, trial: _Track, pair: tuple[str, str], safe: Mapping[str, _Track], cfg: _Config
-) -> _Prediction:
-    """The pair in the next round if ``x`` takes ``trial``: the targets recomputed and both
-    UAVs stretched to them, as step (v) will."""
-    from planner.heuristics import conflicts
-
+) -> tuple[bool, dict[str, Any]]:
+    """The pair's paths in the next round if ``x`` takes ``trial``: the targets recomputed
+    and both UAVs stretched to them, as step (v) will; and whether both stretch exactly."""
     tracks = dict(safe)
     tracks[x] = trial
     ok = True
@@ -1052,11 +1090,27 @@ def _predict(
             ok = ok and not failure
     else:
         paths = {u: tracks[u].path for u in pair}
+    return ok, paths
+
+
+def _judged(ok: bool, paths: Mapping[str, Any], pair: tuple[str, str], cfg: _Config) -> _Prediction:
+    """The prediction of predicted paths: the pair's deepest conflict measured exactly."""
+    from planner.heuristics import conflicts
+
     hits = conflicts.separation_hits(
         paths, {u: cfg.speed[u] for u in pair}, {u: cfg.radius[u] for u in pair}
     )
     depth = max((h.depth for h in hits), default=0.0)
     return _Prediction(ok, depth, max(float(p.length) for p in paths.values()))
+
+
+def _predict(
+    x: str, trial: _Track, pair: tuple[str, str], safe: Mapping[str, _Track], cfg: _Config
+) -> _Prediction:
+    """The pair in the next round if ``x`` takes ``trial``: the targets recomputed and both
+    UAVs stretched to them, as step (v) will."""
+    ok, paths = _predicted_paths(x, trial, pair, safe, cfg)
+    return _judged(ok, paths, pair, cfg)
 
 
 @dataclass(frozen=True)
@@ -1081,12 +1135,20 @@ def _resolve_separation(
 
     The first candidate whose predicted next round stretches exactly and has no conflict of
     the pair is taken; failing that, the best prediction (exact stretch, then shallowest
-    conflict, then shortest).  When every candidate lies in an obstacle's circle or cannot
+    conflict, then shortest).  A candidate whose predicted paths certainly conflict
+    (:func:`_certainly_in_conflict`) cannot be the one taken, so its exact conflict depth
+    is measured only when the best prediction is wanted: the same choice as measuring all.
+    When every candidate lies in an obstacle's circle or cannot
     be made flyable and safe, ``why_not`` counts them and quotes the first reason.
     """
-    best: tuple[tuple[bool, float, float], str, _Safe] | None = None
+    # (score, candidate number, uav, trial) of every candidate judged; the exact conflict
+    # check of one whose predicted paths certainly conflict (it cannot be taken at once) is
+    # left until no candidate is taken, when the best of all is wanted.
+    judged: list[tuple[tuple[bool, float, float], int, str, _Safe]] = []
+    waiting: list[tuple[int, str, _Safe, bool, dict[str, Any]]] = []
     inside, unsafe = 0, []
-    for x, leg, added in _separation_candidates(hit, slack, safe, final, cfg, k, rnd):
+    candidates = _separation_candidates(hit, slack, safe, final, cfg, k, rnd)
+    for n, (x, leg, added) in enumerate(candidates):
         if _inside_any(np.array([added.pose.x, added.pose.y]), cfg.radius[x], cfg.obstacles):
             inside += 1
             continue
@@ -1094,13 +1156,21 @@ def _resolve_separation(
         if not trial.cleared:
             unsafe.append(trial.reason)
             continue
-        pred = _predict(x, trial.track, hit.uavs, safe, cfg)
+        ok, paths = _predicted_paths(x, trial.track, hit.uavs, safe, cfg)
+        if _certainly_in_conflict(paths, hit.uavs, cfg):
+            waiting.append((n, x, trial, ok, paths))
+            continue
+        pred = _judged(ok, paths, hit.uavs, cfg)
         if pred.stretched and pred.depth == 0.0:
             return _Resolution(x, trial, "")
-        if best is None or pred.score < best[0]:
-            best = (pred.score, x, trial)
-    if best is not None:
-        return _Resolution(best[1], best[2], "")
+        judged.append((pred.score, n, x, trial))
+    for n, x, trial, ok, paths in waiting:
+        judged.append((_judged(ok, paths, hit.uavs, cfg).score, n, x, trial))
+    if judged:
+        # The best score, the earliest candidate of equal ones (a scan in order keeping
+        # strictly better ones).
+        _, _, x, trial = min(judged, key=lambda item: (item[0], item[1]))
+        return _Resolution(x, trial, "")
     why = (
         f"{inside} candidate(s) inside an inflated obstacle circle, {len(unsafe)} not "
         "flyable and safe"

@@ -69,7 +69,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import combinations
 from typing import Any
 
@@ -1417,6 +1417,86 @@ def _stepwise_clothoid(
 
 
 # --------------------------------------------------------------------------------------
+# A plan's memo of leg repairs
+# --------------------------------------------------------------------------------------
+
+
+class RepairMemo:
+    """Initial legs and leg repairs (Dubins, clothoid) of one plan, kept for its later
+    repairs.
+
+    A cooperative plan repairs a UAV's poses again and again with most pose pairs unchanged
+    (the curvature-fallback's second attempt through the added waypoints, every separation
+    candidate's re-made-safe path, a stretched path's hit): a leg's repair is a function of
+    its two poses, the curvatures, the sharpness, the step settings and the inflated
+    circles alone (legs are repaired independently), so each is stored under the bit
+    patterns of exactly those inputs, with the obstacles' names that its reason quotes.  A
+    value found is the value that would be computed; only the leg's index and the leg
+    named at the head of its reason are the caller's.  A repair therefore returns the same
+    with or without a memo, whatever other repairs share it (the tests check it).
+
+    Create one per plan and pass it to its :func:`initial_legs` and
+    :func:`repair_with_curvature` calls.
+    """
+
+    __slots__ = ("_initial", "_legs")
+
+    def __init__(self) -> None:
+        # key -> the leg, or the ValueError message of a pair no word joins
+        self._initial: dict[bytes, tuple[Any, str]] = {}
+        # key -> (the leg's repair, the ``where`` its reason starts with)
+        self._legs: dict[tuple[bytes, str, str, int, int], tuple[LegRepair, str]] = {}
+
+
+def _pair_key(family: str, a: Pose, b: Pose, k0: float, sharpness: float | None) -> bytes:
+    """The bit patterns of what an initial leg is a function of (the family by name)."""
+    values = (
+        a.x,
+        a.y,
+        a.heading,
+        b.x,
+        b.y,
+        b.heading,
+        k0,
+        math.nan if sharpness is None else sharpness,
+    )
+    return family.encode() + np.array(values, dtype=float).tobytes()
+
+
+def _circles_key(circles: _Circles, obstacles: Sequence[Any]) -> tuple[bytes, str]:
+    """The inflated circles' bit patterns and the obstacles' names (reasons quote them)."""
+    nums = np.array((*circles.cx, *circles.cy, *circles.rho), dtype=float).tobytes()
+    return nums, "|".join(type(o).__name__ for o in obstacles)
+
+
+def _initial_leg(family: str, a: Pose, b: Pose, k0: float, sharpness: float | None) -> Any:
+    """One initial leg (Dubins, clothoid); ValueError when no clothoid word joins them."""
+    if family == "dubins":
+        return dubins.shortest(a, b, 1.0 / k0)
+    from planner.curves import clothoid
+
+    return clothoid.cc_path(a, b, k0, sharpness)
+
+
+def _memo_initial(
+    memo: RepairMemo | None, family: str, a: Pose, b: Pose, k0: float, sharpness: float | None
+) -> Any:
+    if memo is None:
+        return _initial_leg(family, a, b, k0, sharpness)
+    key = _pair_key(family, a, b, k0, sharpness)
+    found = memo._initial.get(key)
+    if found is None:
+        try:
+            found = (_initial_leg(family, a, b, k0, sharpness), "")
+        except ValueError as exc:
+            found = (None, str(exc))
+        memo._initial[key] = found
+    if found[1]:
+        raise ValueError(found[1])
+    return found[0]
+
+
+# --------------------------------------------------------------------------------------
 # Public functions
 # --------------------------------------------------------------------------------------
 
@@ -1428,6 +1508,7 @@ def initial_legs(
     *,
     curvature_ratio: float = DEFAULT_CURVATURE_RATIO,
     sharpness_max: float | None = None,
+    memo: RepairMemo | None = None,
 ) -> tuple[Any, ...]:
     """The curvature method's initial flyable legs, one per consecutive pose pair.
 
@@ -1448,6 +1529,9 @@ def initial_legs(
     sharpness_max : float, optional
         Clothoid only (a ``ValueError`` for the others): bound on ``|dkappa/ds|``, default
         :func:`~planner.heuristics.legs.default_sharpness_max`.
+    memo : RepairMemo, optional
+        Dubins, clothoid: legs built before (by this or :func:`repair_with_curvature`) are
+        taken from it, new ones stored; the legs are the same with or without it.
 
     Returns
     -------
@@ -1463,19 +1547,17 @@ def initial_legs(
     kappa_max = positive_number("kappa_max", kappa_max)
     ratio = _check_ratio(curvature_ratio)
     sharpness = _check_sharpness(family, sharpness_max, kappa_max)
+    if memo is not None and not isinstance(memo, RepairMemo):
+        raise ValueError(f"memo must be a RepairMemo, got {type(memo).__name__}")
     pairs = list(zip(poses[:-1], poses[1:], strict=True))
     k0 = ratio * kappa_max
     if family == "dubins":
-        from planner.curves import dubins
-
-        return tuple(dubins.shortest(a, b, 1.0 / k0) for a, b in pairs)
+        return tuple(_memo_initial(memo, family, a, b, k0, None) for a, b in pairs)
     if family == "clothoid":
-        from planner.curves import clothoid
-
         out = []
         for i, (a, b) in enumerate(pairs):
             try:
-                out.append(clothoid.cc_path(a, b, k0, sharpness))
+                out.append(_memo_initial(memo, family, a, b, k0, sharpness))
             except ValueError as exc:
                 raise ValueError(f"leg {i} (pose {i} -> {i + 1}): {exc}") from None
         return tuple(out)
@@ -1497,6 +1579,7 @@ def repair_with_curvature(
     max_iterations: int = DEFAULT_MAX_ITERATIONS,
     steps: int = DEFAULT_CURVATURE_STEPS,
     strategy: str = "stepwise",
+    memo: RepairMemo | None = None,
 ) -> CurvatureRepair:
     """The safety-circle algorithm for one UAV: every leg that hits an obstacle gets more
     curvature until it clears (see the module docstring for each family).
@@ -1524,6 +1607,10 @@ def repair_with_curvature(
     strategy : {"stepwise", "shortest"}
         Dubins only: the textbook step-by-step increase (default), or the least-length
         clearing leg over a refined grid of the radius box.
+    memo : RepairMemo, optional
+        Dubins, clothoid: legs repaired before with the same inputs (any UAV, any leg
+        index) are taken from it, new ones stored (one memo per plan); the result is the
+        same with or without it.  PH ignores it.
 
     Returns
     -------
@@ -1550,6 +1637,8 @@ def repair_with_curvature(
         obstacles = tuple(obstacles)
     except TypeError:
         raise ValueError(f"obstacles must be a sequence, got {obstacles!r}") from None
+    if memo is not None and not isinstance(memo, RepairMemo):
+        raise ValueError(f"memo must be a RepairMemo, got {type(memo).__name__}")
     circles = _inflated(obstacles, r)
 
     if family == "ph":
@@ -1560,11 +1649,29 @@ def repair_with_curvature(
 
     k0 = ratio * kappa_max
     initial = initial_legs(
-        poses, family, kappa_max, curvature_ratio=ratio, sharpness_max=sharpness_max
+        poses, family, kappa_max, curvature_ratio=ratio, sharpness_max=sharpness_max, memo=memo
     )
+    settings = _circles_key(circles, obstacles) if memo is not None else None
     repairs: list[LegRepair] = []
     for i, (a, b) in enumerate(zip(poses[:-1], poses[1:], strict=True)):
         where = f"{uav_id} leg {i} (pose {i} -> {i + 1})"
+        key = None
+        if memo is not None and settings is not None:
+            pair = _pair_key(family, a, b, k0, sharpness)
+            key = (
+                pair + np.array([kappa_max]).tobytes() + settings[0],
+                settings[1],
+                strategy,
+                steps,
+                max_iterations,
+            )
+            found = memo._legs.get(key)
+            if found is not None:
+                rep, was = found
+                # Only the index and the leg the reason names are this call's.
+                text = where + rep.reason[len(was) :] if rep.reason else ""
+                repairs.append(replace(rep, index=i, reason=text))
+                continue
         if family == "dubins":
             near = _near_segment(circles, a, b, 4.0 / k0)
             first = _screen_dubins(_DubinsMeter(a, b, near), initial[i])
@@ -1575,6 +1682,8 @@ def repair_with_curvature(
         if not hits:
             params = _arc_curvatures(initial[i]) if family == "dubins" else (k0,)
             repairs.append(LegRepair(i, initial[i], initial[i], params, (), (), 0, 0, True, ""))
+            if key is not None and memo is not None:
+                memo._legs[key] = (repairs[-1], where)
             continue
         if family == "dubins" and strategy == "shortest":
             out = _shortest_dubins(a, b, k0, kappa_max, near, where, names)
@@ -1598,6 +1707,8 @@ def repair_with_curvature(
                 out.reason,
             )
         )
+        if key is not None and memo is not None:
+            memo._legs[key] = (repairs[-1], where)
     return _assemble(repairs)
 
 
