@@ -1293,3 +1293,74 @@ def test_an_out_of_reach_stretch_quotes_its_certified_ceiling() -> None:
             c = legs[0].curve(x[0] + np.array([d0, d1]))
             if c.max_curvature <= kappa:
                 assert c.length <= ceiling * (1.0 + 1e-9)
+
+
+def test_a_stretch_without_best_attempt_fails_and_succeeds_as_with_it() -> None:
+    # ``best_attempt=False`` skips the reach only where the ceilings prove the target out
+    # of reach: on random targets (certified or not, continuous chains and leg-by-leg
+    # ones) ``ok`` is the same as the full computation's, and so is every result but the
+    # best attempt of a certified failure, which is the input itself.
+    rng = np.random.default_rng(7)
+    kappa, r = 0.08, 1.0
+    cases = [
+        (pc.continuous_chain(list(S_CURVE), kappa), S_CURVE_OBSTACLES, kappa),
+        (pc.continuous_chain(MULTI_POSES, 0.2), (), 0.2),
+        (pc.initial_chain(MULTI_POSES, 0.2), (), 0.2),
+    ]
+    certified = 0
+    for chain, obstacles, k in cases:
+        legs, x = pc._legs_of(chain, k)
+        for factor in (1.02, *rng.uniform(1.05, 2.5, size=3)):
+            target = float(factor) * chain.length
+            ceilings = pc._ceilings(legs, x, k, target)
+            short = ceilings is not None and sum(ceilings) < target * (1.0 - pc.LENGTH_RTOL)
+            full = pc.stretch_by_speeds(chain, target, k, obstacles, r)
+            pruned = pc.stretch_by_speeds(chain, target, k, obstacles, r, best_attempt=False)
+            assert pruned.ok == full.ok
+            if short and not full.ok:
+                certified += 1
+                # The input, to the rounding of its speeds' log round trip.
+                np.testing.assert_allclose(pruned.speeds, chain.speeds, rtol=1e-14, atol=0.0)
+            else:
+                assert pruned.speeds == full.speeds
+    assert certified >= 3  # the rule did prune
+
+
+#: The module's short elastic window, read before the test sets it to the long one.
+SHORT_WINDOW = pc.ELASTIC_STALL_ITERATIONS
+
+
+def test_short_elastic_window_only_stops_runs_that_fail(monkeypatch: pytest.MonkeyPatch) -> None:
+    # ELASTIC_STALL_ITERATIONS's claim, against the long window (the unpruned runs): on the
+    # built-in PH plans every elastic run that stalls that long while its slack is above
+    # SLACK_TOL still ends above SLACK_TOL when left to run on.
+    from planner.heuristics import cooperative as co
+
+    monkeypatch.setattr(pc, "ELASTIC_STALL_ITERATIONS", pc.STALL_ITERATIONS)
+    histories: list[list[tuple[float, float]]] = []
+    stalled = pc._Stall.stalled
+
+    def record(self: pc._Stall, slack: float, objective: float) -> bool:
+        if not self.history:
+            histories.append(self.history)
+        return stalled(self, slack, objective)
+
+    monkeypatch.setattr(pc._Stall, "stalled", record)
+    for name in ("two_uav_polygons", "two_uav_ph", "five_uav_ellipses"):
+        scenario = load_builtin(name)
+        for method in (co.waypoint_method, co.curvature_method):
+            method(scenario, "ph")
+    window = SHORT_WINDOW
+    stopped = 0
+    for h in histories:
+        for k in range(window, len(h)):
+            (z0, f0), (z1, f1) = h[k - window], h[k]
+            if (
+                z1 > pc.SLACK_TOL
+                and z0 - z1 <= pc.STALL_SLACK
+                and f0 - f1 <= pc.STALL_RTOL * abs(f0)
+            ):
+                stopped += 1
+                assert h[-1][0] > pc.SLACK_TOL, (k, len(h), z1, h[-1][0])
+                break
+    assert stopped >= 10  # the short window does stop runs on these plans

@@ -155,7 +155,14 @@ CONFIRM_RTOL_LEGS = 0.01
 #: ``STALL_SLACK`` and its objective by at most ``STALL_RTOL`` relative: on the chapter's
 #: infeasible cases the slack stays put from the first iterations while the objective
 #: creeps by ~1e-6 per iteration to the iteration limit; 10 iterations is a fifth of it.
+#: While the slack is above :data:`SLACK_TOL` (the run has not found the constraints
+#: met) the window is ``ELASTIC_STALL_ITERATIONS``: the failed clearances of a five-UAV
+#: PH plan are mostly such runs, waiting out the window.  A run stalled that long may
+#: still lower its slack later (on the built-in PH plans a quarter of them did, e.g.
+#: 0.40 -> 0.34), but in none of them down to SLACK_TOL: it ends a failure either way,
+#: only its best attempt is less refined.
 STALL_ITERATIONS = 10
+ELASTIC_STALL_ITERATIONS = 5
 STALL_SLACK = 1e-9
 STALL_RTOL = 1e-5
 #: A plain run stops when over :data:`STALL_ITERATIONS` iterations every iterate violated
@@ -1662,7 +1669,7 @@ _SLSQP_STOPPED = "`callback` raised `StopIteration`."
 
 
 class _Stall:
-    """The stop rule of an elastic run (:data:`STALL_ITERATIONS`), fed once per iteration
+    """The stop rule of an elastic run (:data:`ELASTIC_STALL_ITERATIONS`), fed once per iteration
     with the slack and the objective: an elastic run that neither lowers its slack nor its
     objective any more is stuck on an infeasible problem (the chapter's cases then crawl on
     to the iteration limit); what remains of the equalities the polish solves."""
@@ -1672,9 +1679,11 @@ class _Stall:
 
     def stalled(self, slack: float, objective: float) -> bool:
         self.history.append((slack, objective))
-        if len(self.history) <= STALL_ITERATIONS:
+        # The short window while the run is still infeasible, else the plain run's.
+        window = ELASTIC_STALL_ITERATIONS if slack > SLACK_TOL else STALL_ITERATIONS
+        if len(self.history) <= window:
             return False
-        z0, f0 = self.history[-1 - STALL_ITERATIONS]
+        z0, f0 = self.history[-1 - window]
         z1, f1 = self.history[-1]
         return z0 - z1 <= STALL_SLACK and f0 - f1 <= STALL_RTOL * abs(f0)
 
@@ -1707,7 +1716,8 @@ def _plain_infeasibility(problem: _Problem, y: np.ndarray) -> float:
 def _slsqp(
     problem: _Problem, y0: np.ndarray, ftol: float = NLP_FTOL, maxiter: int = NLP_MAXITER
 ) -> tuple[np.ndarray, int, str]:
-    """SLSQP from ``y0``; an elastic run stops early once it stalls (:data:`STALL_ITERATIONS`),
+    """SLSQP from ``y0``; an elastic run stops early once it stalls
+    (:data:`ELASTIC_STALL_ITERATIONS`),
     a plain one once it is stuck far from feasible (:data:`STALL_INFEASIBILITY`).
 
     SciPy's SLSQP kernel driven directly (:func:`planner.slsqp.kernel`), the
@@ -3051,6 +3061,8 @@ def stretch_by_speeds(
     kappa_max: float,
     obstacles: Sequence[Any] = (),
     safety_radius: float = 0.0,
+    *,
+    best_attempt: bool = True,
 ) -> PHChain:
     """Change speeds so the total length equals ``target_length`` to :data:`LENGTH_RTOL`,
     keeping flyability, clearance and (if the chain had it) curvature continuity.
@@ -3078,7 +3090,8 @@ def stretch_by_speeds(
     A stretch first bounds each leg's flyable lengths over the speed bounds from above
     (:func:`_ceilings`, sound): when the ceilings fall short of the target, no scalar step
     and no NLP on the legs' branches can meet it, so those are skipped (the reach still
-    runs, for the best attempt, and then the other Hermite branches).
+    runs, for the best attempt, unless ``best_attempt=False``), and then the other Hermite
+    branches are tried.
 
     Parameters
     ----------
@@ -3090,6 +3103,12 @@ def stretch_by_speeds(
         Obstacles (with ``.safety_circle``) the stretched path must stay clear of.
     safety_radius : float, optional
         The UAV's safety radius, inflating each safety circle.
+    best_attempt : bool, optional
+        True (default): a stretch the ceilings prove out of reach still searches for the
+        chain nearest the target (the reach) as its best attempt.  False: that search is
+        skipped and the input stands for the legs' own branches (for callers that discard
+        failed stretches); ``ok``, and the result of every stretch that succeeds (on
+        another Hermite branch), are the same either way.
 
     Returns
     -------
@@ -3147,7 +3166,15 @@ def stretch_by_speeds(
                     break
             if steps:
                 break
-    reach = None if steps else _reach(legs, x, k, continuous, circles, target)
+    # With the ceilings short of the target no chain on the legs' branches meets it: the
+    # reach would only refine the best attempt of a stretch that fails whatever it finds
+    # (a fifth of a five-UAV PH plan); without ``best_attempt`` the input stands for it.
+    if steps:
+        reach = None
+    elif not best_attempt and short(range(n), target):
+        reach = x.copy()
+    else:
+        reach = _reach(legs, x, k, continuous, circles, target)
     if steps:
         step = min(steps, key=lambda s: s.cost)
         new_x, how = step.x, step.how
