@@ -946,6 +946,19 @@ def test_elementary_paths_exist_exactly_below_the_limit(ratio, fraction):
             cc_turn(Pose(0.0, 0.0, 0.0), deflection, 1, kappa, sigma)
 
 
+@pytest.mark.parametrize("ratio", [5.0, 6.5, 8.0, 12.0, 19.0])
+@pytest.mark.parametrize("ulps", [0, 1, 2, 4, 16])
+def test_a_deflection_within_rounding_of_the_full_clothoids_is_the_full_turn(ratio, ulps):
+    """The band the property above leaves out: a deflection within rounding below the
+    full-clothoid deflection ``kappa^2 / sigma`` (here above ELEMENTARY_DEFLECTION_LIMIT) is
+    the full turn, at the sharpness bound to LIMIT_TOLERANCE, and feasible."""
+    kappa, sigma = 1.0, 1.0 / ratio
+    deflection = ratio * (1.0 - ulps * np.finfo(float).eps)
+    turn = CCTurnGeometry.from_limits(kappa, sigma).elementary(deflection)
+    assert turn.feasible
+    assert turn.sharpness == pytest.approx(sigma, rel=LIMIT_TOLERANCE)
+
+
 def test_cc_peak_curvatures():
     for kappa, sigma in [(1.0, 1.0), (0.08, 0.0064), (2.0, 0.2), (0.3, 10.0)]:
         peaks = cc_peak_curvatures(kappa, sigma)

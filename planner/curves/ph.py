@@ -1373,14 +1373,13 @@ def _slsqp(
 NEWTON_XTOL = 1e-7
 NEWTON_QUADRATIC = 1e-3
 NEWTON_RESIDUAL = 1e-12
-#: A run that after a step of at most ``NEWTON_SAME_STEP`` is within ``NEWTON_SAME`` (log
+#: A run that after any step (at most NEWTON_MAX_RADIUS) is within ``NEWTON_SAME`` (log
 #: speeds, and in ``w1`` relative to the preimage) of an optimum found before on its branch
 #: is taken to converge there and stopped.  Such runs start up to ~4 log-speed units away and
 #: descend along the bound into the known basin; at 0.05 they spent ~9 steps there on the
 #: plans' legs, stopping at 0.3 after any step (NEWTON_MAX_RADIUS) returned the same fits
 #: on 2369 random and recorded cases (distinct optima on a branch lie further apart).
 NEWTON_SAME = 0.3
-NEWTON_SAME_STEP = 2.0
 #: It gives up (the SLSQP path takes over) after this many steps, or after
 #: ``NEWTON_PATIENCE`` steps at a point whose largest peak is still above
 #: ``NEWTON_HOPELESS`` times the bound: mostly starts with no flyable optimum nearby (on
@@ -1642,7 +1641,7 @@ def _kkt_newton(
     :data:`NEWTON_MAXITER` steps, is still far above the bound after
     :data:`NEWTON_PATIENCE`, or a step's QP has no solution; or the index in ``known``
     (``(x0, x1, w1)`` of optima found on this branch) of an optimum the run has come within
-    :data:`NEWTON_SAME` of (:data:`NEWTON_SAME_STEP`).
+    :data:`NEWTON_SAME` of.
     """
     lo, hi = model.lo, model.hi
     bound = 1.0 - NEWTON_MARGIN
@@ -1715,7 +1714,7 @@ def _kkt_newton(
         ]
         wanted = [t for t, _ in step_carried]
         trial = model.second_order(t0, t1, wanted)
-        if known and size <= NEWTON_SAME_STEP:
+        if known:
             same = _known_index(model, t0, t1, known)
             if same is not None:
                 return same

@@ -83,10 +83,11 @@ LENGTH_TOLERANCE = 1e-9
 
 #: Where the intermediate-waypoint repair of a PH path starts (shown with PH plans).
 PH_REPAIR_START_RULE = (
-    "the intermediate-waypoint repair of a PH path starts from the UAV's flyable track (its "
-    "curvature-continuous chain, or its tangent-continuous legs when there is none), not "
-    "from the shortest PH legs re-built between its poses; only legs through an added "
-    "waypoint are re-planned"
+    "the intermediate-waypoint repair of a PH path starts from the UAV's current PH legs (in "
+    "step (ii) its flyable track: the curvature-continuous chain, or its tangent-continuous "
+    "legs when there is none; in a later round the legs the round changed), not from the "
+    "shortest PH legs re-built between its poses, unless a leg is not a single PH quintic; "
+    "only legs through an added waypoint are re-planned"
 )
 
 #: A PH chain is flyable when ``max |kappa| / kappa_max`` is at most ``1 +`` this: the
@@ -109,40 +110,7 @@ SEPARATION_GROWTH = 1.0
 #: cannot (a PH leg at its curvature bound), the bisection goes on: 48 halvings of the
 #: bracket reach the length tolerance (1e-9 relative) wherever the length is continuous in
 #: the offset.
-DETOUR_RULE = (
-    "when the stretch cannot reach the target length, a waypoint offset sideways from the "
-    "midpoint of the longest leg (then 0.3 and 0.7 of it, then the next leg; left then "
-    "right) is moved outward, past offsets whose re-planned legs are not flyable or clear, "
-    "until the re-planned path is flyable, clear and within 1% below the target; the "
-    "stretch then makes it exact, or the bisection on the offset does (a bracket across which "
-    "the length jumps, a loop appearing, is given up; at offset 0 the bracket ends at the "
-    "path re-planned through the point on the path itself); an offset through which even the "
-    "shortest Dubins legs at kappa_max are too long is not re-planned and counts as beyond "
-    "the target, and one through which they are more than 5% shorter than the target is "
-    "not re-planned either and counts as short of it"
-)
-DETOUR_FIRST_FRACTION = 0.02
-DETOUR_GROWTH = 1.6
-DETOUR_SCAN_STEPS = 12
-DETOUR_BISECTIONS = 48
 DETOUR_SHORTFALL = 0.01
-#: The bisection of DETOUR_RULE gives up on a bracket whose length difference is still more
-#: than DETOUR_JUMP_SHARE of its first value after DETOUR_JUMP_HALVINGS halvings: a length
-#: continuous in the offset (even like a square root, at a tangency) would have shrunk it
-#: 4-fold or more by then (to half the share), so the length jumps inside (the word
-#: changes, a loop appears) and no offset in the bracket has the target length.  (10
-#: halvings, 32-fold, gave up on the same brackets of the built-in scenarios, each of the
-#: 6 extra halvings costing a family re-plan.)
-DETOUR_JUMP_HALVINGS = 4
-DETOUR_JUMP_SHARE = 0.5
-#: An offset of DETOUR_RULE is not re-planned when a lower bound on its length exceeds the
-#: target: the two shortest Dubins paths at kappa_max through the waypoint plus the other
-#: legs (no tangent-continuous path within kappa_max is shorter than the Dubins path between
-#: the same poses, Dubins 1957; clothoid and PH legs are such paths).  The bound is taken at
-#: a turn radius and a length smaller by DETOUR_BOUND_SLACK (relative), far more than the
-#: curvature tolerance of the flyability checks (1e-9) and the rounding of the lengths
-#: (1e-15 per leg) need; pruned offsets exceed the target by percents, so it costs nothing.
-DETOUR_BOUND_SLACK = 1e-6
 #: DETOUR_RULE's screen: an offset is re-planned with the family's legs only when its
 #: Dubins lower bound (:meth:`_Detour.bound`) is at most the target and within
 #: DETOUR_SCREEN_SHORTFALL below it; further below, it counts in the scan and the
@@ -159,6 +127,42 @@ DETOUR_BOUND_SLACK = 1e-6
 #: instead of 5-20; where it reaches the window only far out (~13 for a target of 55
 #: there) only offsets near that are re-planned.
 DETOUR_SCREEN_SHORTFALL = 0.05
+DETOUR_RULE = (
+    "when the stretch cannot reach the target length, a waypoint offset sideways from the "
+    "midpoint of the longest leg (then 0.3 and 0.7 of it, then the next leg; left then "
+    "right) is moved outward, past offsets whose re-planned legs are not flyable or clear, "
+    f"until the re-planned path is flyable, clear and within {DETOUR_SHORTFALL:.0%} below "
+    "the target; the stretch then makes it exact, or the bisection on the offset does (a "
+    "bracket across which the length jumps, a loop appearing, is given up; at offset 0 the "
+    "bracket ends at the path re-planned through the point on the path itself); an offset "
+    "through which even the shortest Dubins legs at kappa_max are too long is not "
+    "re-planned and counts as beyond the target, and one through which they are more than "
+    f"{DETOUR_SCREEN_SHORTFALL:.0%} shorter than the target is not re-planned either and "
+    "counts as short of it"
+)
+DETOUR_FIRST_FRACTION = 0.02
+DETOUR_GROWTH = 1.6
+DETOUR_SCAN_STEPS = 12
+DETOUR_BISECTIONS = 48
+#: The bisection of DETOUR_RULE gives up on a bracket whose length difference is still more
+#: than DETOUR_JUMP_SHARE of its first value after DETOUR_JUMP_HALVINGS halvings: a length
+#: continuous in the offset (even like a square root, at a tangency) would have shrunk it
+#: 4-fold or more by then (to half the share), so the length jumps inside (the word
+#: changes, a loop appears) and no offset in the bracket has the target length.  The margin
+#: is 2x for a square root; a length steeper than ``d**(1/4)`` at the bracket's end would
+#: be given up too (such brackets hold a tangency of a loop, not a detour worth taking).  (10
+#: halvings, 32-fold, gave up on the same brackets of the built-in scenarios, each of the
+#: 6 extra halvings costing a family re-plan.)
+DETOUR_JUMP_HALVINGS = 4
+DETOUR_JUMP_SHARE = 0.5
+#: An offset of DETOUR_RULE is not re-planned when a lower bound on its length exceeds the
+#: target: the two shortest Dubins paths at kappa_max through the waypoint plus the other
+#: legs (no tangent-continuous path within kappa_max is shorter than the Dubins path between
+#: the same poses, Dubins 1957; clothoid and PH legs are such paths).  The bound is taken at
+#: a turn radius and a length smaller by DETOUR_BOUND_SLACK (relative), far more than the
+#: curvature tolerance of the flyability checks (1e-9) and the rounding of the lengths
+#: (1e-15 per leg) need; pruned offsets exceed the target by percents, so it costs nothing.
+DETOUR_BOUND_SLACK = 1e-6
 #: Where along a leg (fractions of its length) a detour waypoint is offset from, in order:
 #: the midpoint first; off-centre anchors for legs whose halves are not flyable through it.
 DETOUR_ANCHORS = (0.5, 0.3, 0.7)
@@ -647,9 +651,10 @@ class _Detour:
         pose = self.pose_at(d)
         if _inside_any(np.array([pose.x, pose.y]), r, cfg.obstacles):
             return None
+        # Offset 0 is the point on the path itself, shared by both sides.
+        where = "on" if d == 0.0 else f"{d:.6g} to the {_side_word(self.sign)} of"
         why = (
-            f"{d:.6g} to the {_side_word(self.sign)} of leg {self.leg} at {self.fraction:g} of "
-            f"its length, so that "
+            f"{where} leg {self.leg} at {self.fraction:g} of its length, so that "
             f"{self.uav_id} can be stretched to {self.target:.9g}"
         )
         split = _split_leg(
