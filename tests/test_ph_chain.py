@@ -1273,6 +1273,10 @@ def test_a_stretch_past_the_ceilings_ends_as_without_them(
         assert pruned.speeds == full.speeds
 
 
+#: The reason prints the ceiling to 9 significant digits.
+CEILING_PRINT_RTOL = 1e-8
+
+
 def test_an_out_of_reach_stretch_quotes_its_certified_ceiling() -> None:
     """The reason of a stretch the ceilings prove out of reach quotes their sum: below the
     target, and no shorter than the best attempt or any flyable curve of a speed grid."""
@@ -1286,13 +1290,16 @@ def test_an_out_of_reach_stretch_quotes_its_certified_ceiling() -> None:
     found = re.search(r"more than ([0-9.e+-]+) flyable \(a certified upper bound\)", out.reason)
     assert found, out.reason
     ceiling = float(found.group(1))
-    assert out.length <= ceiling * (1.0 + 1e-9) and ceiling < target
+    assert out.length <= ceiling * (1.0 + CEILING_PRINT_RTOL) and ceiling < target
     legs, x = pc._legs_of(chain, kappa)
-    for d0 in np.linspace(-3.0, 3.0, 31):
-        for d1 in np.linspace(-3.0, 3.0, 31):
-            c = legs[0].curve(x[0] + np.array([d0, d1]))
+    # The ceiling holds over the speed box (widened to the current speeds).
+    lo = np.minimum(pc._LOG_MIN, x[0])
+    hi = np.maximum(pc._LOG_MAX, x[0])
+    for y0 in np.linspace(lo[0], hi[0], 31):
+        for y1 in np.linspace(lo[1], hi[1], 31):
+            c = legs[0].curve(np.array([y0, y1]))
             if c.max_curvature <= kappa:
-                assert c.length <= ceiling * (1.0 + 1e-9)
+                assert c.length <= ceiling * (1.0 + CEILING_PRINT_RTOL)
 
 
 def test_a_stretch_without_best_attempt_fails_and_succeeds_as_with_it() -> None:

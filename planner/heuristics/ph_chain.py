@@ -3228,8 +3228,12 @@ def stretch_by_speeds(
     if problems:
         certified = ""
         if ceilings is not None and short(range(n), target):
+            none = [i for i, c in enumerate(ceilings) if c == -math.inf]
             certified = (
-                f"; no speeds within the bounds give the legs' own Hermite branches more "
+                f"; leg(s) {none} have no flyable curve on their own Hermite branch within "
+                "the speed bounds (certified)"
+                if none
+                else f"; no speeds within the bounds give the legs' own Hermite branches more "
                 f"than {sum(ceilings):.9g} flyable (a certified upper bound)"
             )
         return _with(
