@@ -1062,6 +1062,8 @@ def test_given_legs_must_match_the_poses():
         repair_with_waypoints("U", poses, builder, [], RS, initial_legs=[leg, leg])
     with pytest.raises(ValueError, match="initial_legs must be 1 Leg"):
         repair_with_waypoints("U", poses, builder, [], RS, initial_legs=[leg.path])
+    with pytest.raises(ValueError, match="initial_legs must be 1 Leg"):
+        repair_with_waypoints("U", poses, builder, [], RS, initial_legs=leg)
     off = Leg(dubins.shortest(poses[0], Pose(40.0, 1e-3, 0.0), 2.0), True)
     with pytest.raises(ValueError, match=r"initial_legs\[0\] must end at poses\[1\]"):
         repair_with_waypoints("U", poses, builder, [], RS, initial_legs=[off])

@@ -139,15 +139,17 @@ PH_HUG_RULE = (
     "kappa_max, and when the shortest Dubins path at that bound is at most "
     f"{PH_HUG_SLACK:.2%} longer than the one at kappa_max) and taken when it is flyable, "
     f"enters no inflated circle and is at most {PH_HUG_SLACK:.2%} longer than the shortest "
-    "Dubins path at kappa_max; otherwise the bounds are tried from kappa_max down and the "
-    "first such leg is taken"
+    "Dubins path at kappa_max; otherwise the ladder runs as for clothoids: the bounds from "
+    "kappa_max down, the first flyable leg entering no inflated circle taken, else the "
+    "best by (flyable, clear of the obstacle, fewest other circles, length)"
 )
 #: When the other candidate is tried (:func:`_insert_options`), in words.
 OTHER_SIDE_RULE = (
     "the waypoint on the other side is tried only when the chapter's side gives no "
-    "flyable legs clear of every circle, or when the shortest Dubins legs at kappa_max "
-    "through the other waypoint, where it is first placed, and the straight lines through "
-    "any point farther out along its line, are shorter than the chapter's side's legs"
+    "flyable legs clear of every circle, or when its legs are longer than both the straight "
+    "lines through any point farther out along the other waypoint's line (a bound) and the "
+    "shortest Dubins legs at kappa_max through the other waypoint where it is first placed "
+    "(a heuristic: farther out, where its outward search would move it, it is not tried)"
 )
 #: The outward search (:func:`_outward_search`): a waypoint whose legs still enter the
 #: obstacle is moved outward along its line, first by the depth of the cut (at least
@@ -1602,7 +1604,9 @@ def _insert_options(
 ) -> tuple[list[_Option], str]:
     """The chapter's waypoint for ``hit`` in leg ``i``, and the other candidate unless the
     chapter's legs are clean and no longer than the straight lines through any point of the
-    other's ray (:func:`_ray_chord_bound`); each moved
+    other's ray (:func:`_ray_chord_bound`, a bound) or than the Dubins legs at kappa_max
+    through the other waypoint where it is first placed (:data:`OTHER_SIDE_RULE`, a
+    heuristic); each moved
     further outward along its line by :func:`_outward_search` when its legs still enter the
     obstacle.  The string says why no waypoint could be placed, when none could."""
     a, b = poses[i], poses[i + 1]
@@ -1632,7 +1636,9 @@ def _insert_options(
             if out[0].through.length <= _ray_chord_bound(a, b, centre, direction, s_w):
                 break
             # OTHER_SIDE_RULE: nor where it is placed, by the Dubins legs at kappa_max,
-            # which no flyable leg undercuts (farther out the search is not started).
+            # which no flyable leg through it undercuts.  A heuristic, not a bound: the
+            # outward search could move it to where the Dubins legs are shorter (loops
+            # vanish), and those points are not tried.
             if out[0].through.length <= _other_side_bound(builder, a, w, b):
                 break
         chapter_side = chapter_side or wp.side
@@ -1784,8 +1790,8 @@ INITIAL_POSE_TOLERANCE = 1e-9
 def _checked_initial_legs(initial_legs: Any, poses: Sequence[Pose]) -> list[Leg]:
     """``initial_legs`` as a list, after checking it has one :class:`Leg` per pair of
     consecutive ``poses``, each running from its pose to the next."""
-    legs = list(initial_legs)
-    if len(legs) != len(poses) - 1 or not all(isinstance(leg, Leg) for leg in legs):
+    legs = list(initial_legs) if isinstance(initial_legs, list | tuple) else None
+    if legs is None or len(legs) != len(poses) - 1 or not all(isinstance(leg, Leg) for leg in legs):
         raise ValueError(
             f"initial_legs must be {len(poses) - 1} Leg values (one per pair of consecutive "
             f"poses), got {initial_legs!r}"
