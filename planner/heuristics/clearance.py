@@ -206,7 +206,7 @@ def _sampled_distances(
 
 
 @lru_cache(maxsize=128)
-def _quintic_basis(n: int) -> np.ndarray:
+def quintic_basis(n: int) -> np.ndarray:
     """Bernstein basis ``(n + 1, 6)`` of degree 5 at ``t = 0, 1/n, ..., 1`` (read-only):
     piece after piece asks for the same few grid sizes."""
     basis = bernstein_basis(np.linspace(0.0, 1.0, n + 1), 5)
@@ -219,11 +219,11 @@ def ph_points(seg: Any, spacing: float) -> tuple[np.ndarray, float]:
     ``h <= spacing`` that bounds the stretch between consecutive ones (``sigma_b / n``, the
     speed's largest Bernstein coefficient over ``n``): every point of the piece is within
     ``h / 2`` of one of them, without inverting the arc length."""
-    _, pts, n, speed = _ph_grid(seg, spacing, 1)
+    _, pts, n, speed = ph_grid(seg, spacing, 1)
     return pts + seg.control_points[0], speed / n
 
 
-def _ph_grid(seg: Any, spacing: float, least: int) -> tuple[np.ndarray, np.ndarray, int, float]:
+def ph_grid(seg: Any, spacing: float, least: int) -> tuple[np.ndarray, np.ndarray, int, float]:
     """``(rel, pts, n, sigma_b)``: a PH quintic's control points relative to its start
     ``(6, 2)``, its points ``(n + 1, 2)`` relative to the start at ``t = i / n`` (``n`` at
     least ``least``, consecutive points at most ``spacing`` apart in arc length) and the
@@ -233,7 +233,7 @@ def _ph_grid(seg: Any, spacing: float, least: int) -> tuple[np.ndarray, np.ndarr
     rel = cp - cp[0]
     speed = float(np.max(seg.speed_coefficients))
     n = max(least, math.ceil(speed / spacing))
-    return rel, _quintic_basis(n) @ rel, n, speed
+    return rel, quintic_basis(n) @ rel, n, speed
 
 
 def _ph_distances(
@@ -263,7 +263,7 @@ def _ph_distances(
     Every value is the distance to a point of the piece, so the true minimum is never
     above it (to rounding).
     """
-    rel, pts, n, speed = _ph_grid(seg, spacing, SCREEN_MIN_SAMPLES)
+    rel, pts, n, speed = ph_grid(seg, spacing, SCREEN_MIN_SAMPLES)
     cp = seg.control_points
     qx, qy = px - float(cp[0, 0]), py - float(cp[0, 1])
     d = np.hypot(pts[:, 0, None] - qx, pts[:, 1, None] - qy).min(axis=0)
@@ -283,7 +283,7 @@ def _ph_distances(
     return d
 
 
-def _clothoid_poses(par: np.ndarray, eid: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
+def clothoid_poses(par: np.ndarray, eid: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
     """Positions and headings at local arc lengths ``u`` of the clothoids ``par[eid]`` (rows
     ``x0, y0, theta0, kappa0, sharpness``), all in one generalised Fresnel evaluation."""
     x0, y0, h0, k0, sg = par[eid].T
@@ -333,7 +333,7 @@ def _clothoid_distances(
     first = np.cumsum(n) - n
     w = 0.5 * lengths / n
     u = (np.arange(eid.size) - first[eid] + 0.5) * (2.0 * w[eid])
-    x, y, h = _clothoid_poses(par, eid, u)
+    x, y, h = clothoid_poses(par, eid, u)
     ex, ey = x[:, None] - px, y[:, None] - py  # (N, K)
     dist = np.hypot(ex, ey)
     c, s = np.cos(h)[:, None], np.sin(h)[:, None]
@@ -362,7 +362,7 @@ def _clothoid_distances(
         half = 0.5 * (hi - lo) / parts
         uu = (lo[:, None] + (hi - lo)[:, None] * frac).ravel()
         ee, kk, ww = np.repeat(e, parts), np.repeat(k, parts), np.repeat(half, parts)
-        x, y, h = _clothoid_poses(par, ee, uu)
+        x, y, h = clothoid_poses(par, ee, uu)
         ex, ey = x - px[kk], y - py[kk]
         dist = np.hypot(ex, ey)
         np.minimum.at(best, kk, dist)

@@ -366,10 +366,10 @@ class _Samples:
         clearance.ph_points`: no arc-length inversion; their arc lengths from the closed
         form ``S(t)``), other pieces uniform in arc length through their ``poses``."""
         from planner.heuristics.clearance import (
-            _clothoid_poses,
-            _ph_grid,
-            _quintic_basis,
+            clothoid_poses,
             path_pieces,
+            ph_grid,
+            quintic_basis,
         )
 
         if not (math.isfinite(spacing) and spacing > 0.0):
@@ -383,9 +383,9 @@ class _Samples:
             kind = piece[0]
             if kind == "P" and type(piece[1]) is PHQuintic:
                 seg = piece[1]
-                rel, xy, n, _ = _ph_grid(seg, spacing, 1)
+                rel, xy, n, _ = ph_grid(seg, spacing, 1)
                 pts.append(xy + seg.control_points[0])
-                loc.append(_quintic_basis(n) @ seg.arc_length_coefficients)
+                loc.append(quintic_basis(n) @ seg.arc_length_coefficients)
                 lengths.append(float(seg.length))
                 continue
             length = float(piece[-1].length) if kind in ("K", "P") else float(piece[-1])
@@ -419,7 +419,7 @@ class _Samples:
                 ]
             )
             eid = np.concatenate([np.full(u.size, j) for j, (_, _, u) in enumerate(clothoids)])
-            x, y, _ = _clothoid_poses(par, eid, np.concatenate([u for _, _, u in clothoids]))
+            x, y, _ = clothoid_poses(par, eid, np.concatenate([u for _, _, u in clothoids]))
             xy = np.column_stack([x, y])
             first = 0
             for k, _, u in clothoids:
