@@ -13,7 +13,7 @@ import pytest
 from planner.geometry import Pose
 from planner.heuristics import cooperative
 from planner.heuristics.cooperative import LENGTH_TOLERANCE, _detour_bound
-from planner.heuristics.legs import LegBuilder
+from planner.heuristics.legs import FLYABLE_BOUND_SLACK, LegBuilder
 from planner.scenario import load_builtin
 
 #: Random cases per family for the bound against the family's legs (PH legs cost ~10 ms).
@@ -74,7 +74,7 @@ def test_detour_bound_is_the_dubins_length_to_its_slack() -> None:
     """For Dubins legs the bound is the real length (the legs are those Dubins paths) up to
     the slack: it is a bound that prunes, not a trivially small number."""
     rng = np.random.default_rng(7)
-    slack = cooperative.DETOUR_BOUND_SLACK
+    slack = FLYABLE_BOUND_SLACK
     close = 0
     for _ in range(CASES["dubins"]):
         a, p, b, kappa = _random_case(rng)

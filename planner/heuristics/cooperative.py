@@ -66,6 +66,7 @@ from planner.heuristics.legs import (
     FREE_HEADING_RULE,
     Leg,
     LegBuilder,
+    flyable_length_lower_bound,
     sharpness_option,
     waypoint_poses,
 )
@@ -156,13 +157,8 @@ DETOUR_BISECTIONS = 48
 DETOUR_JUMP_HALVINGS = 4
 DETOUR_JUMP_SHARE = 0.5
 #: An offset of DETOUR_RULE is not re-planned when a lower bound on its length exceeds the
-#: target: the two shortest Dubins paths at kappa_max through the waypoint plus the other
-#: legs (no tangent-continuous path within kappa_max is shorter than the Dubins path between
-#: the same poses, Dubins 1957; clothoid and PH legs are such paths).  The bound is taken at
-#: a turn radius and a length smaller by DETOUR_BOUND_SLACK (relative), far more than the
-#: curvature tolerance of the flyability checks (1e-9) and the rounding of the lengths
-#: (1e-15 per leg) need; pruned offsets exceed the target by percents, so it costs nothing.
-DETOUR_BOUND_SLACK = 1e-6
+#: target: the legs' :func:`~planner.heuristics.legs.flyable_length_lower_bound` through the
+#: waypoint plus the other legs; pruned offsets exceed the target by percents.
 #: Where along a leg (fractions of its length) a detour waypoint is offset from, in order:
 #: the midpoint first; off-centre anchors for legs whose halves are not flyable through it.
 DETOUR_ANCHORS = (0.5, 0.3, 0.7)
@@ -773,16 +769,9 @@ def _offset_search(
 
 def _detour_bound(a: Pose, p: Pose, b: Pose, kappa_max: float) -> float:
     """A lower bound on the length of every tangent-continuous path from ``a`` through ``p``
-    (with its heading) to ``b`` whose curvature is within ``kappa_max`` (to
-    :data:`DETOUR_BOUND_SLACK`): the two shortest Dubins paths at the bound (Dubins 1957:
-    no such path between two poses is shorter), at a radius and a length reduced by the
-    slack."""
-    from planner.curves import dubins
-
-    r = (1.0 - DETOUR_BOUND_SLACK) / kappa_max
-    first = dubins.shortest_length_and_turning(a, p, r)[0]
-    second = dubins.shortest_length_and_turning(p, b, r)[0]
-    return (1.0 - DETOUR_BOUND_SLACK) * (first + second)
+    (with its heading) to ``b`` whose curvature is within ``kappa_max``: the two legs'
+    :func:`~planner.heuristics.legs.flyable_length_lower_bound`."""
+    return flyable_length_lower_bound(a, p, kappa_max) + flyable_length_lower_bound(p, b, kappa_max)
 
 
 def _detour_to_length(

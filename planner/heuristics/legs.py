@@ -65,6 +65,24 @@ PH_FOLLOW_RULE = (
 )
 
 
+#: :func:`flyable_length_lower_bound` is taken at a turn radius and a length smaller by this
+#: (relative): far more than the curvature tolerance of the flyability checks (1e-9) and
+#: the rounding of the lengths (1e-15 per leg) need, far less than any margin a pruning by
+#: it relies on (percents).
+FLYABLE_BOUND_SLACK = 1e-6
+
+
+def flyable_length_lower_bound(a: Pose, b: Pose, kappa_max: float) -> float:
+    """A lower bound on the length of every tangent-continuous path from ``a`` to ``b``
+    whose curvature is within ``kappa_max`` (to :data:`FLYABLE_BOUND_SLACK`): the shortest
+    Dubins path (Dubins 1957: no such path between two poses is shorter; clothoid and PH
+    legs are such paths), at a radius and a length reduced by the slack."""
+    from planner.curves import dubins
+
+    r = (1.0 - FLYABLE_BOUND_SLACK) / kappa_max
+    return (1.0 - FLYABLE_BOUND_SLACK) * dubins.shortest_length_and_turning(a, b, r)[0]
+
+
 def default_sharpness_max(kappa_max: float) -> float:
     """Default bound on ``|dkappa/ds|`` for clothoid turns: ``kappa_max**2``.
 

@@ -100,7 +100,7 @@ from planner.curves.path import Arc, Chain
 from planner.geometry import Pose, positive_number
 from planner.heuristics.clearance import SCREEN_MARGIN, clearances
 from planner.heuristics.conflicts import ObstacleHit, obstacle_hits
-from planner.heuristics.legs import Leg, LegBuilder
+from planner.heuristics.legs import Leg, LegBuilder, flyable_length_lower_bound
 from planner.plan import AddedWaypoint
 from planner.safety import CLEARANCE_TOLERANCE
 
@@ -889,21 +889,20 @@ def _dubins_leg(
     return _DubinsLeg(a, cands, own, screen.reach(a, b))
 
 
-def _dubins_bound(a: Pose, b: Pose, kappa_max: float) -> float:
-    """The shortest Dubins length from ``a`` to ``b`` at radius ``1 / kappa_max``: no path
-    within ``kappa_max`` between the poses is shorter (Dubins 1957)."""
+def _dubins_length(a: Pose, b: Pose, kappa_max: float) -> float:
+    """The shortest Dubins length from ``a`` to ``b`` at radius ``1 / kappa_max`` (what
+    :data:`PH_HUG_RULE` measures legs against)."""
     from planner.curves import dubins
 
     return float(dubins.lengths(a.to_array()[None], b.to_array()[None], 1.0 / kappa_max)[0])
 
 
 def _other_side_bound(builder: LegBuilder, a: Pose, w: Pose, b: Pose) -> float:
-    """The shortest Dubins legs at ``kappa_max`` from ``a`` through ``w`` to ``b``, less a
-    rounding slack (:data:`_BOUND_SLACK`): no flyable legs through ``w`` are shorter
-    (:data:`OTHER_SIDE_RULE`)."""
+    """No flyable legs from ``a`` through ``w`` to ``b`` are shorter
+    (:func:`~planner.heuristics.legs.flyable_length_lower_bound` of both;
+    :data:`OTHER_SIDE_RULE`)."""
     k = builder.kappa_max
-    bound = _dubins_bound(a, w, k) + _dubins_bound(w, b, k)
-    return bound - _BOUND_SLACK * (1.0 + bound)
+    return flyable_length_lower_bound(a, w, k) + flyable_length_lower_bound(w, b, k)
 
 
 def _bounded_leg(builder: LegBuilder, a: Pose, b: Pose, kappa: float) -> Leg:
@@ -1044,8 +1043,8 @@ def _choose_leg(
             # Dubins length at kappa_max (which no flyable leg undercuts) taken; not tried
             # first when the Dubins path at the hugging bound, which a leg within that bound
             # does not undercut, is already longer than that.
-            limit = (1.0 + PH_HUG_SLACK) * _dubins_bound(a, b, builder.kappa_max)
-            if _dubins_bound(a, b, kappas[1]) <= limit:
+            limit = (1.0 + PH_HUG_SLACK) * _dubins_length(a, b, builder.kappa_max)
+            if _dubins_length(a, b, kappas[1]) <= limit:
                 hug = candidate(kappas[1])
                 if (
                     hug is not None
