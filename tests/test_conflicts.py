@@ -306,6 +306,9 @@ def test_time_screen_never_drops_a_pair_that_comes_within_reach_at_equal_times()
 #: Sample points and the path's own poses at their arc lengths agree to this (the PH
 #: quintic's poses invert its arc length by Newton's method to ~1e-13 of the parameter).
 SAMPLE_POSITION_TOL = 1e-9
+#: Sample arc lengths, interval ends and spacings are sums of piece lengths and grid steps:
+#: they agree with the path's to rounding of such sums.
+SAMPLE_LENGTH_RTOL = 1e-12
 
 
 @pytest.mark.parametrize("chain", [False, True])
@@ -326,14 +329,14 @@ def test_samples_are_points_of_the_path_at_their_arc_lengths_and_cover_it(chain:
             path = Chain([path, _leg_from(path.end, _random_path(rng, k + 1), k + 1)])
         spacing = float(rng.uniform(0.1, 1.5))
         smp = _Samples.of(path, spacing)
-        assert smp.spacing <= spacing * (1.0 + 1e-12)
+        assert smp.spacing <= spacing * (1.0 + SAMPLE_LENGTH_RTOL)
         np.testing.assert_allclose(
             smp.points, path.poses(smp.s)[:, :2], rtol=0.0, atol=SAMPLE_POSITION_TOL
         )
         lo, hi, mid, half = smp.intervals
-        assert lo[0] == 0.0 and hi[-1] == pytest.approx(path.length, rel=1e-12)
-        np.testing.assert_allclose(lo[1:], hi[:-1], rtol=0.0, atol=1e-12 * path.length)
-        assert np.all(hi >= lo) and np.all(2.0 * half <= smp.spacing * (1.0 + 1e-12))
+        assert lo[0] == 0.0 and hi[-1] == pytest.approx(path.length, rel=SAMPLE_LENGTH_RTOL)
+        np.testing.assert_allclose(lo[1:], hi[:-1], rtol=0.0, atol=SAMPLE_LENGTH_RTOL * path.length)
+        assert np.all(hi >= lo) and np.all(2.0 * half <= smp.spacing * (1.0 + SAMPLE_LENGTH_RTOL))
         n = 20000
         dense = path.poses(np.linspace(0.0, path.length, n))[:, :2]
         far = cKDTree(smp.points).query(dense, k=1)[0].max()

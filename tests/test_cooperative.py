@@ -446,6 +446,10 @@ def test_the_continuous_chain_is_fitted_once_per_poses_and_plans_are_as_without_
     assert memo.status == fresh.status and memo.reason == fresh.reason
 
 
+#: Lengths summed leg by leg and by the chain agree to rounding of a sum of a few terms.
+SUM_ORDER_RTOL = 1e-12
+
+
 @pytest.mark.parametrize("family", ["ph", "dubins"])
 def test_the_ph_waypoint_repair_starts_from_the_flyable_track(monkeypatch, family) -> None:
     """PH_REPAIR_START_RULE: a PH path is repaired as the loop has it (its curvature-
@@ -479,7 +483,10 @@ def test_the_ph_waypoint_repair_starts_from_the_flyable_track(monkeypatch, famil
         firsts = {}
         for poses, legs in given:
             firsts.setdefault(poses[0], sum(float(leg.path.length) for leg in legs))
-        assert sorted(firsts.values()) == pytest.approx(sorted(flyable.lengths.values()), rel=1e-12)
+        # Leg by leg against the chain's own total: the same lengths, summed apart.
+        assert sorted(firsts.values()) == pytest.approx(
+            sorted(flyable.lengths.values()), rel=SUM_ORDER_RTOL
+        )
 
 
 def test_certain_conflict_screen_is_sound_against_the_exact_check():

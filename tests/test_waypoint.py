@@ -1048,7 +1048,8 @@ def test_the_repair_starts_from_given_legs():
         "U", poses, builder, obstacles, RS, initial_legs=[Leg(around, True)]
     )
     assert given.cleared and given.rounds == 0 and given.added == ()
-    assert given.path.length == pytest.approx(around.length, rel=1e-15)
+    # The repair keeps the given legs: their chain, summed in the same order.
+    assert given.path.length == around.length
 
 
 def test_given_legs_must_match_the_poses():
