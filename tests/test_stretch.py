@@ -1131,3 +1131,153 @@ def test_remembered_detour_roots_are_the_roots_solved_again() -> None:
                         assert got == want
                         asked.append(got)
         assert any(x is not None for x in asked)
+
+
+# --------------------------------------------------------------------------------------
+# Resampled brackets measured in one batch; knob values and PH guides in the memo
+# --------------------------------------------------------------------------------------
+
+
+def _jump_cases(seed: int) -> list[tuple]:
+    """(detour scans of random legs, a value across each bracket with a turning jump):
+    the brackets the single-detour stage resamples."""
+    from planner.heuristics.stretch import DETOUR_TURNS, WRAP_TURNING, _Detours
+
+    rng = np.random.default_rng(seed)
+    cases = []
+    for _ in range(6):
+        poses = random_poses(rng, 4, 40.0, 3.0)
+        legs = legs_of("dubins", poses)
+        current = [float(leg.length) for leg in legs]
+        deficit = float(rng.uniform(0.5, 8.0))
+
+        def make(legs=legs, poses=poses, current=current, deficit=deficit) -> _Detours:
+            return _Detours(
+                tuple(legs), tuple(poses), "dubins", KAPPA_MAX, math.nan, current, deficit
+            )
+
+        probe = make()
+        values = []
+        for t in DETOUR_TURNS:
+            for i in range(len(legs)):
+                for side in (1, -1):
+                    sc = probe.scan(i, side, t)
+                    jumps = np.flatnonzero(np.abs(np.diff(sc.turn)) > WRAP_TURNING)
+                    for j in jumps.tolist():
+                        if np.isfinite(sc.y[j]) and np.isfinite(sc.y[j + 1]):
+                            values.append(((i, side, t), 0.5 * (sc.y[j] + sc.y[j + 1])))
+                    values.append(((i, side, t), current[i] + deficit))
+        cases.append((make, values))
+    return cases
+
+
+def test_batched_resampling_finds_the_roots_of_row_by_row_resampling() -> None:
+    # The reference: each first root solved with its brackets resampled row by row, as
+    # before the batch.  With the batch: the same roots (they are solved row by row either
+    # way; the batch only decides which sub-brackets are), and the batch's samples are the
+    # scalar legs' lengths to the kernels' rounding.
+    from planner.heuristics.stretch import SOLVE_TOLERANCE
+
+    resampled = 0
+    for seed in (3, 4):
+        for make, values in _jump_cases(seed):
+            alone, batched = make(), make()
+            tol = SOLVE_TOLERANCE * 200.0
+            wanted = [(batched.scan(*key), value) for key, value in values]
+            batched.refine(wanted, tol)
+            for (key, value), (sc, _) in zip(values, wanted, strict=True):
+                for (lo, hi), (ys, ts) in sc.refined.items():
+                    pts = np.linspace(lo, hi, len(ys) + 2)[1:-1]
+                    for d, y, t in zip(pts.tolist(), ys, ts, strict=True):
+                        want_y, want_t = sc.measure(d)
+                        assert abs(y - want_y) <= KERNEL_RTOL * max(1.0, want_y)
+                        assert abs(t - want_t) <= KERNEL_RTOL * max(1.0, want_t)
+                resampled += bool(sc.refined)
+                want = next(iter(alone.scan(*key).roots(value, tol)), None)
+                assert batched.first_root(sc, value, tol) == want
+    assert resampled >= 10  # the batch was used
+
+
+def test_refine_skips_solved_scans_and_measured_brackets(monkeypatch) -> None:
+    from planner.heuristics.stretch import SOLVE_TOLERANCE
+
+    tol = SOLVE_TOLERANCE * 200.0
+    for make, values in _jump_cases(3):
+        detours = make()
+        wanted = [(detours.scan(*key), value) for key, value in values]
+        need = [(sc, v) for sc, v in wanted if detours.needs_refine(sc, v, tol)]
+        if need:
+            break
+    assert need
+    detours.refine(wanted, tol)
+    assert not any(detours.needs_refine(sc, v, tol) for sc, v in wanted)
+    calls = [0]
+    batch = dubins.lengths_and_turning
+
+    def counted(*args):
+        calls[0] += 1
+        return batch(*args)
+
+    monkeypatch.setattr(dubins, "lengths_and_turning", counted)
+    detours.refine(wanted, tol)
+    assert calls[0] == 0
+    # A solved scan needs no resampling: a fresh call whose roots are known.
+    other = make()
+    for sc, v in need:
+        other.first_root(other.scan(sc.leg, sc.side, sc.turn_at), v, tol)
+    again = [(other.scan(sc.leg, sc.side, sc.turn_at), v) for sc, v in need]
+    assert not any(other.needs_refine(sc, v, tol) for sc, v in again)
+
+
+def test_a_repeated_stretch_measures_no_knob_again(monkeypatch) -> None:
+    from planner.heuristics.stretch import StretchMemo
+
+    poses, legs = _two_turn_legs()
+    target = 1.05 * sum(leg.length for leg in legs)
+    memo = StretchMemo()
+    first = stretch_to_length("U1", poses, legs, "dubins", target, KAPPA_MAX, memo=memo)
+    assert first.how == "radii", first.reason
+    counts = {"csc": 0, "ccc": 0, "shortest": 0}
+    csc, ccc, short = dubins.csc_pieces, dubins.ccc_pieces, dubins.shortest_length_and_turning
+
+    def count(name, f):
+        def g(*args):
+            counts[name] += 1
+            return f(*args)
+
+        return g
+
+    monkeypatch.setattr(dubins, "csc_pieces", count("csc", csc))
+    monkeypatch.setattr(dubins, "ccc_pieces", count("ccc", ccc))
+    monkeypatch.setattr(dubins, "shortest_length_and_turning", count("shortest", short))
+    again = stretch_to_length("U1", poses, legs, "dubins", target, KAPPA_MAX, memo=memo)
+    assert _signature(again) == _signature(first)
+    # Only the winning leg is built again (dubins.path: one word's pieces); no knob is
+    # measured.
+    assert counts["shortest"] == 0
+    assert counts["csc"] + counts["ccc"] <= 1
+    # Another target: the same values serve, and the stretch is the one made without memo.
+    other = stretch_to_length("U1", poses, legs, "dubins", 1.1 * target, KAPPA_MAX, memo=memo)
+    alone = stretch_to_length("U1", poses, legs, "dubins", 1.1 * target, KAPPA_MAX)
+    assert _signature(other) == _signature(alone)
+
+
+def test_ph_guide_with_a_shared_memo_is_the_guide_without() -> None:
+    from planner.curves import ph
+    from planner.heuristics.stretch import StretchMemo, _stretch_ph_by_guide
+
+    a, b = Pose(0.0, 0.0, 0.0), Pose(30.0, 0.0, 0.0)
+    c = Pose(55.0, 10.0, 0.6)
+    legs = (ph.quintic_hermite(a, b), ph.quintic_hermite(b, c))
+    total = sum(leg.length for leg in legs)
+    obstacles = [Circle((15.0, 2.5), 1.0)]
+    memo = StretchMemo()
+    seen = 0
+    for factor in (1.05, 1.4, 1.05, 2.0):
+        args = ("U1", (a, b, c), legs, factor * total, 0.5, obstacles, 0.3, 1)
+        shared = _stretch_ph_by_guide(*args, memo)
+        alone = _stretch_ph_by_guide(*args)
+        assert _signature(shared) == _signature(alone)
+        seen += shared.how == "guide" and shared.exact
+    assert seen >= 2
+    assert memo._knobs  # the guides' knobs were remembered
