@@ -247,5 +247,6 @@ def test_the_rule_is_stated_with_its_parameters() -> None:
     # A square root over a sub-bracket of that fraction keeps sqrt(fraction) of the
     # difference: far below the share, the margin the rule's argument needs.
     assert math.sqrt(st.JUMP_WIDTH_FRACTION) < 0.01 * st.JUMP_SHARE
-    for name in ("JUMP_WIDTH_FRACTION", "JUMP_SHARE"):
-        assert name in st.JUMP_RULE
+    # The rule shown to users quotes the values it runs with.
+    for value in (st.JUMP_WIDTH_FRACTION, st.JUMP_SHARE, math.sqrt(st.JUMP_WIDTH_FRACTION)):
+        assert f"{value:g}" in st.JUMP_RULE

@@ -153,11 +153,11 @@ JUMP_SHARE = 0.5
 #: How a root-find handles a bracket across which the length jumps.
 JUMP_RULE = (
     "a root-find on a sign-changing bracket of a scan is given up (no root) once the bracket "
-    "it has narrowed to is below JUMP_WIDTH_FRACTION of the bracket's width while the length "
-    "still differs across it by more than JUMP_SHARE of its first difference: a length "
-    "continuous there (even like a square root, at a tangency) would differ by about "
-    "sqrt(JUMP_WIDTH_FRACTION) of it, so the length jumps inside (a word ends, an arc wraps) and "
-    "the sign change is no root"
+    f"it has narrowed to is below {JUMP_WIDTH_FRACTION:g} of the bracket's width while the "
+    f"length still differs across it by more than {JUMP_SHARE:g} of its first difference: a "
+    "length continuous there (even like a square root, at a tangency) would differ by about "
+    f"{math.sqrt(JUMP_WIDTH_FRACTION):g} of it, so the length jumps inside (a word ends, an "
+    "arc wraps) and the sign change is no root"
 )
 #: Turn geometries kept by :func:`_cc_geometry`: a detour scan measures every offset at its
 #: leg's one peak, and the geometry carries its turn family (built on first use).
@@ -2196,7 +2196,11 @@ def _stretch_ph(
         cleared=True,
         reason="",
     )
-    out = ph_chain.stretch_by_speeds(chain, target, kappa_max, obstacles, safety_radius)
+    # A stretch proven out of reach skips the reach's best attempt: the guide or a detour
+    # waypoint follows, and the input stands for the speeds' attempt.
+    out = ph_chain.stretch_by_speeds(
+        chain, target, kappa_max, obstacles, safety_radius, best_attempt=False
+    )
     new_legs = tuple(out.path.segments)
     exact = abs(out.path.length - target) <= STRETCH_TOLERANCE * target
     by_speeds = Stretch(
