@@ -1486,6 +1486,21 @@ _CSC_OFFSET = _constant([[0.0], [-2.0], [2.0], [0.0]])
 _NORMAL_SIGNS = _constant([[[-1.0]], [[1.0]]])
 
 
+def _turn_rows(w: int, far_side: Any) -> tuple[int, ...]:
+    """The rows of the word table holding word ``w``'s turns, in order (none for the
+    straight word; CCC words by ``far_side``, whether RLR (0) and LRL (1) take their
+    middle centre on the second side)."""
+    if w == 0:
+        return ()
+    if w < 3:
+        return (w - 1,)
+    if w < 7:
+        return (w - 1, w + 3)
+    j = w - 7
+    first = _CCC_FIRST_ROW + j + 2 * int(far_side[j])
+    return (first, first + 4, first + 8)
+
+
 @dataclass(frozen=True)
 class _WordTable:
     """Every word of :data:`WORDS` for every peak of a :class:`_TurnFamily`.
@@ -1510,15 +1525,7 @@ class _WordTable:
 
     def rows(self, w: int, k: int) -> tuple[int, ...]:
         """The turn rows of word ``w`` at peak ``k``, in order."""
-        if w == 0:
-            return ()
-        if w < 3:
-            return (w - 1,)
-        if w < 7:
-            return (w - 1, w + 3)
-        j = w - 7
-        first = _CCC_FIRST_ROW + j + 2 * int(self.far_side[j, k])
-        return (first, first + 4, first + 8)
+        return _turn_rows(w, self.far_side[:, k] if w >= 7 else None)
 
     def plan(self, w: int, k: int) -> _Plan:
         rows = self.rows(w, k)
@@ -1701,15 +1708,7 @@ class _OneTable:
     far_side: tuple[bool, bool]
 
     def rows(self, w: int) -> tuple[int, ...]:
-        if w == 0:
-            return ()
-        if w < 3:
-            return (w - 1,)
-        if w < 7:
-            return (w - 1, w + 3)
-        j = w - 7
-        first = _CCC_FIRST_ROW + j + 2 * int(self.far_side[j])
-        return (first, first + 4, first + 8)
+        return _turn_rows(w, self.far_side if w >= 7 else None)
 
     def plan(self, w: int) -> _Plan:
         rows = self.rows(w)
