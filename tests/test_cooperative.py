@@ -365,59 +365,6 @@ def test_a_ph_chain_with_a_curvature_jump_is_not_called_continuous() -> None:
     assert "tangent-continuous" in flyable.note and "curvature jump" in flyable.note
 
 
-def _length_detour(
-    length_at: Callable[[float], float],
-    calls: list[float],
-    bound_at: Callable[[float], float],
-) -> Any:
-    """A length detour whose re-planned track at offset ``d`` has length ``length_at(d)``
-    and whose lower bound there is ``bound_at(d)`` (only offsets whose bound is within
-    DETOUR_SCREEN_SHORTFALL below the target are re-planned)."""
-    from types import SimpleNamespace
-
-    from planner.heuristics import cooperative
-
-    class Detour(cooperative._Detour):
-        def through(self, d: float, cfg: Any) -> Any:
-            calls.append(d)
-            return SimpleNamespace(path=SimpleNamespace(length=length_at(d)))
-
-        def bound(self, d: float, cfg: Any) -> float:
-            return bound_at(d)
-
-    start = SimpleNamespace(path=SimpleNamespace(length=length_at(0.0)))
-    return Detour("UAV1", start, 0, np.zeros(3), 1.0, 50.0, 1)
-
-
-def test_detour_search_gives_up_where_the_length_jumps_over_the_target() -> None:
-    """A loop of the family's legs appearing at offset 2.6 makes the length jump from ~49 to
-    ~54 over the target 50 (the Dubins bound, within DETOUR_SCREEN_SHORTFALL of the target,
-    does not jump): no offset has the target length, and the bisection stops after
-    DETOUR_JUMP_HALVINGS halvings instead of all DETOUR_BISECTIONS."""
-    from planner.heuristics import cooperative
-
-    calls: list[float] = []
-    detour = _length_detour(
-        lambda d: 48.0 + 0.4 * d + (5.0 if d > 2.6 else 0.0), calls, lambda d: 47.5 + 0.4 * d
-    )
-    assert list(detour.search(10.0, None)) == []
-    scan = len(calls) - cooperative.DETOUR_JUMP_HALVINGS
-    assert 0 < scan <= cooperative.DETOUR_SCAN_STEPS
-    assert cooperative.DETOUR_JUMP_HALVINGS < cooperative.DETOUR_BISECTIONS
-
-
-def test_detour_search_bisects_a_continuous_length_to_the_tolerance() -> None:
-    """A continuous length through the target is bisected to LENGTH_TOLERANCE: the last
-    track yielded has the target length (the jump test never stops a continuous one, even
-    one as steep as a square root at the crossing)."""
-    calls: list[float] = []
-    length = lambda d: 30.0 + 20.0 * math.sqrt(max(d - 1.0, 0.0))  # noqa: E731
-    detour = _length_detour(length, calls, lambda d: length(d) - 0.1)
-    found = list(detour.search(10.0, None))
-    assert found
-    assert abs(found[-1].path.length - 50.0) <= LENGTH_TOLERANCE * 50.0
-
-
 def test_the_continuous_chain_is_fitted_once_per_poses_and_plans_are_as_without_memo(
     monkeypatch,
 ) -> None:

@@ -333,3 +333,30 @@ def test_screen_keeps_the_built_in_detours_and_the_ph_lengths_track_the_bound(
                                 length = float(t.path.length)
                                 assert length <= bound * margin, (case, i, fraction, d)
     assert checked >= 50
+
+
+def test_detour_search_gives_up_where_the_length_jumps_over_the_target() -> None:
+    """A loop of the family's legs appearing at offset 2.6 makes the length jump from ~49 to
+    ~54 over the target 50 (the Dubins bound, within DETOUR_SCREEN_SHORTFALL of the target,
+    does not jump): no offset has the target length, and the bisection stops after
+    DETOUR_JUMP_HALVINGS halvings instead of all DETOUR_BISECTIONS."""
+    calls: list[float] = []
+    detour = _mock(
+        lambda d: 48.0 + 0.4 * d + (5.0 if d > 2.6 else 0.0), lambda d: 47.5 + 0.4 * d, calls
+    )
+    assert list(detour.search(10.0, None)) == []
+    scan = len(calls) - cooperative.DETOUR_JUMP_HALVINGS
+    assert 0 < scan <= cooperative.DETOUR_SCAN_STEPS
+    assert cooperative.DETOUR_JUMP_HALVINGS < cooperative.DETOUR_BISECTIONS
+
+
+def test_detour_search_bisects_a_continuous_length_to_the_tolerance() -> None:
+    """A continuous length through the target is bisected to LENGTH_TOLERANCE: the last
+    track yielded has the target length (the jump test never stops a continuous one, even
+    one as steep as a square root at the crossing)."""
+    calls: list[float] = []
+    length = lambda d: 30.0 + 20.0 * math.sqrt(max(d - 1.0, 0.0))  # noqa: E731
+    detour = _mock(length, lambda d: length(d) - 0.1, calls)
+    found = list(detour.search(10.0, None))
+    assert found
+    assert abs(found[-1].path.length - 50.0) <= LENGTH_TOLERANCE * 50.0
