@@ -465,6 +465,34 @@ def test_certain_conflict_screen_is_sound_against_the_exact_check():
     assert decided >= 20
 
 
+@pytest.mark.parametrize("both", [2e-5, 1e-3, 0.5, 3.0])
+def test_certain_conflict_screen_respects_the_verifiers_tolerance(both):
+    # Two UAVs flying side by side, ``gap`` apart all the time: the screen may call them in
+    # conflict only where the exact check does, also for radii so small that the verifier's
+    # absolute SEPARATION_TOLERANCE exceeds a share of them.
+    from types import SimpleNamespace
+
+    from planner.curves.path import Line
+    from planner.geometry import Pose
+    from planner.heuristics import conflicts, cooperative
+
+    speed = {"A": 1.0, "B": 1.0}
+    radius = {"A": 0.5 * both, "B": 0.5 * both}
+    cfg = SimpleNamespace(speed=speed, radius=radius)
+    fired = 0
+    for under in (0.0, 2e-10, 5e-10, 2e-9, 1e-8, 1e-6, 3e-6, 1e-5, 1e-4, 0.3):
+        gap = both - under * max(1.0, both)
+        if gap <= 0.0:
+            continue
+        # Legs a few dozen radii long: the exact check samples them at a share of the radii.
+        length = 50.0 * both
+        paths = {"A": Line(Pose(0.0, 0.0, 0.0), length), "B": Line(Pose(0.0, gap, 0.0), length)}
+        if cooperative._certainly_in_conflict(paths, ("A", "B"), cfg):
+            fired += 1
+            assert conflicts.separation_hits(paths, speed, radius), (both, under)
+    assert fired >= 1
+
+
 def test_separation_choice_is_the_same_without_the_screen_or_the_repair_memo(monkeypatch):
     # The two-UAV polygon case resolves a conflict with four candidates, three of them
     # screened out as certainly conflicting, and repairs legs shared through the plan's

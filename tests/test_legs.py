@@ -126,3 +126,17 @@ def test_following_overshoots_the_guide_curvature_by_under_eight_percent(ratio):
         peak = max(float(np.abs(c.curvature_at(DENSE)).max()) for c in legs.paths)
         worst = max(worst, peak / (ratio * kappa))
     assert worst < 1.08
+
+
+def test_flyable_length_lower_bound_rejects_bad_input():
+    from planner.heuristics.legs import FLYABLE_BOUND_SLACK, flyable_length_lower_bound
+
+    a, b = Pose(0.0, 0.0, 0.0), Pose(10.0, 0.0, 0.0)
+    for kappa in (0.0, -1.0, float("nan"), True):
+        with pytest.raises(ValueError, match="kappa_max"):
+            flyable_length_lower_bound(a, b, kappa)
+    with pytest.raises(ValueError, match="Pose"):
+        flyable_length_lower_bound((0.0, 0.0, 0.0), b, 0.5)
+    # The straight chord between aligned poses, less the slack: a bound, and a tight one.
+    slack = 2.0 * FLYABLE_BOUND_SLACK  # on the radius and on the length
+    assert 10.0 * (1.0 - slack) <= flyable_length_lower_bound(a, b, 0.5) <= 10.0

@@ -1273,6 +1273,8 @@ def test_a_stretch_past_the_ceilings_ends_as_without_them(
         assert pruned.speeds == full.speeds
 
 
+#: Speeds through ``exp(log(v))`` come back to a few ulps.
+LOG_ROUND_TRIP_RTOL = 1e-14
 #: The reason prints the ceiling to 9 significant digits.
 CEILING_PRINT_RTOL = 1e-8
 
@@ -1327,7 +1329,9 @@ def test_a_stretch_without_best_attempt_fails_and_succeeds_as_with_it() -> None:
             if short and not full.ok:
                 certified += 1
                 # The input, to the rounding of its speeds' log round trip.
-                np.testing.assert_allclose(pruned.speeds, chain.speeds, rtol=1e-14, atol=0.0)
+                np.testing.assert_allclose(
+                    pruned.speeds, chain.speeds, rtol=LOG_ROUND_TRIP_RTOL, atol=0.0
+                )
             else:
                 assert pruned.speeds == full.speeds
     assert certified >= 3  # the rule did prune

@@ -1033,6 +1033,9 @@ CONFLICT_SCREEN_SAMPLES = 64
 #: this share of ``r_a + r_b``: far above the verifier's SEPARATION_TOLERANCE and rounding
 #: of the sampled positions, so the exact check finds a conflict there too.
 CONFLICT_SCREEN_MARGIN = 1e-6
+#: ... and by at least this many of the verifier's SEPARATION_TOLERANCE (which is absolute
+#: for radii below one unit, where the share above could fall below it).
+CONFLICT_SCREEN_TOLERANCES = 1e3
 
 
 def _certainly_in_conflict(paths: Mapping[str, Any], pair: tuple[str, str], cfg: _Config) -> bool:
@@ -1049,7 +1052,14 @@ def _certainly_in_conflict(paths: Mapping[str, Any], pair: tuple[str, str], cfg:
     t = end * (np.arange(CONFLICT_SCREEN_SAMPLES) + 0.5) / CONFLICT_SCREEN_SAMPLES
     qa = np.asarray(pa.poses(np.minimum(va * t, float(pa.length))), dtype=float)[:, :2]
     qb = np.asarray(pb.poses(np.minimum(vb * t, float(pb.length))), dtype=float)[:, :2]
-    reach = (cfg.radius[a] + cfg.radius[b]) * (1.0 - CONFLICT_SCREEN_MARGIN)
+    from planner.safety import SEPARATION_TOLERANCE
+
+    both = cfg.radius[a] + cfg.radius[b]
+    # Deeper than the verifier's own allowance (absolute below a unit of radius), by far.
+    reach = both - max(
+        CONFLICT_SCREEN_MARGIN * both,
+        CONFLICT_SCREEN_TOLERANCES * SEPARATION_TOLERANCE * max(1.0, both),
+    )
     d = np.hypot(qa[:, 0] - qb[:, 0], qa[:, 1] - qb[:, 1])
     return bool(np.any(d < reach))
 

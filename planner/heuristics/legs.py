@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from planner.families import OptionError, check_family
-from planner.geometry import Pose
+from planner.geometry import Pose, positive_number
 
 #: How free headings are chosen; recorded in every plan's options.
 FREE_HEADING_RULE = (
@@ -79,6 +79,9 @@ def flyable_length_lower_bound(a: Pose, b: Pose, kappa_max: float) -> float:
     legs are such paths), at a radius and a length reduced by the slack."""
     from planner.curves import dubins
 
+    if not (isinstance(a, Pose) and isinstance(b, Pose)):
+        raise ValueError(f"a and b must be Pose values, got {a!r} and {b!r}")
+    kappa_max = positive_number("kappa_max", kappa_max)
     r = (1.0 - FLYABLE_BOUND_SLACK) / kappa_max
     return (1.0 - FLYABLE_BOUND_SLACK) * dubins.shortest_length_and_turning(a, b, r)[0]
 

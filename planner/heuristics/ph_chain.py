@@ -3106,8 +3106,8 @@ def stretch_by_speeds(
     best_attempt : bool, optional
         True (default): a stretch the ceilings prove out of reach still searches for the
         chain nearest the target (the reach) as its best attempt.  False: that search is
-        skipped and the input stands for the legs' own branches (for callers that discard
-        failed stretches); ``ok``, and the result of every stretch that succeeds (on
+        skipped and the unstretched input is the attempt returned (its reason quotes the
+        certified bound); ``ok``, and the result of every stretch that succeeds (on
         another Hermite branch), are the same either way.
 
     Returns

@@ -1784,7 +1784,9 @@ def stretch_to_length(
     -------
     Stretch
         ``how="none"`` when the path already has the target length.  When no candidate
-        reaches the target, the legs are returned unchanged with ``exact=False`` and a reason.
+        reaches the target: ``exact=False`` and a reason, the legs unchanged, except PH,
+        whose speeds' best attempt is returned (the chain nearest the target, or the
+        unstretched legs when the target is certified out of reach of the speeds).
 
     Raises
     ------
@@ -2036,13 +2038,16 @@ def _stretch_ph(
         cleared=True,
         reason="",
     )
-    # A stretch proven out of reach skips the reach's best attempt: the guide or a detour
-    # waypoint follows, and the input stands for the speeds' attempt.
+    # A stretch the ceilings prove out of reach skips the reach: its attempt is then the
+    # unstretched path, whose reason quotes the certified bound (the guide follows, and the
+    # cooperative loop's detour waypoint after it).
     out = ph_chain.stretch_by_speeds(
         chain, target, kappa_max, obstacles, safety_radius, best_attempt=False
     )
     new_legs = tuple(out.path.segments)
-    exact = abs(out.path.length - target) <= STRETCH_TOLERANCE * target
+    # Exact only when also flyable and clear: a stretch of the right length that is not is
+    # no stretch.
+    exact = abs(out.path.length - target) <= STRETCH_TOLERANCE * target and bool(out.ok)
     by_speeds = Stretch(
         out.path, new_legs, tuple(out.poses), target, exact, "speeds", (), out.reason
     )
