@@ -4,6 +4,7 @@ family's real re-planned legs, and the search's use of it."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from types import SimpleNamespace
 from typing import Any
 
@@ -118,27 +119,33 @@ def test_detour_bound_is_below_the_real_re_planned_track(case: tuple[str, str, s
     assert detours
     checked = pruned = 0
     for uav_id, track, target, cfg, rnd in detours:
-        legs = track.legs
-        ends = np.concatenate([[0.0], np.cumsum([float(x.length) for x in legs])])
-        for i in range(len(legs)):
-            a, b = track.poses[i], track.poses[i + 1]
-            chord = math.hypot(b.x - a.x, b.y - a.y)
-            offsets = cooperative.DETOUR_FIRST_FRACTION * chord * np.geomspace(1.0, 150.0, 9)
-            for fraction in cooperative.DETOUR_ANCHORS:
-                s = ends[i] + fraction * (ends[i + 1] - ends[i])
-                point = np.asarray(track.path.poses([s])[0], dtype=float)
-                for sign in (1.0, -1.0):
-                    detour = cooperative._Detour(
-                        uav_id, track, i, point, sign, target, rnd, fraction
-                    )
-                    for d in offsets:
-                        bound = detour.bound(float(d), cfg)
-                        pruned += bound > target
-                        t = detour.through(float(d), cfg)
-                        if t is not None:
-                            checked += 1
-                            assert bound <= float(t.path.length), (case, i, fraction, sign, d)
+        for detour, chord in _every_side(uav_id, track, target, rnd):
+            for d in cooperative.DETOUR_FIRST_FRACTION * chord * np.geomspace(1.0, 150.0, 9):
+                bound = detour.bound(float(d), cfg)
+                pruned += bound > target
+                t = detour.through(float(d), cfg)
+                if t is not None:
+                    checked += 1
+                    assert bound <= float(t.path.length), (case, detour, d)
     assert checked >= 20 and pruned >= 1
+
+
+def _every_side(uav_id: str, track: Any, target: float, rnd: int) -> Iterator[tuple[Any, float]]:
+    """Every leg, anchor and side a length detour of ``track`` may try, with the leg's
+    chord."""
+    legs = track.legs
+    ends = np.concatenate([[0.0], np.cumsum([float(x.length) for x in legs])])
+    for i in range(len(legs)):
+        a, b = track.poses[i], track.poses[i + 1]
+        chord = math.hypot(b.x - a.x, b.y - a.y)
+        for fraction in cooperative.DETOUR_ANCHORS:
+            s = ends[i] + fraction * (ends[i + 1] - ends[i])
+            point = np.asarray(track.path.poses([s])[0], dtype=float)
+            for sign in (1.0, -1.0):
+                yield (
+                    cooperative._Detour(uav_id, track, i, point, sign, target, rnd, fraction),
+                    chord,
+                )
 
 
 def _mock(length_at: Any, bound_at: Any, calls: list[float], target: float = 50.0) -> Any:
@@ -311,27 +318,15 @@ def test_screen_keeps_the_built_in_detours_and_the_ph_lengths_track_the_bound(
             if screened is not None:
                 assert screened[0].poses == plain[0].poses
                 assert float(screened[0].path.length) == float(plain[0].path.length)
-            legs = track.legs
-            ends = np.concatenate([[0.0], np.cumsum([float(x.length) for x in legs])])
-            for i in range(len(legs)):
-                a, b = track.poses[i], track.poses[i + 1]
-                scan = cooperative.DETOUR_FIRST_FRACTION * math.hypot(b.x - a.x, b.y - a.y) * steps
-                for fraction in cooperative.DETOUR_ANCHORS:
-                    s = ends[i] + fraction * (ends[i + 1] - ends[i])
-                    point = np.asarray(track.path.poses([s])[0], dtype=float)
-                    for sign in (1.0, -1.0):
-                        detour = cooperative._Detour(
-                            uav_id, track, i, point, sign, target, rnd, fraction
-                        )
-                        for d in scan:
-                            bound = detour.bound(float(d), cfg)
-                            if bound > target:
-                                break
-                            t = detour.through(float(d), cfg)
-                            if t is not None and float(t.path.length) <= target:
-                                checked += 1
-                                length = float(t.path.length)
-                                assert length <= bound * margin, (case, i, fraction, d)
+            for detour, chord in _every_side(uav_id, track, target, rnd):
+                for d in cooperative.DETOUR_FIRST_FRACTION * chord * steps:
+                    bound = detour.bound(float(d), cfg)
+                    if bound > target:
+                        break
+                    t = detour.through(float(d), cfg)
+                    if t is not None and float(t.path.length) <= target:
+                        checked += 1
+                        assert float(t.path.length) <= bound * margin, (case, detour, d)
     assert checked >= 50
 
 
