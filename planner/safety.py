@@ -479,6 +479,22 @@ class _ArcTable:
     p0: np.ndarray
     p1: np.ndarray
 
+    @classmethod
+    def of(cls, index: Any, arcs: Sequence[Any], p0: np.ndarray, p1: np.ndarray) -> _ArcTable:
+        """The table of ``arcs`` (pieces ``index`` of the path) starting at ``p0`` and ending
+        at ``p1`` ``(A, 2)``."""
+        centers = np.array([g.center for g in arcs]).reshape(-1, 2)
+        return cls(
+            np.asarray(index, dtype=int),
+            centers,
+            np.array([g.radius for g in arcs], dtype=float),
+            np.arctan2(p0[:, 1] - centers[:, 1], p0[:, 0] - centers[:, 0]),
+            np.array([g.direction for g in arcs], dtype=float),
+            np.array([g.length / g.radius for g in arcs], dtype=float),
+            p0,
+            p1,
+        )
+
 
 @dataclass(frozen=True)
 class _Sampler:
@@ -1111,19 +1127,7 @@ def _tables(pieces: Sequence[_Piece]) -> tuple[_LineTable, _ArcTable]:
         np.array([pieces[i].start.direction for i in li]).reshape(-1, 2),
         np.array([pieces[i].length for i in li], dtype=float),
     )
-    arcs = [pieces[i].segment for i in ai]
-    centers = np.array([g.center for g in arcs]).reshape(-1, 2)
-    a0 = points(ai, "start")
-    at = _ArcTable(
-        np.array(ai, dtype=int),
-        centers,
-        np.array([g.radius for g in arcs], dtype=float),
-        np.arctan2(a0[:, 1] - centers[:, 1], a0[:, 0] - centers[:, 0]),
-        np.array([g.direction for g in arcs], dtype=float),
-        np.array([g.length / g.radius for g in arcs], dtype=float),
-        a0,
-        points(ai, "end"),
-    )
+    at = _ArcTable.of(ai, [pieces[i].segment for i in ai], points(ai, "start"), points(ai, "end"))
     return lt, at
 
 
@@ -4004,19 +4008,7 @@ def _line_arc_table(path: Any) -> _LineArcTable:
     # Pose.direction's libm cos and sin (numpy's may differ in the last bit).
     direction = np.array([[math.cos(h), math.sin(h)] for h in a[li, 2].tolist()]).reshape(-1, 2)
     lines = _LineTable(li, start[li], end[li], direction, lengths[li])
-    arcs = [segments[i] for i in ai]
-    centers = np.array([g.center for g in arcs]).reshape(-1, 2)
-    a0 = start[ai]
-    at = _ArcTable(
-        ai,
-        centers,
-        np.array([g.radius for g in arcs], dtype=float),
-        np.arctan2(a0[:, 1] - centers[:, 1], a0[:, 0] - centers[:, 0]),
-        np.array([g.direction for g in arcs], dtype=float),
-        np.array([g.length / g.radius for g in arcs], dtype=float),
-        a0,
-        end[ai],
-    )
+    at = _ArcTable.of(ai, [segments[i] for i in ai], start[ai], end[ai])
     offsets = np.concatenate([[0.0], np.cumsum(lengths)])
     return _LineArcTable(
         True, tuple(segments), offsets, lengths, start, a[:, 2], end, is_arc, curv, lines, at
