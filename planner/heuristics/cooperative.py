@@ -128,12 +128,24 @@ DETOUR_SHORTFALL = 0.01
 #: instead of 5-20; where it reaches the window only far out (~13 for a target of 55
 #: there) only offsets near that are re-planned.
 DETOUR_SCREEN_SHORTFALL = 0.05
+#: DETOUR_RULE's stretch is tried at once on a re-planned path within DETOUR_TRY_SHORTFALL
+#: below the target; one further below (but within DETOUR_SHORTFALL) waits until the side's
+#: search has ended, and the waiting ones are then tried nearest the target first.  A
+#: stretch that fails is the costliest step of a detour (PH: the speeds, then three Dubins
+#: guides, 15-100 ms against 1-2 ms for a re-plan of the search), and it fails where the
+#: legs are near their curvature bound and the shortfall is large (two_uav_ph: the PH
+#: speeds add 0.5% to a path 0.85% short); the bisection roughly halves the shortfall with
+#: each re-plan, so half the window costs about one more re-plan and spares such stretches.
+DETOUR_TRY_SHORTFALL = 0.5 * DETOUR_SHORTFALL
 DETOUR_RULE = (
     "when the stretch cannot reach the target length, a waypoint offset sideways from the "
-    "midpoint of the longest leg (then 0.3 and 0.7 of it, then the next leg; left then "
-    "right) is moved outward, past offsets whose re-planned legs are not flyable or clear, "
+    "midpoint of the longest leg (then 0.3 and 0.7 of it, then the next leg; first the side "
+    "through whose first offset the shortest Dubins legs at kappa_max are the longer, left "
+    "on a tie) is moved outward, past offsets whose re-planned legs are not flyable or clear, "
     f"until the re-planned path is flyable, clear and within {DETOUR_SHORTFALL:.0%} below "
-    "the target; the stretch then makes it exact, or the bisection on the offset does (a "
+    "the target; the stretch then makes it exact (at once for a path within "
+    f"{DETOUR_TRY_SHORTFALL:.1%} below the target, for the others nearest the target first "
+    "once the side's search has ended), or the bisection on the offset does (a "
     "bracket across which the length jumps, a loop appearing, is given up; at offset 0 the "
     "bracket ends at the path re-planned through the point on the path itself); an offset "
     "through which even the shortest Dubins legs at kappa_max are too long is not "
@@ -298,6 +310,35 @@ class _Config:
     chain_memo: dict[tuple[tuple[Pose, ...], float], Any] = field(
         default_factory=dict, compare=False, repr=False
     )
+    #: One per plan: step (v)'s stretch of a track (by identity, kept alive here) to a
+    #: target with kept legs in a round, which a separation candidate's prediction computes
+    #: for the next round and that round, when it takes the candidate, asks for again.
+    stretch_one_memo: dict[tuple[Any, ...], tuple[Any, ...]] = field(
+        default_factory=dict, compare=False, repr=False
+    )
+    #: One per plan: the inter-UAV conflicts of a set of paths (by identity, kept alive
+    #: here): the taken candidate's prediction measured the pair's next paths, which for a
+    #: team of two are the whole next round's.
+    separation_memo: dict[tuple[Any, ...], tuple[Any, ...]] = field(
+        default_factory=dict, compare=False, repr=False
+    )
+
+
+def _separation_hits(paths: Mapping[str, Any], cfg: _Config) -> tuple[Any, ...]:
+    """:func:`planner.heuristics.conflicts.separation_hits` of ``paths`` with the UAVs'
+    speeds and radii, remembered in ``cfg`` (the paths are compared by identity, in their
+    order, which orders the result)."""
+    from planner.heuristics import conflicts
+
+    key = tuple((u, id(p)) for u, p in paths.items())
+    kept = cfg.separation_memo.get(key)
+    if kept is None or any(a is not b for a, b in zip(kept[0], paths.values(), strict=True)):
+        hits = conflicts.separation_hits(
+            paths, {u: cfg.speed[u] for u in paths}, {u: cfg.radius[u] for u in paths}
+        )
+        kept = (tuple(paths.values()), hits)
+        cfg.separation_memo[key] = kept
+    return kept[1]
 
 
 def _continuous_chain(poses: Sequence[Pose], kappa: float, cfg: _Config) -> Any:
@@ -595,8 +636,27 @@ def _stretch_one(
     frozen: frozenset[tuple[Pose, Pose]] = frozenset(),
 ) -> tuple[_Track, str, str]:
     """Step (v) for one UAV: (stretched track, note, failure reason or "").  Legs between
-    a pair of poses in ``frozen`` are not changed (:data:`STRETCH_HIT_RULE`)."""
+    a pair of poses in ``frozen`` are not changed (:data:`STRETCH_HIT_RULE`).
 
+    Remembered in ``cfg`` (the stretch is deterministic; ``rnd`` only labels what it adds):
+    the same track, target, kept legs and round give the same result."""
+    key = (uav_id, id(track), target, frozenset(frozen), rnd)
+    kept = cfg.stretch_one_memo.get(key)
+    if kept is None or kept[0] is not track:
+        kept = (track, _stretch_once(uav_id, track, target, cfg, rnd, frozen))
+        cfg.stretch_one_memo[key] = kept
+    return kept[1]
+
+
+def _stretch_once(
+    uav_id: str,
+    track: _Track,
+    target: float,
+    cfg: _Config,
+    rnd: int,
+    frozen: frozenset[tuple[Pose, Pose]] = frozenset(),
+) -> tuple[_Track, str, str]:
+    """:func:`_stretch_one`, computed."""
     if abs(float(track.path.length) - target) <= LENGTH_TOLERANCE * target:
         return track, "", ""
     fixed = [
@@ -783,6 +843,16 @@ def _detour_to_length(
     legs = track.legs
     offsets = np.concatenate([[0.0], np.cumsum([float(leg.length) for leg in legs])])
     r = cfg.radius[uav_id]
+
+    def finished(found: _Track) -> tuple[_Track, str, str] | None:
+        """``found`` stretched exactly and clear (None when it is not)."""
+        st = _stretch(uav_id, found, target, cfg, rnd)
+        if st.exact and not conflicts.meets_obstacle(st.path, cfg.obstacles, r):
+            added = found.added + _added_from(st.added, rnd)
+            out = _Track(tuple(st.poses), tuple(st.legs), st.path, added)
+            return out, f"{uav_id}: detour waypoint, then {st.how} ({st.reason})", ""
+        return None
+
     for i in sorted(range(len(legs)), key=lambda j: -float(legs[j].length)):
         a, b = track.poses[i], track.poses[i + 1]
         chord = math.hypot(b.x - a.x, b.y - a.y)
@@ -795,17 +865,49 @@ def _detour_to_length(
                     _Detour(uav_id, track, i, pm, 1.0, target, rnd, fraction).through, 0.0, cfg
                 )
             )
-            for sign in (1.0, -1.0):
-                detour = _Detour(uav_id, track, i, pm, sign, target, rnd, fraction)
+            for detour in _detour_sides(uav_id, track, i, pm, target, rnd, fraction, chord, cfg):
+                waiting: list[_Track] = []
                 for found in detour.search(chord, cfg, at_zero):
-                    if abs(float(found.path.length) - target) <= LENGTH_TOLERANCE * target:
+                    length = float(found.path.length)
+                    if abs(length - target) <= LENGTH_TOLERANCE * target:
                         return found, f"{uav_id}: detour waypoint (exact)", ""
-                    st = _stretch(uav_id, found, target, cfg, rnd)
-                    if st.exact and not conflicts.meets_obstacle(st.path, cfg.obstacles, r):
-                        added = found.added + _added_from(st.added, rnd)
-                        out = _Track(tuple(st.poses), tuple(st.legs), st.path, added)
-                        return out, f"{uav_id}: detour waypoint, then {st.how} ({st.reason})", ""
+                    if target - length > DETOUR_TRY_SHORTFALL * target:
+                        waiting.append(found)
+                        continue
+                    done = finished(found)
+                    if done is not None:
+                        return done
+                # DETOUR_TRY_SHORTFALL: the farther ones, nearest the target first (a stable
+                # sort: of equal ones, the one found first).
+                for found in sorted(waiting, key=lambda t: target - float(t.path.length)):
+                    done = finished(found)
+                    if done is not None:
+                        return done
     return None
+
+
+def _detour_sides(
+    uav_id: str,
+    track: _Track,
+    leg: int,
+    point: np.ndarray,
+    target: float,
+    rnd: int,
+    fraction: float,
+    chord: float,
+    cfg: _Config,
+) -> tuple[_Detour, _Detour]:
+    """The two sides of a :data:`DETOUR_RULE` anchor in the order they are searched: first
+    the one whose :meth:`_Detour.bound` at the first scan offset is the larger (the side on
+    which the waypoint lengthens the path; the other often shortens it first, two_uav_ph's
+    PH detour, and its search then only ends the far side of its offsets), left on a tie."""
+    left, right = (
+        _Detour(uav_id, track, leg, point, sign, target, rnd, fraction) for sign in (1.0, -1.0)
+    )
+    first = DETOUR_FIRST_FRACTION * chord
+    if right.bound(first, cfg) > left.bound(first, cfg):
+        return right, left
+    return left, right
 
 
 def _stretch_all(
@@ -1078,10 +1180,16 @@ class _Prediction:
 
 
 def _predicted_paths(
-    x: str, trial: _Track, pair: tuple[str, str], safe: Mapping[str, _Track], cfg: _Config
+    x: str,
+    trial: _Track,
+    pair: tuple[str, str],
+    safe: Mapping[str, _Track],
+    cfg: _Config,
+    rnd: int = 1,
 ) -> tuple[bool, dict[str, Any]]:
-    """The pair's paths in the next round if ``x`` takes ``trial``: the targets recomputed
-    and both UAVs stretched to them, as step (v) will; and whether both stretch exactly."""
+    """The pair's paths in the next round ``rnd`` if ``x`` takes ``trial``: the targets
+    recomputed and both UAVs stretched to them (no legs kept), as step (v) will; and
+    whether both stretch exactly."""
     tracks = dict(safe)
     tracks[x] = trial
     ok = True
@@ -1089,7 +1197,7 @@ def _predicted_paths(
         _, targets = _targets(tracks, cfg)
         paths = {}
         for u in pair:
-            st, _, failure = _stretch_one(u, tracks[u], targets[u], cfg, 1)
+            st, _, failure = _stretch_one(u, tracks[u], targets[u], cfg, rnd)
             paths[u] = st.path
             ok = ok and not failure
     else:
@@ -1099,11 +1207,7 @@ def _predicted_paths(
 
 def _judged(ok: bool, paths: Mapping[str, Any], pair: tuple[str, str], cfg: _Config) -> _Prediction:
     """The prediction of predicted paths: the pair's deepest conflict measured exactly."""
-    from planner.heuristics import conflicts
-
-    hits = conflicts.separation_hits(
-        paths, {u: cfg.speed[u] for u in pair}, {u: cfg.radius[u] for u in pair}
-    )
+    hits = _separation_hits({u: paths[u] for u in pair}, cfg)
     depth = max((h.depth for h in hits), default=0.0)
     return _Prediction(ok, depth, max(float(p.length) for p in paths.values()))
 
@@ -1160,7 +1264,7 @@ def _resolve_separation(
         if not trial.cleared:
             unsafe.append(trial.reason)
             continue
-        ok, paths = _predicted_paths(x, trial.track, hit.uavs, safe, cfg)
+        ok, paths = _predicted_paths(x, trial.track, hit.uavs, safe, cfg, rnd)
         if _certainly_in_conflict(paths, hit.uavs, cfg):
             waiting.append((n, x, trial, ok, paths))
             continue
@@ -1469,9 +1573,7 @@ def cooperative_plan(
             if t is not tracks[u]
         }
         obstacle = {u: h for u, h in obstacle.items() if h}
-        separations = conflicts.separation_hits(
-            {u: t.path for u, t in final.items()}, cfg.speed, cfg.radius
-        )
+        separations = _separation_hits({u: t.path for u, t in final.items()}, cfg)
         if not obstacle and not separations:
             break
         found = [
