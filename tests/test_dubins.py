@@ -829,3 +829,43 @@ def test_small_batches_validate_like_large_ones():
                 f(z, z, np.ones(n + 1))
     s = dubins.lengths_and_turning(np.empty((0, 3)), np.empty((0, 3)), 1.0)
     assert s.length.shape == s.turning.shape == (0,)
+
+
+def test_forced_vectorised_rows_do_not_depend_on_the_batch():
+    # rowwise=False: every row has the vectorised geometry's numbers whatever the batch's
+    # size (a single row too), so rows remembered from batches of different sizes agree.
+    starts, ends, radii = _mixed_pairs(23)
+    whole = dubins.lengths_and_turning(starts, ends, radii, rowwise=False)
+    ref_len, ref_turn, _ = _scalar_reference(starts, ends, radii)
+    np.testing.assert_allclose(whole.length, ref_len, rtol=0, atol=BATCH_TOL)
+    np.testing.assert_allclose(whole.turning, ref_turn, rtol=0, atol=TURNING_TOL)
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 7, 16, dubins.SMALL_BATCH - 1, dubins.SMALL_BATCH, 100):
+        rows = rng.choice(len(starts), n, replace=False)
+        part = dubins.lengths_and_turning(starts[rows], ends[rows], radii[rows], rowwise=False)
+        assert np.array_equal(part.length, whole.length[rows])
+        assert np.array_equal(part.turning, whole.turning[rows])
+        one_radius = dubins.lengths_and_turning(starts[rows], ends[rows], 2.5, rowwise=False)
+        alone = [
+            dubins.lengths_and_turning(starts[[k]], ends[[k]], 2.5, rowwise=False) for k in rows
+        ]
+        assert np.array_equal(one_radius.length, [s.length[0] for s in alone])
+        assert np.array_equal(one_radius.turning, [s.turning[0] for s in alone])
+    empty = dubins.lengths_and_turning(np.empty((0, 3)), np.empty((0, 3)), 1.0, rowwise=False)
+    assert empty.length.shape == empty.turning.shape == (0,)
+
+
+def test_forced_rowwise_rows_are_scalar_shortest_bit_for_bit():
+    starts, ends, radii = _mixed_pairs(24)
+    s = dubins.lengths_and_turning(starts, ends, radii, rowwise=True)
+    assert len(starts) > dubins.SMALL_BATCH
+    ref_len, ref_turn, _ = _scalar_reference(starts, ends, radii)
+    assert np.array_equal(s.length, ref_len)
+    assert np.array_equal(s.turning, ref_turn)
+
+
+@pytest.mark.parametrize("bad", [0, 1, "yes", 1.0])
+def test_rowwise_must_be_none_or_a_bool(bad):
+    z = np.zeros((3, 3))
+    with pytest.raises(ValueError, match="rowwise must be None, True or False"):
+        dubins.lengths_and_turning(z, z, 1.0, rowwise=bad)

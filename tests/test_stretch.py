@@ -943,9 +943,9 @@ def test_a_repeated_stretch_measures_no_detour_scan_again(monkeypatch) -> None:
     calls = {"batch": 0, "build": 0}
     batch, build = dubins.lengths_and_turning, dubins.shortest
 
-    def count_batch(*args):
+    def count_batch(*args, **kwargs):
         calls["batch"] += 1
-        return batch(*args)
+        return batch(*args, **kwargs)
 
     def count_build(*args):
         calls["build"] += 1
@@ -1131,3 +1131,143 @@ def test_remembered_detour_roots_are_the_roots_solved_again() -> None:
                         assert got == want
                         asked.append(got)
         assert any(x is not None for x in asked)
+
+
+def _jump_cases():
+    """Dubins detour scans whose single-detour solve resamples brackets across a jump (the
+    whole-deficit lengths of close poses jump from S-bends to loops)."""
+    from planner.heuristics.stretch import SOLVE_TOLERANCE, _Detours, _jump_brackets
+
+    rng = np.random.default_rng(11)
+    cases = []
+    for _ in range(60):
+        if sum(c[3] for c in cases) >= 8:
+            break
+        # Legs a few turn radii long, a deficit of about a radius: lengths jump from S-bends
+        # to loops within the scans (rarely elsewhere).
+        poses = random_poses(rng, 4, 10.0, 3.0)
+        legs = legs_of("dubins", poses)
+        current = [float(leg.length) for leg in legs]
+        deficit = R_MIN
+        detours = _Detours(
+            tuple(legs), tuple(poses), "dubins", KAPPA_MAX, math.nan, current, deficit
+        )
+        tol = SOLVE_TOLERANCE * (sum(current) + deficit)
+        wanted = [
+            (detours.scan(i, side, turn), current[i] + deficit)
+            for turn in (0.0, math.pi / 2)
+            for i in range(len(legs))
+            for side in (1, -1)
+        ]
+        jumps = sum(len(_jump_brackets(sc.d, sc.y, sc.turn, v, tol)) for sc, v in wanted)
+        if jumps:
+            cases.append((detours, wanted, tol, jumps))
+    assert sum(c[3] for c in cases) >= 8  # the resampling is exercised
+    return cases
+
+
+def test_brackets_resampled_together_are_each_resampled_alone() -> None:
+    # A bracket's interior points measured in one batch with other scans' are the numbers
+    # its scan measures alone (so remembered values do not depend on the batch), and the
+    # roots solved from them are those solved without the batch.
+    from planner.heuristics.stretch import _jump_brackets, _refine_points
+
+    checked = 0
+    for detours, wanted, tol, _ in _jump_cases():
+        before = [next(iter(sc.roots(v, tol)), None) for sc, v in wanted]
+        detours.refine(wanted, tol)
+        for (sc, v), root in zip(wanted, before, strict=True):
+            for bracket in _jump_brackets(sc.d, sc.y, sc.turn, v, tol):
+                ys, ts = sc.measure_many(_refine_points(*bracket))
+                assert sc.refined[bracket] == (ys.tolist(), ts.tolist())
+                checked += 1
+            assert next(iter(sc.roots(v, tol)), None) == root
+    assert checked >= 8
+
+
+def test_resampled_brackets_agree_with_the_scalar_legs() -> None:
+    # The vectorised resampling (which only places sub-brackets) is the two shortest legs'
+    # length through each waypoint, to rounding.
+    from planner.heuristics.stretch import _jump_brackets, _refine_points
+
+    for detours, wanted, tol, _ in _jump_cases():
+        detours.refine(wanted, tol)
+        for sc, v in wanted:
+            for bracket in _jump_brackets(sc.d, sc.y, sc.turn, v, tol):
+                ys, _ = sc.refined[bracket]
+                scalar = [sc.measure(float(d))[0] for d in _refine_points(*bracket)]
+                np.testing.assert_allclose(ys, scalar, rtol=1e-12, atol=0)
+
+
+def test_batched_cc_detour_scans_are_each_scan_alone() -> None:
+    from planner.heuristics.stretch import DETOUR_TURNS, _Detours
+
+    rng = np.random.default_rng(4)
+    checked = 0
+    for _ in range(3):
+        poses = random_poses(rng, 3, 40.0, 4.0)
+        legs = legs_of("clothoid", poses)
+        current = [float(leg.length) for leg in legs]
+        detours = _Detours(
+            tuple(legs), tuple(poses), "clothoid", KAPPA_MAX, SIGMA, current, 0.2 * sum(current)
+        )
+        for turn in DETOUR_TURNS[:3]:
+            for i in range(len(legs)):
+                for side in (1, -1):
+                    batched = detours.scan(i, side, turn)
+                    alone = detours._scan(i, side, turn)
+                    assert np.array_equal(batched.d, alone.d)
+                    assert np.array_equal(batched.y, alone.y)
+                    assert np.array_equal(batched.turn, alone.turn)
+                    checked += 1
+    assert checked == 3 * 3 * 2 * 2
+
+
+def test_remembered_knob_values_are_the_values_measured_again() -> None:
+    # The memo's knob values (by leg identity) are what a fresh knob of the same leg
+    # measures, bit for bit.
+    from planner.heuristics.stretch import StretchMemo, _dubins_knobs
+
+    memo = StretchMemo()
+    for a, kw in _plan_like_calls():
+        stretch_to_length(*a, **kw, memo=memo)
+    checked = 0
+    for (_, _, name), (leg, values) in memo._knobs.items():
+        fresh = {k.name: k for k in _dubins_knobs(0, leg, R_MIN, 100.0)}[name]
+        for x, value in values.items():
+            assert fresh.measure(x) == value
+            checked += 1
+    assert checked >= 50
+
+
+def test_ph_guide_with_a_shared_memo_is_the_guide_without(monkeypatch) -> None:
+    # The guide's secant steps stretch the same guide legs again: the plan's memo (or the
+    # guide's own) saves the repeated measurements without changing any stretch.
+    from planner.curves import ph
+    from planner.heuristics import stretch as stretch_module
+    from planner.heuristics.stretch import StretchMemo, _stretch_ph_by_guide
+
+    cases = []
+    for factor in (1.05, 1.4, 2.0):
+        a, b, c = Pose(0.0, 0.0, 0.0), Pose(30.0, 0.0, 0.0), Pose(45.0, 12.0, math.pi / 2)
+        legs = (ph.quintic_hermite(a, b), ph.quintic_hermite(b, c))
+        total = sum(float(leg.length) for leg in legs)
+        cases.append(((a, b, c), legs, factor * total))
+    memo = StretchMemo()
+    shared = [
+        _signature(_stretch_ph_by_guide("U1", p, ls, t, 0.5, (), 0.0, 1, memo))
+        for p, ls, t in cases + cases[::-1]
+    ]
+    assert memo._knobs and memo._scans  # the memo was used
+    original = stretch_module.stretch_to_length
+
+    def without_memo(*args, memo=None, **kwargs):
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(stretch_module, "stretch_to_length", without_memo)
+    alone = [
+        _signature(_stretch_ph_by_guide("U1", p, ls, t, 0.5, (), 0.0, 1))
+        for p, ls, t in cases + cases[::-1]
+    ]
+    assert shared == alone
+    assert all(s[0] == "guide" and s[1] for s in alone)

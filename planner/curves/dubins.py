@@ -733,7 +733,7 @@ class ShortestSummary:
 
 
 def lengths_and_turning(
-    starts: ArrayLike, ends: ArrayLike, radius: float | ArrayLike
+    starts: ArrayLike, ends: ArrayLike, radius: float | ArrayLike, *, rowwise: bool | None = None
 ) -> ShortestSummary:
     """:func:`lengths`, and how much each shortest path turns, vectorised.
 
@@ -743,24 +743,38 @@ def lengths_and_turning(
         Pose pairs as rows ``x, y, heading``.
     radius : float or array_like, shape (N,)
         Turn radius of every arc, one for all pairs or one per pair; finite and ``> 0``.
+    rowwise : bool, optional
+        None (default): row by row with the scalar kernels when ``N <``
+        :data:`SMALL_BATCH`, vectorised above (the faster for each size).  False: always
+        vectorised, so that a row's numbers are those of the vectorised geometry whatever
+        the batch's size (a caller remembering rows measured in batches of different sizes
+        needs them computed one way).  True: always row by row.
 
     Returns
     -------
     ShortestSummary
         ``length[i]`` and ``turning[i]`` of ``shortest(starts[i], ends[i], radius[i])``
         (turning: the sum of its arcs' lengths divided by the radius); read-only arrays.
-        Bit for bit when ``N <`` :data:`SMALL_BATCH` (evaluated row by row with the scalar
-        kernels of :func:`shortest`), to rounding above (the vectorised geometry works in
+        Bit for bit when evaluated row by row (with the scalar kernels of
+        :func:`shortest`), to rounding when vectorised (the vectorised geometry works in
         units of the radius; both values agree with :func:`lengths` of the same rows).
     """
     p0 = _as_pose_array("starts", starts)
     p1 = _as_pose_array("ends", ends)
     if p0.shape != p1.shape:
         raise ValueError(f"starts and ends must have the same shape, got {p0.shape} and {p1.shape}")
-    r = _radius_array(radius, p0.shape[0])
-    if p0.shape[0] < SMALL_BATCH:
+    if rowwise is not None and not isinstance(rowwise, bool):
+        raise ValueError(f"rowwise must be None, True or False, got {rowwise!r}")
+    n = p0.shape[0]
+    r = _radius_array(radius, n)
+    if rowwise or (rowwise is None and n < SMALL_BATCH):
         rows = _rowwise(p0, p1, r)
         length, turning = np.array(rows[0], dtype=float), np.array(rows[1], dtype=float)
+    elif n == 1:
+        # numpy may take other loops for a single element (a one-row column counts as
+        # contiguous): the row is measured as one of two, as in every larger batch.
+        length, turning = _unit_words(np.repeat(p0, 2, axis=0), np.repeat(p1, 2, axis=0), r[[0, 0]])
+        length, turning = length[:1].copy(), turning[:1].copy()
     else:
         length, turning = _unit_words(p0, p1, r)
     length.flags.writeable = False

@@ -79,7 +79,7 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from itertools import islice
 from typing import Any, NamedTuple
@@ -169,6 +169,9 @@ DETOUR_FIRST_OFFSET = 1e-3
 #: compared with the turn radius, a parallel waypoint's legs jump from S-bends to loops as
 #: the offset grows, leaving lengths in between unreachable; turned waypoints fill the gap.
 DETOUR_TURNS = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 4, math.pi / 4)
+#: Clothoid legs try the first this many of :data:`DETOUR_TURNS` (parallel and the quarter
+#: turns): a CC leg costs several times a Dubins leg to measure.
+CC_DETOUR_TURNS = 3
 #: Steps on the guide's target in :data:`PH_GUIDE_RULE`: the PH pieces' length follows the
 #: guide's with a slope near 1, so each step gains about two digits (measured: 1e-2 to
 #: 1e-3 per step on the built-in scenarios) and ten reach :data:`GUIDE_TOLERANCE`; failing
@@ -328,6 +331,18 @@ class _Scan:
     y: np.ndarray
     turn: np.ndarray
     origin: int  # index of x = 1
+    #: First roots found, by (value, tol): the single-knob and the greedy candidates solve
+    #: the same scan for the same length (a failing solve, across a jump, is the costliest).
+    found: dict[tuple[float, float], float | None] = field(
+        default_factory=dict, compare=False, repr=False
+    )
+
+    def first_root(self, value: float, tol: float) -> float | None:
+        """The first of :meth:`roots` (None: there is none), remembered."""
+        key = (value, tol)
+        if key not in self.found:
+            self.found[key] = next(iter(self.roots(value, tol)), None)
+        return self.found[key]
 
     @property
     def current(self) -> float:
@@ -440,6 +455,7 @@ def _roots(
     origin: int,
     tol: float,
     measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
+    refined: dict[tuple[float, float], tuple[list[float], list[float]]] | None = None,
 ) -> Iterator[float]:
     """Parameters where the length is ``value`` (to ``tol``), from the samples ``(x, y)`` of
     ``measure``, brackets nearest to sample ``origin`` first.
@@ -449,27 +465,29 @@ def _roots(
     ~50 steps converging to the jump, while the sign change may as well be a root on either
     side of it.  Such a bracket is resampled at :data:`REFINE_SAMPLES` interior points and
     only its continuous sub-brackets are solved.  (Brackets without a sign change are not
-    searched: a root pair hidden by a jump between two samples is missed.)
+    searched: a root pair hidden by a jump between two samples is missed.)  ``refined``:
+    the lengths and turnings ``measure_many`` gives at the interior points of such brackets
+    ``(lo, hi)`` (:func:`_refine_points`), when measured beforehand with other scans'.
     """
-    g = y - value
-    hit = np.flatnonzero(np.abs(g) <= tol).tolist()
-    if hit:
-        yield float(x[min(hit, key=lambda i: (abs(i - origin), i))])
+    brackets = _sign_brackets(x, y, value, origin, tol)
+    if isinstance(brackets, float):
+        yield brackets
         return
-    # The brackets with a sign change (a NaN product counts, as it did not test >= 0).
-    signs = np.flatnonzero(~(g[:-1] * g[1:] >= 0.0)).tolist()
-    for i in sorted(signs, key=lambda i: (min(abs(i - origin), abs(i + 1 - origin)), i)):
+    for i in brackets:
         lo, hi = float(x[i]), float(x[i + 1])
         if abs(turn[i + 1] - turn[i]) <= WRAP_TURNING:
             yield from _brent(measure, lo, hi, value, tol)
             continue
-        sub = np.linspace(lo, hi, REFINE_SAMPLES + 2)
+        sub = _refine_points(lo, hi)
         rows = [(lo, y[i], turn[i])]
-        if measure_many is None:
-            rows += [(t, *measure(float(t))) for t in sub[1:-1]]
+        known = None if refined is None else refined.get((lo, hi))
+        if known is not None:
+            rows += list(zip(sub.tolist(), *known, strict=True))
+        elif measure_many is None:
+            rows += [(t, *measure(float(t))) for t in sub]
         else:
-            ys, ts = measure_many(sub[1:-1])
-            rows += list(zip(sub[1:-1].tolist(), ys.tolist(), ts.tolist(), strict=True))
+            ys, ts = measure_many(sub)
+            rows += list(zip(sub.tolist(), ys.tolist(), ts.tolist(), strict=True))
         rows.append((hi, y[i + 1], turn[i + 1]))
         pairs = list(zip(rows[:-1], rows[1:], strict=True))
         if i < origin:
@@ -481,6 +499,41 @@ def _roots(
                 yield float(ta)
             elif (ya - value) * (yb - value) < 0.0:
                 yield from _brent(measure, float(ta), float(tb), value, tol)
+
+
+def _sign_brackets(
+    x: np.ndarray, y: np.ndarray, value: float, origin: int, tol: float
+) -> float | list[int]:
+    """:func:`_roots`' search of the samples: the sample nearest ``origin`` within ``tol``
+    of ``value`` if any (a float), else the brackets ``i`` (samples ``i, i + 1``) across
+    which the length crosses ``value``, nearest to ``origin`` first."""
+    g = y - value
+    hit = np.flatnonzero(np.abs(g) <= tol).tolist()
+    if hit:
+        return float(x[min(hit, key=lambda i: (abs(i - origin), i))])
+    # The brackets with a sign change (a NaN product counts, as it did not test >= 0).
+    signs = np.flatnonzero(~(g[:-1] * g[1:] >= 0.0)).tolist()
+    return sorted(signs, key=lambda i: (min(abs(i - origin), abs(i + 1 - origin)), i))
+
+
+def _jump_brackets(
+    x: np.ndarray, y: np.ndarray, turn: np.ndarray, value: float, tol: float
+) -> list[tuple[float, float]]:
+    """The brackets ``(lo, hi)`` that :func:`_roots` (origin 0) resamples for ``value``: a
+    sign change across a turning jump, when no sample is within ``tol`` already."""
+    brackets = _sign_brackets(x, y, value, 0, tol)
+    if isinstance(brackets, float):
+        return []
+    return [
+        (float(x[i]), float(x[i + 1]))
+        for i in brackets
+        if not abs(turn[i + 1] - turn[i]) <= WRAP_TURNING
+    ]
+
+
+def _refine_points(lo: float, hi: float) -> np.ndarray:
+    """The interior points at which :func:`_roots` resamples the bracket ``[lo, hi]``."""
+    return np.linspace(lo, hi, REFINE_SAMPLES + 2)[1:-1]
 
 
 def _brent(
@@ -552,10 +605,14 @@ class _XYH(NamedTuple):
     heading: float
 
 
-def _memo(f: Callable[[float], tuple[float, float]]) -> Callable[[float], tuple[float, float]]:
+def _memo(
+    f: Callable[[float], tuple[float, float]], seen: dict[float, tuple[float, float]] | None = None
+) -> Callable[[float], tuple[float, float]]:
     """``f`` remembering its values: the tier scans, the joint knob and the shrink measure a
-    leg's knob at the same grid parameters."""
-    seen: dict[float, tuple[float, float]] = {}
+    leg's knob at the same grid parameters.  ``seen``: values of ``f`` already known (a
+    :class:`StretchMemo`'s, kept for later stretches of the same leg)."""
+    if seen is None:
+        seen = {}
 
     def g(x: float) -> tuple[float, float]:
         v = seen.get(x)
@@ -566,9 +623,16 @@ def _memo(f: Callable[[float], tuple[float, float]]) -> Callable[[float], tuple[
     return g
 
 
-def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
+def _dubins_knobs(
+    i: int, leg: Any, r_min: float, cap: float, memo: StretchMemo | None = None
+) -> list[_Knob]:
     if not isinstance(leg, dubins.DubinsPath):
         return []
+
+    def seen(name: str) -> dict[float, tuple[float, float]]:
+        # A knob's values are a function of the leg and r_min only (not of the target).
+        return {} if memo is None else memo.knob_values(leg, r_min, name)
+
     start, end, word, radii = leg.start, leg.end, leg.word, tuple(leg.radii)
     ccc = word[1] != "S"
     # dubins.word_pieces' arguments, computed once: the same numbers, for every radius.
@@ -612,7 +676,7 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
             return f"leg {i} ({word}): {name} scaled by {x:.6g}, radii ({new})"
 
         lo, hi = min(1.0, r_min / min(sel)), cap / max(sel)
-        knobs.append(_Knob(i, name, "radii", lo, hi, _memo(measure), build, describe))
+        knobs.append(_Knob(i, name, "radii", lo, hi, _memo(measure, seen(name)), build, describe))
     # Any word at one radius: where the leg's word ends (an arc's sweep wrapping through zero
     # to a full turn), the word with that arc's letter flipped continues the same path, and
     # the shortest word follows it.
@@ -621,9 +685,10 @@ def _dubins_knobs(i: int, leg: Any, r_min: float, cap: float) -> list[_Knob]:
     def shortest_build(x: float) -> Any:
         return dubins.shortest(start, end, max(r_min, x * r_ref))
 
-    @_memo
-    def shortest_measure(x: float) -> tuple[float, float]:
+    def shortest_at(x: float) -> tuple[float, float]:
         return dubins.shortest_length_and_turning(start, end, max(r_min, x * r_ref))
+
+    shortest_measure = _memo(shortest_at, seen("shortest"))
 
     def shortest_many(xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = len(xs)
@@ -1084,11 +1149,10 @@ def _knob_candidates(
             single.append((abs(math.log(sc.x[j])), k, sc))
     single.sort(key=lambda t: t[:2])
     for _, _, sc in single:
-        need = current[sc.knob.leg] + deficit
-        for x in sc.roots(need, tol):
+        x = sc.first_root(current[sc.knob.leg] + deficit, tol)
+        if x is not None:
             built = sc.knob.build(x)
             yield _Candidate(sc.knob.how, {sc.knob.leg: built}, (), sc.knob.describe(x, built))
-            break
 
 
 def _joint_candidates(
@@ -1170,12 +1234,11 @@ def _greedy_candidates(scans: list[_Scan], deficit: float, tol: float) -> Iterat
     for sc in order:
         kn = sc.knob
         if sc.gain >= rest - tol:
-            need = sc.current + rest
-            for x in sc.roots(need, tol):
+            x = sc.first_root(sc.current + rest, tol)
+            if x is not None:
                 legs[kn.leg] = kn.build(x)
                 notes.append(kn.describe(x, legs[kn.leg]))
                 yield _Candidate(kn.how, legs, (), "; ".join(notes))
-                break
             return
         x = sc.best_x
         legs[kn.leg] = kn.build(x)
@@ -1265,26 +1328,41 @@ _KEY1 = struct.Struct("<d")
 
 
 class StretchMemo:
-    """Detour measurements of one plan's Dubins stretches, kept for its later stretches.
+    """Measurements of one plan's Dubins stretches, kept for its later stretches.
 
     A cooperative plan stretches the same UAV again in a later round (the same legs, one of
-    them kept fixed): the detour scans of its other legs, their roots, the legs through
-    those waypoints and their obstacle depths are then the same numbers again.  Each is
-    stored under the exact inputs it is a function of (bit patterns of numbers; a leg by
-    identity, kept alive here), so a value found is the value that would be computed: a
-    stretch returns the same with or without a memo, whatever other stretches share it.
-    Only those detour values are kept: the other stages are cheap or rarely repeated.
+    them kept fixed), and the PH guide (:data:`PH_GUIDE_RULE`) stretches the same guide legs
+    again at each secant step: the knobs' scalar lengths at their parameters, the detour
+    scans of the other legs, their roots, the legs through those waypoints and their
+    obstacle depths are then the same numbers again.  Each is stored under the exact inputs
+    it is a function of (bit patterns of numbers; a leg by identity, kept alive here) and is
+    always computed by the same kernel, so a value found is the value that would be
+    computed: a stretch returns the same with or without a memo, whatever other stretches
+    share it.
 
     Create one per plan and pass it to each of its :func:`stretch_to_length` calls.
     """
 
-    __slots__ = ("_depths", "_parts", "_roots", "_scans")
+    __slots__ = ("_depths", "_knobs", "_parts", "_refines", "_roots", "_scans")
 
     def __init__(self) -> None:
         self._scans: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
         self._roots: dict[bytes, float | None] = {}
         self._parts: dict[bytes, tuple[Any, Any]] = {}
         self._depths: dict[bytes, dict[int, tuple[Any, float]]] = {}
+        self._knobs: dict[tuple[int, bytes, str], tuple[Any, dict[float, tuple[float, float]]]] = {}
+        self._refines: dict[bytes, tuple[list[float], list[float]]] = {}
+
+    def knob_values(self, leg: Any, r_min: float, name: str) -> dict[float, tuple[float, float]]:
+        """The remembered ``x -> (length, turning)`` of the Dubins knob ``name`` of ``leg``
+        at the radius bound ``r_min`` (the leg by identity, kept alive here): a function of
+        those alone, always computed by the knob's scalar kernel (the vectorised batches of
+        a shortest-word scan are not kept)."""
+        key = (id(leg), _KEY1.pack(r_min), name)
+        known = self._knobs.get(key)
+        if known is None or known[0] is not leg:
+            known = self._knobs[key] = (leg, {})
+        return known[1]
 
     def depths(self, obstacles: _Obstacles) -> dict[int, tuple[Any, float]]:
         """The screened legs' depths into ``obstacles`` (:meth:`_Obstacles.depth`'s memo):
@@ -1311,6 +1389,14 @@ class _DetourScan:
     measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
     #: What the scan is a function of, for a :class:`StretchMemo` (empty: not remembered).
     key: bytes = b""
+    #: ``measure_many`` at the interior points of resampled brackets (see :func:`_roots`),
+    #: measured with other scans' by :meth:`_Detours.refine`.
+    refined: dict[tuple[float, float], tuple[list[float], list[float]]] = field(
+        default_factory=dict, compare=False, repr=False
+    )
+    #: ``(starts, ends)`` ``(2 n, 3)`` of the two legs through the waypoints of offsets
+    #: ``(n,)``, the first legs' rows then the second legs' (Dubins: :meth:`_Detours.refine`).
+    pairs: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
 
     @cached_property
     def prefix(self) -> int:
@@ -1323,7 +1409,15 @@ class _DetourScan:
     def roots(self, value: float, tol: float, stop: int | None = None) -> Iterator[float]:
         n = len(self.d) if stop is None else stop
         return _roots(
-            self.measure, self.d[:n], self.y[:n], self.turn[:n], value, 0, tol, self.measure_many
+            self.measure,
+            self.d[:n],
+            self.y[:n],
+            self.turn[:n],
+            value,
+            0,
+            tol,
+            self.measure_many,
+            self.refined,
         )
 
     @property
@@ -1394,8 +1488,59 @@ class _Detours:
                     [0.0] if turn_at == 0.0 else [turn_at] + [t for t in turned if t != turn_at]
                 )
             else:
-                self._scans[key] = self._scan(i, side, turn_at)
+                # The same for CC legs, at the turns the single detours try (one kernel call
+                # per peak curvature instead of one per scan; the rows are computed one by
+                # one, so the numbers are those of a scan on its own).
+                turned = [t for t in DETOUR_TURNS[:CC_DETOUR_TURNS] if t != 0.0]
+                self._scan_cc_batch(
+                    [0.0] if turn_at == 0.0 else [turn_at] + [t for t in turned if t != turn_at]
+                )
+                if key not in self._scans:
+                    self._scans[key] = self._scan(i, side, turn_at)
         return self._scans[key]
+
+    def _scan_cc_batch(self, turns: Sequence[float]) -> None:
+        """Every free leg's scans on both sides at each heading turn of ``turns``, one
+        :func:`~planner.curves.clothoid.cc_lengths_and_turning` call per peak curvature
+        (legs at the same peak share it): the kernel's cost is mostly per call, and it
+        measures each row on its own, bit for bit as :meth:`_scan` alone would."""
+        keys = [
+            (i, side, turn_at)
+            for turn_at in turns
+            for i in range(len(self.current))
+            if i not in self.fixed
+            for side in (1, -1)
+            if (i, side, turn_at) not in self._scans
+        ]
+        by_peak: dict[float, list[tuple[int, int, float]]] = {}
+        for key in keys:
+            by_peak.setdefault(self.peak(key[0]), []).append(key)
+        for peak, group in by_peak.items():
+            starts, ends, sizes = [], [], []
+            for i, side, turn_at in group:
+                mid = self._anchor(i)
+                nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
+                dv = self._offsets(i)
+                n = len(dv)
+                # The waypoints as :meth:`_scan`'s both_many makes them.
+                w = np.column_stack(
+                    [mid.x + dv * nx, mid.y + dv * ny, np.full(n, mid.heading + side * turn_at)]
+                )
+                starts += [np.tile(self.poses[i].to_array(), (n, 1)), w]
+                ends += [w, np.tile(self.poses[i + 1].to_array(), (n, 1))]
+                sizes.append(n)
+            s = clothoid.cc_lengths_and_turning(
+                np.concatenate(starts), np.concatenate(ends), _cc_geometry(peak, self.sigma)
+            )
+            at = 0
+            for (i, side, turn_at), n in zip(group, sizes, strict=True):
+                first, second = slice(at, at + n), slice(at + n, at + 2 * n)
+                measured = (
+                    s.length[first] + s.length[second],
+                    s.turning[first] + s.turning[second],
+                )
+                self._scans[(i, side, turn_at)] = self._scan(i, side, turn_at, measured)
+                at += 2 * n
 
     def _anchor(self, i: int) -> Pose:
         if i not in self._anchors:
@@ -1451,6 +1596,14 @@ class _Detours:
         ds = self._offsets(i)
         batch = self._batch(i)
 
+        def pairs(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            n = len(dv)
+            w = np.column_stack([mid.x + dv * nx, mid.y + dv * ny, np.full(n, heading)])
+            return (
+                np.concatenate([np.tile(a.to_array(), (n, 1)), w]),
+                np.concatenate([w, np.tile(b.to_array(), (n, 1))]),
+            )
+
         def both_many(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             # Both legs of every offset in one vectorised call instead of two scalar ones per
             # offset (the same numbers as measure_leg, to rounding for Dubins, bit for bit
@@ -1460,15 +1613,24 @@ class _Detours:
                 # The batch would go row by row: the same rows without its checks.
                 rows = [both(d) for d in dv.tolist()]
                 return np.array([y for y, _ in rows]), np.array([t for _, t in rows])
-            w = np.column_stack([mid.x + dv * nx, mid.y + dv * ny, np.full(n, heading)])
-            s = batch(
-                np.concatenate([np.tile(a.to_array(), (n, 1)), w]),
-                np.concatenate([w, np.tile(b.to_array(), (n, 1))]),
-            )
+            s = batch(*pairs(dv))
             return s.length[:n] + s.length[n:], s.turning[:n] + s.turning[n:]
 
+        refine_many = both_many
+        if dubins_legs:
+            r = 1.0 / self.kappa_max
+
+            def refine_many(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                # Always vectorised: a bracket resampled alone has the numbers it has when
+                # resampled in a batch with other scans' (:meth:`refine`).
+                n = len(dv)
+                s = dubins.lengths_and_turning(*pairs(dv), r, rowwise=False)
+                return s.length[:n] + s.length[n:], s.turning[:n] + s.turning[n:]
+
         y, turn = both_many(ds) if measured is None else measured
-        return _DetourScan(i, side, both, waypoint, turn_at, ds, y, turn, both_many, key)
+        return _DetourScan(
+            i, side, both, waypoint, turn_at, ds, y, turn, refine_many, key, pairs=pairs
+        )
 
     def _batch(self, i: int) -> Callable[[np.ndarray, np.ndarray], Any]:
         """Lengths and turnings of the legs replacing part of leg ``i`` between many pose
@@ -1543,23 +1705,82 @@ class _Detours:
             self._scans[(i, side, turn_at)] = self._scan(i, side, turn_at, measured, key)
             at += n
 
+    def _root_store(
+        self, sc: _DetourScan, value: float, tol: float, stop: int | None
+    ) -> tuple[dict[Any, float | None], Any, int | None]:
+        """Where :meth:`first_root` remembers a root: (the store, the key, the stop)."""
+        if self.memo is None or not sc.key:
+            n = len(sc.d) if stop is None else min(stop, len(sc.d))
+            return self._first_roots, (sc.leg, sc.side, sc.turn_at, value, tol, n), stop
+        n = len(sc.d) if stop is None else stop
+        return self.memo._roots, sc.key + _KEY2.pack(value, tol) + n.to_bytes(4, "little"), n
+
     def first_root(
         self, sc: _DetourScan, value: float, tol: float, stop: int | None = None
     ) -> float | None:
         """The first of ``sc.roots(value, tol, stop)`` (None: there is none), remembered
         in the memo for a remembered scan."""
-        if self.memo is None or not sc.key:
-            n = len(sc.d) if stop is None else min(stop, len(sc.d))
-            local = (sc.leg, sc.side, sc.turn_at, value, tol, n)
-            if local not in self._first_roots:
-                self._first_roots[local] = next(iter(sc.roots(value, tol, stop)), None)
-            return self._first_roots[local]
-        n = len(sc.d) if stop is None else stop
-        key = sc.key + _KEY2.pack(value, tol) + n.to_bytes(4, "little")
-        roots = self.memo._roots
-        if key not in roots:
-            roots[key] = next(iter(sc.roots(value, tol, n)), None)
-        return roots[key]
+        store, key, stop = self._root_store(sc, value, tol, stop)
+        if key not in store:
+            store[key] = next(iter(sc.roots(value, tol, stop)), None)
+        return store[key]
+
+    def needs_refine(self, sc: _DetourScan, value: float, tol: float) -> bool:
+        """Whether :meth:`first_root` of ``value`` on the whole scan ``sc`` (not solved yet)
+        would resample a bracket not measured yet (Dubins only, see :meth:`refine`)."""
+        if sc.pairs is None or self.family != "dubins":
+            return False
+        store, key, _ = self._root_store(sc, value, tol, None)
+        if key in store:
+            return False
+        return any(b not in sc.refined for b in _jump_brackets(sc.d, sc.y, sc.turn, value, tol))
+
+    def refine(self, wanted: Sequence[tuple[_DetourScan, float]], tol: float) -> None:
+        """Measure, in one vectorised call, the interior points of the brackets that
+        :meth:`first_root` of each ``(scan, value)`` (whole scans, not solved yet) will
+        resample (Dubins only: CC scans are measured one call each anyway).
+
+        Row by row, a bracket's 2 x :data:`REFINE_SAMPLES` legs cost ~16 scalar words'
+        worth; a single-detour stage resamples a bracket across a loop's jump on most of its
+        scans, and one batch of them costs about as much as one alone.  The numbers are
+        those of the vectorised kernel, which a bracket resampled alone also uses
+        (``_DetourScan.measure_many``), so they do not depend on the batch; they only decide
+        which sub-brackets are solved, and every root is still solved and checked by the
+        scalar ``measure``."""
+        if self.family != "dubins":
+            return
+        todo: list[tuple[_DetourScan, tuple[float, float], np.ndarray, bytes]] = []
+        shared = None if self.memo is None else self.memo._refines
+        for sc, value in wanted:
+            store, key, _ = self._root_store(sc, value, tol, None)
+            if key in store or sc.pairs is None:
+                continue
+            for bracket in _jump_brackets(sc.d, sc.y, sc.turn, value, tol):
+                if bracket in sc.refined or any(t[0] is sc and t[1] == bracket for t in todo):
+                    continue
+                memo_key = sc.key + _KEY2.pack(*bracket) if shared is not None and sc.key else b""
+                if memo_key and memo_key in shared:  # type: ignore[operator]
+                    sc.refined[bracket] = shared[memo_key]  # type: ignore[index]
+                    continue
+                todo.append((sc, bracket, _refine_points(*bracket), memo_key))
+        if not todo:
+            return
+        starts, ends = zip(*(sc.pairs(pts) for sc, _, pts, _ in todo), strict=True)  # type: ignore[misc]
+        s = dubins.lengths_and_turning(
+            np.concatenate(starts), np.concatenate(ends), 1.0 / self.kappa_max, rowwise=False
+        )
+        at = 0
+        for sc, bracket, pts, memo_key in todo:
+            n = len(pts)
+            first, second = slice(at, at + n), slice(at + n, at + 2 * n)
+            rows = (
+                (s.length[first] + s.length[second]).tolist(),
+                (s.turning[first] + s.turning[second]).tolist(),
+            )
+            sc.refined[bracket] = rows
+            if memo_key:
+                shared[memo_key] = rows  # type: ignore[index]
+            at += 2 * n
 
     def part(self, sc: _DetourScan, d: float) -> tuple[Any, Any]:
         """The two legs of leg ``sc.leg`` through ``sc.waypoint(d)``, built once per call (a
@@ -1602,16 +1823,24 @@ class _Detours:
 def _detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candidate]:
     """One detour waypoint taking the whole deficit: legs longest first, left then right."""
     current, deficit = detours.current, detours.deficit
-    # Clothoid legs are measured one by one (no batch CC lengths): the quarter turns only.
-    turns = DETOUR_TURNS if detours.family == "dubins" else DETOUR_TURNS[:3]
+    # Clothoid legs cost more to measure: the quarter turns only.
+    turns = DETOUR_TURNS if detours.family == "dubins" else DETOUR_TURNS[:CC_DETOUR_TURNS]
     free = [i for i in range(len(current)) if i not in detours.fixed]
-    for turn_at in turns:
-        for i in sorted(free, key=lambda j: -current[j]):
-            for side in (1, -1):
-                sc = detours.scan(i, side, turn_at)
-                d = detours.first_root(sc, current[i] + deficit, tol)
-                if d is not None:
-                    yield detours.candidate([(sc, d)])
+    legs = sorted(free, key=lambda j: -current[j])
+    order = [(turn_at, i, side) for turn_at in turns for i in legs for side in (1, -1)]
+    for k, (turn_at, i, side) in enumerate(order):
+        sc = detours.scan(i, side, turn_at)
+        value = current[i] + deficit
+        if detours.needs_refine(sc, value, tol):
+            # The scans still to solve that one batch measured with this one (every free
+            # leg's at the parallel heading, or at all turned ones): their resampled
+            # brackets in the same call.
+            parallel = turn_at == 0.0
+            rest = [(t, j, s) for t, j, s in order[k:] if (t == 0.0) == parallel]
+            detours.refine([(detours.scan(j, s, t), current[j] + deficit) for t, j, s in rest], tol)
+        d = detours.first_root(sc, value, tol)
+        if d is not None:
+            yield detours.candidate([(sc, d)])
 
 
 def _multi_detour_candidates(
@@ -1777,8 +2006,9 @@ def stretch_to_length(
         Dubins and clothoid: legs no candidate may change (e.g. legs whose stretch met an
         obstacle in an earlier round).  Ignored for PH, whose speeds are changed together.
     memo : StretchMemo, optional
-        Dubins family: detour measurements shared with the other stretches of one plan.  The
-        result is the same with or without it; only repeated work is saved.
+        Dubins family, and the Dubins guides of the PH family: measurements shared with the
+        other stretches of one plan.  The result is the same with or without it; only
+        repeated work is saved.
 
     Returns
     -------
@@ -1839,7 +2069,15 @@ def stretch_to_length(
         )
     if family == "ph":
         return _stretch_ph(
-            uav_id, poses_t, legs_t, target, kappa_max, obstacles_t, safety_radius, round_number
+            uav_id,
+            poses_t,
+            legs_t,
+            target,
+            kappa_max,
+            obstacles_t,
+            safety_radius,
+            round_number,
+            memo,
         )
 
     _check_bounds(legs_t, family, kappa_max, sigma)
@@ -1856,7 +2094,7 @@ def stretch_to_length(
         if i in fixed:
             continue
         if family == "dubins":
-            knobs += _dubins_knobs(i, leg, 1.0 / kappa_max, cap)
+            knobs += _dubins_knobs(i, leg, 1.0 / kappa_max, cap, memo)
         else:
             knobs += _clothoid_knobs(i, leg, kappa_max, cap)
     deficit = target - total
@@ -2015,6 +2253,7 @@ def _stretch_ph(
     obstacles: tuple[Any, ...],
     safety_radius: float,
     round_number: int,
+    memo: StretchMemo | None = None,
 ) -> Stretch:
     from planner.curves import ph
     from planner.heuristics import ph_chain
@@ -2054,7 +2293,7 @@ def _stretch_ph(
     if exact and out.ok:
         return by_speeds
     guided = _stretch_ph_by_guide(
-        uav_id, poses, legs, target, kappa_max, obstacles, safety_radius, round_number
+        uav_id, poses, legs, target, kappa_max, obstacles, safety_radius, round_number, memo
     )
     if guided.exact:
         return guided
@@ -2070,14 +2309,27 @@ def _stretch_ph_by_guide(
     obstacles: tuple[Any, ...],
     safety_radius: float,
     round_number: int,
+    memo: StretchMemo | None = None,
 ) -> Stretch:
-    """:data:`PH_GUIDE_RULE`: the Dubins guide stretched, then followed by PH quintics."""
+    """:data:`PH_GUIDE_RULE`: the Dubins guide stretched, then followed by PH quintics.
+    ``memo``: the plan's, else one for this call (the secant steps stretch the same guide
+    legs again, to nearby targets)."""
     from planner.heuristics.legs import PH_FOLLOW_RATIOS
 
+    shared = StretchMemo() if memo is None else memo
     reasons = []
     for ratio in PH_FOLLOW_RATIOS[:GUIDE_RATIOS]:
         st = _guided(
-            uav_id, poses, legs, target, kappa_max, obstacles, safety_radius, round_number, ratio
+            uav_id,
+            poses,
+            legs,
+            target,
+            kappa_max,
+            obstacles,
+            safety_radius,
+            round_number,
+            ratio,
+            shared,
         )
         if st.exact:
             return st
@@ -2095,6 +2347,7 @@ def _guided(
     safety_radius: float,
     round_number: int,
     ratio: float,
+    memo: StretchMemo | None = None,
 ) -> Stretch:
     """One attempt of :data:`PH_GUIDE_RULE` with the guide at ``ratio * kappa_max``: legs the
     guide's stretch leaves as they are keep their PH quintic (``legs``)."""
@@ -2132,6 +2385,7 @@ def _guided(
             safety_radius=safety_radius,
             round_number=round_number,
             fixed_legs=looped,
+            memo=memo,
         )
         if not guide.exact:
             return replace(guide, how="guide", exact=False, reason=f"guide: {guide.reason}")
