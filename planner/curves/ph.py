@@ -391,14 +391,72 @@ def _dgeev() -> Any:
     return lapack.dgeev
 
 
+#: :func:`no_unit_roots` proves a polynomial root-free on ``[0, 1]`` when its Bernstein
+#: coefficients all have one sign and are at least this times the sum of the absolute
+#: power coefficients ``S`` away from zero.  Sound: the computed Bernstein coefficients
+#: err by at most ``(degree + 2) eps S`` (weights at most 1), far below; and a polynomial
+#: so proven has ``|p| >= 1e-6 S`` on ``[0, 1]``, so that no root within the root finders'
+#: edge allowances (1e-9 outside the interval: ``|p(0)| <= 1e-9 degree S`` there) and no
+#: near-real complex pair the eigenvalue path would keep is left out, so the callers see
+#: the same candidates as from the eigenvalues.
+BERNSTEIN_EXCLUSION_RTOL = 1e-6
+
+
+@lru_cache(maxsize=16)
+def _bernstein_weights(degree: int) -> tuple[tuple[float, ...], ...]:
+    """Rows ``k``: ``C(k, j) / C(degree, j)`` for ``j <= k``, the power-to-Bernstein map
+    on ``[0, 1]`` (``b_k = sum_j C(k, j) / C(degree, j) c_j``)."""
+    return tuple(
+        tuple(math.comb(k, j) / math.comb(degree, j) for j in range(k + 1))
+        for k in range(degree + 1)
+    )
+
+
+def no_unit_roots(coefficients: Sequence[float]) -> bool:
+    """True when the polynomial with these ascending power coefficients provably has no
+    root in ``[0, 1]``: its Bernstein coefficients on ``[0, 1]`` all share one sign, clear
+    of zero by :data:`BERNSTEIN_EXCLUSION_RTOL` (then ``p(t)``, a convex combination of
+    them, does too).  False means only "not proven" (the caller finds the roots)."""
+    c = coefficients
+    # The end coefficients are p(0) and p(1): opposite signs (a root inside, the common
+    # case) settle it at once.
+    at1 = 0.0
+    scale = 0.0
+    for v in c:
+        at1 += v
+        scale += abs(v)
+    if c[0] * at1 <= 0.0 or not (scale > 0.0 and math.isfinite(scale)):
+        return False
+    bar = BERNSTEIN_EXCLUSION_RTOL * scale
+    sign = 0.0
+    for row in _bernstein_weights(len(c) - 1):
+        b = 0.0
+        for w, v in zip(row, c, strict=False):
+            b += w * v
+        if b > bar:
+            if sign < 0.0:
+                return False
+            sign = 1.0
+        elif b < -bar:
+            if sign > 0.0:
+                return False
+            sign = -1.0
+        else:
+            return False
+    return True
+
+
 def _unit_root_list(coefficients: Sequence[float]) -> list[float]:
     """Real roots in ``[0, 1]`` (any order) of the polynomial with these ascending
     coefficients, as eigenvalues of its companion matrix.
 
     Scalar bookkeeping around one LAPACK call: the fitting loops call this tens of times
     per fit, and numpy's per-call overhead on five-element arrays cost more than the
-    eigenvalue solve itself.
+    eigenvalue solve itself.  A polynomial :func:`no_unit_roots` proves root-free on the
+    interval (a third of the calls of a PH plan) skips the call.
     """
+    if no_unit_roots(coefficients):
+        return []
     degree = len(coefficients) - 1
     while degree > 0 and coefficients[degree] == 0.0:
         degree -= 1

@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import cmath
 import copy
+import functools
 import math
 import struct
 from collections.abc import Sequence
@@ -233,8 +234,11 @@ FLOOR_RTOL = 1e-6
 
 #: Problems with at least this many inequality rows are evaluated as one numpy batch
 #: (:class:`_Batch`), smaller ones leg by leg: measured crossover of the two on this
-#: machine (numpy's fixed cost per call against Python's per-element cost).
-BATCH_MIN_ROWS = 40
+#: machine (numpy's fixed cost per call, ~0.6 ms per evaluation, against Python's
+#: per-element cost; with the root-free proofs of :func:`unit_roots` the leg-by-leg
+#: evaluation of the plans' 42- and 51-row chains takes a third to a half of the batch's,
+#: and the two meet near 180 rows).
+BATCH_MIN_ROWS = 160
 
 #: The flyable-length ceiling (:func:`_ceilings`, a branch and bound over cells of log
 #: speeds): the first cells per log speed, the halvings of a cell at most, the live cells
@@ -482,7 +486,7 @@ def unit_roots(coefficients: Sequence[float]) -> list[float]:
     """
     c = [float(v) for v in coefficients]
     scale = max(map(abs, c)) if c else 0.0
-    if scale == 0.0:
+    if scale == 0.0 or ph.no_unit_roots(c):
         return []
     degree = len(c) - 1
     # Leading coefficients that vanish relative to the rest lower the degree.
@@ -984,6 +988,17 @@ def _first(row: tuple[float, ...]) -> float:
 _B2P_MATRIX = np.array([[(_B2P[j][k] if k <= j else 0.0) for k in range(6)] for j in range(1, 6)])
 
 
+@functools.lru_cache(maxsize=16)
+def _bernstein_matrix(degree: int) -> np.ndarray:
+    """:func:`planner.curves.ph._bernstein_weights` as a lower-triangular matrix
+    (read-only): Bernstein coefficients ``= power coefficients @ M.T``."""
+    m = np.zeros((degree + 1, degree + 1))
+    for k, row in enumerate(ph._bernstein_weights(degree)):
+        m[k, : k + 1] = row
+    m.flags.writeable = False
+    return m
+
+
 def batch_unit_roots(
     coefficients: np.ndarray, relative: bool, scalar: Any
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -1003,6 +1018,14 @@ def batch_unit_roots(
     lead = c[:, -1]
     scale = np.max(np.abs(c), axis=1)
     full = np.isfinite(scale) & (np.abs(lead) > (1e-14 * scale if relative else 0.0))
+    # Rows proven root-free on [0, 1] (planner.curves.ph.no_unit_roots, vectorised: the
+    # same test and margin) have no roots to find, on either path.
+    bern = c @ _bernstein_matrix(degree).T
+    bar = ph.BERNSTEIN_EXCLUSION_RTOL * np.sum(np.abs(c), axis=1)[:, None]
+    with np.errstate(invalid="ignore"):
+        free = np.isfinite(bar[:, 0]) & (bar[:, 0] > 0.0)
+        free &= np.all(bern > bar, axis=1) | np.all(bern < -bar, axis=1)
+    full &= ~free
     rows = np.flatnonzero(full)
     if rows.size:
         companion = np.zeros((rows.size, degree, degree))
@@ -1015,7 +1038,7 @@ def batch_unit_roots(
         ok &= (re >= -tol) & (re <= 1.0 + tol) if relative else (re > -tol) & (re < 1.0 + tol)
         roots[rows] = np.clip(re, 0.0, 1.0)
         valid[rows] = ok
-    for r in np.flatnonzero(~full):
+    for r in np.flatnonzero(~(full | free)):
         found = np.asarray(scalar(c[r]), dtype=float)
         roots[r, : found.size] = found
         valid[r, : found.size] = True
