@@ -391,8 +391,9 @@ def test_bad_repair_arguments():
 
 # ------------------------------------------------------------- clothoid legs and rounds
 
-#: The outward search stops within OUTWARD_TOLERANCE * rho (1e-6) of the smallest clearing
-#: offset; a thousand times that short of it, the legs still cut the circle measurably.
+#: The clothoid outward search stops within OUTWARD_BUILT_TOLERANCE * rho (1e-4) of the
+#: smallest clearing offset; a thousandth of the move short of it (here beyond that
+#: tolerance), the legs still cut the circle measurably.
 SHORT_OF_MINIMAL = 1e-3
 #: The screen resolves clothoid clearances to a quarter of the verifier's tolerance; dense
 #: samples of a leg that touches the circle can only be farther, never nearer.
@@ -439,10 +440,13 @@ def test_clothoid_legs_that_cut_the_circle_move_the_waypoint_outward():
     for leg in rep.legs:
         assert _sampled_min_gap(leg, centre, rho) >= -TOUCH_TOL * rho
     # Minimal: a little closer in, every candidate into the waypoint still cuts the circle.
-    s = rho + wp.moved_outward * (1.0 - SHORT_OF_MINIMAL)
-    p = centre + s * u
-    closer = Pose(float(p[0]), float(p[1]), wp.pose.heading)
-    assert max(_candidate_gaps(poses[0], closer, kappa, s, centre, rho)) < 0.0
+    from planner.heuristics.waypoint import OUTWARD_BUILT_TOLERANCE
+
+    for short in (wp.moved_outward * SHORT_OF_MINIMAL, OUTWARD_BUILT_TOLERANCE * rho):
+        s = rho + wp.moved_outward - short
+        p = centre + s * u
+        closer = Pose(float(p[0]), float(p[1]), wp.pose.heading)
+        assert max(_candidate_gaps(poses[0], closer, kappa, s, centre, rho)) < 0.0
 
 
 def test_screen_agrees_with_dense_sampling_of_clothoid_paths():

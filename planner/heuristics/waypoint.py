@@ -171,6 +171,16 @@ OUTWARD_GAIN = 1e-3
 #: touches the circle elsewhere, a change of word) would otherwise let the secant creep and
 #: spend the evaluations; bisection halves the bracket whatever the clearance does.
 OUTWARD_SECANT_STREAK = 2
+#: Clothoid and PH legs are built by numerical searches (``cc_path`` ~0.2 ms,
+#: ``ph.shortest_flyable`` 2-20 ms a leg, up to four bounds a leg), so their outward search
+#: (:func:`_built_search`) stops at this coarser tolerance, times ``rho``: the waypoint is
+#: then at most ``OUTWARD_BUILT_TOLERANCE * rho`` farther out than an offset found not to
+#: clear, and its legs are always those of a point found clear (by the legs chosen there).
+#: Where the legs' words stay the same their length moves with the waypoint about as fast
+#: as it does (a straight leg's exactly), so the path is longer than at the smallest
+#: clearing offset by ~1e-4 of the circle at most; its secant mostly lands far closer (the
+#: chapter's plans are unchanged to 6 digits from the search to 1e-6).
+OUTWARD_BUILT_TOLERANCE = 1e-4
 #: A pose's heading is tangent to a circle about a centre when the cosine between the heading
 #: and the direction to the centre is below this: the waypoints this module places are
 #: tangent to rounding (their heading is parallel to X1X2, orthogonal to their line).
@@ -524,6 +534,11 @@ class _Screen:
         # same hit again, ask for the same points; legs and judgements are values, so the
         # answer is the same.
         self.throughs: dict[tuple, _Through | None] = {}
+        # What the clothoid / PH outward search (:func:`_built_search`) knows: each judged
+        # candidate's clearance to its own obstacles (by the keys of ``built``), and each
+        # point's answer (by the keys of ``throughs``).
+        self.own_values: dict[tuple, float] = {}
+        self.probes: dict[tuple, tuple[float, int]] = {}
         self.labels = _cluster_labels(centres, radii) if len(radii) else np.zeros(0, dtype=int)
 
     def prober(self, path: Any) -> _Prober:
@@ -926,6 +941,93 @@ def _bounded_leg(builder: LegBuilder, a: Pose, b: Pose, kappa: float) -> Leg:
     return Leg(fit.curve, bool(fit.curve.max_curvature <= builder.kappa_max))
 
 
+def _ladder_bounds(builder: LegBuilder, rho_w: float) -> list[float]:
+    """The curvature bounds of the clothoid / PH candidates of a leg next to a waypoint at
+    distance ``rho_w`` from the centre: ``kappa_max``, then :data:`CURVATURE_LADDER`'s
+    ``f / rho_w`` below it."""
+    k = builder.kappa_max
+    return [k] + [f / rho_w for f in CURVATURE_LADDER if f / rho_w < k]
+
+
+def _hug_limit(
+    builder: LegBuilder, a: Pose, b: Pose, kappas: list[float], rho_w: float
+) -> float | None:
+    """:data:`PH_HUG_RULE`: the length within which a clean PH leg ``a -> b`` with the
+    hugging bound ``kappas[1]`` is taken without building the one at ``kappa_max``, or None
+    when the hugging leg is not tried first (not PH, no hugging bound below ``kappa_max``, or
+    the Dubins path at the hugging bound, which a leg within that bound does not undercut,
+    already longer than that)."""
+    if builder.family != "ph" or len(kappas) < 2 or kappas[1] != CURVATURE_LADDER[0] / rho_w:
+        return None
+    limit = (1.0 + PH_HUG_SLACK) * _dubins_length(a, b, builder.kappa_max)
+    return limit if _dubins_length(a, b, kappas[1]) <= limit else None
+
+
+def _built_leg(builder: LegBuilder, screen: _Screen, key: tuple) -> Leg | None:
+    """The clothoid / PH candidate ``key = (a, b, kappa, own)`` (:func:`_bounded_leg`), built
+    once per repair (None: no leg of the family within the bound)."""
+    if key in screen.built:
+        return screen.built[key]
+    try:
+        leg = _bounded_leg(builder, key[0], key[1], key[2])
+    except ValueError:
+        leg = None  # no leg of the family within this bound: not a candidate
+    screen.built[key] = leg
+    return leg
+
+
+def _own_value(screen: _Screen, key: tuple, leg: Leg) -> float:
+    """``min (g_j + tol_j)`` over the obstacles ``j`` of ``key[3]`` of the candidate ``leg``
+    (``g``: its clearance by :func:`clearances`, as :func:`_choose_leg` measures it), so that
+    it is ``>= 0`` exactly when the leg is clear of them as :func:`_choose_leg` judges it.
+
+    The sum is exact where it decides the sign (near ``g = -tol`` the two are within a
+    factor of two, and their difference is then exact), and each circle's clearance is the
+    one it has among any set of circles (``smallest`` given), so the value agrees with the
+    judgement of the whole set."""
+    got = screen.own_values.get(key)
+    if got is None:
+        own = list(key[3])
+        g = clearances(
+            leg.path, screen.centres[own], screen.radii[own], range(len(own)), screen.smallest
+        )
+        got = float(np.min(g + screen.tol[own]))
+        screen.own_values[key] = got
+    return got
+
+
+def _leg_value(
+    builder: LegBuilder,
+    screen: _Screen,
+    a: Pose,
+    b: Pose,
+    own: tuple[int, ...],
+    rho_w: float,
+    need: float,
+) -> float:
+    """The best clearance (:func:`_own_value`) to ``own`` of the flyable clothoid / PH
+    candidates of the leg ``a -> b`` next to a waypoint at distance ``rho_w``, built in the
+    order :func:`_choose_leg` builds them, stopping at the first one whose value is at least
+    ``need``: the exact maximum when it is below ``need``, else a value ``>= need``
+    (``-inf`` when no candidate is flyable).
+
+    With ``need = 0`` the answer's sign says whether the leg :func:`_choose_leg` would choose
+    is flyable and clear of ``own`` (it ranks flyable, then clear of ``own``, first)."""
+    kappas = _ladder_bounds(builder, rho_w)
+    if _hug_limit(builder, a, b, kappas, rho_w) is not None:
+        kappas = [kappas[1], kappas[0], *kappas[2:]]
+    best = -math.inf
+    for kappa in kappas:
+        key = (a, b, kappa, own)
+        leg = _built_leg(builder, screen, key)
+        if leg is None or not leg.flyable:
+            continue
+        best = max(best, _own_value(screen, key, leg))
+        if best >= need:
+            break
+    return best
+
+
 def _choose_leg(
     builder: LegBuilder,
     a: Pose,
@@ -998,9 +1100,7 @@ def _choose_leg(
         others = [j for j in range(len(reach)) if j not in own]
         # Built lazily, tightest bound first (shortest, as a rule); the first leg that is
         # flyable and clear of every circle ends the search.
-        kappas = [builder.kappa_max] + [
-            f / rho_w for f in CURVATURE_LADDER if f / rho_w < builder.kappa_max
-        ]
+        kappas = _ladder_bounds(builder, rho_w)
         tried: list[_Choice] = []
         best: _Choice | None = None
         entered: list[int] = []  # circles the legs judged so far enter, to probe first
@@ -1013,14 +1113,7 @@ def _choose_leg(
             key = (a, b, kappa, tuple(own))
             if key in screen.choices:
                 return screen.choices[key]
-            if key in screen.built:
-                leg = screen.built[key]
-            else:
-                try:
-                    leg = _bounded_leg(builder, a, b, kappa)
-                except ValueError:
-                    leg = None  # no leg of the family within this bound: not a candidate
-                screen.built[key] = leg
+            leg = _built_leg(builder, screen, key)
             if leg is None:
                 screen.choices[key] = None
                 return None
@@ -1038,20 +1131,17 @@ def _choose_leg(
             screen.choices[key] = choice
             return choice
 
-        if builder.family == "ph" and len(kappas) > 1 and kappas[1] == CURVATURE_LADDER[0] / rho_w:
+        limit = _hug_limit(builder, a, b, kappas, rho_w)
+        if limit is not None:
             # PH_HUG_RULE: the hugging bound first, a clean leg within PH_HUG_SLACK of the
-            # Dubins length at kappa_max (which no flyable leg undercuts) taken; not tried
-            # first when the Dubins path at the hugging bound, which a leg within that bound
-            # does not undercut, is already longer than that.
-            limit = (1.0 + PH_HUG_SLACK) * _dubins_length(a, b, builder.kappa_max)
-            if _dubins_length(a, b, kappas[1]) <= limit:
-                hug = candidate(kappas[1])
-                if (
-                    hug is not None
-                    and hug.key[:3] == (False, False, 0)
-                    and hug.leg.path.length <= limit
-                ):
-                    return hug
+            # Dubins length at kappa_max (which no flyable leg undercuts) taken.
+            hug = candidate(kappas[1])
+            if (
+                hug is not None
+                and hug.key[:3] == (False, False, 0)
+                and hug.leg.path.length <= limit
+            ):
+                return hug
         for kappa in kappas:
             choice = candidate(kappa)
             key = (a, b, kappa, tuple(own))
@@ -1281,7 +1371,31 @@ def _outward_search(
     cross zero smoothly (a few).  When the upper end's words change, that value is taken
     afresh and the Illinois rule restarts; after :data:`OUTWARD_SECANT_STREAK` points in a
     row on one side, the next one bisects.
+
+    Clothoid and PH legs, built by numerical searches, are searched by
+    :func:`_built_search` instead: points classified without choosing their legs
+    (:func:`_probe`, the same answer), the secant on the leg that cuts, to
+    :data:`OUTWARD_BUILT_TOLERANCE` ``* rho``.
     """
+    if builder.family != "dubins":
+        got = _built_search(builder, line, s0, margin0, rho, screen, start)
+        if got is not None:
+            return got
+    return _chosen_search(builder, line, s0, margin0, rho, screen, start)
+
+
+def _chosen_search(
+    builder: LegBuilder,
+    line: _Line,
+    s0: float,
+    margin0: float,
+    rho: float,
+    screen: _Screen,
+    start: _Through | None = None,
+) -> tuple[_Through | None, int]:
+    """:func:`_outward_search` on the legs :func:`_through` chooses at every point (what it
+    does for Dubins legs, and for the others should :func:`_built_search` not answer), to
+    :data:`OUTWARD_TOLERANCE` ``* rho``."""
     lo_s, flo = s0, margin0
     step = max(-margin0 if math.isfinite(margin0) else 0.0, OUTWARD_FIRST_STEP * rho)
     limit = s0 + OUTWARD_LIMIT * rho
@@ -1363,6 +1477,146 @@ def _outward_search(
             streak = streak + 1 if side == -1 else 1
             side = -1
     return hi, evaluations
+
+
+def _probe(
+    builder: LegBuilder, line: _Line, s: float, screen: _Screen, first: int
+) -> tuple[float, float]:
+    """Whether the clothoid / PH legs through the waypoint at ``s`` on ``line`` clear the
+    obstacles ``line.own``, as :func:`_through` would choose them, without choosing them:
+    each leg's value (into the waypoint, out of it; :func:`_leg_value`), both ``>= 0``
+    exactly when both legs :func:`_through` chooses are flyable and clear of ``line.own``.
+
+    Leg ``first`` (the one that cut last) is asked first.  When it cannot clear (its value,
+    then exact, is negative) the other is asked only until a candidate is as good (the
+    smaller of the two, exact, is what counts); when it can, each leg's candidates stop at
+    the first clear one.  Most points so cost one or two legs instead of every candidate of
+    both judged against every circle.  Each point's answer is cached (its signs and its
+    smaller value, when negative, do not depend on ``first``)."""
+    key = (
+        line.centre.tobytes(),
+        line.direction.tobytes(),
+        line.heading,
+        line.a,
+        line.b,
+        line.own,
+        line.wrap,
+        s,
+    )
+    got = screen.probes.get(key)
+    if got is not None:
+        return got
+    s_w, _, w = _waypoint_at(line, s, screen)
+    scale = COINCIDENT_TOLERANCE * max(1.0, math.hypot(w.x, w.y))
+    if any(math.hypot(q.x - w.x, q.y - w.y) <= scale for q in (line.a, line.b)):
+        got = (-math.inf, -math.inf)  # no legs (as _through): not clear
+    else:
+        ends = ((line.a, w), (w, line.b))
+        a, b = ends[first]
+        v0 = _leg_value(builder, screen, a, b, line.own, s_w, 0.0)
+        a, b = ends[1 - first]
+        v1 = _leg_value(builder, screen, a, b, line.own, s_w, min(v0, 0.0))
+        got = (v0, v1) if first == 0 else (v1, v0)
+    screen.probes[key] = got
+    return got
+
+
+def _built_search(
+    builder: LegBuilder,
+    line: _Line,
+    s0: float,
+    margin0: float,
+    rho: float,
+    screen: _Screen,
+    start: _Through | None,
+) -> tuple[_Through | None, int] | None:
+    """:func:`_outward_search` for clothoid and PH legs (None: the point it found clear is
+    not so by the legs :func:`_through` chooses there, which :func:`_probe` rules out).
+
+    Every point is classified by :func:`_probe` (it clears exactly when the legs
+    :func:`_through` would choose there are flyable and clear of ``line.own``), and only the
+    point returned is given its legs by :func:`_through`.  The bracketing is that of
+    :func:`_outward_search` on the smaller of the probe's values (the best candidates'
+    clearance, which moves with the waypoint more smoothly than that of the legs chosen,
+    whose words and bounds change).  Then false position with the Illinois rule, on the
+    value of the leg that cuts at the lower end (at the upper end the other leg's is often
+    flat, a leg that ends on the circle), each point at least the tolerance from both ends
+    (a secant creeping toward an end then closes the bracket at once), a bisection after
+    :data:`OUTWARD_SECANT_STREAK` points in a row on one side, to
+    :data:`OUTWARD_BUILT_TOLERANCE` ``* rho``."""
+    tol = OUTWARD_BUILT_TOLERANCE * rho
+    cut = _cutting_leg(start) or 0
+    lo_s, flo = s0, margin0
+    step = max(-margin0 if math.isfinite(margin0) else 0.0, OUTWARD_FIRST_STEP * rho)
+    limit = s0 + OUTWARD_LIMIT * rho
+    hi: tuple[float, float] | None = None
+    hi_s = math.nan
+    evaluations = stall = 0
+    best = margin0
+    while lo_s + step <= limit and evaluations < OUTWARD_MAX_EVALUATIONS:
+        x = lo_s + step
+        vals = _probe(builder, line, x, screen, cut)
+        evaluations += 1
+        v = min(vals)
+        if v >= 0.0:
+            hi_s, hi = x, vals
+            break
+        cut = 0 if vals[0] <= vals[1] else 1
+        if v > best + OUTWARD_GAIN * rho:
+            best, stall = v, 0
+        else:
+            stall += 1
+            if stall >= OUTWARD_STALL_STEPS:
+                break
+        lo_s, flo = x, v
+        step *= 2.0
+    if hi is None:
+        return None, evaluations
+    fhi = hi[cut]
+    # The secant of the last two points (which may be on one side: near the offset sought
+    # the cutting leg's value is smooth, so it extrapolates there in a step or two) when it
+    # falls inside the bracket, else false position; a bisection after two points in a row
+    # that did not halve the value.
+    prev: tuple[float, float] | None = (lo_s, flo) if math.isfinite(flo) else None
+    cur = (hi_s, fhi)
+    slow = 0
+    while hi_s - lo_s > tol and evaluations < OUTWARD_MAX_EVALUATIONS:
+        x = 0.5 * (lo_s + hi_s)
+        if slow < OUTWARD_SECANT_STREAK:
+            if prev is not None and cur[1] != prev[1]:
+                secant = cur[0] - cur[1] * (cur[0] - prev[0]) / (cur[1] - prev[1])
+                if lo_s < secant < hi_s:
+                    x = secant
+                elif math.isfinite(flo):
+                    x = hi_s - fhi * (hi_s - lo_s) / (fhi - flo)  # fhi >= 0 > flo
+            elif math.isfinite(flo):
+                x = hi_s - fhi * (hi_s - lo_s) / (fhi - flo)
+        if hi_s - lo_s > 2.0 * tol:
+            # At least the tolerance from both ends: a point creeping toward one end is
+            # placed where, on the other side, it closes the bracket.
+            x = min(max(x, lo_s + tol), hi_s - tol)
+        vals = _probe(builder, line, x, screen, cut)
+        evaluations += 1
+        v = min(vals)
+        if v >= 0.0:
+            hi_s, hi, fhi = x, vals, vals[cut]
+            fx = fhi
+        else:
+            lo_s, flo, fx = x, v, v
+            now = 0 if vals[0] <= vals[1] else 1
+            if now != cut:
+                # Another leg cuts now: the upper end's value is that leg's, and the points
+                # before, of the other leg, are forgotten.
+                cut, fhi, prev, cur, slow = now, hi[now], None, (x, v), 0
+                continue
+        slow = slow + 1 if abs(fx) > 0.5 * abs(cur[1]) else 0
+        prev, cur = cur, (x, fx)
+    found = _through(builder, line, hi_s, screen)
+    if found is None or not found.clear:
+        # Not met (see _probe); should the choice ever disagree, the search on the legs
+        # chosen answers instead.
+        return None
+    return found, evaluations
 
 
 def _cutting_leg(t: _Through | None) -> int | None:
