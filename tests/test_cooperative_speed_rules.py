@@ -19,6 +19,9 @@ from planner.scenario import load_builtin
 #: Samples per path when two plans are compared pose by pose.
 SAMPLES = 801
 
+#: Random teams for the raise of RAISED_ARRIVAL_RULE with and without its setters.
+RAISE_CASES = 2000
+
 
 def _plan(name: str, family: str, method: str) -> Any:
     f = cooperative.waypoint_method if method == "waypoint" else cooperative.curvature_method
@@ -174,10 +177,12 @@ def test_an_exact_found_track_is_taken_without_a_stretch(monkeypatch) -> None:
 
 
 def test_the_built_in_detour_is_the_one_trying_every_track_at_once_finds(monkeypatch) -> None:
-    """two_uav_ph's PH detour: the same track as the search that stretches every track as it
-    is found (DETOUR_TRY_SHORTFALL = DETOUR_SHORTFALL) and searches left first, with one
-    stretch instead of two."""
+    """two_uav_ph's PH detour without DETOUR_AIM_RULE (the aim finds its track before the
+    scan, whatever the side order and try window, so it would hide them): the same track
+    as the search that stretches every track as it is found (DETOUR_TRY_SHORTFALL =
+    DETOUR_SHORTFALL) and searches left first, with one stretch instead of two."""
     (args,) = _captured_detours("two_uav_ph", "ph", "waypoint")
+    monkeypatch.setattr(cooperative, "DETOUR_AIM_STEPS", 0)
     counted: list[float] = []
     original = cooperative._stretch
 
@@ -298,3 +303,208 @@ def test_stretch_memo_is_by_track_target_kept_legs_and_round() -> None:
     copy = cooperative._Track(track.poses, track.legs, track.path, track.added, track.chain)
     assert cooperative._stretch_one(uav_id, copy, short, cfg2, rnd) is not first
     assert len(cfg2.stretch_one_memo) == 3
+
+
+# --------------------------------------------------------------------------------------
+# DETOUR_AIM_RULE on the built-in detour
+# --------------------------------------------------------------------------------------
+
+
+def test_the_built_in_detour_aims_its_offset_and_stretches_once(monkeypatch) -> None:
+    """two_uav_ph's PH detour: two re-plans (the first scan offset, then the aimed one, at
+    which the Dubins bound computed here by hand plus the first offset's excess is the aim
+    to the window the rule allows) and one stretch, against more re-plans without the aim;
+    both exact, clear and within kappa_max."""
+    (args,) = _captured_detours("two_uav_ph", "ph", "waypoint")
+    uav_id, track, target, cfg, rnd = args
+    runs = []
+    for aim in (True, False):
+        replans: list[tuple[Any, float, Any]] = []
+        stretches: list[float] = []
+        through, stretch = cooperative._Detour.through, cooperative._stretch
+
+        def recorded(self: Any, d: float, c: Any, through: Any = through, out=replans) -> Any:  # noqa: ANN001
+            t = through(self, d, c)
+            out.append((self, d, t))
+            return t
+
+        def counted(*a: Any, stretch: Any = stretch, out=stretches, **k: Any) -> Any:  # noqa: ANN001
+            out.append(float(a[1].path.length))
+            return stretch(*a, **k)
+
+        with monkeypatch.context() as mp:
+            mp.setattr(cooperative._Detour, "through", recorded)
+            mp.setattr(cooperative, "_stretch", counted)
+            if not aim:
+                mp.setattr(cooperative, "DETOUR_AIM_STEPS", 0)
+            runs.append((cooperative._detour_to_length(*args), replans, stretches))
+    (fast, replans, stretches), (plain, plain_replans, _) = runs
+    assert len(replans) == 2 and len(stretches) == 1 and len(plain_replans) > 2
+    (side, d0, t0), (same, d1, _) = replans
+    assert side is same and d0 == cooperative.DETOUR_FIRST_FRACTION * _chord(track, side.leg)
+    kappa = cfg.kappa[uav_id]
+    a, b = track.poses[side.leg], track.poses[side.leg + 1]
+    rest = math.fsum(float(x.length) for j, x in enumerate(track.legs) if j != side.leg)
+    x, y, h = (float(v) for v in side.point)
+
+    def by_hand(d: float) -> float:
+        s = side.sign * d
+        return rest + _detour_bound(a, Pose(x - s * math.sin(h), y + s * math.cos(h), h), b, kappa)
+
+    excess = float(t0.path.length) - by_hand(d0)
+    aim = target * (1.0 - cooperative.DETOUR_AIM_SHORTFALL)
+    slack = (cooperative.DETOUR_TRY_SHORTFALL - cooperative.DETOUR_AIM_SHORTFALL) * target
+    assert excess >= 0.0 and abs(by_hand(d1) + excess - aim) <= slack
+    for out in (fast, plain):
+        assert out is not None
+        new = out[0]
+        assert abs(float(new.path.length) - target) <= LENGTH_TOLERANCE * target
+        assert not conflicts.meets_obstacle(new.path, cfg.obstacles, cfg.radius[uav_id])
+        bound = kappa * (1.0 + cooperative.FLYABLE_TOLERANCE)
+        assert all(float(leg.max_curvature) <= bound for leg in new.legs)
+
+
+def _chord(track: Any, leg: int) -> float:
+    a, b = track.poses[leg], track.poses[leg + 1]
+    return math.hypot(b.x - a.x, b.y - a.y)
+
+
+# --------------------------------------------------------------------------------------
+# RAISED_ARRIVAL_RULE: the UAVs whose loops set a raised arrival are stretched last
+# --------------------------------------------------------------------------------------
+
+
+def _fake_stretch(fail: set[str], log: list[str]) -> Any:
+    def stretch_one(u: str, track: Any, target: float, cfg: Any, rnd: int, kept=frozenset()):  # noqa: ANN001, ANN202
+        log.append(u)
+        return SimpleNamespace(tag=(u, target)), f"{u} note", (f"{u} fails" if u in fail else "")
+
+    return stretch_one
+
+
+def _safe(*ids: str) -> dict[str, Any]:
+    return {u: SimpleNamespace(path=SimpleNamespace(length=10.0 + k)) for k, u in enumerate(ids)}
+
+
+def test_stretch_all_stretches_the_last_ones_last_and_skips_them_after_a_failure(
+    monkeypatch,
+) -> None:
+    """With UAV1 and UAV3 last: UAV2 and UAV4 first; when one of those fails, UAV1 and UAV3
+    are not stretched; when none does, all are, and tracks and notes come in the order of
+    the UAVs whatever the order of the work."""
+    safe = _safe("UAV1", "UAV2", "UAV3", "UAV4")
+    targets = dict.fromkeys(safe, 20.0)
+    last = frozenset({"UAV1", "UAV3"})
+    for fail, stretched, tracks in (
+        ({"UAV2"}, ["UAV2", "UAV4"], ["UAV2", "UAV4"]),
+        ({"UAV3"}, ["UAV2", "UAV4", "UAV1", "UAV3"], ["UAV1", "UAV2", "UAV3", "UAV4"]),
+        (set(), ["UAV2", "UAV4", "UAV1", "UAV3"], ["UAV1", "UAV2", "UAV3", "UAV4"]),
+    ):
+        log: list[str] = []
+        monkeypatch.setattr(cooperative, "_stretch_one", _fake_stretch(fail, log))
+        out, notes, failures = cooperative._stretch_all(safe, targets, "", None, 1, {}, {}, last)
+        assert log == stretched
+        assert list(out) == tracks and notes == [f"{u} note" for u in tracks]
+        assert failures == {u: f"{u} fails" for u in fail}
+    log = []
+    monkeypatch.setattr(cooperative, "_stretch_one", _fake_stretch({"UAV2"}, log))
+    cooperative._stretch_all(safe, targets, "", None, 1, {}, {})
+    assert log == ["UAV1", "UAV2", "UAV3", "UAV4"]
+
+
+def test_stretch_raised_skips_the_setters_only_before_the_last_raise(monkeypatch) -> None:
+    """UAV2 failed at the reference; at the first raise (set by UAV2's loop) UAV1 fails and
+    UAV2 is not stretched; at the second (set by UAV1's larger loop: half UAV2's kappa_max)
+    UAV1 fails again and both are stretched, so the plan's reason has every UAV's."""
+    safe = _safe("UAV1", "UAV2")
+    cfg = SimpleNamespace(
+        speed=dict.fromkeys(safe, 1.0),
+        kappa={"UAV1": 0.5, "UAV2": 1.0},
+        family="dubins",
+        sharpness={},
+    )
+    log: list[str] = []
+    monkeypatch.setattr(cooperative, "_stretch_one", _fake_stretch({"UAV1"}, log))
+    failed = {"UAV2": "UAV2 fails"}
+    targets = {"UAV1": 10.0, "UAV2": 10.0}
+    assert cooperative._stretch_raised(safe, targets, failed, cfg, 1, {}, {}) is None
+    assert log == ["UAV1", "UAV1", "UAV2"]
+    assert failed["UAV2"].count("UAV1 fails") == 2 and failed["UAV2"].count("UAV2 fails") == 1
+
+
+def test_the_uavs_that_set_a_raise_do_not_change_the_next_one() -> None:
+    """RAISED_ARRIVAL_RULE's skip is sound: for random safe lengths, speeds and curvature
+    bounds, the next raise from the UAVs that fail at a raise, with or without the UAVs
+    whose loops set that raise among them, is the same (or no raise either way, up to a
+    rounding ulp of the arrival)."""
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(RAISE_CASES):
+        n = int(rng.integers(2, 7))
+        ids = [f"UAV{k}" for k in range(n)]
+        safe = {
+            u: SimpleNamespace(path=SimpleNamespace(length=float(rng.uniform(10, 60)))) for u in ids
+        }
+        cfg = SimpleNamespace(
+            speed={u: float(rng.uniform(0.5, 3.0)) for u in ids},
+            kappa={u: float(rng.uniform(0.02, 1.0)) for u in ids},
+            family="dubins",
+            sharpness={},
+        )
+        start = {
+            u: cfg.speed[u] * max(float(safe[u].path.length) / cfg.speed[u] for u in ids)
+            for u in ids
+        }
+        setters = [u for u in ids if rng.random() < 0.4] or ids[:1]
+        first = cooperative._raised_targets(safe, setters, start, cfg)
+        if not first:
+            continue
+        others = [u for u in ids if u not in setters and rng.random() < 0.6]
+        if not others:
+            continue
+        with_setters = cooperative._raised_targets(safe, others + setters, first, cfg)
+        without = cooperative._raised_targets(safe, others, first, cfg)
+        if without:
+            assert with_setters == without
+            checked += 1
+        elif with_setters:
+            arrival = max(first[u] / cfg.speed[u] for u in ids)
+            assert all(
+                v / cfg.speed[u] <= arrival * (1.0 + 4.0 * np.finfo(float).eps)
+                for u, v in with_setters.items()
+            )
+    assert checked >= RAISE_CASES // 10
+
+
+@pytest.mark.parametrize("method", ["waypoint", "curvature"])
+def test_raised_arrival_order_leaves_the_plan_as_it_is(monkeypatch, method: str) -> None:
+    """two_uav_polygons with clothoid and PH legs raises the arrival: the plan is the same,
+    pose for pose and note for note, as with every UAV stretched at every raise, with no
+    more stretches (clothoid waypoint: one fewer, UAV2's at the first raise)."""
+    for family in ("clothoid", "ph"):
+        counts = []
+        plans = []
+        for skip in (True, False):
+            calls: list[str] = []
+            once = cooperative._stretch_once
+
+            def counted(*a: Any, once: Any = once, calls: list[str] = calls, **k: Any) -> Any:
+                calls.append(a[0])
+                return once(*a, **k)
+
+            with monkeypatch.context() as mp:
+                mp.setattr(cooperative, "_stretch_once", counted)
+                if not skip:
+                    every = cooperative._stretch_all
+                    mp.setattr(
+                        cooperative,
+                        "_stretch_all",
+                        lambda *a, every=every: every(*a[:7]),
+                    )
+                plans.append(_plan("two_uav_polygons", family, method))
+            counts.append(len(calls))
+        _same_plans(*plans)
+        assert [s.note for s in plans[0].history] == [s.note for s in plans[1].history]
+        assert counts[0] <= counts[1]
+        if (family, method) == ("clothoid", "waypoint"):
+            assert counts[0] == counts[1] - 1

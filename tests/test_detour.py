@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
 
@@ -355,3 +356,178 @@ def test_detour_search_bisects_a_continuous_length_to_the_tolerance() -> None:
     found = list(detour.search(10.0, None))
     assert found
     assert abs(found[-1].path.length - 50.0) <= LENGTH_TOLERANCE * 50.0
+
+
+# --------------------------------------------------------------------------------------
+# DETOUR_AIM_RULE: the aimed offset before the scan
+# --------------------------------------------------------------------------------------
+
+#: The aimed offsets are compared with the hand-solved ones to this (the aim solves on the
+#: bound to DETOUR_AIM_XTOL of the chord, 10 here, by brentq).
+AIM_OFFSET_TOLERANCE = 1e-6
+
+#: Random length functions for the search with and without the aim.
+AIM_CASES = 200
+
+
+def _no_aim(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(cooperative, "DETOUR_AIM_STEPS", 0)
+
+
+def test_aim_re_plans_once_where_the_bound_and_the_first_excess_give_the_aim() -> None:
+    """Bound 47.6 + 0.5 d (within DETOUR_SCREEN_SHORTFALL of the target 50 from the start),
+    length the bound plus an excess 0.05 + 0.0002 d**2 (growing, as PH legs' does): the
+    second re-plan is at the offset solved by hand from the bound and the excess at the
+    first scan offset (0.2), its length lands within DETOUR_TRY_SHORTFALL below the target,
+    and it is the first track the search yields."""
+    target, first = 50.0, cooperative.DETOUR_FIRST_FRACTION * 10.0
+    excess = lambda d: 0.05 + 0.0002 * d * d  # noqa: E731
+    bound = lambda d: 47.6 + 0.5 * d  # noqa: E731
+    length = lambda d: bound(d) + excess(d)  # noqa: E731
+    calls: list[float] = []
+    found = next(iter(_mock(length, bound, calls, target).search(10.0, None)))
+    aim = target * (1.0 - cooperative.DETOUR_AIM_SHORTFALL)
+    by_hand = (aim - excess(first) - 47.6) / 0.5
+    assert bound(first) >= target * (1.0 - cooperative.DETOUR_SCREEN_SHORTFALL)
+    assert calls[0] == first and len(calls) == 2
+    assert abs(calls[1] - by_hand) <= AIM_OFFSET_TOLERANCE
+    assert found.path.length == length(calls[1])
+    assert 0.0 <= target - found.path.length <= cooperative.DETOUR_TRY_SHORTFALL * target
+
+
+def test_aim_without_it_the_first_track_in_the_try_window_costs_more_re_plans(
+    monkeypatch,
+) -> None:
+    """The same length: the plain scan and bisection re-plan more offsets before their
+    first track within DETOUR_TRY_SHORTFALL below the target than the aim's two."""
+    target = 50.0
+    bound = lambda d: 47.6 + 0.5 * d  # noqa: E731
+    length = lambda d: bound(d) + 0.05 + 0.0002 * d * d  # noqa: E731
+    window = cooperative.DETOUR_TRY_SHORTFALL * target
+    counts = []
+    for aim in (True, False):
+        with monkeypatch.context() as mp:
+            if not aim:
+                _no_aim(mp)
+            calls: list[float] = []
+            for t in _mock(length, bound, calls, target).search(10.0, None):
+                if 0.0 <= target - t.path.length <= window:
+                    break
+            counts.append(len(calls))
+    assert counts[0] == 2 < counts[1]
+
+
+def test_aim_corrects_once_by_the_excess_measured_at_the_first_aim() -> None:
+    """An excess that shrinks (0.29 at the first offset, ~0.10 at the aimed one) lands the
+    first aim 0.63% short, within DETOUR_SHORTFALL but outside the try window: it is
+    yielded, and the second aim, from the excess measured there, lands within the window."""
+    target, first = 50.0, cooperative.DETOUR_FIRST_FRACTION * 10.0
+    excess = lambda d: 0.3 - 0.05 * d  # noqa: E731
+    bound = lambda d: 47.6 + 0.5 * d  # noqa: E731
+    length = lambda d: bound(d) + excess(d)  # noqa: E731
+    calls: list[float] = []
+    search = _mock(length, bound, calls, target).search(10.0, None)
+    one, two = next(search), next(search)
+    aim = target * (1.0 - cooperative.DETOUR_AIM_SHORTFALL)
+    d1 = (aim - excess(first) - 47.6) / 0.5
+    d2 = (aim - excess(d1) - 47.6) / 0.5
+    assert len(calls) == 3 and calls[0] == first
+    assert abs(calls[1] - d1) <= AIM_OFFSET_TOLERANCE and abs(calls[2] - d2) <= AIM_OFFSET_TOLERANCE
+    short = [(target - t.path.length) / target for t in (one, two)]
+    assert cooperative.DETOUR_TRY_SHORTFALL < short[0] <= cooperative.DETOUR_SHORTFALL
+    assert 0.0 <= short[1] <= cooperative.DETOUR_TRY_SHORTFALL
+
+
+def test_aim_does_not_re_plan_where_the_bound_jumps_across_what_it_needs(monkeypatch) -> None:
+    """A bound that jumps from ~49.1 to 80 at offset 3 (a loop of the Dubins legs) never
+    equals what the aim needs (~49.8): the aim re-plans nothing beyond the first offset, so
+    the search re-plans exactly the offsets it re-plans without the aim."""
+    bound = lambda d: 47.6 + 0.5 * d if d < 3.0 else 80.0  # noqa: E731
+    length = lambda d: bound(d) + 0.05  # noqa: E731
+    with_aim: list[float] = []
+    found = [t.path.length for t in _mock(length, bound, with_aim).search(10.0, None)]
+    with monkeypatch.context() as mp:
+        _no_aim(mp)
+        plain: list[float] = []
+        again = [t.path.length for t in _mock(length, bound, plain).search(10.0, None)]
+    assert with_aim == plain and found == again
+    assert with_aim[0] == cooperative.DETOUR_FIRST_FRACTION * 10.0
+
+
+@dataclass(frozen=True)
+class _RandomSearch:
+    """A random length over the offset: the bound ``start + slope d`` plus an excess linear
+    and quadratic in ``d``, a loop adding the target beyond ``jump``, not flyable beyond
+    ``dead``."""
+
+    target: float
+    start: float
+    slope: float
+    excess: tuple[float, float, float]
+    jump: float
+    dead: float
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> _RandomSearch:
+        target = float(rng.uniform(20.0, 80.0))
+        return cls(
+            target,
+            float(rng.uniform(0.93, 0.995)) * target,
+            float(rng.uniform(0.01, 0.3)) * target / 20.0,
+            (float(rng.uniform(0.0, 0.01)) * target, *(rng.normal(0.0, 0.001, 2) * target)),
+            float(rng.uniform(1.0, 40.0)) if rng.random() < 0.3 else math.inf,
+            float(rng.uniform(1.0, 40.0)) if rng.random() < 0.2 else math.inf,
+        )
+
+    def bound(self, d: float) -> float:
+        return self.start + self.slope * d
+
+    def length(self, d: float) -> float | None:
+        if d > self.dead:
+            return None
+        e0, e1, e2 = self.excess
+        loop = self.target if d > self.jump else 0.0
+        return self.bound(d) + max(e0 + e1 * d + e2 * d * d / 10.0, 0.0) + loop
+
+    def run(self) -> tuple[list[float], list[float]]:
+        """(lengths the search yields, offsets it re-plans)."""
+        calls: list[float] = []
+        case = self
+
+        class Detour(cooperative._Detour):
+            def through(self, d: float, cfg: Any) -> Any:
+                calls.append(d)
+                v = case.length(d)
+                return None if v is None else SimpleNamespace(path=SimpleNamespace(length=v))
+
+            def bound(self, d: float, cfg: Any) -> float:
+                return case.bound(d)
+
+        detour = Detour("UAV1", SimpleNamespace(), 0, np.zeros(3), 1.0, self.target, 1)
+        return [t.path.length for t in detour.search(10.0, None)], calls
+
+
+def test_aim_only_adds_tracks_before_the_scans_own(monkeypatch) -> None:
+    """Random lengths (:class:`_RandomSearch`): the search yields the aim's tracks, each
+    within DETOUR_SHORTFALL below the target, and then exactly the tracks of the search
+    without the aim, which re-plans the same offsets after the aim's (the first offset's
+    re-plan is shared)."""
+    rng = np.random.default_rng(7)
+    aimed_somewhere = yielded = 0
+    for _ in range(AIM_CASES):
+        case = _RandomSearch.draw(rng)
+        found, calls = case.run()
+        with monkeypatch.context() as mp:
+            _no_aim(mp)
+            plain_found, plain_calls = case.run()
+        extra = len(found) - len(plain_found)
+        assert extra >= 0 and found[extra:] == plain_found
+        floor = case.target * (1.0 - cooperative.DETOUR_SHORTFALL)
+        assert all(floor <= v <= case.target for v in found[:extra])
+        aimed = [d for d in calls if d not in plain_calls]
+        assert len(aimed) <= cooperative.DETOUR_AIM_STEPS
+        assert [d for d in calls if d in plain_calls] == plain_calls
+        aimed_somewhere += bool(aimed)
+        yielded += extra > 0
+    # Not vacuous: the aim re-plans in many cases and lands in the window in some.
+    assert aimed_somewhere >= AIM_CASES // 4 and yielded >= AIM_CASES // 10

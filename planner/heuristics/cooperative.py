@@ -137,6 +137,31 @@ DETOUR_SCREEN_SHORTFALL = 0.05
 #: speeds add 0.5% to a path 0.85% short); the bisection roughly halves the shortfall with
 #: each re-plan, so half the window costs about one more re-plan and spares such stretches.
 DETOUR_TRY_SHORTFALL = 0.5 * DETOUR_SHORTFALL
+#: DETOUR_AIM_RULE: the aimed length, DETOUR_AIM_SHORTFALL below the target: the middle of
+#: DETOUR_TRY_SHORTFALL's window, so that the family's excess over the Dubins bound may grow
+#: or shrink by a quarter of a percent between the first offset and the aimed one and the
+#: re-planned path still lands where the stretch is tried at once (two_uav_ph's PH detour:
+#: the excess grows from 0.011 to ~0.04 over offsets 0.42-1.6, 0.1% of the target).
+DETOUR_AIM_SHORTFALL = 0.5 * DETOUR_TRY_SHORTFALL
+#: DETOUR_AIM_RULE's re-plans per side at most: the first aim, and one corrected by the
+#: excess measured there (a secant step of the excess) when the first lands within
+#: DETOUR_SHORTFALL but outside the try window; a third would cost what the scan's next
+#: re-plan does.
+DETOUR_AIM_STEPS = 2
+#: DETOUR_AIM_RULE solves for the aimed offset on the closed-form Dubins bound to this
+#: share of the leg's chord: far finer than the window the aim allows (a quarter of a
+#: percent of the length), at a few dozen Dubins lengths' cost.
+DETOUR_AIM_XTOL = 1e-9
+DETOUR_AIM_RULE = (
+    "each side first aims its offset: where the path re-planned through the first scan "
+    f"offset is flyable and clear but more than {DETOUR_TRY_SHORTFALL:.1%} short of the "
+    "target, the offset (within the scan's range) at which the shortest Dubins legs at "
+    "kappa_max plus that path's excess over them are "
+    f"{DETOUR_AIM_SHORTFALL:.2%} below the target is re-planned, and once more with the "
+    f"excess measured there if that path is still more than {DETOUR_TRY_SHORTFALL:.1%} "
+    f"short; an aimed path within {DETOUR_SHORTFALL:.0%} below the target counts as found "
+    "by the search, whose scan then goes on as before unless one is stretched exactly"
+)
 DETOUR_RULE = (
     "when the stretch cannot reach the target length, a waypoint offset sideways from the "
     "midpoint of the longest leg (then 0.3 and 0.7 of it, then the next leg; first the side "
@@ -151,7 +176,7 @@ DETOUR_RULE = (
     "through which even the shortest Dubins legs at kappa_max are too long is not "
     "re-planned and counts as beyond the target, and one through which they are more than "
     f"{DETOUR_SCREEN_SHORTFALL:.0%} shorter than the target is not re-planned either and "
-    "counts as short of it"
+    "counts as short of it; " + DETOUR_AIM_RULE
 )
 DETOUR_FIRST_FRACTION = 0.02
 DETOUR_GROWTH = 1.6
@@ -218,8 +243,10 @@ RAISED_ARRIVAL_RULE = (
     "it: bounded-curvature paths through tight turns may have no length between a shape "
     "change and a loop), the common arrival is raised to the latest at which every such UAV "
     "has its safe length plus its smallest loop, and every UAV, the reference included, is "
-    "stretched to it; UAVs that then cannot be raise it once more the same way; if one still "
-    "cannot be, the plan is infeasible with every reason"
+    "stretched to it; UAVs that then cannot be raise it once more the same way (at the first "
+    "raise the UAVs whose loops set it are stretched after the others, and not at all once "
+    "one of the others cannot be: their loops fit, so they cannot raise it further); if one "
+    "still cannot be, the plan is infeasible with every reason"
 )
 
 #: How many times :data:`RAISED_ARRIVAL_RULE` may raise the arrival: once for the UAVs that
@@ -697,6 +724,8 @@ class _Detour:
     target: float
     rnd: int
     fraction: float = 0.5  # where along the leg the offset starts, as a fraction of it
+    #: :meth:`bound` by offset: the side order, the aim and the scan ask for the same ones.
+    bounds: dict[float, float] = field(default_factory=dict, compare=False, repr=False)
 
     def through(self, d: float, cfg: _Config) -> _Track | None:
         """The re-planned track through the waypoint at offset ``d`` (None: not flyable or
@@ -735,10 +764,18 @@ class _Detour:
     def bound(self, d: float, cfg: _Config) -> float:
         """A lower bound on the length of the track :meth:`through` would give at offset
         ``d`` if it is flyable (:func:`_detour_bound` of the re-planned leg, plus the other
-        legs)."""
-        a, b = self.track.poses[self.leg], self.track.poses[self.leg + 1]
-        rest = math.fsum(float(x.length) for j, x in enumerate(self.track.legs) if j != self.leg)
-        return rest + _detour_bound(a, self.pose_at(d), b, cfg.kappa[self.uav_id])
+        legs).  Remembered by offset (the same config throughout: one detour search)."""
+        kept = self.bounds.get(d)
+        if kept is None:
+            a, b = self.track.poses[self.leg], self.track.poses[self.leg + 1]
+            kept = self.rest + _detour_bound(a, self.pose_at(d), b, cfg.kappa[self.uav_id])
+            self.bounds[d] = kept
+        return kept
+
+    @functools.cached_property
+    def rest(self) -> float:
+        """The length of the legs the waypoint leaves as they are."""
+        return math.fsum(float(x.length) for j, x in enumerate(self.track.legs) if j != self.leg)
 
     def search(
         self, chord: float, cfg: _Config, at_zero: Callable[[], _Track | None] | None = None
@@ -754,15 +791,79 @@ class _Detour:
         through the point itself (offset 0, the same for both sides, so a caller may share
         it; by default :meth:`through` at 0)."""
         screen = self.target * (1.0 - DETOUR_SCREEN_SHORTFALL)
+        # The aim and the scan share the first offset's re-plan.
+        seen: dict[float, tuple[float, _Track | None] | None] = {}
 
         def value(d: float) -> tuple[float, _Track | None] | None:
+            if d in seen:
+                return seen[d]
             bound = self.bound(d, cfg)
             if not screen <= bound <= self.target:
-                return bound, None
+                seen[d] = bound, None
+                return seen[d]
             t = at_zero() if d == 0.0 and at_zero is not None else self.through(d, cfg)
-            return None if t is None else (float(t.path.length), t)
+            seen[d] = None if t is None else (float(t.path.length), t)
+            return seen[d]
 
-        yield from _offset_search(value, DETOUR_FIRST_FRACTION * chord, self.target)
+        first = DETOUR_FIRST_FRACTION * chord
+        yield from self._aimed(value, first, chord, cfg)
+        yield from _offset_search(value, first, self.target)
+
+    def _aimed(
+        self,
+        value: Callable[[float], tuple[float, _Track | None] | None],
+        first: float,
+        chord: float,
+        cfg: _Config,
+    ) -> Iterator[_Track]:
+        """:data:`DETOUR_AIM_RULE`: the re-planned tracks at the aimed offsets that are
+        within :data:`DETOUR_SHORTFALL` below the target (or exact)."""
+        target = self.target
+        v = value(first)
+        if v is None or v[1] is None:
+            return  # not flyable and clear, or screened: no excess measured
+        length, d = v[0], first
+        if length > target or target - length <= DETOUR_TRY_SHORTFALL * target:
+            return  # the scan's own bracket, or its first track is tried at once
+        aim = target * (1.0 - DETOUR_AIM_SHORTFALL)
+        # Where the bound plus the excess may miss the aim and still land in the window.
+        slack = (DETOUR_TRY_SHORTFALL - DETOUR_AIM_SHORTFALL) * target
+        for _ in range(DETOUR_AIM_STEPS):
+            need = aim - (length - self.bound(d, cfg))
+            d = self._offset_of_bound(need, first, chord, cfg)
+            if not math.isfinite(d) or abs(self.bound(d, cfg) - need) > slack:
+                return  # no such offset in range, or the bound jumps across it
+            v = value(d)
+            if v is None or v[1] is None:
+                return
+            length, track = v
+            if target * (1.0 - DETOUR_SHORTFALL) <= length <= target:
+                yield track
+            if length > target or target - length <= DETOUR_TRY_SHORTFALL * target:
+                return
+
+    def _offset_of_bound(self, need: float, lo: float, chord: float, cfg: _Config) -> float:
+        """An offset of the scan's range beyond ``lo`` (its first offset) at which
+        :meth:`bound` is ``need``: brentq between the first scan offset whose bound reaches
+        ``need`` and the one before it (nan when none reaches it; where the bound jumps
+        across ``need`` there, the offset of the jump, which the caller rejects)."""
+        from scipy.optimize import brentq
+
+        a = lo
+        if self.bound(lo, cfg) >= need:
+            return math.nan
+        b = lo
+        for _ in range(DETOUR_SCAN_STEPS - 1):
+            b *= DETOUR_GROWTH
+            fb = self.bound(b, cfg) - need
+            if fb >= 0.0:
+                if fb == 0.0:
+                    return b
+                return float(
+                    brentq(lambda x: self.bound(x, cfg) - need, a, b, xtol=DETOUR_AIM_XTOL * chord)
+                )
+            a = b
+        return math.nan
 
 
 def _offset_search(
@@ -918,32 +1019,39 @@ def _stretch_all(
     rnd: int,
     frozen: Mapping[str, set[tuple[Pose, Pose]]],
     done: dict[str, tuple[Any, ...]] | None = None,
+    last: frozenset[str] = frozenset(),
 ) -> tuple[dict[str, _Track], list[str], dict[str, str]]:
     """Step (v): every non-reference path stretched to its target; (tracks, notes, failure
-    reason per UAV that could not be stretched).
+    reason per UAV that could not be stretched), tracks and notes in the order of ``safe``.
 
     ``done`` keeps each UAV's last stretch by what it was made from (safe track, target,
     kept legs): a UAV the last round did not adjust gets the same stretch again without
-    recomputing it (the stretch is deterministic)."""
-    out: dict[str, _Track] = {}
-    notes: list[str] = []
+    recomputing it (the stretch is deterministic).  The UAVs in ``last`` are stretched
+    after the others and not at all once one of those has failed
+    (:data:`RAISED_ARRIVAL_RULE`): then the tracks lack them."""
+    made: dict[str, tuple[_Track, str, str]] = {}
     failures: dict[str, str] = {}
     done = {} if done is None else done
-    for u, track in safe.items():
+    for u in [u for u in safe if u not in last] + [u for u in safe if u in last]:
+        track = safe[u]
         if u == ref:
-            out[u] = track
+            made[u] = (track, "", "")
             continue
+        if failures and u in last:
+            break
         key = (track, targets[u], frozenset(frozen.get(u, ())))
-        last = done.get(u)
-        if last is not None and last[0] is key[0] and last[1:3] == key[1:]:
-            out[u], note, failure = last[3]
+        kept = done.get(u)
+        if kept is not None and kept[0] is key[0] and kept[1:3] == key[1:]:
+            made[u] = kept[3]
         else:
-            out[u], note, failure = _stretch_one(u, track, targets[u], cfg, rnd, key[2])
-            done[u] = (*key, (out[u], note, failure))
-        notes += [note] if note else []
-        if failure:
-            failures[u] = failure
-    return out, notes, failures
+            made[u] = _stretch_one(u, track, targets[u], cfg, rnd, key[2])
+            done[u] = (*key, made[u])
+        if made[u][2]:
+            failures[u] = made[u][2]
+    order = [u for u in safe if u in made]
+    out = {u: made[u][0] for u in order}
+    notes = [made[u][1] for u in order if made[u][1]]
+    return out, notes, {u: failures[u] for u in order if u in failures}
 
 
 def _stretch_raised(
@@ -961,11 +1069,15 @@ def _stretch_raised(
     first = next(iter(failed))
     why = dict(failed)
     current = dict(targets)
-    for _ in range(MAX_ARRIVAL_RAISES):
+    for k in range(MAX_ARRIVAL_RAISES):
         raised = _raised_targets(safe, list(why), current, cfg)
         if not raised:
             return None
-        out, notes, fails = _stretch_all(safe, raised, "", cfg, rnd, frozen, done)
+        # The UAVs in ``why`` have their loops' room at ``raised`` (its maximum): in the next
+        # raise they count for nothing (:func:`_raised_targets`), so only the last one needs
+        # their stretches once another UAV has failed (for every reason).
+        setters = frozenset(why) if k < MAX_ARRIVAL_RAISES - 1 else frozenset()
+        out, notes, fails = _stretch_all(safe, raised, "", cfg, rnd, frozen, done, setters)
         u0 = next(iter(raised))
         change = (
             f"common arrival raised from {max(v / cfg.speed[u] for u, v in current.items()):.9g}"
