@@ -15,6 +15,7 @@ from planner.curves import ph
 from planner.curves.bezier import BezierCurve
 from planner.curves.path import Chain
 from planner.geometry import Pose
+from planner.heuristics import clearance as cl
 from planner.heuristics.clearance import SCREEN_SAMPLES_PER_RADIUS, clearances
 
 #: Dense arc-length samples of the reference: their minimum is within ``L / DENSE / 2`` of
@@ -286,3 +287,27 @@ def test_line_and_arc_distances_many_at_once() -> None:
             dense = np.hypot(q[:, None, 0] - px, q[:, None, 1] - py).min(axis=0)
             assert np.all(row <= dense + 1e-12 * (1.0 + dense))
             assert np.all(row >= dense - 0.5 * piece.length / (n - 1) - 1e-12)
+
+
+def _random_quintic(rng: np.random.Generator) -> ph.PHQuintic:
+    a, b = (Pose(*rng.uniform(0.0, 50.0, 2), float(rng.uniform(-3.0, 3.0))) for _ in range(2))
+    speeds = None if rng.random() < 0.4 else tuple(rng.uniform(3.0, 120.0, 2))
+    return ph.quintic_hermite(a, b, speeds)
+
+
+def test_ph_chain_distances_are_the_per_piece_values_bit_for_bit() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        segs = [_random_quintic(rng) for _ in range(int(rng.integers(2, 7)))]
+        k = int(rng.integers(1, 25))
+        centres = rng.uniform(-5.0, 55.0, (k, 2))
+        radii = rng.uniform(0.5, 8.0, k)
+        exact = rng.random(k) < 0.2
+        spacing = float(radii.min()) / cl.SCREEN_SAMPLES_PER_RADIUS
+        want = np.full(k, np.inf)
+        for seg in segs:
+            want = np.minimum(
+                want, cl._ph_distances(seg, centres[:, 0], centres[:, 1], radii, spacing, exact)
+            )
+        got = cl._ph_chain_distances(segs, centres[:, 0], centres[:, 1], radii, spacing, exact)
+        assert np.array_equal(got, want)

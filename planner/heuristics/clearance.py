@@ -283,6 +283,63 @@ def _ph_distances(
     return d
 
 
+def _ph_chain_distances(
+    segs: Sequence[Any],
+    px: np.ndarray,
+    py: np.ndarray,
+    radii: np.ndarray,
+    spacing: float,
+    exact: np.ndarray,
+) -> np.ndarray:
+    """The least of :func:`_ph_distances` ``(K,)`` over several PH quintics, all in one pass.
+
+    Each piece's values are those of :func:`_ph_distances` bit for bit: its samples, its
+    near circles and their critical polynomials are formed by the same operations on the
+    same operands, only gathered, so that the sample distances of all pieces take one
+    array evaluation and the critical points of all near (piece, circle) pairs one stack of
+    companion matrices (the eigenvalues of each matrix do not depend on the others in the
+    stack; the minimum is exact whatever the order).
+    """
+    if len(segs) == 1:
+        return _ph_distances(segs[0], px, py, radii, spacing, exact)
+    grids = [ph_grid(seg, spacing, SCREEN_MIN_SAMPLES) for seg in segs]
+    starts = [seg.control_points[0] for seg in segs]
+    qx = np.array([px - float(cp0[0]) for cp0 in starts])  # (P, K)
+    qy = np.array([py - float(cp0[1]) for cp0 in starts])
+    sizes = [g[1].shape[0] for g in grids]
+    owner = np.repeat(np.arange(len(segs)), sizes)
+    pts = np.concatenate([g[1] for g in grids])
+    d_all = np.hypot(pts[:, 0, None] - qx[owner], pts[:, 1, None] - qy[owner])
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    d = np.minimum.reduceat(d_all, first, axis=0)  # (P, K)
+    half = np.array([0.5 * g[3] / g[2] for g in grids])
+    near_mask = (d - radii < half[:, None]) | exact
+    polys, blocks = [], []
+    for i in np.flatnonzero(near_mask.any(axis=1)):
+        rel = grids[i][0]
+        near = np.flatnonzero(near_mask[i])
+        df, base = distance_form((rel[:, 0] + 1j * rel[:, 1]).tolist())
+        poly = np.array([base] * near.size)
+        q = qx[i, near] + 1j * qy[i, near]
+        poly[:, :5] -= (np.conjugate(q)[:, None] * np.array(df)).real
+        polys.append(poly)
+        blocks.append((int(i), near))
+    if not polys:
+        return d.min(axis=0)
+    roots, valid = batch_unit_roots(np.concatenate(polys), True, unit_roots)
+    basis = bernstein_basis(roots.ravel(), 5)
+    row = 0
+    for i, near in blocks:
+        rel = grids[i][0]
+        m = near.size
+        r = roots[row : row + m]
+        at = (basis[row * r.shape[1] : (row + m) * r.shape[1]] @ rel).reshape(*r.shape, 2)
+        dr = np.hypot(at[..., 0] - qx[i, near, None], at[..., 1] - qy[i, near, None])
+        d[i, near] = np.minimum(d[i, near], np.where(valid[row : row + m], dr, np.inf).min(axis=1))
+        row += m
+    return d.min(axis=0)
+
+
 def clothoid_poses(par: np.ndarray, eid: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
     """Positions and headings at local arc lengths ``u`` of the clothoids ``par[eid]`` (rows
     ``x0, y0, theta0, kappa0, sharpness``), all in one generalised Fresnel evaluation."""
@@ -387,7 +444,8 @@ def clearances(
     :data:`SCREEN_PRECISION` for the circles ``exact``, elsewhere to what decides a hit),
     on PH quintics exact to rounding for the circles ``exact`` and every circle the piece
     comes within half a sample spacing of, the others sampled (and clear)
-    (:func:`_ph_distances`), sampled and refined (:func:`_sampled_distances`) on other
+    (:func:`_ph_distances`; all of the path's quintics in one pass,
+    :func:`_ph_chain_distances`), sampled and refined (:func:`_sampled_distances`) on other
     pieces.
 
     Sampled pieces are cut at a spacing set by the smallest radius, ``smallest`` when given
@@ -400,6 +458,7 @@ def clearances(
     clothoids = []
     lines: list[tuple] = []
     arcs: list[tuple] = []
+    quintics = []
     for piece in path_pieces(path):
         if piece[0] == "S":
             lines.append(piece[1:])
@@ -407,8 +466,15 @@ def clearances(
             arcs.append(piece[1:])
         elif piece[0] == "K":
             clothoids.append(piece[1])
+        elif type(piece[1]) is PHQuintic:
+            quintics.append(piece[1])
         else:
             best = np.minimum(best, _sampled_distances(piece[1], px, py, radii, smallest, mask))
+    if quintics:
+        spacing = (
+            float(np.min(radii)) if smallest is None else smallest
+        ) / SCREEN_SAMPLES_PER_RADIUS
+        best = np.minimum(best, _ph_chain_distances(quintics, px, py, radii, spacing, mask))
     if lines:
         best = np.minimum(best, _lines_distances(px, py, lines).min(axis=0))
     if arcs:
