@@ -636,17 +636,39 @@ def test_clothoid_failure_keeps_the_least_deep_step_of_all():
     )
     assert not res.cleared
     assert res.leg_repairs[0].parameters == (0.5 * KAPPA,)
-    # A bent leg whose depth falls step by step: the attempt kept is the least deep of all
-    # steps, each measured here by the screen.
+    # A bent leg whose depth falls step by step: the attempt kept by the stepping is the
+    # least deep of all steps, each measured here by the screen.  The first circle sits on
+    # the poses' chord, so the separation certificate proves the failure before any step
+    # (tests/test_curvature_separation.py checks it against this unpruned stepping): the
+    # public repair keeps the initial leg, the stepping without the certificate the least
+    # deep step.
     b = Pose(30.0, 12.0, 0.0)
     obstacles = [Circle((15.0, 6.0), 2.0), Circle((26.0, 11.5), 1.5)]
-    res = curvature.repair_with_curvature(
+    public = curvature.repair_with_curvature(
         "U", [a, b], "clothoid", KAPPA, R_UAV, obstacles, sharpness_max=SHARPNESS
-    )
-    rep = res.leg_repairs[0]
+    ).leg_repairs[0]
+    assert not public.cleared and public.path is public.initial
+    assert "must cross that circle" in public.reason
     circles = curvature._inflated(obstacles, R_UAV)
     k0 = 0.5 * KAPPA
     steps = curvature.DEFAULT_CURVATURE_STEPS
+    first = curvature._LazyEval(public.initial, circles)
+    out = curvature._stepwise_clothoid(
+        a, b, k0, KAPPA, SHARPNESS, steps, 64, circles, "U leg 0", str, first, certify=False
+    )
+    res = curvature.CurvatureRepair(out.path, (out.path,), out.cleared, out.steps, out.reason)
+    rep = curvature.LegRepair(
+        0,
+        public.initial,
+        out.path,
+        out.parameters,
+        public.hits,
+        out.remaining,
+        out.steps,
+        out.refinements,
+        out.cleared,
+        out.reason,
+    )
     kappas = [k0 + n * (KAPPA - k0) / steps for n in range(steps + 1)]
     evals = [
         curvature._evaluate_elements(clothoid.cc_path(a, b, k, SHARPNESS), circles) for k in kappas

@@ -38,7 +38,15 @@ Clothoid legs
     :func:`planner.heuristics.legs.default_sharpness_max`), ``kappa`` raised from ``kappa0``
     to ``kappa_max`` in ``steps`` steps, the clearing step cut back by the same root-finder
     to the smallest ``kappa`` that clears.  ``cc_path`` has one curvature for all turns of a
-    leg, so the turns are raised together.
+    leg, so the turns are raised together.  Before any step is built, a separation
+    certificate may decide that none can clear: every step's leg is a curve from pose to
+    pose no longer than the steps' longest word (their lengths come from the word tables
+    alone), so it lies in the ellipse with the poses as foci; a line that separates the
+    poses is crossed inside that ellipse, on its chord, and when a circle the initial leg
+    meets holds such a chord deeper than :data:`SEPARATION_DEPTH` tolerances, every step's
+    leg meets it.  The repair then fails at once and keeps the initial leg as its attempt
+    (the steps, decided, count as taken); otherwise it steps as described, and a failure
+    keeps the least deep of all steps.
 PH legs
     The end-derivative magnitudes are the PH quintic's shape parameters:
     :func:`planner.heuristics.ph_chain.clear_by_speeds` on the curvature-continuous,
@@ -115,6 +123,23 @@ SEARCH_REFINE_ROUNDS = 4
 #: from this many points of each clothoid (:func:`_leg_screen`): enough to find a
 #: deep cut on a clothoid, few enough to cost a small share of the full screen.
 CERTAIN_CLOTHOID_POINTS = 8
+
+#: The separation certificate of a clothoid repair (:func:`_separation_depth`) tries the
+#: lines through a circle's centre at this many equally spaced directions: enough to find a
+#: near-best crossing line when a circle cuts across the legs' ellipse, few enough to cost
+#: less than one leg's screen.
+SEPARATION_DIRECTIONS = 16
+#: Slack of the separation certificate, relative to the problem's scale (``1 + |a| + |b| +
+#: length``): the legs' ends may sit off the poses by the clothoid family's end-pose
+#: precision (1e-9 of the scale), their lengths exceed the word table's by a tie tolerance
+#: (1e-12) and rounding, and a chord of a thin ellipse is a quadratic's root (rounding
+#: ``~sqrt(eps)`` of the scale at worst); this is far above all of them and far below any
+#: penetration worth a certificate.
+SEPARATION_SLACK = 1e-6
+#: A step is certified to meet a circle only when the bound on its penetration exceeds this
+#: many times the circle's hit tolerance: the repair's clearances are resolved to half that
+#: tolerance, so its own evaluation of the step then reports the hit too.
+SEPARATION_DEPTH = 2.0
 
 _CERTAIN_FRACTIONS = (np.arange(CERTAIN_CLOTHOID_POINTS) + 0.5) / CERTAIN_CLOTHOID_POINTS
 _TAU = 2.0 * math.pi
@@ -1300,6 +1325,111 @@ def _cc_leg(a: Pose, b: Pose, kappa: float, sharpness: float) -> Any:
         return None  # no CC word with this curvature (sharpness too low for a small turn)
 
 
+def _step_kappas(k0: float, kappa_max: float, steps: int, max_iterations: int) -> list[float]:
+    """The curvatures :func:`_stepwise_clothoid` visits, in order, when no step clears (the
+    same additions, so the same floats)."""
+    delta = (kappa_max - k0) / steps
+    out: list[float] = []
+    kappa = k0
+    while delta != 0.0 and not (kappa >= kappa_max or len(out) >= max_iterations):
+        kappa = min(kappa_max, kappa + delta)
+        out.append(kappa)
+    return out
+
+
+def _step_lengths(a: Pose, b: Pose, kappas: Sequence[float], sharpness: float) -> list[float]:
+    """Upper bounds on the lengths of ``cc_path(a, b, kappa, sharpness)`` for each
+    ``kappa`` (``inf`` where no word joins the poses).
+
+    ``cc_path`` builds the shortest word over the peak curvatures
+    :func:`~planner.curves.clothoid.cc_peak_curvatures` (``kappa``, ``sharpness``) (ties to
+    a relative 1e-12, which :data:`SEPARATION_SLACK` covers): every peak's shortest word
+    is measured, each distinct peak once (the steps share most of them), in one batch."""
+    from planner.curves import clothoid
+
+    peaks = [clothoid.cc_peak_curvatures(k, sharpness) for k in kappas]
+    unique = np.unique(np.concatenate(peaks))
+    n = unique.size
+    row = np.array([[a.x, a.y, a.heading]]).repeat(n, axis=0)
+    end = np.array([[b.x, b.y, b.heading]]).repeat(n, axis=0)
+    lengths = clothoid.cc_lengths_and_turning_at(row, end, unique, sharpness).length
+    return [float(lengths[np.searchsorted(unique, p)].min()) for p in peaks]
+
+
+def _separation_depth(a: Pose, b: Pose, length: float, circles: _Circles, k: int) -> float:
+    """A lower bound on how deep every curve from ``a`` to ``b`` no longer than ``length``
+    enters circle ``k`` (0 when none is proven).
+
+    Every point ``p`` of such a curve has ``|p - a| + |p - b| <= length``: the curve lies in
+    the ellipse with foci ``a``, ``b``.  A line that separates ``a`` from ``b`` is crossed
+    by the curve, inside the ellipse, so on the line's chord of it; when that chord is
+    within ``d`` of the circle's centre (its ends are: the distance is convex along it),
+    the curve comes within ``d`` of the centre and enters the circle by ``rho - d`` at
+    least.  The lines through the centre at :data:`SEPARATION_DIRECTIONS` directions are
+    tried, the best kept.  The ends may sit off the poses and the length be off by
+    :data:`SEPARATION_SLACK` of the scale; the bound allows for both and for rounding."""
+    cx, cy, rho = circles.cx[k], circles.cy[k], circles.rho[k]
+    ux, uy = b.x - a.x, b.y - a.y
+    chord = math.hypot(ux, uy)
+    if not math.isfinite(length) or chord == 0.0:
+        return 0.0
+    scale = 1.0 + math.hypot(a.x, a.y) + math.hypot(b.x, b.y) + length
+    slack = SEPARATION_SLACK * scale
+    ux, uy = ux / chord, uy / chord
+    # The ellipse in its own frame: centre the poses' midpoint, axis along a -> b, half axes
+    # big (allowing for the ends' offsets and the length's) and small.
+    big = 0.5 * length + 2.0 * slack
+    focus = 0.5 * chord
+    small2 = max(0.0, big * big - focus * focus)
+    mx, my = cx - 0.5 * (a.x + b.x), cy - 0.5 * (a.y + b.y)
+    xc, yc = mx * ux + my * uy, -mx * uy + my * ux
+    theta = np.arange(SEPARATION_DIRECTIONS) * (math.pi / SEPARATION_DIRECTIONS)
+    du, dv = np.cos(theta), np.sin(theta)
+    # Signed distances of the poses from each line (a at (-focus, 0), b at (focus, 0)).
+    side_a = du * (-yc) - dv * (-focus - xc)
+    side_b = du * (-yc) - dv * (focus - xc)
+    apart = ((side_a < -slack) & (side_b > slack)) | ((side_a > slack) & (side_b < -slack))
+    if not apart.any():
+        return 0.0
+    # c + s d inside: small2 X^2 + big^2 Y^2 <= big^2 small2, a quadratic in s.
+    big2 = big * big
+    qa = small2 * du * du + big2 * dv * dv
+    qb = small2 * xc * du + big2 * yc * dv
+    qc = small2 * xc * xc + big2 * yc * yc - big2 * small2
+    disc = qb * qb - qa * qc
+    ok = apart & (disc >= 0.0) & (qa > 0.0)
+    if not ok.any():
+        return 0.0
+    root = np.sqrt(np.where(ok, disc, 0.0))
+    safe = np.where(ok, qa, 1.0)
+    reach = np.maximum(np.abs((-qb - root) / safe), np.abs((-qb + root) / safe))
+    best = float(np.min(np.where(ok, reach, np.inf)))
+    return max(0.0, rho - best - slack)
+
+
+def _separated(
+    a: Pose, b: Pose, kappas: Sequence[float], sharpness: float, circles: _Circles, near: Any
+) -> tuple[int, float] | None:
+    """The position in ``circles`` of a circle that every leg of the steps ``kappas`` is
+    proven to meet deeper than :data:`SEPARATION_DEPTH` times its tolerance (by
+    :func:`_separation_depth` on an upper bound of each step's length; a step without a
+    word fails anyway), the most deeply bounded one; None when some step is not proven to
+    fail, with that bound.  ``near`` are the positions of the circles to try."""
+    if not kappas or not near:
+        return None
+    lengths = _step_lengths(a, b, kappas, sharpness)
+    # The longest leg bounds them all (a larger ellipse contains the smaller ones).
+    longest = max((x for x in lengths if math.isfinite(x)), default=_INF)
+    if not math.isfinite(longest):
+        return None  # no step has a word: the loop finds that as cheaply
+    best, best_depth = None, 0.0
+    for k in near:
+        depth = _separation_depth(a, b, longest, circles, k)
+        if depth > SEPARATION_DEPTH * circles.tol[k] and depth > best_depth:
+            best, best_depth = k, depth
+    return None if best is None else (best, best_depth)
+
+
 def _stepwise_clothoid(
     a: Pose,
     b: Pose,
@@ -1312,8 +1442,14 @@ def _stepwise_clothoid(
     where: str,
     names: Any,
     first: Any,
+    certify: bool = True,
 ) -> _LegOutcome:
     """The clothoid stepwise repair.
+
+    First, with ``certify``, the separation certificate (:func:`_separated`): when a circle
+    that the initial leg meets cuts across the ellipse that bounds the legs of every step
+    (from the steps' lengths alone, no leg built), no step can clear, and the repair fails
+    at once with the initial leg as its best attempt.  Otherwise the steps are taken:
 
     Every leg is a :class:`_LazyEval`: a step whose leg certainly meets a circle by the
     cheap bounds of :func:`_leg_screen` is not measured then, nor a leg those bounds prove
@@ -1324,6 +1460,26 @@ def _stepwise_clothoid(
     the attempt kept is the one a scan of every step keeps.  Legs are built once per
     curvature value."""
     delta = (kappa_max - k0) / steps
+    if certify and delta != 0.0:
+        kappas = _step_kappas(k0, kappa_max, steps, max_iterations)
+        cut = _separated(a, b, kappas, sharpness, circles, first.hits)
+        if cut is not None:
+            k, depth = cut
+            at = "kappa_max" if kappas[-1] >= kappa_max else f"kappa {kappas[-1]:.6g}"
+            cap = "" if kappas[-1] >= kappa_max else f" (max_iterations={max_iterations})"
+            return _LegOutcome(
+                first.path,
+                (k0,),
+                tuple(circles.index[h] for h in first.hits),
+                len(kappas),
+                0,
+                False,
+                f"{where} still meets {names(circles.index[k])}: the leg of every one of its "
+                f"{len(kappas)} curvature steps up to {at}{cap} must cross that circle, by "
+                f"{depth:.6g} at least (their lengths keep them in an ellipse the circle cuts "
+                "across): no curvature step within kappa_max and the sharpness bound clears "
+                "it (the initial leg is kept as the attempt)",
+            )
     built: dict[float, Any] = {}
 
     def leg(kappa: float) -> Any:
@@ -1617,7 +1773,8 @@ def repair_with_curvature(
     CurvatureRepair
         ``cleared=False`` with a reason naming the leg and the obstacle when no curvature
         within the bound clears it; the legs are then the best attempts (least total
-        penetration).
+        penetration among the steps; a clothoid leg whose failure the separation
+        certificate proves before any step is built keeps its initial leg).
     """
     if not isinstance(uav_id, str):
         raise ValueError(f"uav_id must be a string, got {uav_id!r}")
