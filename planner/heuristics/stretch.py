@@ -25,7 +25,10 @@ Candidates, in this order; the first whose changed legs clear every obstacle win
    :func:`scipy.optimize.brentq` solves it to :data:`SOLVE_TOLERANCE`; every root is
    checked, brackets across a jump of the total turning (a wrap, a word ending) are
    resampled so only continuous pieces are solved, and a solve narrowing onto a jump of the
-   length that the turning did not show is given up (:data:`JUMP_RULE`).
+   length that the turning did not show is given up (:data:`JUMP_RULE`).  A CSC word's knob
+   is not scanned when :func:`_csc_reach_bound` proves (closed form: the length is
+   non-decreasing in the radii between the word's end and its arcs' wraps) that no sample
+   reaches the need; the greedy split scans it after all if it could matter.
 
    *Distribution rule*: knobs that can take the whole deficit alone come first (those
    keeping the word before the any-word ones), in increasing order of the change
@@ -320,6 +323,9 @@ class _Knob:
     #: samples it keeps, one by one (the Dubins kernels' small batches).
     row_batch: int = 0
     row: Callable[[float], tuple[float, float]] | None = None
+    #: ``(bound, top, beyond)`` of :func:`_csc_reach_bound` (``bound`` ``inf``: none
+    #: proven); a knob whose bound is below its need is not scanned.
+    reach: Callable[[], tuple[float, float, float]] | None = None
 
 
 @dataclass(frozen=True)
@@ -623,6 +629,99 @@ def _memo(
     return g
 
 
+#: :func:`_csc_reach_bound`: a wrap of an arc (its sweep through zero) at a parameter within
+#: this fraction of the scanned range's ends counts as inside it, and an arc whose wrap
+#: condition holds to this fraction of the leg's scale wraps everywhere: the closed forms and
+#: the kernel round differently, and a sweep that the kernel sees a rounding below zero would
+#: read as a full turn.
+REACH_WRAP_MARGIN = 1e-6
+#: :func:`_csc_reach_bound`'s slack on the largest sample: the samples of a non-decreasing
+#: length are each computed to ~1e-15 relative; this is far above that and far below any
+#: deficit a stretch is asked for.
+REACH_RTOL = 1e-9
+
+
+def _csc_reach_bound(
+    measure: Callable[[float], tuple[float, float]],
+    lo: float,
+    hi: float,
+    which: tuple[int, ...],
+    radii: tuple[float, ...],
+    d1: int,
+    d3: int,
+    dx: float,
+    dy: float,
+    sn0: float,
+    cs0: float,
+    sn1: float,
+    cs1: float,
+) -> tuple[float, float, float]:
+    """``(bound, top, beyond)``: ``bound`` is an upper bound on every length :func:`_scan`
+    samples of a CSC word knob (the arcs ``which`` of radii ``radii`` scaled by ``x``) when
+    no sample reaches its ``above``; ``inf`` when none is proven.
+
+    The length of a CSC word is non-decreasing in each radius while the word exists and no
+    arc wraps: moving the tangent line's ends along the circles, ``dL / dr_k = phi_k -
+    sin(phi_k) >= 0`` (``phi_k`` the arc's sweep; the straight's and the other arc's changes
+    cancel).  An arc wraps only where its sweep passes through zero, i.e. where the pose line
+    at its end of the leg is tangent to the other circle: ``s_j R_j (1 - cos dh) = (p_j -
+    p_k) . n_k`` (``s`` the turn, ``n`` the pose's left normal), linear in ``x``.  The word
+    exists while ``|c1 - c0|^2 - (s1 R1 - s0 R0)^2 >= 0``, quadratic in ``x``.  With no wrap
+    in the scanned range, the samples from ``lo`` up to the last grid point before the word
+    ends (or ``hi``) are at most the length there: one evaluation there, and one beyond
+    showing that the scan stops, replace the scan.  ``bound`` holds for the length at every
+    ``x`` in ``[lo, top]`` (``top`` that last grid point), and the word does not exist at the
+    grid point ``beyond`` after it (``inf`` when ``top = hi``)."""
+    unproven = (math.inf, math.inf, math.inf)
+    r0, r1 = radii
+    a0, a1 = (r0 if 0 in which else 0.0), (r1 if 1 in which else 0.0)  # d R_k / d x
+    b0, b1 = r0 - a0, r1 - a1  # R_k = a_k x + b_k
+    scale = abs(dx) + abs(dy) + r0 + r1
+    # Existence: V = c1 - c0 (as csc_pieces), k = s1 R1 - s0 R0, both linear in x.
+    vx0, vx1 = dx - d3 * b1 * sn1 + d1 * b0 * sn0, -d3 * a1 * sn1 + d1 * a0 * sn0
+    vy0, vy1 = dy + d3 * b1 * cs1 - d1 * b0 * cs0, d3 * a1 * cs1 - d1 * a0 * cs0
+    k0, k1 = d3 * b1 - d1 * b0, d3 * a1 - d1 * a0
+    qa = vx1 * vx1 + vy1 * vy1 - k1 * k1
+    qb = 2.0 * (vx0 * vx1 + vy0 * vy1 - k0 * k1)
+    qc = vx0 * vx0 + vy0 * vy0 - k0 * k0
+    ends = []
+    if qa != 0.0:
+        disc = qb * qb - 4.0 * qa * qc
+        if disc >= 0.0:
+            sq = math.sqrt(disc)
+            ends = [(-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)]
+    elif qb != 0.0:
+        ends = [-qc / qb]
+    up = _scan_grid(lo, hi)[0]
+    stop = min([x for x in ends if 1.0 < x <= hi], default=math.inf)
+    last = max(j for j, x in enumerate(up) if x <= stop) if stop < math.inf else len(up) - 1
+    top = up[last]
+    # Wraps: arc 1 where the start line touches circle 2, arc 2 where the end line touches
+    # circle 1.
+    one_minus_cos = 1.0 - (cs0 * cs1 + sn0 * sn1)
+    for s, a, b, rhs in (
+        (d3, a1, b1, -dx * sn0 + dy * cs0),
+        (d1, a0, b0, dx * sn1 - dy * cs1),
+    ):
+        slope, offset = s * a * one_minus_cos, s * b * one_minus_cos - rhs
+        if slope == 0.0:
+            if abs(offset) <= REACH_WRAP_MARGIN * scale:
+                return unproven
+            continue
+        x_wrap = -offset / slope
+        if lo * (1.0 - REACH_WRAP_MARGIN) <= x_wrap <= top * (1.0 + REACH_WRAP_MARGIN):
+            return unproven
+    y_top = measure(top)[0]
+    if not math.isfinite(y_top):
+        return unproven
+    beyond = math.inf
+    if last + 1 < len(up):
+        beyond = up[last + 1]
+        if math.isfinite(measure(beyond)[0]):
+            return unproven  # the word goes on (a double root): the scan would too
+    return y_top + REACH_RTOL * max(abs(y_top), scale), top, beyond
+
+
 def _dubins_knobs(
     i: int, leg: Any, r_min: float, cap: float, memo: StretchMemo | None = None
 ) -> list[_Knob]:
@@ -676,7 +775,21 @@ def _dubins_knobs(
             return f"leg {i} ({word}): {name} scaled by {x:.6g}, radii ({new})"
 
         lo, hi = min(1.0, r_min / min(sel)), cap / max(sel)
-        knobs.append(_Knob(i, name, "radii", lo, hi, _memo(measure, seen(name)), build, describe))
+        memo_measure = _memo(measure, seen(name))
+        reach = None
+        if not ccc:
+
+            def reach(
+                measure: Callable = memo_measure,
+                lo: float = lo,
+                hi: float = hi,
+                which: tuple[int, ...] = which,
+            ) -> tuple[float, float, float]:
+                return _csc_reach_bound(
+                    measure, lo, hi, which, radii, d1, d3, dx, dy, sn0, cs0, sn1, cs1
+                )
+
+        knobs.append(_Knob(i, name, "radii", lo, hi, memo_measure, build, describe, reach=reach))
     # Any word at one radius: where the leg's word ends (an arc's sweep wrapping through zero
     # to a full turn), the word with that arc's letter flipped continues the same path, and
     # the shortest word follows it.
@@ -1156,9 +1269,18 @@ def _knob_candidates(
 
 
 def _joint_candidates(
-    knobs: list[_Knob], current: list[float], deficit: float, tol: float
+    knobs: list[_Knob],
+    current: list[float],
+    deficit: float,
+    tol: float,
+    reach: Callable[[_Knob], tuple[float, float, float]] | None = None,
 ) -> Iterator[_Candidate]:
-    """The same knob turned on every leg that has it, by one common factor."""
+    """The same knob turned on every leg that has it, by one common factor.
+
+    ``reach``: the knobs' :func:`_csc_reach_bound`; a group whose legs' bounds sum below its
+    need is not scanned (each leg's length at a joint sample is within its bound: the joint's
+    samples are the leg's own grid points up to its ``top``, then at or past its ``beyond``,
+    where the word does not exist, unless the joint's clamped end falls between the two)."""
     groups: dict[str, list[_Knob]] = {}
     for kn in knobs:
         groups.setdefault(kn.name, []).append(kn)
@@ -1170,6 +1292,13 @@ def _joint_candidates(
         lo, hi = max(k.lo for k in group), min(k.hi for k in group)
         if hi <= 1.0:
             continue
+        if reach is not None:
+            bounds = [reach(k) for k in group]
+            need = math.fsum(current[k.leg] for k in group) + deficit
+            if sum(b[0] for b in bounds) < need - tol and not any(
+                top < hi < beyond for _, top, beyond in bounds
+            ):
+                continue
         joints.append((name, group, lo, hi))
         # The joint scan's grid (_scan of its range below), new only where it is clamped.
         requests += _grid_rows(group, min(lo, 1.0), hi)
@@ -1216,6 +1345,35 @@ def _joint_candidates(
                 joint.how, built, (), "; ".join(k.describe(x, built[k.leg]) for k in group)
             )
             break
+
+
+def _greedy_scans(
+    entries: list[_Scan | _Knob],
+    current: list[float],
+    deficit: float,
+    tol: float,
+    reach: Callable[[_Knob], tuple[float, float, float]],
+) -> list[_Scan]:
+    """The scans :func:`_greedy_candidates` needs: those made, when the knobs left unscanned
+    (by their reach bound) cannot change what it does, else every knob's scan in order.
+
+    It does only one thing when the greatest gain of the scans made takes the whole deficit,
+    exceeds every unscanned knob's bound on its gain, and two legs have a positive gain: it
+    solves that scan (the greatest of all), which no unscanned knob can be."""
+    scans = [e for e in entries if isinstance(e, _Scan)]
+    rest = [e for e in entries if not isinstance(e, _Scan)]
+    if not rest:
+        return scans
+    top = max((sc.gain for sc in scans), default=-math.inf)
+    legs = {sc.knob.leg for sc in scans if sc.gain > 0.0}
+    # An unscanned knob's gain: its samples' maximum less its sample at x = 1.
+    bound = max(reach(kn)[0] - kn.measure(1.0)[0] for kn in rest)  # type: ignore[arg-type]
+    if top >= deficit - tol and top > bound and len(legs) >= 2:
+        return scans
+    return [
+        e if isinstance(e, _Scan) else _scan(e, current[e.leg] + deficit, -math.inf)
+        for e in entries
+    ]
 
 
 def _greedy_candidates(scans: list[_Scan], deficit: float, tol: float) -> Iterator[_Candidate]:
@@ -2099,6 +2257,15 @@ def stretch_to_length(
             knobs += _clothoid_knobs(i, leg, kappa_max, cap)
     deficit = target - total
     maker = _LoopMaker(family, kappa_max, sigma)
+    reaches: dict[int, tuple[float, float, float]] = {}
+
+    def _reach(kn: _Knob) -> tuple[float, float, float]:
+        if kn.reach is None:
+            return (math.inf, math.inf, math.inf)
+        if id(kn) not in reaches:
+            reaches[id(kn)] = kn.reach()
+        return reaches[id(kn)]
+
     obs = _Obstacles.of(obstacles_t, safety_radius)
 
     def free(stage: Iterator[_Candidate]) -> Iterator[_Candidate]:
@@ -2108,15 +2275,25 @@ def stretch_to_length(
         # Knobs keeping the word first: an any-word knob coincides with its leg's word knob
         # until the word ends, so it is only scanned (at ~5x the cost for clothoids) when
         # no word-keeping knob suffices.  Scans up to the deficit serve the greedy split too.
-        scans = []
+        # A knob whose reach bound is below its need is not scanned: it would yield no
+        # single candidate, and the greedy split scans it only if it could matter.
+        entries: list[_Scan | _Knob] = []
         for tier in (False, True):
             tier_knobs = [kn for kn in knobs if (kn.name in _ANY_WORD) == tier]
             _fill_rows(_grid_rows(tier_knobs))
-            tier_scans = [_scan(kn, current[kn.leg] + deficit, -math.inf) for kn in tier_knobs]
+            tier_scans = []
+            for kn in tier_knobs:
+                need = current[kn.leg] + deficit
+                if _reach(kn)[0] < need - tol:
+                    entries.append(kn)
+                    continue
+                tier_scans.append(_scan(kn, need, -math.inf))
+                entries.append(tier_scans[-1])
             yield from free(_knob_candidates(tier_scans, current, deficit, tol))
-            scans += tier_scans
-        yield from free(_joint_candidates(knobs, current, deficit, tol))
-        yield from free(_greedy_candidates(scans, deficit, tol))
+        yield from free(_joint_candidates(knobs, current, deficit, tol, _reach))
+        yield from free(
+            _greedy_candidates(_greedy_scans(entries, current, deficit, tol, _reach), deficit, tol)
+        )
         loops = _loop_candidates(legs_t, poses_t, maker, knobs, current, deficit, tol)
         yield from free(loops)
         shared = memo if family == "dubins" else None
