@@ -508,3 +508,99 @@ def test_raised_arrival_order_leaves_the_plan_as_it_is(monkeypatch, method: str)
         assert counts[0] <= counts[1]
         if (family, method) == ("clothoid", "waypoint"):
             assert counts[0] == counts[1] - 1
+
+
+# --------------------------------------------------------------------------------------
+# Per-plan memos of the builders' legs and of the obstacle checks
+# --------------------------------------------------------------------------------------
+
+
+def _without_leg_and_obstacle_memos(mp: pytest.MonkeyPatch) -> None:
+    """The loop without the builders' LegMemo and the obstacle-check memos."""
+    from planner.heuristics.legs import LegBuilder
+
+    mp.setattr(LegBuilder, "_key", lambda self, what, a, b: None)
+    mp.setattr(
+        cooperative,
+        "_obstacle_hits",
+        lambda u, path, cfg: conflicts.obstacle_hits(path, cfg.obstacles, cfg.radius[u]),
+    )
+    mp.setattr(
+        cooperative,
+        "_meets_obstacle",
+        lambda u, path, cfg: conflicts.meets_obstacle(path, cfg.obstacles, cfg.radius[u]),
+    )
+
+
+@pytest.mark.parametrize(
+    ("name", "family", "method", "what"),
+    [
+        # The waypoint repair rebuilds the legs step (i) built between the poses.
+        ("five_uav_ellipses", "clothoid", "waypoint", "cc_path"),
+        # ... and those the safety-circle repair built before its fallback.
+        ("two_uav_polygons", "clothoid", "curvature", "cc_path"),
+        # Step (vi) re-checks a stretch that a round kept.
+        ("five_uav_ellipses", "dubins", "waypoint", "obstacle_hits"),
+        # The fallback's second curvature attempt asks of the chain its repair checked.
+        ("five_uav_ellipses", "ph", "curvature", "meets_obstacle"),
+    ],
+)
+def test_leg_and_obstacle_memos_leave_the_plan_as_it_is_and_save_work(
+    name: str, family: str, method: str, what: str
+) -> None:
+    """Each of these plans asks a memo again: it is the same plan, pose for pose, as without
+    the memos, with fewer of the remembered computations."""
+    from planner.curves import clothoid
+
+    owner = clothoid if what == "cc_path" else conflicts
+    original = getattr(owner, what)
+    calls: list[int] = []
+
+    def count(*a: Any, **k: Any) -> Any:
+        calls.append(1)
+        return original(*a, **k)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(owner, what, count)
+        fast = _plan(name, family, method)
+        memoised = len(calls)
+        _without_leg_and_obstacle_memos(mp)
+        plain = _plan(name, family, method)
+    assert memoised < len(calls) - memoised
+    _same_plans(fast, plain)
+    assert fast.reason == plain.reason
+    assert [s.lengths for s in fast.history] == [s.lengths for s in plain.history]
+
+
+def _obstacle_hit_rows(hits: Any) -> list[tuple[Any, ...]]:
+    return [(h.obstacle_index, h.entry_s, h.exit_s, h.deepest_s, h.depth) for h in hits]
+
+
+def test_obstacle_memos_are_by_identity_and_uav() -> None:
+    """The memos answer with the exact checks' results for the same path object and UAV, and
+    compute again for an equal but different object or another UAV (another radius)."""
+    from planner.curves.path import Chain
+
+    scenario = load_builtin("five_uav_ellipses")
+    plan = _plan("five_uav_ellipses", "dubins", "waypoint")
+    radius = {u.id: float(u.safety_radius) for u in scenario.uavs}
+    ids = list(plan.paths)
+    cfg = SimpleNamespace(
+        obstacles=tuple(scenario.obstacles),
+        radius={**radius, "wide": 3.0 * radius[ids[0]]},
+        hits_memo={},
+        meets_memo={},
+    )
+    path = plan.paths[ids[0]]
+    copy = Chain(list(path.segments))
+    for u, p in ((ids[0], path), ("wide", path), (ids[0], copy)):
+        want = conflicts.obstacle_hits(p, cfg.obstacles, cfg.radius[u])
+        got = cooperative._obstacle_hits(u, p, cfg)
+        assert _obstacle_hit_rows(got) == _obstacle_hit_rows(want)
+        assert cooperative._obstacle_hits(u, p, cfg) is got
+        meets = conflicts.meets_obstacle(p, cfg.obstacles, cfg.radius[u])
+        assert cooperative._meets_obstacle(u, p, cfg) == meets
+    # The wider circle meets an obstacle that the plan's own radius clears.
+    assert not cooperative._meets_obstacle(ids[0], path, cfg)
+    assert cooperative._meets_obstacle("wide", path, cfg)
+    assert len(cfg.hits_memo) == 3 and len(cfg.meets_memo) == 3

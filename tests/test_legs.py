@@ -12,6 +12,7 @@ from planner.geometry import Pose
 from planner.heuristics.legs import (
     PH_FOLLOW_RATIOS,
     LegBuilder,
+    LegMemo,
     ph_following_dubins,
 )
 
@@ -140,3 +141,75 @@ def test_flyable_length_lower_bound_rejects_bad_input():
     # The straight chord between aligned poses, less the slack: a bound, and a tight one.
     slack = 2.0 * FLYABLE_BOUND_SLACK  # on the radius and on the length
     assert 10.0 * (1.0 - slack) <= flyable_length_lower_bound(a, b, 0.5) <= 10.0
+
+
+# --------------------------------------------------------------------------------------
+# LegMemo: a plan's builders remember what they built
+# --------------------------------------------------------------------------------------
+
+#: Arc-length samples per path when a remembered leg is compared with a computed one.
+MEMO_SAMPLES = 201
+
+
+def _same_path(p, q) -> bool:
+    """The two paths are the same value: equal length and equal sampled poses, bit for bit."""
+    if float(p.length) != float(q.length):
+        return False
+    s = np.linspace(0.0, float(p.length), MEMO_SAMPLES)
+    return bool(np.array_equal(np.asarray(p.poses(s)), np.asarray(q.poses(s))))
+
+
+@pytest.mark.parametrize(("family", "kappa"), [("dubins", 0.1), ("clothoid", 0.1), ("ph", 0.08)])
+def test_remembered_legs_are_the_computed_ones_and_asked_once(monkeypatch, family, kappa):
+    """With a memo, build and pieces give what a builder without one computes (bit for bit),
+    the construction runs once per pose pair, and a repeat returns the same object."""
+    pairs = random_pairs(6 if family == "ph" else 20, 11)
+    plain = LegBuilder(family, kappa)
+    memo = LegMemo()
+    kept = LegBuilder(family, kappa, memo=memo)
+    assert kept == plain and hash(kept) == hash(plain)  # the memo is not part of the value
+    runs = []
+    original = LegBuilder._build
+
+    def counted(self, a, b):
+        runs.append(self is kept)
+        return original(self, a, b)
+
+    monkeypatch.setattr(LegBuilder, "_build", counted)
+    for a, b in pairs:
+        first = kept.build(a, b)
+        want = plain.build(a, b)
+        assert first.flyable == want.flyable and _same_path(first.path, want.path)
+        assert kept.build(a, b) is first
+        pieces, fresh = kept.pieces(a, b), plain.pieces(a, b)
+        assert pieces.poses == fresh.poses and pieces.flyable == fresh.flyable
+        assert all(_same_path(x, y) for x, y in zip(pieces.paths, fresh.paths, strict=True))
+        assert kept.pieces(a, b) is pieces
+    # With the memo, one construction per pose pair (pieces of Dubins and clothoid legs are
+    # the built leg); without it, one per call.
+    assert runs.count(True) == len(pairs)
+    assert runs.count(False) == len(pairs) * (1 if family == "ph" else 2)
+
+
+def test_memo_keys_are_the_exact_bits_and_the_builders_bounds():
+    """Builders with other bounds sharing one memo, and poses equal as numbers but not as
+    bits (0.0 and -0.0), get their own entries."""
+    memo = LegMemo()
+    a, b = Pose(0.0, 0.0, 0.0), Pose(30.0, 5.0, 1.0)
+    wide = LegBuilder("clothoid", 0.1, memo=memo)
+    tight = LegBuilder("clothoid", 0.2, memo=memo)
+    gentle = LegBuilder("clothoid", 0.1, 0.001, memo=memo)
+    legs = [x.build(a, b) for x in (wide, tight, gentle)]
+    assert len({id(leg) for leg in legs}) == 3 and len(memo.entries) == 3
+    for builder, leg in zip((wide, tight, gentle), legs, strict=True):
+        fresh = LegBuilder(builder.family, builder.kappa_max, builder.sharpness_max).build(a, b)
+        assert _same_path(leg.path, fresh.path)
+    signed = Pose(-0.0, 0.0, -0.0)
+    assert signed == a  # equal as numbers ...
+    assert wide.build(signed, b) is not legs[0]  # ... but not the same bits
+    assert len(memo.entries) == 4
+
+
+def test_a_bad_memo_is_rejected():
+    with pytest.raises(ValueError, match="memo must be a LegMemo"):
+        LegBuilder("dubins", 0.1, memo={})

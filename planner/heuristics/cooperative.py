@@ -66,6 +66,7 @@ from planner.heuristics.legs import (
     FREE_HEADING_RULE,
     Leg,
     LegBuilder,
+    LegMemo,
     flyable_length_lower_bound,
     sharpness_option,
     waypoint_poses,
@@ -349,6 +350,20 @@ class _Config:
     separation_memo: dict[tuple[Any, ...], tuple[Any, ...]] = field(
         default_factory=dict, compare=False, repr=False
     )
+    #: One per plan, shared by every builder of ``builders``: the legs they built, by the
+    #: exact bits of their poses.  The waypoint repair starts from the builder's legs between
+    #: the poses, which step (i) (Dubins, clothoid) or an earlier repair built already.
+    leg_memo: LegMemo = field(default_factory=LegMemo, compare=False, repr=False)
+    #: One per plan: the obstacle hits of a path (by identity, kept alive here), which step
+    #: (vi) asks again of a UAV's stretch that a round kept.
+    hits_memo: dict[tuple[str, int], tuple[Any, tuple[Any, ...]]] = field(
+        default_factory=dict, compare=False, repr=False
+    )
+    #: One per plan: whether a path meets an obstacle (by identity, kept alive here), which
+    #: the curvature fallback asks again of the chain its waypoint repair made continuous.
+    meets_memo: dict[tuple[str, int], tuple[Any, bool]] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
 
 def _separation_hits(paths: Mapping[str, Any], cfg: _Config) -> tuple[Any, ...]:
@@ -365,6 +380,32 @@ def _separation_hits(paths: Mapping[str, Any], cfg: _Config) -> tuple[Any, ...]:
         )
         kept = (tuple(paths.values()), hits)
         cfg.separation_memo[key] = kept
+    return kept[1]
+
+
+def _obstacle_hits(uav_id: str, path: Any, cfg: _Config) -> tuple[Any, ...]:
+    """:func:`planner.heuristics.conflicts.obstacle_hits` of the UAV's ``path``, remembered
+    in ``cfg`` (by the path's identity)."""
+    from planner.heuristics import conflicts
+
+    key = (uav_id, id(path))
+    kept = cfg.hits_memo.get(key)
+    if kept is None or kept[0] is not path:
+        kept = (path, conflicts.obstacle_hits(path, cfg.obstacles, cfg.radius[uav_id]))
+        cfg.hits_memo[key] = kept
+    return kept[1]
+
+
+def _meets_obstacle(uav_id: str, path: Any, cfg: _Config) -> bool:
+    """:func:`planner.heuristics.conflicts.meets_obstacle` of the UAV's ``path``,
+    remembered in ``cfg`` (by the path's identity)."""
+    from planner.heuristics import conflicts
+
+    key = (uav_id, id(path))
+    kept = cfg.meets_memo.get(key)
+    if kept is None or kept[0] is not path:
+        kept = (path, conflicts.meets_obstacle(path, cfg.obstacles, cfg.radius[uav_id]))
+        cfg.meets_memo[key] = kept
     return kept[1]
 
 
@@ -524,13 +565,13 @@ def _repair_start(uav_id: str, track: _Track, cfg: _Config) -> tuple[Leg, ...] |
 
 def _ph_continuous_if_clear(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track, str]:
     """PH legs re-fitted curvature-continuous through the new poses, when that stays safe."""
-    from planner.heuristics import conflicts, ph_chain
+    from planner.heuristics import ph_chain
 
     kappa = cfg.kappa[uav_id]
     fly = _continuous_chain(track.poses, kappa, cfg)
     if not (fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)):
         return track, f"{uav_id}: legs through the added waypoints kept (no continuous chain)"
-    if conflicts.meets_obstacle(fly.path, cfg.obstacles, cfg.radius[uav_id]):
+    if _meets_obstacle(uav_id, fly.path, cfg):
         cleared = ph_chain.clear_by_speeds(
             fly, cfg.kappa[uav_id], cfg.obstacles, cfg.radius[uav_id]
         )
@@ -548,14 +589,14 @@ def _by_curvature_once(
     ``known_hit``: ``track.path`` was just found to meet an obstacle (not asked again)."""
     kappa, r = cfg.kappa[uav_id], cfg.radius[uav_id]
     if cfg.family == "ph":
-        from planner.heuristics import conflicts, ph_chain
+        from planner.heuristics import ph_chain
 
         fly = track.chain
         if fly is None or tuple(fly.poses) != track.poses:
             fly = _continuous_chain(track.poses, kappa, cfg)
         good = fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)
         hit = known_hit and fly.path is track.path
-        if good and not hit and not conflicts.meets_obstacle(fly.path, cfg.obstacles, r):
+        if good and not hit and not _meets_obstacle(uav_id, fly.path, cfg):
             new = replace(track, legs=tuple(fly.path.segments), path=fly.path, chain=fly)
             return new, True, "", 0
         res = ph_chain.clear_by_speeds(fly, kappa, cfg.obstacles, r)
@@ -611,9 +652,7 @@ def _make_safe(
     ``check_first=False`` leaves that check to the repair, for paths the repair would
     rebuild identically when clear (Dubins and clothoid legs from the poses).
     """
-    from planner.heuristics import conflicts
-
-    if check_first and not conflicts.meets_obstacle(track.path, cfg.obstacles, cfg.radius[uav_id]):
+    if check_first and not _meets_obstacle(uav_id, track.path, cfg):
         return _Safe(track, True, "", "")
     if cfg.repair == "waypoint":
         return _by_waypoints(uav_id, track, cfg, rnd)
@@ -1544,6 +1583,7 @@ def cooperative_plan(
         scenario, family, repair, max_rounds, curvature_ratio, sharpness_max
     )
     uavs = tuple(scenario.uavs)
+    leg_memo = LegMemo()
     cfg = _Config(
         family=family,
         repair=repair,
@@ -1551,11 +1591,14 @@ def cooperative_plan(
         curvature_ratio=ratio,
         sharpness=sharpness,
         obstacles=tuple(scenario.obstacles),
-        builders={u.id: LegBuilder(family, u.kappa_max, sharpness.get(u.id)) for u in uavs},
+        builders={
+            u.id: LegBuilder(family, u.kappa_max, sharpness.get(u.id), memo=leg_memo) for u in uavs
+        },
         kappa={u.id: float(u.kappa_max) for u in uavs},
         radius={u.id: float(u.safety_radius) for u in uavs},
         speed={u.id: float(u.speed) for u in uavs},
         equalise=str(scenario.arrival) != "free",
+        leg_memo=leg_memo,
     )
     equalise = cfg.equalise
 
@@ -1676,13 +1719,9 @@ def cooperative_plan(
             reason = "; ".join([*failures, *stretch_fail.values()])
             break
         # (vi) re-check.
-        from planner.heuristics import conflicts
-
         # A path that was not stretched is its safe path, already checked by step (ii).
         obstacle = {
-            u: conflicts.obstacle_hits(t.path, cfg.obstacles, cfg.radius[u])
-            for u, t in final.items()
-            if t is not tracks[u]
+            u: _obstacle_hits(u, t.path, cfg) for u, t in final.items() if t is not tracks[u]
         }
         obstacle = {u: h for u, h in obstacle.items() if h}
         separations = _separation_hits({u: t.path for u, t in final.items()}, cfg)

@@ -9,8 +9,9 @@ through the curve modules directly.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -289,6 +290,19 @@ def ph_following(
     return LegPieces(paths, poses, all(c.max_curvature <= kappa_max for c in paths))
 
 
+@dataclass(frozen=True, eq=False)
+class LegMemo:
+    """What :class:`LegBuilder` values sharing this memo have built (one memo per plan).
+
+    Keyed by the builder's family and the exact bits of its bounds and of both poses: the
+    constructions are deterministic, so a remembered leg is the one that would be computed,
+    bit for bit (only the object is shared; legs are immutable values).  A pose pair that
+    raised is not remembered (it raises again).
+    """
+
+    entries: dict[tuple[str, str, bytes], Any] = field(default_factory=dict)
+
+
 @dataclass(frozen=True)
 class LegBuilder:
     """The shortest flyable leg of ``family`` for a UAV with ``kappa_max``.
@@ -299,19 +313,57 @@ class LegBuilder:
     kappa_max : float
     sharpness_max : float or None
         Clothoid family only: the bound on ``|dkappa/ds|``.
+    memo : LegMemo or None
+        Where :meth:`build` and :meth:`pieces` remember their results (None: nowhere).  Not
+        part of the builder's value (equality, hash).
     """
 
     family: str
     kappa_max: float
     sharpness_max: float | None = None
+    memo: LegMemo | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         check_family(self.family)
         if self.family == "clothoid" and self.sharpness_max is None:
             object.__setattr__(self, "sharpness_max", default_sharpness_max(self.kappa_max))
+        if self.memo is not None and not isinstance(self.memo, LegMemo):
+            raise ValueError(f"memo must be a LegMemo or None, got {type(self.memo).__name__}")
+
+    def _key(self, what: str, start: Pose, end: Pose) -> tuple[str, str, bytes] | None:
+        """The memo key of ``what`` between the poses (None: no memo, or not two poses, which
+        the construction itself rejects)."""
+        if self.memo is None or not (isinstance(start, Pose) and isinstance(end, Pose)):
+            return None
+        sharpness = math.nan if self.sharpness_max is None else self.sharpness_max
+        try:
+            bits = struct.pack(
+                "<8d",
+                self.kappa_max,
+                sharpness,
+                start.x,
+                start.y,
+                start.heading,
+                end.x,
+                end.y,
+                end.heading,
+            )
+        except (TypeError, struct.error):
+            return None  # not numbers: the construction says what is wrong
+        return (what, self.family, bits)
 
     def build(self, start: Pose, end: Pose) -> Leg:
-        """The shortest flyable leg from ``start`` to ``end``."""
+        """The shortest flyable leg from ``start`` to ``end`` (remembered in :attr:`memo`)."""
+        key = self._key("build", start, end)
+        if key is None:
+            return self._build(start, end)
+        got = self.memo.entries.get(key)
+        if got is None:
+            got = self.memo.entries[key] = self._build(start, end)
+        return got
+
+    def _build(self, start: Pose, end: Pose) -> Leg:
+        """:meth:`build`, computed."""
         if self.family == "dubins":
             from planner.curves import dubins
 
@@ -329,7 +381,17 @@ class LegBuilder:
         """The shortest flyable leg as pieces of the family: one piece, except for PH where
         :func:`ph_following_dubins` is used when it is flyable and no single quintic within
         ``kappa_max`` is shorter, or when it is within :data:`PH_FOLLOW_SLACK` of the Dubins
-        lower bound (:data:`PH_FOLLOW_RULE`)."""
+        lower bound (:data:`PH_FOLLOW_RULE`).  Remembered in :attr:`memo`."""
+        key = self._key("pieces", start, end)
+        if key is None:
+            return self._pieces(start, end)
+        got = self.memo.entries.get(key)
+        if got is None:
+            got = self.memo.entries[key] = self._pieces(start, end)
+        return got
+
+    def _pieces(self, start: Pose, end: Pose) -> LegPieces:
+        """:meth:`pieces`, computed."""
         if self.family != "ph":
             leg = self.build(start, end)
             return LegPieces((leg.path,), (start, end), leg.flyable)
