@@ -1375,3 +1375,32 @@ def test_short_elastic_window_only_stops_runs_that_fail(monkeypatch: pytest.Monk
                 assert h[-1][0] > pc.SLACK_TOL, (k, len(h), z1, h[-1][0])
                 break
     assert stopped >= 10  # the short window does stop runs on these plans
+
+
+@pytest.mark.parametrize("factor", [1.001, 1.005, 1.02])
+def test_a_stretch_met_by_its_first_scan_never_bounds_its_ceilings(
+    monkeypatch: pytest.MonkeyPatch, factor: float
+) -> None:
+    # The ceilings are asked for only once the first direction's scans have failed: a
+    # stretch they meet costs no branch and bound, and its result is the one without any
+    # pruning (the ceilings could only skip scans that find nothing).
+    kappa, r = 0.08, 1.0
+    chain = pc.continuous_chain(list(S_CURVE), kappa)
+    target = factor * chain.length
+    calls: list[int] = []
+    original = pc._ceilings
+
+    def counted(*args):
+        calls.append(1)
+        return original(*args)
+
+    with monkeypatch.context() as m:
+        m.setattr(pc, "_ceilings", counted)
+        out = pc.stretch_by_speeds(chain, target, kappa, S_CURVE_OBSTACLES, r)
+    with monkeypatch.context() as m:
+        m.setattr(pc, "_ceilings", lambda *args: None)
+        unpruned = pc.stretch_by_speeds(chain, target, kappa, S_CURVE_OBSTACLES, r)
+    assert out.ok, out.reason
+    assert abs(out.length - target) <= LENGTH_RTOL * target
+    assert calls == []
+    assert out.speeds == unpruned.speeds

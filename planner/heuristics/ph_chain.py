@@ -3110,11 +3110,12 @@ def stretch_by_speeds(
     answer is the best attempt: flyable, clear and continuous first (the reach, the
     confirming run or the input), then the nearest in length.
 
-    A stretch first bounds each leg's flyable lengths over the speed bounds from above
-    (:func:`_ceilings`, sound): when the ceilings fall short of the target, no scalar step
-    and no NLP on the legs' branches can meet it, so those are skipped (the reach still
-    runs, for the best attempt, unless ``best_attempt=False``), and then the other Hermite
-    branches are tried.
+    A stretch bounds each leg's flyable lengths over the speed bounds from above
+    (:func:`_ceilings`, sound; computed only once the first direction's scalar scans have
+    failed, or where the NLP stage needs them): when the ceilings fall short of the target,
+    no scalar step and no NLP on the legs' branches can meet it, so those are skipped (the
+    reach still runs, for the best attempt, unless ``best_attempt=False``), and then the
+    other Hermite branches are tried.
 
     Parameters
     ----------
@@ -3167,14 +3168,26 @@ def stretch_by_speeds(
     # A stretch past what the legs' families can fly within the bounds fails whatever the
     # search: with the ceilings (sound) a family of legs that falls short of what it needs
     # is not scanned, and the confirming NLP does not run.  (A shrink has its floor.)
-    ceilings = _ceilings(legs, x, k, target) if target > length else None
+    # The ceilings are computed when first asked for (a reachable target is mostly met by
+    # the first direction's scans, and the search for a bound that does not exist costs
+    # more than they do): a scan they would skip finds no step anyway, so skipping it
+    # only saves time.
+    ceiling_memo: list[list[float] | None] = []
+    ceiling_legs, ceiling_x = legs, x
+
+    def ceilings() -> list[float] | None:
+        if not ceiling_memo:
+            ceiling_memo.append(
+                _ceilings(ceiling_legs, ceiling_x, k, target) if target > length else None
+            )
+        return ceiling_memo[0]
+
     lengths = [leg.length_at(*xi) for leg, xi in zip(legs, x, strict=True)]
 
     def short(indices: Sequence[int], need: float) -> bool:
         # Within LENGTH_RTOL below ``need`` a chain still meets it.
-        return ceilings is not None and sum(ceilings[i] for i in indices) < need * (
-            1.0 - LENGTH_RTOL
-        )
+        bounds = ceilings()
+        return bounds is not None and sum(bounds[i] for i in indices) < need * (1.0 - LENGTH_RTOL)
 
     steps: list[_Step] = []
     if not continuous:
@@ -3182,7 +3195,9 @@ def stretch_by_speeds(
         for direction in range(len(_DIRECTIONS)):
             for indices in families:
                 need = target - (sum(lengths) - sum(lengths[i] for i in indices))
-                if short(indices, need):
+                # The first direction's scans run before the ceilings are asked for
+                # (above): a reachable target is mostly met there, by one leg or all.
+                if direction > 0 and short(indices, need):
                     continue
                 steps.extend(_scalar_stretch(legs, x, indices, direction, need, k, circles))
                 if steps:
@@ -3215,10 +3230,10 @@ def stretch_by_speeds(
         if reach is None:
             solved = _solve(problem, x)
             new_x, iterations = solved.x, solved.iterations
-        elif not short(range(n), target) and (
+        elif (
             abs(_total(legs, reach) - target)
             <= (CONFIRM_RTOL if continuous else CONFIRM_RTOL_LEGS) * target
-        ):
+        ) and not short(range(n), target):
             # Even the chain nearest the target the reach found misses it.  The reach is
             # local, and the equality NLP can step to another region where the length is
             # met: one plain run of it, as long as converging runs take, confirms.
@@ -3250,14 +3265,15 @@ def stretch_by_speeds(
     problems = _shortfalls(out, k, continuous, hits, target)
     if problems:
         certified = ""
-        if ceilings is not None and short(range(n), target):
-            none = [i for i, c in enumerate(ceilings) if c == -math.inf]
+        bounds = ceilings()
+        if bounds is not None and short(range(n), target):
+            none = [i for i, c in enumerate(bounds) if c == -math.inf]
             certified = (
                 f"; leg(s) {none} have no flyable curve on their own Hermite branch within "
                 "the speed bounds (certified)"
                 if none
                 else f"; no speeds within the bounds give the legs' own Hermite branches more "
-                f"than {sum(ceilings):.9g} flyable (a certified upper bound)"
+                f"than {sum(bounds):.9g} flyable (a certified upper bound)"
             )
         return _with(
             out,
