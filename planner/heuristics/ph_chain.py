@@ -253,6 +253,14 @@ CEILING_CELLS = 512
 CEILING_SAMPLES = 17
 CEILING_ROUND = 1e-9
 
+#: :func:`no_flyable_quintic`'s branch and bound: at most this many halvings of its
+#: 8 x 8 cells per branch and this many cells at a level (over the four branches).  A leg
+#: with no flyable quintic is proven in 6-9 levels and a few hundred cells (~5 ms, about
+#: the cost of one infeasible ``shortest_flyable``, a fraction of the bounds a waypoint
+#: leg is built with); beyond that the proof costs more than the fits it would save.
+NO_FLYABLE_LEVELS = 12
+NO_FLYABLE_CELLS = 2048
+
 _LOG_MIN = math.log(SPEED_MIN)
 _LOG_MAX = math.log(SPEED_MAX)
 #: Ratio reported for a candidate where the curve stops (``w = 0``): no curvature bound.
@@ -2774,6 +2782,7 @@ def _cell_bounds(
     width0: np.ndarray,
     width1: np.ndarray,
     kappa_max: float,
+    tight_root: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Interval bounds on cells of log speeds ``[lo0, lo0 + width0] x [lo1, lo1 + width1]``
     of the legs ``legs[li]`` (arrays ``(C,)``): ``(upper, unflyable, length, flyable)``,
@@ -2795,6 +2804,13 @@ def _cell_bounds(
     ``|kappa| = 2 |Im(conj(w) w')| / |w|**4`` has a lower bound on the cell; it exceeding
     ``kappa_max`` at one ``t`` rules the whole cell out (a sound test whatever the samples).
     Radii carry :data:`CEILING_ROUND` of the terms' magnitudes for rounding.
+
+    ``tight_root``: the root's disc from the full product instead: with ``d = |r -
+    sqrt(Rc)|`` and ``e`` the bound on ``|R - Rc|``, the root nearer ``sqrt(Rc)`` has ``d
+    |r + sqrt(Rc)| <= e``, ``|r + sqrt(Rc)| >= max(d, 2 sqrt|Rc| - d)``, so ``d <= e /
+    (sqrt|Rc| + sqrt(|Rc| - e))`` when ``e < |Rc|`` and ``d <= sqrt(e)`` always (up to half
+    the default radius, and finite at a branch point, ``Rc = 0``).  Off by default: the
+    stretch's ceilings (:func:`_ceilings`) keep the bounds they were tested with.
     """
     rs = np.array([math.sqrt(leg.scale) for leg in legs])[li]
     u0 = np.array([leg.u0 for leg in legs])[li]
@@ -2837,8 +2853,15 @@ def _cell_bounds(
     q = np.sqrt(rc)
     side = (q * np.conjugate(ref)).real
     q = np.where(side < 0.0, -q, q)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rq = rho / np.sqrt(size) + CEILING_ROUND * np.sqrt(size)
+    if tight_root:
+        sq = np.sqrt(size)
+        with np.errstate(invalid="ignore"):
+            near = rho / (sq + np.sqrt(np.maximum(size - rho, 0.0)))
+        rq = np.where(rho < size, np.minimum(near, np.sqrt(rho)), np.sqrt(rho))
+        rq = rq * (1.0 + CEILING_ROUND) + CEILING_ROUND * sq
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rq = rho / np.sqrt(size) + CEILING_ROUND * np.sqrt(size)
     rq = np.where(np.isfinite(rq), rq, np.inf)
     crossing = np.abs(side) <= rq
     w0c, w2c = m0 * u0, m2 * u2
@@ -2942,6 +2965,76 @@ def _ceilings(
         lo0 = np.concatenate([lo0, lo0 + half[:, 0], lo0, lo0 + half[:, 0]])
         lo1 = np.concatenate([lo1, lo1, lo1 + half[:, 1], lo1 + half[:, 1]])
     return None
+
+
+def no_flyable_quintic(
+    start: Pose, end: Pose, kappa_max: float, speeds: tuple[float, float]
+) -> bool:
+    """Whether it is proven that no PH quintic Hermite interpolant of ``start`` and ``end``
+    (any of its four branches) with both speeds ``|d0|, |d1|`` in ``speeds = (low, high)``
+    has ``|kappa| <= kappa_max`` everywhere (True: proven; False: not proven, a flyable
+    one may or may not exist).
+
+    Branch and bound over cells of log speeds (:func:`_cell_bounds`, sound, with the
+    tighter root disc): the four branches are the two signs of ``w2`` times the two sides
+    of a reference for the root (every root lies on one side of ``1`` or of ``-1``, and a
+    cell whose disc crosses the side line is tested with both roots).  Proven when every
+    cell is ruled out within :data:`NO_FLYABLE_LEVELS` halvings and
+    :data:`NO_FLYABLE_CELLS` cells; the search gives up (False) as soon as a cell's centre
+    curve is flyable at its samples (a flyable curve is then likely: nothing to prove).
+
+    The searches of :func:`planner.curves.ph.shortest_flyable` stay within its speed box
+    (or take the chord as both speeds), so with ``speeds`` covering those a True here means
+    it returns an infeasible fit, whatever bound at most ``kappa_max`` it is asked for.
+
+    Parameters
+    ----------
+    start, end : Pose
+        Distinct positions.
+    kappa_max : float
+        > 0.
+    speeds : (float, float)
+        ``0 < low <= high``, finite.
+
+    Returns
+    -------
+    bool
+    """
+    k = _check_kappa(kappa_max)
+    a, b = _check_poses([start, end])
+    try:
+        low, high = (float(v) for v in speeds)
+    except (TypeError, ValueError):
+        raise ValueError(f"speeds must be a pair (low, high) of numbers, got {speeds!r}") from None
+    if not (0.0 < low <= high < math.inf):
+        raise ValueError(f"speeds must satisfy 0 < low <= high < inf, got {speeds!r}")
+    legs = [_Leg(a, b, k, sign, complex(ref, 0.0)) for sign in (1.0, -1.0) for ref in (1.0, -1.0)]
+    n = len(legs)
+    lo = np.array([math.log(low / leg.scale) for leg in legs])
+    base = (np.array([math.log(high / leg.scale) for leg in legs]) - lo) / CEILING_GRID
+    cells = np.arange(CEILING_GRID)
+    g0, g1 = (v.ravel() for v in np.meshgrid(cells, cells, indexing="ij"))
+    li = np.repeat(np.arange(n), g0.size)
+    lo0 = lo[li] + np.tile(g0, n) * base[li]
+    lo1 = lo[li] + np.tile(g1, n) * base[li]
+    for level in range(NO_FLYABLE_LEVELS + 1):
+        width = base / 2.0**level
+        _, unflyable, _, flyable = _cell_bounds(
+            legs, li, lo0, lo1, width[li], width[li], k, tight_root=True
+        )
+        if flyable.any():
+            return False
+        live = ~unflyable
+        if not live.any():
+            return True
+        li, lo0, lo1 = li[live], lo0[live], lo1[live]
+        if level == NO_FLYABLE_LEVELS or 4 * li.size > NO_FLYABLE_CELLS:
+            return False
+        half = width[li] / 2.0
+        li = np.tile(li, 4)
+        lo0 = np.concatenate([lo0, lo0 + half, lo0, lo0 + half])
+        lo1 = np.concatenate([lo1, lo1, lo1 + half, lo1 + half])
+    return False
 
 
 #: Scalar speed scalings tried by :func:`stretch_by_speeds`: unit directions in the log
@@ -3247,10 +3340,20 @@ def stretch_by_speeds(
         )
         if not _meets(legs, new_x, k, continuous, circles, target):
             if reach is not None:
-                # The best attempt: flyable, clear (continuous) first, then nearest.
+                # The best attempt: flyable, clear (continuous) first, then nearest.  The
+                # candidates are often the same speeds (the reach is the answer, or the
+                # input): each distinct array is ranked once (equal bits, equal ranks, so
+                # ``min`` keeps its first-of-equals choice).
+                ranks: dict[bytes, tuple[float, float, float]] = {}
+
+                def ranked(c: tuple[np.ndarray, str]) -> tuple[float, float, float]:
+                    key = c[0].tobytes()
+                    if key not in ranks:
+                        ranks[key] = _attempt_rank(legs, c[0], k, continuous, circles, target)
+                    return ranks[key]
+
                 new_x, how = min(
-                    ((reach, "the reach"), (new_x, how), (x, "speeds unchanged")),
-                    key=lambda c: _attempt_rank(legs, c[0], k, continuous, circles, target),
+                    ((reach, "the reach"), (new_x, how), (x, "speeds unchanged")), key=ranked
                 )
             if not continuous:
                 # Out of reach on the legs' own branches: a leg's other Hermite solutions

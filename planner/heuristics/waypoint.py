@@ -151,6 +151,13 @@ OTHER_SIDE_RULE = (
     "shortest Dubins legs at kappa_max through the other waypoint where it is first placed "
     "(a heuristic: farther out, where its outward search would move it, it is not tried)"
 )
+#: How the PH outward search skips legs that cannot fly, in words (a proof, so the plans are
+#: those without it; :func:`_no_flyable_ph`).
+PH_UNFLYABLE_RULE = (
+    "a PH leg's candidates (kappa_max and the ladder's bounds) are not built when a branch "
+    "and bound over the speeds every one of them searches proves that no PH quintic of the "
+    "leg's four Hermite branches is flyable there: none could be chosen as a flyable leg"
+)
 #: The outward search (:func:`_outward_search`): a waypoint whose legs still enter the
 #: obstacle is moved outward along its line, first by the depth of the cut (at least
 #: OUTWARD_FIRST_STEP * rho), each next step twice as long, at most OUTWARD_LIMIT * rho
@@ -539,6 +546,8 @@ class _Screen:
         # point's answer (by the keys of ``throughs``).
         self.own_values: dict[tuple, float] = {}
         self.probes: dict[tuple, tuple[float, int]] = {}
+        # PH_UNFLYABLE_RULE: per (start, end, speed box), whether no PH quintic is flyable.
+        self.unflyable: dict[tuple, bool] = {}
         self.labels = _cluster_labels(centres, radii) if len(radii) else np.zeros(0, dtype=int)
 
     def prober(self, path: Any) -> _Prober:
@@ -941,6 +950,37 @@ def _bounded_leg(builder: LegBuilder, a: Pose, b: Pose, kappa: float) -> Leg:
     return Leg(fit.curve, bool(fit.curve.max_curvature <= builder.kappa_max))
 
 
+def _no_flyable_ph(
+    builder: LegBuilder, screen: _Screen, a: Pose, b: Pose, kappas: Sequence[float]
+) -> bool:
+    """:data:`PH_UNFLYABLE_RULE`: whether no PH quintic from ``a`` to ``b`` within the
+    speeds any of the bounds ``kappas`` searches is flyable (at ``kappa_max``), proven
+    (:func:`~planner.heuristics.ph_chain.no_flyable_quintic`); False for other families.
+
+    :func:`~planner.curves.ph.shortest_flyable` with bound ``kappa`` searches speeds in
+    ``[SPEED_MIN, SPEED_MAX] * max(chord, 1 / kappa)`` and tries the chord as both speeds,
+    and a candidate counts as flyable when within ``kappa_max`` (:func:`_bounded_leg`):
+    the box below holds all of them, so when this is True every candidate of the bounds
+    is built unflyable."""
+    if builder.family != "ph":
+        return False
+    from planner.curves import ph
+    from planner.heuristics import ph_chain
+
+    chord = math.hypot(b.x - a.x, b.y - a.y)
+    if chord == 0.0:
+        return False
+    low = min(ph.SPEED_MIN * max(chord, 1.0 / max(kappas)), chord)
+    high = ph.SPEED_MAX * max(chord, 1.0 / min(kappas))
+    key = (a, b, low, high)
+    got = screen.unflyable.get(key)
+    if got is None:
+        got = screen.unflyable[key] = ph_chain.no_flyable_quintic(
+            a, b, builder.kappa_max, (low, high)
+        )
+    return got
+
+
 def _ladder_bounds(builder: LegBuilder, rho_w: float) -> list[float]:
     """The curvature bounds of the clothoid / PH candidates of a leg next to a waypoint at
     distance ``rho_w`` from the centre: ``kappa_max``, then :data:`CURVATURE_LADDER`'s
@@ -1017,6 +1057,8 @@ def _leg_value(
     if _hug_limit(builder, a, b, kappas, rho_w) is not None:
         kappas = [kappas[1], kappas[0], *kappas[2:]]
     best = -math.inf
+    if (a, b, kappas[0], own) not in screen.built and _no_flyable_ph(builder, screen, a, b, kappas):
+        return best  # PH_UNFLYABLE_RULE: every candidate would be built unflyable
     for kappa in kappas:
         key = (a, b, kappa, own)
         leg = _built_leg(builder, screen, key)
