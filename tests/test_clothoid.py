@@ -26,6 +26,7 @@ from planner.curves.clothoid import (
     _fresnel_far,
     _fresnel_moments_scalar,
     _peak_family,
+    _shortest_cc_plan,
     _TurnFamily,
     _word_table,
     _word_table_one,
@@ -1569,3 +1570,140 @@ def test_turn_families_are_shared_between_equal_geometries():
     signed = [CCTurnGeometry(*values[:3], z, *values[4:])._family for z in (0.0, -0.0)]
     assert math.copysign(1.0, signed[0].center_x[0]) == 1.0
     assert math.copysign(1.0, signed[1].center_x[0]) == -1.0
+
+
+#: cc_path's scan and the word table compute the same formulas in different orders (and
+#: math's against numpy's arctangents): their lengths, deflections and straights agree to
+#: a few ulps of the path's scale, far inside this.
+SCAN_AGREEMENT = 1e-12
+#: Two table entries this close (relative) are a tie that rounding may break either way:
+#: there the scan may pick the other one (the table's own TIE_TOLERANCE is 1e-12, so a
+#: flipped tie is one whose margin sits within rounding of that threshold).
+SCAN_TIE = 1e-11
+#: The limits of the scan test: the scenarios' ratios (1 and ~2.2), near-Dubins turns,
+#: elementary turns up to their limit, and ratio 20 (no full turn below a full circle).
+SCAN_LIMITS = [(0.1, 0.01), (0.25, 0.0625), (0.02, 0.01), (0.5, 10.0), (1.0, 0.3), (1.0, 0.05)]
+
+
+def table_entries(table):
+    """``(length, WORDS index, peak, side)`` of every existing word of a word table, the CCC
+    words on the side the table keeps."""
+    out = []
+    n_words, n_peaks = table.lengths.shape
+    for w in range(n_words):
+        for k in range(n_peaks):
+            v = float(table.lengths[w, k])
+            if math.isfinite(v):
+                side = int(table.far_side[w - 7, k]) if w >= 7 else 0
+                out.append((v, w, k, side))
+    return out
+
+
+def assert_plan_is_the_tables(got, table, start):
+    """The scan's plan against the table's best: the same word, peak and numbers unless the
+    table has another entry tied with its best to within rounding of the tie threshold."""
+    want = table.best()
+    assert (got is None) == (want is None)
+    if want is None:
+        return None
+    scale = max(1.0, want.length)
+    assert abs(got.length - want.length) <= SCAN_AGREEMENT * scale
+    if (got.word, got.peak) != (want.word, want.peak):
+        # A tie: the scan's choice is an entry of the table within SCAN_TIE of the best.
+        shortest = min(e[0] for e in table_entries(table))
+        mine = table.lengths[WORDS.index(got.word), got.peak]
+        assert abs(mine - got.length) <= SCAN_AGREEMENT * scale
+        assert mine <= shortest * (1.0 + SCAN_TIE)
+        return "tie"
+    assert len(got.deflections) == len(want.deflections)
+    for a, b in zip(got.deflections, want.deflections, strict=True):
+        assert abs(wrap_angle(a - b)) <= SCAN_AGREEMENT
+    assert abs(got.straight - want.straight) <= SCAN_AGREEMENT * scale
+    for a, b in zip(got.elementary or (), want.elementary or (), strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert a.sharpness == pytest.approx(b.sharpness, rel=SCAN_AGREEMENT)
+            assert a.half_length == pytest.approx(b.half_length, rel=SCAN_AGREEMENT)
+    return got.word
+
+
+def test_cc_path_scan_matches_the_word_table():
+    """cc_path's scan (lower bounds first, elementary paths only where they can win) against
+    the full word table of every peak, on random and degenerate pose pairs of several
+    limits: the same shortest word at the same peak with the same numbers to rounding,
+    except at ties; and cc_path builds that plan."""
+    rng = np.random.default_rng(20240613)
+    seen = set()
+    for kappa, sigma in SCAN_LIMITS:
+        fam = _peak_family(kappa, sigma)
+        starts, ends = batch_pose_pairs(rng, kappa, sigma, 400)
+        # Close pairs too (CCC words, elementary turns, lower peaks).
+        near = rng.uniform(-1.5 / kappa, 1.5 / kappa, (150, 2))
+        close = np.column_stack([starts[:150, :2] + near, rng.uniform(-4.0, 4.0, 150)])
+        starts = np.concatenate([starts, starts[:150]])
+        ends = np.concatenate([ends, close])
+        for a, b in zip(starts, ends, strict=True):
+            start, end = Pose(*a), Pose(*b)
+            table = _word_table(start, end, fam)
+            got = _shortest_cc_plan(start, end, fam)
+            kind = assert_plan_is_the_tables(got, table, start)
+            seen.add(kind)
+            if got is not None and got.peak > 0:
+                seen.add("lower peak")
+            if got is not None and any(e is not None for e in got.elementary):
+                seen.add("elementary")
+    assert {"S", "L", "R", "LSL", "LSR", "RSL", "RSR", "RLR", "LRL"} <= seen
+    assert {"lower peak", "elementary"} <= seen
+
+
+def test_cc_path_scan_bounds_never_exceed_the_turns():
+    """The scan's lower bounds on a turn that is not full, ``2 sqrt(d / sigma)`` and the
+    chord ``2 R sin(mu + d / 2)`` (less the scan's slack), against the turn lengths of
+    the family (elementary paths and zero deflections) on a dense grid of deflections below
+    the full turn's; and the chord against the distance between the ends of the built turn
+    (an independent evaluation of the clothoids)."""
+    for kappa, sigma in SCAN_LIMITS:
+        fam = _peak_family(kappa, sigma)
+        scan = fam._scan
+        for k in range(fam.kappa.size):
+            dmin = float(fam.min_deflection[k])
+            # Deflections are taken in [0, 2 pi).
+            top = min(dmin, np.nextafter(2.0 * math.pi, 0.0))
+            d = np.concatenate([np.linspace(0.0, top, 400)[:-1], [np.nextafter(top, 0.0)]])
+            col = np.zeros((d.size, fam.kappa.size))
+            col[:, k] = d
+            length = fam.turns(col)[0][:, k]
+            peak = scan.peaks[k]
+            sqrt_bound = np.sqrt(d) * scan.elementary_floor
+            chord_bound = peak[14] * np.sin(peak[15] + 0.5 * d)
+            finite = np.isfinite(length)
+            assert finite[0]  # the zero deflection's straight
+            assert np.all(sqrt_bound[finite] <= length[finite])
+            assert np.all(chord_bound[finite] <= length[finite])
+            geo = fam.geometry(k)
+            for dd in d[finite][:: max(1, finite.sum() // 12)]:
+                turn = cc_turn(Pose(0.0, 0.0, 0.0), float(dd), 1, geo.kappa_max, sigma)
+                chord = math.hypot(turn.end.x, turn.end.y)
+                # |2 Omega . u|: the bound is its signed value.
+                want = abs(2.0 * geo.outer_radius * math.sin(geo.mu + 0.5 * dd))
+                assert chord == pytest.approx(want, rel=1e-9, abs=1e-12)
+                assert chord <= turn.length * (1.0 + 1e-12)
+
+
+def test_cc_path_builds_the_scans_plan():
+    """cc_path returns the scan's word and length (the elements' lengths summed) and ends
+    at the goal, on random pairs whose shortest words include lower peaks and CCC words."""
+    rng = np.random.default_rng(4)
+    for kappa, sigma in SCAN_LIMITS:
+        fam = _peak_family(kappa, sigma)
+        for _ in range(60):
+            start = Pose(*rng.uniform(0.0, 6.0 / kappa, 2), rng.uniform(-3.0, 3.0))
+            end = Pose(*rng.uniform(0.0, 6.0 / kappa, 2), rng.uniform(-3.0, 3.0))
+            plan = _shortest_cc_plan(start, end, fam)
+            p = cc_path(start, end, kappa, sigma)
+            assert p.word == plan.word
+            assert p.length == pytest.approx(plan.length, rel=SCAN_AGREEMENT)
+            scale = max(1.0, 1.0 / kappa, math.hypot(end.x - start.x, end.y - start.y))
+            dist, dh = pose_error(p.end, end)
+            assert dist < END_POSE_TOLERANCE * scale
+            assert dh < END_POSE_TOLERANCE

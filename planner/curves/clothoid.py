@@ -65,7 +65,11 @@ get shorter, some by a factor 4).  It also makes :func:`cc_path` total: for a pe
 whenever its centres are at least ``2 x_Omega`` apart and LRL (same centres) whenever they
 are at most ``4 R`` apart, which covers every pose pair.  A word's length is piecewise
 smooth in the peak, so the shortest over a finite set of peaks is a little above the best
-peak's (about 1% on average against a dense set of 160 peaks).
+peak's (about 1% on average against a dense set of 160 peaks).  :func:`cc_path` finds that
+shortest word by a scalar scan (:func:`_shortest_cc_plan`) that bounds the turns it has not
+evaluated and computes elementary paths only for words that can still win; its lengths are
+those of the peak table of :func:`cc_candidates` to rounding (~1e-15 relative), and so is its
+choice, but for words tied to within rounding of :data:`TIE_TOLERANCE`.
 
 Many pose pairs.  :func:`cc_lengths_and_turning` (one turn geometry) and
 :func:`cc_lengths_and_turning_at` (a peak curvature per pair) evaluate the word table of
@@ -1118,6 +1122,12 @@ class _TurnFamily:
         )
 
     @cached_property
+    def _scan(self) -> _PeakScan:
+        # cc_path's constants, only for the families it uses (not the per-pair families of
+        # the batched tables).
+        return _PeakScan.of(self)
+
+    @cached_property
     def _geometries(self) -> tuple[CCTurnGeometry, ...]:
         # Shared, so that each peak's geometry keeps its caches (_turn_phases) across calls.
         return tuple(self.geometry(j) for j in range(self.kappa.size))
@@ -1645,6 +1655,364 @@ def _word_table(start: Pose, end: Pose, fam: _TurnFamily) -> _WordTable:
     total[7:9] = np.where(far_side, ccc[2:], ccc[:2])
     total[~exists] = np.inf
     return _WordTable(total, deflections, sharpness, half_length, straights, far_side)
+
+
+# --------------------------------------------------------------------------------------
+# cc_path's shortest word: bounded turns first, elementary paths only where they can win
+# --------------------------------------------------------------------------------------
+
+#: Relative margin taken off the elementary-turn lower bound of :func:`_shortest_cc_plan`
+#: (a bound proven in exact arithmetic; the computed turn lengths carry a few ulps of
+#: rounding, so the bound must sit that far below them never to prune a tie).
+ELEMENTARY_BOUND_SLACK = 1e-12
+
+_FULL_TURN_TOP = _TWO_PI - ANGLE_TOLERANCE
+
+
+@dataclass(frozen=True)
+class _PeakScan:
+    """A :class:`_TurnFamily`'s per-peak constants for :func:`_shortest_cc_plan`, as Python
+    floats.  ``peaks[k]`` is ``(x_Omega, y_Omega, 2 x_Omega, kappa^2 / sigma, 2 kappa /
+    sigma, kappa, (2 y_Omega)^2, 2 y_Omega, tangent_floor, straight_floor, (2 R)^2,
+    ccc_reach, pi / 2 - mu, degenerate_reach, 2 R less ELEMENTARY_BOUND_SLACK, mu)``."""
+
+    peaks: tuple[tuple[float, ...], ...]
+    scale: tuple[float, ...]  # per peak, for the straight word S
+    elementary_floor: float  # 2 / sqrt(sharpness bound), less ELEMENTARY_BOUND_SLACK
+
+    @classmethod
+    def of(cls, fam: _TurnFamily) -> _PeakScan:
+        k = _CSC_OFFSET[1, 0] * fam.center_y
+        columns = [
+            fam.center_x,
+            fam.center_y,
+            fam.two_cx,
+            fam.min_deflection,
+            fam.two_lc,
+            fam.kappa,
+            k * k,
+            2.0 * fam.center_y,
+            fam.tangent_floor,
+            fam.straight_floor,
+            fam.two_r_sq,
+            fam.ccc_reach,
+            fam.half_angle[1],
+            fam.degenerate_reach,
+            2.0 * fam.outer_radius * (1.0 - ELEMENTARY_BOUND_SLACK),
+            fam.mu,
+        ]
+        peaks = tuple(zip(*(c.tolist() for c in columns), strict=True))
+        return cls(
+            peaks,
+            tuple(fam.scale.tolist()),
+            2.0 / math.sqrt(fam.sharpness_bound) * (1.0 - ELEMENTARY_BOUND_SLACK),
+        )
+
+
+def _shortest_cc_plan(start: Pose, end: Pose, fam: _TurnFamily) -> _Plan | None:
+    """:meth:`_WordTable.best` of ``_word_table(start, end, fam)`` in scalar arithmetic, the
+    elementary paths evaluated only for the words that can still be shortest.
+
+    The words and formulas are the table's, rearranged (so the lengths agree to rounding,
+    ~1e-15 relative): the centres' differences are ``v = D + x_Omega U + y_Omega W`` with
+    pose-pair vectors ``D``, ``U``, ``W`` per word; a CCC word's joints lie in the directions
+    ``phi +- beta`` from its first centre, ``phi`` the direction of ``v`` and
+    ``beta = atan2(h, |v| / 2)`` (``h`` the middle centre's distance from the centres'
+    line), so its turns follow from one more arctangent per peak.  A turn that is not full
+    is first bounded below (``2 sqrt(d / sigma)``: an elementary path's two clothoids of
+    sharpness ``s <= sigma`` and length ``l`` turn by ``d = s l^2``; a zero deflection's
+    ``2 x_Omega`` is above it too), so a word with such a turn is a lower bound; those whose
+    bound exceeds the shortest exact word (to :data:`TIE_TOLERANCE`) can neither be
+    shortest nor tie with it, and only the others' elementary paths are computed (one
+    vectorised evaluation).  Ties then go as in the table: the earlier word, then the
+    earlier peak, then (CCC) the first side unless the second is strictly shorter.
+    Returns None when no word exists.
+    """
+    scan = fam._scan
+    th0, th1 = start.heading, end.heading
+    c0, s0 = math.cos(th0), math.sin(th0)
+    c1, s1 = math.cos(th1), math.sin(th1)
+    dx, dy = end.x - start.x, end.y - start.y
+    ux, uy = -(c0 + c1), -(s0 + s1)
+    # Per CSC word (LSL, LSR, RSL, RSR): W, the normals n = (-s, c) of the end less the
+    # start, each with the sign of its side; the signs of the first and second turns'
+    # deflections (a right turn's is the negated heading change); the tangent's offset
+    # sign (0: the centres' line itself).
+    words = (
+        (0, s0 - s1, c1 - c0, 1.0, 1.0, 0.0),
+        (1, s0 + s1, -c1 - c0, 1.0, -1.0, -1.0),
+        (2, -s0 - s1, c1 + c0, -1.0, 1.0, 1.0),
+        (3, s1 - s0, c0 - c1, -1.0, -1.0, 0.0),
+    )
+    two_pi, top, inf = _TWO_PI, _FULL_TURN_TOP, math.inf
+    sqrt, sin, atan2, hypot = math.sqrt, math.sin, math.atan2, math.hypot
+    coef = scan.elementary_floor
+    tie = 1.0 + TIE_TOLERANCE
+    best = inf
+    # Entries within the tie tolerance of the best so far, (length, word, peak, side,
+    # deflections, straight); those with a bounded turn (a lower bound as length) apart.
+    kept: list[tuple[float, int, int, int, tuple[float, ...], float]] = []
+    bounded: list[tuple[float, int, int, int, tuple[float, ...], float]] = []
+    single: list[tuple[int, int]] = []
+    ccc: list[tuple[int, bool, float, float, tuple[float, ...]]] = []
+    for k, peak in enumerate(scan.peaks):
+        (cx, cy, two_cx, dmin, two_lc, kappa, k_sq, two_cy, t_floor, s_floor) = peak[:10]
+        bx, by = dx + ux * cx, dy + uy * cx
+        for j, wxj, wyj, sa, sb, st in words:
+            vx, vy = bx + wxj * cy, by + wyj * cy
+            dist = hypot(vx, vy)
+            # The turns are no shorter than 0: a straight longer than the best (to the tie
+            # tolerance) rules the word out before its turns are computed.
+            if st == 0.0:
+                straight = dist - two_cx
+                if dist <= peak[11]:
+                    # CCC on these centres (LRL on LSL's, RLR on RSR's), once every CSC
+                    # word is known: a lower best prunes more of it.
+                    heading = atan2(vy, vx)
+                    ccc.append((k, j == 0, dist, heading, peak))
+                elif straight > best * tie:
+                    continue
+                else:
+                    heading = atan2(vy, vx)
+                if dist <= peak[13]:
+                    single.append((j, k))
+                if straight < s_floor or dist == 0.0:
+                    continue
+            else:
+                sq = dist * dist - k_sq
+                if sq < t_floor:
+                    continue
+                tangent = sqrt(sq) if sq > 0.0 else 0.0
+                straight = tangent - two_cx
+                if straight < s_floor or straight > best * tie:
+                    continue
+                heading = atan2(vy, vx) - atan2(st * two_cy, tangent)
+            if straight < 0.0:
+                straight = 0.0
+            a = (sa * (heading - th0)) % two_pi
+            if a > top:
+                a = 0.0
+            exact = True
+            if a >= dmin:
+                la = two_lc + (a - dmin) / kappa
+            else:
+                exact = False
+                la = sqrt(a) * coef
+                chord = peak[14] * sin(peak[15] + 0.5 * a)
+                if chord > la:
+                    la = chord
+            if straight + la > best * tie:
+                continue
+            b = (sb * (th1 - heading)) % two_pi
+            if b > top:
+                b = 0.0
+            if b >= dmin:
+                lb = two_lc + (b - dmin) / kappa
+            else:
+                exact = False
+                lb = sqrt(b) * coef
+                chord = peak[14] * sin(peak[15] + 0.5 * b)
+                if chord > lb:
+                    lb = chord
+            length = straight + (la + lb)
+            if length <= best * tie:
+                if exact:
+                    if length < best:
+                        best = length
+                    kept.append((length, 3 + j, k, 0, (a, b), straight))
+                else:
+                    bounded.append((length, 3 + j, k, 0, (a, b), straight))
+    if ccc:
+        best = _ccc_entries(ccc, th0, th1, coef, best, kept, bounded)
+    special = _degenerate_plans(start, end, fam, single, th1 - th0)
+    for plan in special:
+        best = min(best, plan.length)
+    threshold = best * (1.0 + TIE_TOLERANCE)
+    bounded = [e for e in bounded if e[0] <= threshold]
+    elementary: dict[tuple[int, float], tuple[float, float]] = {}
+    if bounded:
+        need = list(
+            dict.fromkeys(
+                (k, d)
+                for _, _, k, _, defl, _ in bounded
+                for d in defl
+                if 0.0 < d < scan.peaks[k][3]
+            )
+        )
+        if need:
+            elementary = _elementary_values(need, scan.peaks, fam.sharpness_bound)
+        for _, w, k, side, defl, straight in bounded:
+            two_cx, dmin, two_lc, kappa = scan.peaks[k][2:6]
+            lengths = [
+                two_lc + (d - dmin) / kappa
+                if d >= dmin
+                else two_cx
+                if d == 0.0
+                else 2.0 * elementary[(k, d)][1]
+                for d in defl
+            ]
+            if w < 7:
+                length = straight + (lengths[0] + lengths[1])
+            else:
+                length = (lengths[0] + lengths[1]) + lengths[2]
+            if length <= threshold:
+                kept.append((length, w, k, side, defl, straight))
+                if length < best:
+                    best = length
+                    threshold = best * (1.0 + TIE_TOLERANCE)
+    if not math.isfinite(best):
+        return None
+    cands = [(p.length, _WORD_ORDER[p.word], p.peak, 0, p) for p in special]
+    cands += [(e[0], e[1], e[2], e[3], e) for e in kept]
+    _, w, k, _, chosen = min(
+        (c for c in cands if c[0] <= threshold), key=lambda c: (c[1], c[2], c[0], c[3])
+    )
+    if isinstance(chosen, _Plan):
+        return chosen
+    length, w, k, _, defl, straight = chosen
+    dmin = scan.peaks[k][3]
+    elem = tuple(
+        ElementaryTurn(*elementary[(k, d)], True) if 0.0 < d < dmin else None for d in defl
+    )
+    return _Plan(WORDS[w], defl, straight, length, elem, k)
+
+
+def _ccc_entries(
+    jobs: list[tuple[int, bool, float, float, tuple[float, ...]]],
+    th0: float,
+    th1: float,
+    coef: float,
+    best: float,
+    kept: list[tuple[float, int, int, int, tuple[float, ...], float]],
+    bounded: list[tuple[float, int, int, int, tuple[float, ...], float]],
+) -> float:
+    """The CCC words of :func:`_shortest_cc_plan`: per job ``(peak, lrl, dist, phi,
+    constants)`` the word on end centres ``dist`` apart in direction ``phi`` (LRL on LSL's
+    centres, else RLR on RSR's), both sides of the middle centre.  Entries within the tie
+    tolerance of ``best`` go to ``kept`` (exact) or ``bounded``; returns the new best."""
+    two_pi, top = _TWO_PI, _FULL_TURN_TOP
+    sqrt, sin, atan2 = math.sqrt, math.sin, math.atan2
+    tie = 1.0 + TIE_TOLERANCE
+    for k, lrl, dist, phi, peak in jobs:
+        dmin, two_lc, kappa = peak[3], peak[4], peak[5]
+        q_sq = peak[10] - 0.25 * dist * dist
+        beta = atan2(sqrt(q_sq) if q_sq > 0.0 else 0.0, 0.5 * dist)
+        if dist == 0.0:
+            # Coincident end centres: the table's middle centre along the start heading's normal.
+            phi = th0
+        half = peak[12] if lrl else -peak[12]
+        chord_scale, mu = peak[14], peak[15]
+        word = 8 if lrl else 7
+        # The middle turn first (it depends on beta alone), then the first: a side whose turns
+        # so far exceed the best (to the tie tolerance) is ruled out.
+        for side in (0, 1):
+            q = (beta if side == 0 else -beta) + half
+            exact = True
+            d2 = (2.0 * q if lrl else -2.0 * q) % two_pi
+            if d2 > top:
+                d2 = 0.0
+            if d2 >= dmin:
+                l2 = two_lc + (d2 - dmin) / kappa
+            else:
+                exact = False
+                l2 = sqrt(d2) * coef
+                chord = chord_scale * sin(mu + 0.5 * d2)
+                if chord > l2:
+                    l2 = chord
+            if l2 > best * tie:
+                continue
+            f = phi + q
+            d1 = ((f - th0) if lrl else (th0 - f)) % two_pi
+            if d1 > top:
+                d1 = 0.0
+            if d1 >= dmin:
+                l1 = two_lc + (d1 - dmin) / kappa
+            else:
+                exact = False
+                l1 = sqrt(d1) * coef
+                chord = chord_scale * sin(mu + 0.5 * d1)
+                if chord > l1:
+                    l1 = chord
+            if l1 + l2 > best * tie:
+                continue
+            d3 = (((th1 - f) + 2.0 * q) if lrl else -((th1 - f) + 2.0 * q)) % two_pi
+            if d3 > top:
+                d3 = 0.0
+            if d3 >= dmin:
+                l3 = two_lc + (d3 - dmin) / kappa
+            else:
+                exact = False
+                l3 = sqrt(d3) * coef
+                chord = chord_scale * sin(mu + 0.5 * d3)
+                if chord > l3:
+                    l3 = chord
+            length = (l1 + l2) + l3
+            if length <= best * tie:
+                entry = (length, word, k, side, (d1, d2, d3), 0.0)
+                if exact:
+                    if length < best:
+                        best = length
+                    kept.append(entry)
+                else:
+                    bounded.append(entry)
+    return best
+
+
+def _elementary_values(
+    need: list[tuple[int, float]], peaks: tuple[tuple[float, ...], ...], bound: float
+) -> dict[tuple[int, float], tuple[float, float]]:
+    """:func:`_elementary_arrays` of each ``(peak, deflection)`` of ``need`` (deflections in
+    ``(0, kappa^2 / sigma)``), in scalar arithmetic but for one Fresnel call over all of
+    them (each value computed on its own): ``(sharpness, half_length)``, ``inf`` for both
+    where the turn has no elementary path."""
+    ts = [math.sqrt(d) * _INV_SQRT_PI for _, d in need]
+    fs, fc = fresnel(ts)
+    out = {}
+    inf = math.inf
+    for (k, d), t, s_, c_ in zip(need, ts, fs.tolist(), fc.tolist(), strict=True):
+        c, s = math.cos(0.5 * d), math.sin(0.5 * d)
+        den = c_ * c + s_ * s
+        num = (peaks[k][0] * c + peaks[k][1] * s) * t
+        hl = num / den if den != 0.0 else _divide(num, den)
+        hsq = hl * hl
+        sg = d / hsq if hsq != 0.0 else _divide(d, hsq)
+        out[(k, d)] = (sg, hl) if hl > 0.0 and sg <= bound else (inf, inf)
+    return out
+
+
+def _degenerate_plans(
+    start: Pose, end: Pose, fam: _TurnFamily, single: list[tuple[int, int]], turn: float
+) -> list[_Plan]:
+    """The words S, L and R of the table: S at the first peak where it exists (its length
+    is the same at every peak), L and R at every peak ``k`` of ``single`` (pairs ``(j, k)``,
+    ``j`` 0 for L and 3 for R: the goal within reach of a single turn)."""
+    plans = []
+    c0, s0 = math.cos(start.heading), math.sin(start.heading)
+    dx, dy = end.x - start.x, end.y - start.y
+    ahead, lateral = c0 * dx + s0 * dy, -s0 * dx + c0 * dy
+    wrapped = math.pi - (math.pi - turn) % _TWO_PI
+    if ahead >= 0.0 and abs(wrapped) <= DEGENERATE_TOLERANCE:
+        for k, scale in enumerate(fam._scan.scale):
+            if abs(lateral) <= DEGENERATE_TOLERANCE * max(scale, abs(ahead)):
+                plans.append(_Plan("S", (), ahead, ahead, (), k))
+                break
+    if single:
+        n = fam.kappa.size
+        defl = _deflections(np.array([[turn], [-turn]]) * np.ones(n))
+        lengths, sharpness, half = fam.turns(defl)
+        for j, k in single:
+            row = 0 if j == 0 else 1
+            if not math.isfinite(lengths[row, k]):
+                continue
+            e = (
+                None
+                if math.isinf(half[row, k])
+                else ElementaryTurn(float(sharpness[row, k]), float(half[row, k]), True)
+            )
+            plans.append(
+                _Plan("LR"[row], (float(defl[row, k]),), 0.0, float(lengths[row, k]), (e,), k)
+            )
+    return plans
 
 
 @dataclass(frozen=True)
@@ -2626,10 +2994,18 @@ def cc_path(start: Pose, end: Pose, kappa_max: float, sharpness_max: float) -> C
         The shortest feasible word among ``S``, ``L``, ``R`` (degenerate goals),
         ``LSL``, ``LSR``, ``RSL``, ``RSR``, ``RLR``, ``LRL``, over the turns of every peak
         curvature of :func:`cc_peak_curvatures` (arcs at that curvature, clothoids at
-        ``sharpness_max``).  Some word always exists (see the module notes).
+        ``sharpness_max``).  Some word always exists (see the module notes).  Its length
+        is the least of :func:`cc_candidates` to rounding (~1e-15 relative; the two order
+        the same formulas differently), and its word that one's but for ties (to
+        :data:`TIE_TOLERANCE`, broken as there: the earlier word, then the higher peak)
+        whose margin is within rounding.
     """
-    table, fam = _table(start, end, kappa_max, sharpness_max)
-    best = table.best()
+    _check_pose("start", start)
+    _check_pose("end", end)
+    fam = _peak_family(
+        _check_positive("kappa_max", kappa_max), _check_positive("sharpness_max", sharpness_max)
+    )
+    best = _shortest_cc_plan(start, end, fam)
     if best is None:
         raise ValueError(
             f"cc_path: no CC word joins {start} to {end} with kappa_max {kappa_max!r} and "
