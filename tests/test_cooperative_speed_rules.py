@@ -14,6 +14,7 @@ import pytest
 from planner.geometry import Pose
 from planner.heuristics import conflicts, cooperative
 from planner.heuristics.cooperative import LENGTH_TOLERANCE, _detour_bound
+from planner.heuristics.stretch import StretchMemo
 from planner.scenario import load_builtin
 
 #: Samples per path when two plans are compared pose by pose.
@@ -576,6 +577,40 @@ def _obstacle_hit_rows(hits: Any) -> list[tuple[Any, ...]]:
     return [(h.obstacle_index, h.entry_s, h.exit_s, h.deepest_s, h.depth) for h in hits]
 
 
+def test_obstacle_hits_kept_by_a_ph_guide_are_its_paths_hits() -> None:
+    """A PH stretch along a Dubins guide keeps its path's obstacle hits in the plan's
+    StretchMemo; the cooperative re-check answers with them, and they are the exact
+    detector's, for that path object, obstacles and radius only."""
+    from planner.curves import ph
+    from planner.curves.path import Chain
+    from planner.heuristics.stretch import StretchMemo, _stretch_ph_by_guide
+
+    scenario = load_builtin("five_uav_ellipses")
+    obstacles = tuple(scenario.obstacles)
+    checked = 0
+    for factor in (1.05, 1.3):
+        a, b, c = Pose(0.0, 40.0, 0.0), Pose(60.0, 40.0, 0.0), Pose(90.0, 70.0, math.pi / 2)
+        legs = (ph.quintic_hermite(a, b), ph.quintic_hermite(b, c))
+        target = factor * sum(float(leg.length) for leg in legs)
+        memo = StretchMemo()
+        st = _stretch_ph_by_guide("U1", (a, b, c), legs, target, 0.2, obstacles, 1.0, 1, memo)
+        assert st.how == "guide" and st.exact
+        want = conflicts.obstacle_hits(st.path, obstacles, 1.0)
+        kept = memo.hits_of(st.path, obstacles, 1.0)
+        assert kept is not None
+        assert _obstacle_hit_rows(kept) == _obstacle_hit_rows(want)
+        # Another radius, other obstacles or an equal copy of the path: not these hits.
+        assert memo.hits_of(st.path, obstacles, 2.0) is None
+        assert memo.hits_of(st.path, obstacles[:1], 1.0) is None
+        assert memo.hits_of(Chain(list(st.path.segments)), obstacles, 1.0) is None
+        cfg = SimpleNamespace(
+            obstacles=obstacles, radius={"U1": 1.0}, hits_memo={}, meets_memo={}, stretch_memo=memo
+        )
+        assert cooperative._obstacle_hits("U1", st.path, cfg) is kept
+        checked += 1
+    assert checked == 2
+
+
 def test_obstacle_memos_are_by_identity_and_uav() -> None:
     """The memos answer with the exact checks' results for the same path object and UAV, and
     compute again for an equal but different object or another UAV (another radius)."""
@@ -590,6 +625,7 @@ def test_obstacle_memos_are_by_identity_and_uav() -> None:
         radius={**radius, "wide": 3.0 * radius[ids[0]]},
         hits_memo={},
         meets_memo={},
+        stretch_memo=StretchMemo(),
     )
     path = plan.paths[ids[0]]
     copy = Chain(list(path.segments))

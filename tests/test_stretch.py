@@ -1224,8 +1224,8 @@ def test_batched_cc_detour_scans_are_each_scan_alone() -> None:
 
 
 def test_remembered_knob_values_are_the_values_measured_again() -> None:
-    # The memo's knob values (by leg identity) are what a fresh knob of the same leg
-    # measures, bit for bit.
+    # The memo's knob values (by the exact bits of what the knob reads of its leg) are
+    # what a fresh knob of the first leg of those numbers measures, bit for bit.
     from planner.heuristics.stretch import StretchMemo, _dubins_knobs
 
     memo = StretchMemo()

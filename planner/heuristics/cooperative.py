@@ -391,7 +391,12 @@ def _obstacle_hits(uav_id: str, path: Any, cfg: _Config) -> tuple[Any, ...]:
     key = (uav_id, id(path))
     kept = cfg.hits_memo.get(key)
     if kept is None or kept[0] is not path:
-        kept = (path, conflicts.obstacle_hits(path, cfg.obstacles, cfg.radius[uav_id]))
+        radius = cfg.radius[uav_id]
+        # A PH stretch along a Dubins guide measured its path's hits already.
+        hits = cfg.stretch_memo.hits_of(path, cfg.obstacles, radius)
+        if hits is None:
+            hits = conflicts.obstacle_hits(path, cfg.obstacles, radius)
+        kept = (path, hits)
         cfg.hits_memo[key] = kept
     return kept[1]
 

@@ -326,6 +326,22 @@ class _Knob:
     #: ``(bound, top, beyond)`` of :func:`_csc_reach_bound` (``bound`` ``inf``: none
     #: proven); a knob whose bound is below its need is not scanned.
     reach: Callable[[], tuple[float, float, float]] | None = None
+    #: The length is non-decreasing in ``x`` (the shortest word: by Dubins' theorem the
+    #: shortest length at radius ``r`` is that of the best path of curvature ``<= 1 / r``,
+    #: and a larger ``r`` only removes paths); :func:`_roots` then bisects a resampled
+    #: bracket instead of measuring all of it (:func:`_monotone_crossing`).
+    monotone: bool = False
+
+    def point(self) -> Callable[[float], tuple[float, float]] | None:
+        """For a monotone knob whose resampled brackets ``measure_many`` measures row by
+        row: the function giving each row's numbers alone (else None)."""
+        if not self.monotone:
+            return None
+        if self.measure_many is None:
+            return self.measure
+        if REFINE_SAMPLES < self.row_batch:
+            return self.row or self.measure
+        return None
 
 
 @dataclass(frozen=True)
@@ -373,6 +389,7 @@ class _Scan:
             self.origin,
             tol,
             self.knob.measure_many,
+            point=self.knob.point(),
         )
 
 
@@ -462,6 +479,8 @@ def _roots(
     tol: float,
     measure_many: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
     refined: dict[tuple[float, float], tuple[list[float], list[float]]] | None = None,
+    point: Callable[[float], tuple[float, float]] | None = None,
+    brackets: float | list[int] | None = None,
 ) -> Iterator[float]:
     """Parameters where the length is ``value`` (to ``tol``), from the samples ``(x, y)`` of
     ``measure``, brackets nearest to sample ``origin`` first.
@@ -474,8 +493,13 @@ def _roots(
     searched: a root pair hidden by a jump between two samples is missed.)  ``refined``:
     the lengths and turnings ``measure_many`` gives at the interior points of such brackets
     ``(lo, hi)`` (:func:`_refine_points`), when measured beforehand with other scans'.
+    ``point``: a non-decreasing length's row at one interior point, the numbers
+    ``measure_many`` gives it in the bracket's batch (:meth:`_Knob.point`): only the points
+    :func:`_monotone_crossing` needs are measured, with the same roots.  ``brackets``:
+    :func:`_sign_brackets` of these arguments, when known.
     """
-    brackets = _sign_brackets(x, y, value, origin, tol)
+    if brackets is None:
+        brackets = _sign_brackets(x, y, value, origin, tol)
     if isinstance(brackets, float):
         yield brackets
         return
@@ -487,14 +511,24 @@ def _roots(
         sub = _refine_points(lo, hi)
         rows = [(lo, y[i], turn[i])]
         known = None if refined is None else refined.get((lo, hi))
-        if known is not None:
+        crossing = None
+        if known is None and point is not None:
+            crossing = _monotone_crossing(
+                point, sub.tolist(), rows[0], (hi, y[i + 1], turn[i + 1]), value, tol
+            )
+        if crossing is not None:
+            # Every other sub-bracket lies wholly below or above value +- tol: none of them
+            # yields anything in the loop below.
+            rows = crossing
+        elif known is not None:
             rows += list(zip(sub.tolist(), *known, strict=True))
         elif measure_many is None:
             rows += [(t, *measure(float(t))) for t in sub]
         else:
             ys, ts = measure_many(sub)
             rows += list(zip(sub.tolist(), ys.tolist(), ts.tolist(), strict=True))
-        rows.append((hi, y[i + 1], turn[i + 1]))
+        if crossing is None:
+            rows.append((hi, y[i + 1], turn[i + 1]))
         pairs = list(zip(rows[:-1], rows[1:], strict=True))
         if i < origin:
             pairs.reverse()  # nearest to the origin first
@@ -505,6 +539,58 @@ def _roots(
                 yield float(ta)
             elif (ya - value) * (yb - value) < 0.0:
                 yield from _brent(measure, float(ta), float(tb), value, tol)
+
+
+#: :func:`_monotone_crossing`'s margin on a length taken as below or above the value: the
+#: lengths of a non-decreasing knob are computed to ~1e-15 relative (a dense check of the
+#: shortest word finds them non-decreasing bit for bit); this is far above that rounding and
+#: far below any length difference a stretch resolves.
+MONOTONE_RTOL = 1e-9
+
+
+def _monotone_crossing(
+    point: Callable[[float], tuple[float, float]],
+    interior: list[float],
+    first: tuple[float, float, float],
+    last: tuple[float, float, float],
+    value: float,
+    tol: float,
+) -> list[tuple[float, float, float]] | None:
+    """The one sub-bracket ``[(t, y, turn), (t, y, turn)]`` of a resampled bracket of a
+    non-decreasing length where it crosses ``value``, found by bisecting the ``interior``
+    points (measured by ``point``) between the bracket's ends ``first`` and ``last``; None
+    when the ends are not below and above ``value`` by more than ``tol`` and the margin, or
+    a measured point is within them (every point is then measured, as before).
+
+    A non-decreasing length is below ``value - tol`` at every point before a point where it
+    is, and above ``value + tol`` after one where it is: no other sub-bracket holds a sample
+    within ``tol`` or a sign change, so :func:`_roots` would solve nothing else."""
+    margin = tol + MONOTONE_RTOL * max(abs(value), 1.0)
+    rows: list[tuple[float, float, float] | None] = [first, *([None] * len(interior)), last]
+
+    def side(k: int) -> int:
+        row = rows[k]
+        if row is None:
+            t = interior[k - 1]
+            row = rows[k] = (t, *point(t))
+        y = row[1]
+        if not math.isfinite(y):
+            return 0
+        return -1 if y < value - margin else (1 if y > value + margin else 0)
+
+    a, b = 0, len(rows) - 1
+    if side(a) != -1 or side(b) != 1:
+        return None
+    while b - a > 1:
+        m = (a + b) // 2
+        s = side(m)
+        if s == 0:
+            return None
+        if s < 0:
+            a = m
+        else:
+            b = m
+    return [rows[a], rows[b]]  # type: ignore[list-item]
 
 
 def _sign_brackets(
@@ -523,11 +609,18 @@ def _sign_brackets(
 
 
 def _jump_brackets(
-    x: np.ndarray, y: np.ndarray, turn: np.ndarray, value: float, tol: float
+    x: np.ndarray,
+    y: np.ndarray,
+    turn: np.ndarray,
+    value: float,
+    tol: float,
+    brackets: float | list[int] | None = None,
 ) -> list[tuple[float, float]]:
     """The brackets ``(lo, hi)`` that :func:`_roots` (origin 0) resamples for ``value``: a
-    sign change across a turning jump, when no sample is within ``tol`` already."""
-    brackets = _sign_brackets(x, y, value, 0, tol)
+    sign change across a turning jump, when no sample is within ``tol`` already.
+    ``brackets``: :func:`_sign_brackets` of these arguments, when known."""
+    if brackets is None:
+        brackets = _sign_brackets(x, y, value, 0, tol)
     if isinstance(brackets, float):
         return []
     return [
@@ -728,11 +821,16 @@ def _dubins_knobs(
     if not isinstance(leg, dubins.DubinsPath):
         return []
 
+    start, end, word, radii = leg.start, leg.end, leg.word, tuple(leg.radii)
+    words_key = b"" if memo is None else _knob_key(leg, start, end, "radii")
+
     def seen(name: str) -> dict[float, tuple[float, float]]:
         # A knob's values are a function of the leg and r_min only (not of the target).
-        return {} if memo is None else memo.knob_values(leg, r_min, name)
+        if memo is None:
+            return {}
+        what = _knob_key(leg, start, end, name) if name == "shortest" else words_key
+        return memo._knob_values(leg, what, r_min, name)
 
-    start, end, word, radii = leg.start, leg.end, leg.word, tuple(leg.radii)
     ccc = word[1] != "S"
     # dubins.word_pieces' arguments, computed once: the same numbers, for every radius.
     h0, h1 = start.heading, end.heading
@@ -831,6 +929,7 @@ def _dubins_knobs(
             shortest_describe,
             shortest_many,
             dubins.SMALL_BATCH,
+            monotone=True,
         )
     )
     return knobs
@@ -1133,6 +1232,11 @@ def _anchors(leg: Any, start: Pose, end: Pose) -> list[tuple[str, Pose, float, C
 # --------------------------------------------------------------------------------------
 
 
+#: :meth:`_Obstacles._far`'s margin, relative to the sums compared: their rounding (and that
+#: of a leg's computed end and length) is ~1e-15 relative; this is far above it.
+FAR_SCREEN_RTOL = 1e-9
+
+
 @dataclass(frozen=True)
 class _Obstacles:
     items: tuple[Any, ...]
@@ -1186,6 +1290,11 @@ class _Obstacles:
             if known is not None and known[0] is leg:
                 total += known[1]
                 continue
+            if isinstance(leg, dubins.DubinsPath) and self._far(leg):
+                # Every margin is >= 0: the screen's sum below would be 0.0.
+                if memo is not None:
+                    memo[id(leg)] = (leg, 0.0)
+                continue
             margin = self._screened_margins(leg)
             if margin is not None and memo is not None:
                 term = float(np.sum(-margin[margin < -tol]))
@@ -1216,6 +1325,33 @@ class _Obstacles:
     @property
     def _spacing(self) -> float:
         return SAMPLE_SPACING_FRACTION * self.safety_radius
+
+    def _far(self, leg: Any) -> bool:
+        """Whether ``leg`` provably keeps out of every inflated circle, by its ends and
+        length alone: a point ``x`` of a path of length ``L`` from ``p`` to ``q`` has
+        ``|x - p| + |x - q| <= L``, so a centre ``c`` with ``|c - p| + |c - q| >= L + 2 rho``
+        is at least ``rho`` from every point (a point within ``rho`` would give ``|c - p| +
+        |c - q| < L + 2 rho``).  :data:`FAR_SCREEN_RTOL` covers the rounding of the ends,
+        the length and these sums.  The clearance screen is exact to rounding on a Dubins
+        leg's lines and arcs, so its margins there are all above minus its tolerance."""
+        a, b = leg.start, leg.end
+        ax, ay, bx, by = a.x, a.y, b.x, b.y
+        length = float(leg.length)
+        hypot = math.hypot
+        for cx, cy, rho in self._circles:
+            reach = hypot(cx - ax, cy - ay) + hypot(cx - bx, cy - by)
+            need = length + 2.0 * rho
+            if reach - need < FAR_SCREEN_RTOL * (reach + need):
+                return False
+        return True
+
+    @cached_property
+    def _circles(self) -> list[tuple[float, float, float]]:
+        """``(x, y, rho)`` of the inflated circles, as floats (for scalar screens)."""
+        return [
+            (float(c[0]), float(c[1]), float(r))
+            for c, r in zip(self.centers.tolist(), self.radii.tolist(), strict=True)
+        ]
 
     def _screened_margins(self, leg: Any) -> np.ndarray | None:
         """``min |p - c| - rho`` ``(M,)`` for a leg of lines, arcs and clothoids (None for
@@ -1336,6 +1472,8 @@ def _joint_candidates(
             many,
             row_batch,
             row,
+            # A sum of non-decreasing lengths (each leg's radii scale with x).
+            monotone=all(k.monotone for k in group),
         )
         need = math.fsum(current[k.leg] for k in group) + deficit
         sc = _scan(joint, need, -math.inf)
@@ -1481,8 +1619,20 @@ def _loop_candidates(
 #: (``0.0`` and ``-0.0`` are equal as floats, and as dict keys, but the kernels may tell them
 #: apart).
 _KEY12 = struct.Struct("<12d")
+_KEY7 = struct.Struct("<7d")
 _KEY2 = struct.Struct("<2d")
 _KEY1 = struct.Struct("<d")
+
+
+def _knob_key(leg: Any, start: Pose, end: Pose, name: str) -> bytes:
+    """What a Dubins knob of ``leg`` (from ``start`` to ``end``, its own ends) reads, as the
+    exact bits: the poses, and the word and radii, or for the shortest word its least
+    radius."""
+    radii = tuple(leg.radii)
+    poses = (start.x, start.y, start.heading, end.x, end.y, end.heading)
+    if name == "shortest":
+        return _KEY7.pack(*poses, min(radii))
+    return struct.pack(f"<{6 + len(radii)}d", *poses, *radii) + leg.word.encode()
 
 
 class StretchMemo:
@@ -1501,26 +1651,90 @@ class StretchMemo:
     Create one per plan and pass it to each of its :func:`stretch_to_length` calls.
     """
 
-    __slots__ = ("_depths", "_knobs", "_parts", "_refines", "_roots", "_scans")
+    __slots__ = (
+        "_anchors",
+        "_depths",
+        "_hits",
+        "_knobs",
+        "_legs",
+        "_parts",
+        "_refines",
+        "_roots",
+        "_scans",
+    )
 
     def __init__(self) -> None:
         self._scans: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
         self._roots: dict[bytes, float | None] = {}
         self._parts: dict[bytes, tuple[Any, Any]] = {}
         self._depths: dict[bytes, dict[int, tuple[Any, float]]] = {}
-        self._knobs: dict[tuple[int, bytes, str], tuple[Any, dict[float, tuple[float, float]]]] = {}
+        self._knobs: dict[
+            tuple[bytes, bytes, str], tuple[Any, dict[float, tuple[float, float]]]
+        ] = {}
         self._refines: dict[bytes, tuple[list[float], list[float]]] = {}
+        self._legs: dict[bytes, tuple[float, float]] = {}
+        self._hits: dict[int, tuple[Any, tuple[Any, ...], float, tuple[Any, ...]]] = {}
+        self._anchors: dict[tuple[int, str], tuple[Any, Pose]] = {}
+
+    def anchor(self, leg: Any, family: str) -> Pose:
+        """:func:`_detour_anchor` of ``leg`` (by identity, kept alive here): a later
+        stretch of the same UAV detours from the same legs' midpoints again."""
+        key = (id(leg), family)
+        kept = self._anchors.get(key)
+        if kept is None or kept[0] is not leg:
+            kept = self._anchors[key] = (leg, _detour_anchor(leg, family))
+        return kept[1]
 
     def knob_values(self, leg: Any, r_min: float, name: str) -> dict[float, tuple[float, float]]:
         """The remembered ``x -> (length, turning)`` of the Dubins knob ``name`` of ``leg``
-        at the radius bound ``r_min`` (the leg by identity, kept alive here): a function of
-        those alone, always computed by the knob's scalar kernel (the vectorised batches of
-        a shortest-word scan are not kept)."""
-        key = (id(leg), _KEY1.pack(r_min), name)
+        at the radius bound ``r_min``: a function of those alone, always computed by the
+        knob's scalar kernel (the vectorised batches of a shortest-word scan are not kept).
+        The leg counts by the exact bits of what the knob reads: its poses, and its word and
+        radii (the shortest word: its least radius), so that equal legs built anew (the PH
+        guide's at each attempt) share their values."""
+        return self._knob_values(leg, _knob_key(leg, leg.start, leg.end, name), r_min, name)
+
+    def _knob_values(
+        self, leg: Any, what: bytes, r_min: float, name: str
+    ) -> dict[float, tuple[float, float]]:
+        """:meth:`knob_values` with the leg's key ``what`` (:func:`_knob_key`) given."""
+        key = (what, _KEY1.pack(r_min), name)
         known = self._knobs.get(key)
-        if known is None or known[0] is not leg:
+        if known is None:
+            # The first leg of these numbers, kept to say what the values are of.
             known = self._knobs[key] = (leg, {})
         return known[1]
+
+    def shortest_leg(self, a: Any, b: Any, r: float) -> tuple[float, float]:
+        """:func:`planner.curves.dubins.shortest_length_and_turning` of ``a``, ``b``, ``r``
+        (anything with ``x``, ``y``, ``heading``), remembered by the exact bits of those:
+        the detour roots' solves measure the same waypoints' legs again in later stretches."""
+        key = _KEY7.pack(a.x, a.y, a.heading, b.x, b.y, b.heading, r)
+        value = self._legs.get(key)
+        if value is None:
+            value = self._legs[key] = dubins.shortest_length_and_turning(a, b, r)
+        return value
+
+    def keep_hits(
+        self, path: Any, obstacles: tuple[Any, ...], safety_radius: float, hits: tuple[Any, ...]
+    ) -> None:
+        """Remember :func:`planner.heuristics.conflicts.obstacle_hits` of ``path`` (by
+        identity, kept alive here) against ``obstacles`` (the same tuple) inflated by
+        ``safety_radius``, for :meth:`hits_of`."""
+        self._hits[id(path)] = (path, obstacles, safety_radius, hits)
+
+    def hits_of(
+        self, path: Any, obstacles: tuple[Any, ...], safety_radius: float
+    ) -> tuple[Any, ...] | None:
+        """The obstacle hits :meth:`keep_hits` kept for this ``path`` object, the same
+        ``obstacles`` tuple (or an equal one) and ``safety_radius``; None when none were
+        kept (a memo's miss, not a failure)."""
+        kept = self._hits.get(id(path))
+        if kept is None or kept[0] is not path or kept[2] != safety_radius:
+            return None
+        if kept[1] is not obstacles and kept[1] != obstacles:
+            return None
+        return kept[3]
 
     def depths(self, obstacles: _Obstacles) -> dict[int, tuple[Any, float]]:
         """The screened legs' depths into ``obstacles`` (:meth:`_Obstacles.depth`'s memo):
@@ -1555,6 +1769,24 @@ class _DetourScan:
     #: ``(starts, ends)`` ``(2 n, 3)`` of the two legs through the waypoints of offsets
     #: ``(n,)``, the first legs' rows then the second legs' (Dubins: :meth:`_Detours.refine`).
     pairs: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+    #: :meth:`sign_brackets` by ``(value, tol, samples)``: a single detour's scan is searched
+    #: for the same value when judged for resampling, when resampled and when solved.
+    _brackets: dict[tuple[float, float, int], float | list[int]] = field(
+        default_factory=dict, compare=False, repr=False
+    )
+
+    def sign_brackets(self, value: float, tol: float, n: int | None = None) -> float | list[int]:
+        """:func:`_sign_brackets` of the first ``n`` samples (default all), origin 0."""
+        n = len(self.d) if n is None else n
+        key = (value, tol, n)
+        found = self._brackets.get(key)
+        if found is None:
+            found = self._brackets[key] = _sign_brackets(self.d[:n], self.y[:n], value, 0, tol)
+        return found
+
+    def jump_brackets(self, value: float, tol: float) -> list[tuple[float, float]]:
+        """:func:`_jump_brackets` of the whole scan."""
+        return _jump_brackets(self.d, self.y, self.turn, value, tol, self.sign_brackets(value, tol))
 
     @cached_property
     def prefix(self) -> int:
@@ -1576,6 +1808,7 @@ class _DetourScan:
             tol,
             self.measure_many,
             self.refined,
+            brackets=self.sign_brackets(value, tol, min(n, len(self.d))),
         )
 
     @property
@@ -1612,12 +1845,22 @@ class _Detours:
         # multi-detour whose first leg takes the whole deficit solve the same scan for the
         # same length, and a failing solve (brentq converging onto a jump) is the costliest.
         self._first_roots: dict[tuple[int, int, float, float, float, int], float | None] = {}
+        # Dubins: measured scans not made yet, ((lengths, turnings), memo key); the batches
+        # (keys, lengths) and each key's batch; rootless flags by (batch, tol).
+        self._measured: dict[
+            tuple[int, int, float], tuple[tuple[np.ndarray, np.ndarray], bytes]
+        ] = {}
+        self._batches: list[tuple[list[tuple[int, int, float]], list[np.ndarray]]] = []
+        self._batch_of: dict[tuple[int, int, float], int] = {}
+        self._rootless: dict[tuple[int, float], dict[tuple[int, int, float], bool]] = {}
 
     def measure_leg(self, i: int, a: Any, b: Any) -> tuple[float, float]:
         """A leg replacing part of leg ``i``: Dubins at the minimum radius; CC at leg
         ``i``'s own peak curvature, so that at zero offset the two legs are leg ``i``.
         (Dubins: ``a``, ``b`` may be :class:`_XYH`; the numbers of the batch's rows.)"""
         if self.family == "dubins":
+            if self.memo is not None:
+                return self.memo.shortest_leg(a, b, 1.0 / self.kappa_max)
             return dubins.shortest_length_and_turning(a, b, 1.0 / self.kappa_max)
         return _cc_measure(a, b, None, self.peak(i), self.sigma)
 
@@ -1634,17 +1877,63 @@ class _Detours:
             self._peaks[i] = min(self.kappa_max, cc_leg_peak(leg)) if ok else self.kappa_max
         return self._peaks[i]
 
+    def _measure_dubins(self, i: int, side: int, turn_at: float) -> None:
+        """Measure the Dubins scan ``(i, side, turn_at)`` (with its batch) if not yet."""
+        if (i, side, turn_at) in self._measured or (i, side, turn_at) in self._scans:
+            return
+        # Parallel waypoints alone first (the multi-detours use only those); the turned
+        # ones all at once when one is needed: a stretch that reaches them usually tries
+        # them all, and one batch costs about one call's overhead.
+        turned = [t for t in DETOUR_TURNS if t != 0.0]
+        if turn_at == 0.0:
+            self._scan_dubins_batch([0.0], first=i)
+        else:
+            self._scan_dubins_batch([turn_at] + [t for t in turned if t != turn_at])
+
+    def rootless(self, i: int, side: int, turn_at: float, value: float, tol: float) -> bool:
+        """Whether :meth:`first_root` of ``value`` on the whole scan ``(i, side,
+        turn_at)`` is None because no sample is within ``tol`` of ``value`` and none of its
+        brackets changes sign (:func:`_sign_brackets` finds nothing to solve).  Dubins:
+        judged for every scan of its batch at once, from the measured lengths, without
+        making the scans (most turned waypoints' scans lie wholly above the need)."""
+        key = (i, side, turn_at)
+        if self.family != "dubins":
+            return self.scan(i, side, turn_at).sign_brackets(value, tol) == []
+        self._measure_dubins(i, side, turn_at)
+        batch = self._batch_of.get(key)
+        if batch is None or value != self.current[i] + self.deficit:
+            # The batch's flags are for each scan's own need, current + deficit.
+            return self.scan(i, side, turn_at).sign_brackets(value, tol) == []
+        flags = self._rootless.get((batch, tol))
+        if flags is None:
+            flags = self._rootless[(batch, tol)] = self._rootless_flags(batch, tol)
+        return flags[key]
+
+    def _rootless_flags(self, batch: int, tol: float) -> dict[tuple[int, int, float], bool]:
+        """:meth:`rootless` of every scan of a batch at its need ``current + deficit``:
+        :func:`_sign_brackets`' tests, elementwise the same numbers, on all rows at once."""
+        keys, ys = self._batches[batch]
+        sizes = np.array([len(y) for y in ys])
+        values = np.array([self.current[i] + self.deficit for i, _, _ in keys])
+        g = np.concatenate(ys) - np.repeat(values, sizes)
+        hit = np.abs(g) <= tol
+        # A pair (k, k + 1) changes sign unless its product is >= 0 (a NaN counts).
+        change = np.zeros(len(g), dtype=bool)
+        change[:-1] = ~(g[:-1] * g[1:] >= 0.0)
+        ends = np.cumsum(sizes)
+        change[ends - 1] = False  # the last sample of a scan pairs with no later one
+        bad = hit | change
+        starts = ends - sizes
+        found = np.logical_or.reduceat(bad, starts) if len(g) else np.zeros(0, dtype=bool)
+        return {key: not bool(f) for key, f in zip(keys, found.tolist(), strict=True)}
+
     def scan(self, i: int, side: int, turn_at: float = 0.0) -> _DetourScan:
         key = (i, side, turn_at)
         if key not in self._scans:
             if self.family == "dubins":
-                # Parallel waypoints alone first (the multi-detours use only those); the
-                # turned ones all at once when one is needed: a stretch that reaches them
-                # usually tries them all, and one batch costs about one call's overhead.
-                turned = [t for t in DETOUR_TURNS if t != 0.0]
-                self._scan_dubins_batch(
-                    [0.0] if turn_at == 0.0 else [turn_at] + [t for t in turned if t != turn_at]
-                )
+                self._measure_dubins(i, side, turn_at)
+                measured, memo_key = self._measured[key]
+                self._scans[key] = self._scan(i, side, turn_at, measured, memo_key)
             else:
                 # The same for CC legs, at the turns the single detours try (one kernel call
                 # per peak curvature instead of one per scan; the rows are computed one by
@@ -1702,7 +1991,11 @@ class _Detours:
 
     def _anchor(self, i: int) -> Pose:
         if i not in self._anchors:
-            self._anchors[i] = _detour_anchor(self.legs[i], self.family)
+            leg = self.legs[i]
+            if self.memo is not None:
+                self._anchors[i] = self.memo.anchor(leg, self.family)
+            else:
+                self._anchors[i] = _detour_anchor(leg, self.family)
         return self._anchors[i]
 
     def _offsets(self, i: int) -> np.ndarray:
@@ -1799,20 +2092,30 @@ class _Detours:
         geo = _cc_geometry(self.peak(i), self.sigma)
         return lambda p, q: clothoid.cc_lengths_and_turning(p, q, geo)
 
-    def _scan_dubins_batch(self, turns: Sequence[float]) -> None:
+    def _scan_dubins_batch(self, turns: Sequence[float], first: int | None = None) -> None:
         """Every free leg's scans on both sides at each heading turn of ``turns`` in one
         vectorised call: one call's overhead is that of ~800 rows, and a stretch usually
-        needs several scans."""
-        keys = [
+        needs several scans.
+
+        ``first``: a leg whose scans are wanted first; when none of the batch is measured
+        yet and it is vectorised, that leg's scans alone (the longest leg's detour often
+        takes the deficit, and the other legs' anchors cost as much as their rows), and the
+        rest on the next call.  Either way every row is measured vectorised, as in the
+        whole batch."""
+        every = [
             (i, side, turn_at)
             for turn_at in turns
             for i in range(len(self.current))
             if i not in self.fixed
             for side in (1, -1)
-            if (i, side, turn_at) not in self._scans
         ]
+        keys = [k for k in every if k not in self._scans and k not in self._measured]
         if not keys:
             return
+        # Rows are measured vectorised, or row by row, as the whole batch is (its size).
+        vectorised = 2 * sum(len(self._offsets(k[0])) for k in every) >= dubins.SMALL_BATCH
+        if first is not None and vectorised and len(keys) == len(every):
+            keys = [k for k in keys if k[0] == first]
         # Per key: the anchor, the unit normal toward the side, the waypoint's heading and
         # the offsets; then every row at once (elementwise the same numbers as the scalar
         # ``mid.x + d * nx`` of :meth:`_scan`'s waypoint).
@@ -1834,34 +2137,48 @@ class _Detours:
             # A row's numbers depend on its inputs and on whether the batch goes row by row
             # or vectorised (the same to rounding only): the memo serves a batch only when
             # it holds every scan of it, measured the same way.
-            how = b"v" if 2 * sum(sizes) >= dubins.SMALL_BATCH else b"s"
+            how = b"v" if vectorised else b"s"
             memo_keys = [
                 _KEY12.pack(*row, r) + how + ds.tobytes()
                 for row, ds in zip(per_key, offsets, strict=True)
             ]
             found = [memo._scans.get(k) for k in memo_keys]
             if None not in found:
-                for (i, side, turn_at), k, measured in zip(keys, memo_keys, found, strict=True):
-                    self._scans[(i, side, turn_at)] = self._scan(i, side, turn_at, measured, k)
+                for key, k, measured in zip(keys, memo_keys, found, strict=True):
+                    self._measured[key] = (measured, k)
+                self._keep_batch(keys, [m[0] for m in found])  # type: ignore[index]
                 return
         rows = np.repeat(np.array(per_key), sizes, axis=0)
         d = np.concatenate(offsets)
         w = np.column_stack([rows[:, 0] + d * rows[:, 2], rows[:, 1] + d * rows[:, 3], rows[:, 4]])
         m = len(w)
         both = dubins.lengths_and_turning(
-            np.concatenate([rows[:, 5:8], w]), np.concatenate([w, rows[:, 8:11]]), r
+            np.concatenate([rows[:, 5:8], w]),
+            np.concatenate([w, rows[:, 8:11]]),
+            r,
+            rowwise=None if not vectorised else False,
         )
         y = both.length[:m] + both.length[m:]
         turn = both.turning[:m] + both.turning[m:]
         at = 0
-        for k, ((i, side, turn_at), n) in enumerate(zip(keys, sizes, strict=True)):
+        ys = []
+        for k, (scan_key, n) in enumerate(zip(keys, sizes, strict=True)):
             measured = (y[at : at + n], turn[at : at + n])
             key = b""
             if memo is not None:
                 key = memo_keys[k]
                 memo._scans[key] = measured
-            self._scans[(i, side, turn_at)] = self._scan(i, side, turn_at, measured, key)
+            # The scan itself is made when asked for (:meth:`scan`).
+            self._measured[scan_key] = (measured, key)
+            ys.append(measured[0])
             at += n
+        self._keep_batch(keys, ys)
+
+    def _keep_batch(self, keys: list[tuple[int, int, float]], ys: list[np.ndarray]) -> None:
+        """Remember a measured batch's scans' lengths for :meth:`rootless`."""
+        self._batches.append((keys, ys))
+        for key in keys:
+            self._batch_of[key] = len(self._batches) - 1
 
     def _root_store(
         self, sc: _DetourScan, value: float, tol: float, stop: int | None
@@ -1891,7 +2208,7 @@ class _Detours:
         store, key, _ = self._root_store(sc, value, tol, None)
         if key in store:
             return False
-        return any(b not in sc.refined for b in _jump_brackets(sc.d, sc.y, sc.turn, value, tol))
+        return any(b not in sc.refined for b in sc.jump_brackets(value, tol))
 
     def refine(self, wanted: Sequence[tuple[_DetourScan, float]], tol: float) -> None:
         """Measure, in one vectorised call, the interior points of the brackets that
@@ -1913,7 +2230,7 @@ class _Detours:
             store, key, _ = self._root_store(sc, value, tol, None)
             if key in store or sc.pairs is None:
                 continue
-            for bracket in _jump_brackets(sc.d, sc.y, sc.turn, value, tol):
+            for bracket in sc.jump_brackets(value, tol):
                 if bracket in sc.refined or any(t[0] is sc and t[1] == bracket for t in todo):
                     continue
                 memo_key = sc.key + _KEY2.pack(*bracket) if shared is not None and sc.key else b""
@@ -1987,14 +2304,21 @@ def _detour_candidates(detours: _Detours, tol: float) -> Iterator[_Candidate]:
     legs = sorted(free, key=lambda j: -current[j])
     order = [(turn_at, i, side) for turn_at in turns for i in legs for side in (1, -1)]
     for k, (turn_at, i, side) in enumerate(order):
-        sc = detours.scan(i, side, turn_at)
         value = current[i] + deficit
+        if detours.rootless(i, side, turn_at, value, tol):
+            continue  # first_root would find nothing to solve
+        sc = detours.scan(i, side, turn_at)
         if detours.needs_refine(sc, value, tol):
             # The scans still to solve that one batch measured with this one (every free
             # leg's at the parallel heading, or at all turned ones): their resampled
-            # brackets in the same call.
+            # brackets in the same call (a rootless scan has none).
             parallel = turn_at == 0.0
-            rest = [(t, j, s) for t, j, s in order[k:] if (t == 0.0) == parallel]
+            rest = [
+                (t, j, s)
+                for t, j, s in order[k:]
+                if (t == 0.0) == parallel
+                and not detours.rootless(j, s, t, current[j] + deficit, tol)
+            ]
             detours.refine([(detours.scan(j, s, t), current[j] + deficit) for t, j, s in rest], tol)
         d = detours.first_root(sc, value, tol)
         if d is not None:
@@ -2585,6 +2909,9 @@ def _guided(
         length = float(path.length)
         if abs(length - target) <= GUIDE_TOLERANCE * target:
             hits = conflicts.obstacle_hits(path, obstacles, safety_radius) if obstacles else ()
+            if memo is not None and obstacles:
+                # The cooperative loop's re-check (step (vi)) asks for them again.
+                memo.keep_hits(path, obstacles, safety_radius, hits)
             added = tuple(replace(w, index=new_poses.index(w.pose)) for w in guide.added)
             note = f"PH quintics along a Dubins guide stretched by {guide.how} ({guide.reason})"
             if hits:
