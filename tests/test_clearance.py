@@ -295,8 +295,21 @@ def _random_quintic(rng: np.random.Generator) -> ph.PHQuintic:
     return ph.quintic_hermite(a, b, speeds)
 
 
-def test_ph_chain_distances_are_the_per_piece_values_bit_for_bit() -> None:
+#: The chained PH distances evaluate the critical points of all pieces by one matrix product
+#: where the per-piece routine takes one per piece; BLAS may round a product's row
+#: differently with the batch's shape (OpenBLAS does for a one-row product).  Each row is a
+#: 6-term Bernstein sum with non-negative weights summing to 1, so its rounding is within
+#: 6 ulps of the control points' extent from the first one, and the distance (1-Lipschitz
+#: in the point) adds its own rounding: 8 ulps of (extent + distance) bound the difference.
+CHAIN_ROUNDING = 8.0 * np.finfo(float).eps
+
+
+def test_ph_chain_distances_are_the_per_piece_values() -> None:
+    # The same values as the least over the pieces of the per-piece routine: bit for bit
+    # but for the critical points' matrix product (CHAIN_ROUNDING), which makes nearly all
+    # of them bit for bit anyway (asserted, so a real difference in the gathering shows).
     rng = np.random.default_rng(1)
+    same = total = 0
     for _ in range(200):
         segs = [_random_quintic(rng) for _ in range(int(rng.integers(2, 7)))]
         k = int(rng.integers(1, 25))
@@ -310,4 +323,10 @@ def test_ph_chain_distances_are_the_per_piece_values_bit_for_bit() -> None:
                 want, cl._ph_distances(seg, centres[:, 0], centres[:, 1], radii, spacing, exact)
             )
         got = cl._ph_chain_distances(segs, centres[:, 0], centres[:, 1], radii, spacing, exact)
-        assert np.array_equal(got, want)
+        extent = max(
+            float(np.abs(seg.control_points - seg.control_points[0]).max()) for seg in segs
+        )
+        assert np.all(np.abs(got - want) <= CHAIN_ROUNDING * (extent + want))
+        same += int(np.sum(got == want))
+        total += k
+    assert same >= 0.99 * total

@@ -1573,13 +1573,19 @@ def test_turn_families_are_shared_between_equal_geometries():
 
 
 #: cc_path's scan and the word table compute the same formulas in different orders (and
-#: math's against numpy's arctangents): their lengths, deflections and straights agree to
-#: a few ulps of the path's scale, far inside this.
+#: math's against numpy's arctangents): their lengths and straights agree to a few ulps of
+#: the larger of the path's length and the poses' coordinates (the table works from the
+#: absolute coordinates, the scan from ``end - start`` only), far inside this times that
+#: scale; deflections and the elementary paths' relative numbers to this times that scale
+#: over the path's (an absolute error in the centres, seen from turns of the path's size).
 SCAN_AGREEMENT = 1e-12
-#: Two table entries this close (relative) are a tie that rounding may break either way:
-#: there the scan may pick the other one (the table's own TIE_TOLERANCE is 1e-12, so a
-#: flipped tie is one whose margin sits within rounding of that threshold).
+#: Two table entries this close (relative to the same scale) are a tie that rounding may
+#: break either way: there the scan may pick the other one (the table's own TIE_TOLERANCE
+#: is 1e-12, so a flipped tie is one whose margin sits within rounding of that threshold).
 SCAN_TIE = 1e-11
+#: Offsets of the far-from-origin scan test: there the table's rounding (relative to the
+#: coordinates) is ~1e6 times the path's own, the case the coordinate scale is for.
+FAR_OFFSETS = (1e3, 1e6)
 #: The limits of the scan test: the scenarios' ratios (1 and ~2.2), near-Dubins turns,
 #: elementary turns up to their limit, and ratio 20 (no full turn below a full circle).
 SCAN_LIMITS = [(0.1, 0.01), (0.25, 0.0625), (0.02, 0.01), (0.5, 10.0), (1.0, 0.3), (1.0, 0.05)]
@@ -1599,31 +1605,35 @@ def table_entries(table):
     return out
 
 
-def assert_plan_is_the_tables(got, table, start):
+def assert_plan_is_the_tables(got, table, start, end):
     """The scan's plan against the table's best: the same word, peak and numbers unless the
-    table has another entry tied with its best to within rounding of the tie threshold."""
+    table has another entry tied with its best to within rounding of the tie threshold.
+    Lengths are compared on the scale of the path and the coordinates (see
+    :data:`SCAN_AGREEMENT`), angles and relative numbers on that scale over the path's."""
     want = table.best()
     assert (got is None) == (want is None)
     if want is None:
         return None
-    scale = max(1.0, want.length)
+    reach = max(abs(start.x), abs(start.y), abs(end.x), abs(end.y))
+    scale = max(1.0, want.length, reach)
+    spread = scale / max(1.0, want.length)
     assert abs(got.length - want.length) <= SCAN_AGREEMENT * scale
     if (got.word, got.peak) != (want.word, want.peak):
         # A tie: the scan's choice is an entry of the table within SCAN_TIE of the best.
         shortest = min(e[0] for e in table_entries(table))
         mine = table.lengths[WORDS.index(got.word), got.peak]
         assert abs(mine - got.length) <= SCAN_AGREEMENT * scale
-        assert mine <= shortest * (1.0 + SCAN_TIE)
+        assert mine <= shortest + SCAN_TIE * scale
         return "tie"
     assert len(got.deflections) == len(want.deflections)
     for a, b in zip(got.deflections, want.deflections, strict=True):
-        assert abs(wrap_angle(a - b)) <= SCAN_AGREEMENT
+        assert abs(wrap_angle(a - b)) <= SCAN_AGREEMENT * spread
     assert abs(got.straight - want.straight) <= SCAN_AGREEMENT * scale
     for a, b in zip(got.elementary or (), want.elementary or (), strict=True):
         assert (a is None) == (b is None)
         if a is not None:
-            assert a.sharpness == pytest.approx(b.sharpness, rel=SCAN_AGREEMENT)
-            assert a.half_length == pytest.approx(b.half_length, rel=SCAN_AGREEMENT)
+            assert a.sharpness == pytest.approx(b.sharpness, rel=SCAN_AGREEMENT * spread)
+            assert a.half_length == pytest.approx(b.half_length, rel=SCAN_AGREEMENT * spread)
     return got.word
 
 
@@ -1646,7 +1656,7 @@ def test_cc_path_scan_matches_the_word_table():
             start, end = Pose(*a), Pose(*b)
             table = _word_table(start, end, fam)
             got = _shortest_cc_plan(start, end, fam)
-            kind = assert_plan_is_the_tables(got, table, start)
+            kind = assert_plan_is_the_tables(got, table, start, end)
             seen.add(kind)
             if got is not None and got.peak > 0:
                 seen.add("lower peak")
@@ -1654,6 +1664,40 @@ def test_cc_path_scan_matches_the_word_table():
                 seen.add("elementary")
     assert {"S", "L", "R", "LSL", "LSR", "RSL", "RSR", "RLR", "LRL"} <= seen
     assert {"lower peak", "elementary"} <= seen
+
+
+def test_cc_path_scan_far_from_the_origin():
+    """Far from the origin the scan still is the plan of the pose pair moved to the origin
+    (it reads the poses only through ``end - start`` and the headings: bit for bit), while
+    the word table there rounds relative to the coordinates: on generic pairs the two agree
+    to :data:`SCAN_AGREEMENT` of the coordinates' scale, not of the path's."""
+    rng = np.random.default_rng(20240614)
+    n_random = 150
+    worst = 0.0  # the largest length difference relative to the path's own scale
+    for kappa, sigma in SCAN_LIMITS:
+        fam = _peak_family(kappa, sigma)
+        starts, ends = batch_pose_pairs(rng, kappa, sigma, n_random)
+        for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            for magnitude in FAR_OFFSETS:
+                off = rng.uniform(-1.0, 1.0, 2) * magnitude
+                start = Pose(a[0] + off[0], a[1] + off[1], a[2])
+                end = Pose(b[0] + off[0], b[1] + off[1], b[2])
+                got = _shortest_cc_plan(start, end, fam)
+                moved = Pose(0.0, 0.0, start.heading)
+                there = Pose(end.x - start.x, end.y - start.y, end.heading)
+                assert got == _shortest_cc_plan(moved, there, fam)
+                if i >= n_random:
+                    # The degenerate pairs sit on the table's tolerance tests, which its
+                    # coordinate rounding may flip there (another word altogether).
+                    continue
+                table = _word_table(start, end, fam)
+                assert_plan_is_the_tables(got, table, start, end)
+                if got is not None:
+                    diff = abs(got.length - table.best().length) / max(1.0, got.length)
+                    worst = max(worst, diff)
+    # Not vacuous, and why the coordinates' scale: relative to the path alone the table
+    # differs by more than SCAN_AGREEMENT (~1e-10 at 1e6).
+    assert worst > SCAN_AGREEMENT
 
 
 def test_cc_path_scan_bounds_never_exceed_the_turns():

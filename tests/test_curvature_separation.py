@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from planner.curves import clothoid
 from planner.curves.path import Arc, Line, flatten, sample_uniform
@@ -28,6 +29,14 @@ SPACING = 1e-3
 #: Random cases per family of settings: enough for the certificate to fire on many of them
 #: (the test asserts it does) and to miss on many.
 CASES = 150
+#: A built leg may exceed the step-length bound (the word table of the pose pair moved to
+#: the origin) by a flipped tie, ``clothoid.TIE_TOLERANCE`` relative, and rounding (a few
+#: ulps of these legs' ~100 lengths, far inside the absolute part).
+LENGTH_BOUND_TOLERANCE = 1e-12
+#: Random cases of the worst-case-path test of ``_separation_depth``, and the points on
+#: each ellipse's boundary through which the escaping paths a -> p -> b are tried.
+DEPTH_CASES = 1500
+BOUNDARY_POINTS = 2001
 
 
 def _distance(point: tuple[float, float], path) -> float:
@@ -92,7 +101,7 @@ def _check(a, b, obstacles, sharpness, steps, max_iterations) -> bool:
     centre = (circles.cx[k], circles.cy[k])
     for kappa in kappas:
         leg = clothoid.cc_path(a, b, kappa, sharpness)
-        assert leg.length <= bound * (1.0 + 1e-12) + 1e-12
+        assert leg.length <= bound * (1.0 + LENGTH_BOUND_TOLERANCE) + LENGTH_BOUND_TOLERANCE
         # Every step's leg enters the circle by the certified depth at least.
         assert _distance(centre, leg) <= circles.rho[k] - depth + 0.5 * SPACING
     # The certified repair: a failure with the initial leg, the same steps counted.
@@ -178,3 +187,128 @@ def test_certified_failure_through_the_public_repair():
     assert "must cross that circle" in rep.reason and "obstacle 0 (circle)" in rep.reason
     # The honest part: the leg kept really meets the obstacle.
     assert _distance((20.0, 0.5), rep.path) < 2.0 + R_UAV
+
+
+def test_certified_failure_counts_the_steps_it_covers():
+    # The documented result of a certified failure: the initial leg, k0 as its parameter, the
+    # initial leg's hits remaining, no refinement, and as ``steps`` the curvature steps the
+    # certificate covers (none built): all DEFAULT_CURVATURE_STEPS of them, or max_iterations
+    # when that caps them, what the stepping itself counts (checked against it).
+    a, b = Pose(0.0, 0.0, 0.0), Pose(40.0, 0.0, 0.0)
+    obstacles = [Circle((20.0, 0.5), 2.0)]
+    circles = curvature._inflated(obstacles, R_UAV)
+    k0 = 0.5 * KAPPA
+    for cap in (64, 3):
+        res = curvature.repair_with_curvature(
+            "U",
+            [a, b],
+            "clothoid",
+            KAPPA,
+            R_UAV,
+            obstacles,
+            sharpness_max=SHARPNESS,
+            max_iterations=cap,
+        )
+        rep = res.leg_repairs[0]
+        assert not res.cleared and "must cross that circle" in rep.reason
+        assert rep.path is rep.initial and rep.parameters == (k0,)
+        assert rep.remaining == rep.hits == (0,) and rep.refinements == 0
+        want = min(cap, curvature.DEFAULT_CURVATURE_STEPS)
+        assert rep.steps == want == res.iterations
+        assert ("max_iterations=3" in rep.reason) == (cap == 3)
+        first = curvature._LazyEval(rep.initial, circles)
+        args = (a, b, k0, KAPPA, SHARPNESS, curvature.DEFAULT_CURVATURE_STEPS, cap, circles)
+        unpruned = curvature._stepwise_clothoid(*args, "U leg 0", str, first, certify=False)
+        assert not unpruned.cleared and unpruned.steps == rep.steps
+
+
+def _segment_distances(c: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Distances from the point ``c`` to the segments ``p[i] -> q[i]`` (rows)."""
+    d = q - p
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), np.finfo(float).tiny)
+    t = np.clip(np.einsum("ij,ij->i", c - p, d) / dd, 0.0, 1.0)
+    return np.hypot(*(p + t[:, None] * d - c).T)
+
+
+def _escape(a: Pose, b: Pose, length: float, centre: np.ndarray) -> tuple[float, float]:
+    """The farthest from ``centre`` that a two-segment path a -> p -> b with p on the
+    boundary of the ellipse ``|p - a| + |p - b| = length`` keeps (the paths no longer than
+    ``length`` that bow out most), over BOUNDARY_POINTS points p; and the most it may be
+    off for a p between them (the distance is 1-Lipschitz in p, and the boundary moves at
+    most the big half axis per radian)."""
+    pa, pb = np.array([a.x, a.y]), np.array([b.x, b.y])
+    chord = float(np.linalg.norm(pb - pa))
+    u = (pb - pa) / chord
+    v = np.array([-u[1], u[0]])
+    big = 0.5 * length
+    small = math.sqrt(max(big * big - 0.25 * chord * chord, 0.0))
+    th = np.linspace(0.0, 2.0 * math.pi, BOUNDARY_POINTS)
+    p = 0.5 * (pa + pb) + np.outer(big * np.cos(th), u) + np.outer(small * np.sin(th), v)
+    ra, rb = np.broadcast_to(pa, p.shape), np.broadcast_to(pb, p.shape)
+    keep = np.minimum(_segment_distances(centre, ra, p), _segment_distances(centre, p, rb))
+    return float(keep.max()), 0.5 * big * (th[1] - th[0])
+
+
+def test_separation_depth_against_the_worst_escaping_paths():
+    # Every curve from a to b no longer than L lies in the ellipse; the paths a -> p -> b
+    # through its boundary are the ones that get farthest around a circle.  Whenever the
+    # bound says "deeper than depth", every such path must come within rho - depth of the
+    # centre (up to the boundary sampling's own error).  Scales from 1e-2 to 1e3, lengths
+    # from nearly the chord (thin ellipses) to twice it.
+    rng = np.random.default_rng(11)
+    fired = 0
+    for _ in range(DEPTH_CASES):
+        scale = 10.0 ** rng.uniform(-2.0, 3.0)
+        a = Pose(*(rng.uniform(-1.0, 1.0, 2) * scale), 0.0)
+        b = Pose(*(rng.uniform(-1.0, 1.0, 2) * scale), 0.0)
+        pa, pb = np.array([a.x, a.y]), np.array([b.x, b.y])
+        chord = float(np.linalg.norm(pb - pa))
+        length = chord * (1.0 + 10.0 ** rng.uniform(-6.0, 0.0))
+        centre = pa + rng.uniform(0.0, 1.0) * (pb - pa) + rng.normal(size=2) * 0.2 * chord
+        rho = rng.uniform(0.05, 1.0) * chord
+        circles = curvature._inflated([Circle(tuple(centre), rho)], 0.0)
+        depth = curvature._separation_depth(a, b, length, circles, 0)
+        if depth <= 0.0:
+            continue
+        fired += 1
+        keep, sampling = _escape(a, b, length, centre)
+        assert circles.rho[0] - keep >= depth - sampling
+    assert fired >= DEPTH_CASES // 5
+
+
+def test_certificate_uses_the_longest_step():
+    # Steps whose lengths differ a lot: at kappa_max the leg is ~17 long, at k0 ~59 (a
+    # loop), the chord 15.  Every curve no longer than the shortest step crosses the chord's
+    # perpendicular bisector within its ellipse's small half axis sqrt(8.58^2 - 7.5^2) ~ 4.2
+    # of the chord, inside the radius-7 circle about the chord's middle by ~2.8; but the
+    # ellipse of the longest step has a path a -> p -> b around the circle (p at the tip of
+    # its small half axis), so nothing proves the longest step fails, and the certificate,
+    # which must cover every step, does not fire.
+    a, b = Pose(0.0, 0.0, 1.0), Pose(15.0, 0.0, 0.0)
+    centre, rho = np.array([7.5, 0.0]), 7.0
+    circles = curvature._inflated([Circle(tuple(centre), rho - R_UAV)], R_UAV)
+    k0 = 0.5 * KAPPA
+    kappas = curvature._step_kappas(k0, KAPPA, curvature.DEFAULT_CURVATURE_STEPS, 64)
+    legs = [clothoid.cc_path(a, b, k, SHARPNESS) for k in kappas]
+    short = min(leg.length for leg in legs)
+    long = max(leg.length for leg in legs)
+    bounds = curvature._step_lengths(a, b, kappas, SHARPNESS)
+    for leg, bound in zip(legs, bounds, strict=True):
+        assert leg.length <= bound * (1.0 + LENGTH_BOUND_TOLERANCE) + LENGTH_BOUND_TOLERANCE
+    assert short < 18.0 and long > 55.0
+    # The ellipse of the longest step escapes the circle (independently: two segments).
+    keep, sampling = _escape(a, b, long, centre)
+    assert keep - sampling > rho
+    # The shortest step's ellipse alone does not: by hand, and the bound proves it.
+    small = math.sqrt((0.5 * short) ** 2 - 7.5**2)
+    assert rho - small > 2.0
+    alone = curvature._separation_depth(a, b, min(bounds), circles, 0)
+    assert alone > curvature.SEPARATION_DEPTH * circles.tol[0]
+    assert alone == pytest.approx(rho - small, abs=1e-3)
+    # The initial leg meets the circle, so the certificate is asked, and declines.
+    first = curvature._LazyEval(clothoid.cc_path(a, b, k0, SHARPNESS), circles)
+    assert first.hits
+    assert curvature._separated(a, b, kappas, SHARPNESS, circles, first.hits) is None
+    # One step alone (the shortest) is proven.
+    i = int(np.argmin(bounds))
+    assert curvature._separated(a, b, [kappas[i]], SHARPNESS, circles, first.hits) is not None

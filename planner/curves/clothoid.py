@@ -67,9 +67,14 @@ are at most ``4 R`` apart, which covers every pose pair.  A word's length is pie
 smooth in the peak, so the shortest over a finite set of peaks is a little above the best
 peak's (about 1% on average against a dense set of 160 peaks).  :func:`cc_path` finds that
 shortest word by a scalar scan (:func:`_shortest_cc_plan`) that bounds the turns it has not
-evaluated and computes elementary paths only for words that can still win; its lengths are
-those of the peak table of :func:`cc_candidates` to rounding (~1e-15 relative), and so is its
-choice, but for words tied to within rounding of :data:`TIE_TOLERANCE`.
+evaluated and computes elementary paths only for words that can still win.  It reads the
+poses only through ``end - start`` and the headings, so it is the plan of the pair moved to
+the origin; there its lengths are those of the peak table of :func:`cc_candidates` to
+rounding (~1e-15 relative), and so is its choice, but for words tied to within rounding of
+:data:`TIE_TOLERANCE`.  The table works from the absolute coordinates and rounds relative to
+them: far from the origin the two agree to ~1e-15 of the coordinates' magnitude (at
+coordinates ~1e6 that is ~1e-10 of a short path), and near-degenerate pairs (on the table's
+tolerance tests) may get another word there.
 
 Many pose pairs.  :func:`cc_lengths_and_turning` (one turn geometry) and
 :func:`cc_lengths_and_turning_at` (a peak curvature per pair) evaluate the word table of
@@ -1713,8 +1718,10 @@ def _shortest_cc_plan(start: Pose, end: Pose, fam: _TurnFamily) -> _Plan | None:
     """:meth:`_WordTable.best` of ``_word_table(start, end, fam)`` in scalar arithmetic, the
     elementary paths evaluated only for the words that can still be shortest.
 
-    The words and formulas are the table's, rearranged (so the lengths agree to rounding,
-    ~1e-15 relative): the centres' differences are ``v = D + x_Omega U + y_Omega W`` with
+    The words and formulas are the table's, rearranged (so the lengths agree to rounding:
+    ~1e-15 relative near the origin, ~1e-15 of the coordinates' magnitude far from it, where
+    the table rounds relative to the coordinates and this scan, reading only
+    ``end - start``, does not): the centres' differences are ``v = D + x_Omega U + y_Omega W`` with
     pose-pair vectors ``D``, ``U``, ``W`` per word; a CCC word's joints lie in the directions
     ``phi +- beta`` from its first centre, ``phi`` the direction of ``v`` and
     ``beta = atan2(h, |v| / 2)`` (``h`` the middle centre's distance from the centres'
@@ -2995,10 +3002,13 @@ def cc_path(start: Pose, end: Pose, kappa_max: float, sharpness_max: float) -> C
         ``LSL``, ``LSR``, ``RSL``, ``RSR``, ``RLR``, ``LRL``, over the turns of every peak
         curvature of :func:`cc_peak_curvatures` (arcs at that curvature, clothoids at
         ``sharpness_max``).  Some word always exists (see the module notes).  Its length
-        is the least of :func:`cc_candidates` to rounding (~1e-15 relative; the two order
-        the same formulas differently), and its word that one's but for ties (to
+        is the least of :func:`cc_candidates` to rounding (the two order the same formulas
+        differently; ~1e-15 relative near the origin, ~1e-15 of the coordinates' magnitude
+        far from it, where the table rounds relative to the coordinates and this path, built
+        from ``end - start``, does not), and its word that one's but for ties (to
         :data:`TIE_TOLERANCE`, broken as there: the earlier word, then the higher peak)
-        whose margin is within rounding.
+        whose margin is within rounding, and far from the origin but for near-degenerate
+        pairs whose tolerance tests the table's rounding flips.
     """
     _check_pose("start", start)
     _check_pose("end", end)

@@ -293,12 +293,16 @@ def _ph_chain_distances(
 ) -> np.ndarray:
     """The least of :func:`_ph_distances` ``(K,)`` over several PH quintics, all in one pass.
 
-    Each piece's values are those of :func:`_ph_distances` bit for bit: its samples, its
+    Each piece's values are those of :func:`_ph_distances` to rounding: its samples, its
     near circles and their critical polynomials are formed by the same operations on the
     same operands, only gathered, so that the sample distances of all pieces take one
     array evaluation and the critical points of all near (piece, circle) pairs one stack of
     companion matrices (the eigenvalues of each matrix do not depend on the others in the
-    stack; the minimum is exact whatever the order).
+    stack; the minimum is exact whatever the order).  Only the Bernstein evaluation at the
+    critical points is one matrix product over the whole stack, and BLAS may round a row of
+    it differently with the product's shape (OpenBLAS does for a one-row product): there a
+    distance may differ by a few ulps of the piece's control-point extent (a 6-term sum with
+    non-negative weights summing to 1); elsewhere the values are the same bit for bit.
     """
     if len(segs) == 1:
         return _ph_distances(segs[0], px, py, radii, spacing, exact)

@@ -131,10 +131,11 @@ CERTAIN_CLOTHOID_POINTS = 8
 SEPARATION_DIRECTIONS = 16
 #: Slack of the separation certificate, relative to the problem's scale (``1 + |a| + |b| +
 #: length``): the legs' ends may sit off the poses by the clothoid family's end-pose
-#: precision (1e-9 of the scale), their lengths exceed the word table's by a tie tolerance
-#: (1e-12) and rounding, and a chord of a thin ellipse is a quadratic's root (rounding
-#: ``~sqrt(eps)`` of the scale at worst); this is far above all of them and far below any
-#: penetration worth a certificate.
+#: precision (1e-9 of the scale), their lengths (``cc_path``'s scan) exceed the bound of
+#: :func:`_step_lengths` (the word table of the pair moved to the origin) by at most a
+#: flipped tie (the table's TIE_TOLERANCE, 1e-12 relative) and rounding, and a chord of a
+#: thin ellipse is a quadratic's root (rounding ``~sqrt(eps)`` of the scale at worst); this
+#: is far above all of them and far below any penetration worth a certificate.
 SEPARATION_SLACK = 1e-6
 #: A step is certified to meet a circle only when the bound on its penetration exceeds this
 #: many times the circle's hit tolerance: the repair's clearances are resolved to half that
@@ -172,7 +173,10 @@ class LegRepair:
     remaining : tuple of int
         Indices of the obstacles the final leg still meets (empty when cleared).
     steps : int
-        Curvature steps taken (iterations of the algorithm).
+        Curvature steps taken (iterations of the algorithm).  A clothoid failure that the
+        separation certificate proves before any step is built counts the steps it covers
+        (all proven to fail, none built): what the stepping itself would have counted, so
+        the count does not depend on whether the certificate decided.
     refinements : int
         Evaluations of the cut-back root-finder (or of the grid search).
     cleared : bool
@@ -1342,16 +1346,21 @@ def _step_lengths(a: Pose, b: Pose, kappas: Sequence[float], sharpness: float) -
     ``kappa`` (``inf`` where no word joins the poses).
 
     ``cc_path`` builds the shortest word over the peak curvatures
-    :func:`~planner.curves.clothoid.cc_peak_curvatures` (``kappa``, ``sharpness``) (ties to
-    a relative 1e-12, which :data:`SEPARATION_SLACK` covers): every peak's shortest word
-    is measured, each distinct peak once (the steps share most of them), in one batch."""
+    :func:`~planner.curves.clothoid.cc_peak_curvatures` (``kappa``, ``sharpness``) by a scan
+    that reads the poses only through ``b - a`` and the headings: it is the word table's
+    choice for the pair moved to the origin, to rounding and ties within a relative 1e-12,
+    which :data:`SEPARATION_SLACK` covers.  So the table is evaluated on that moved pair
+    (the table at the poses' own coordinates rounds relative to them, and far from the origin
+    may even flip a near-degenerate pair's tolerance tests to a shorter word than
+    ``cc_path``'s): every peak's shortest word is measured, each distinct peak once (the
+    steps share most of them), in one batch."""
     from planner.curves import clothoid
 
     peaks = [clothoid.cc_peak_curvatures(k, sharpness) for k in kappas]
     unique = np.unique(np.concatenate(peaks))
     n = unique.size
-    row = np.array([[a.x, a.y, a.heading]]).repeat(n, axis=0)
-    end = np.array([[b.x, b.y, b.heading]]).repeat(n, axis=0)
+    row = np.array([[0.0, 0.0, a.heading]]).repeat(n, axis=0)
+    end = np.array([[b.x - a.x, b.y - a.y, b.heading]]).repeat(n, axis=0)
     lengths = clothoid.cc_lengths_and_turning_at(row, end, unique, sharpness).length
     return [float(lengths[np.searchsorted(unique, p)].min()) for p in peaks]
 
@@ -1772,9 +1781,14 @@ def repair_with_curvature(
     -------
     CurvatureRepair
         ``cleared=False`` with a reason naming the leg and the obstacle when no curvature
-        within the bound clears it; the legs are then the best attempts (least total
-        penetration among the steps; a clothoid leg whose failure the separation
-        certificate proves before any step is built keeps its initial leg).
+        within the bound clears it; the legs are then the best attempts: the least deep
+        step's leg (least total penetration among the steps).  Exception: a clothoid leg
+        whose failure the separation certificate proves before any step is built (every
+        step's leg must cross one circle) keeps its initial leg: its ``LegRepair`` has
+        ``path is initial``, ``parameters == (curvature_ratio * kappa_max,)``,
+        ``remaining`` the obstacles the initial leg meets, ``refinements == 0``, and
+        ``steps`` the number of curvature steps the certificate covers (``steps``, or
+        fewer when ``max_iterations`` caps them), none of which was built.
     """
     if not isinstance(uav_id, str):
         raise ValueError(f"uav_id must be a string, got {uav_id!r}")
