@@ -14,7 +14,7 @@ import pytest
 from planner.geometry import Pose
 from planner.heuristics import conflicts, cooperative
 from planner.heuristics.cooperative import LENGTH_TOLERANCE, _detour_bound
-from planner.heuristics.stretch import StretchMemo
+from planner.heuristics.stretch import StretchMemo, smallest_loop_gain
 from planner.scenario import load_builtin
 
 #: Samples per path when two plans are compared pose by pose.
@@ -142,7 +142,7 @@ def _run_detour(
     track = SimpleNamespace(
         legs=(SimpleNamespace(length=10.0),), poses=(Pose(0, 0, 0), Pose(10, 0, 0)), path=path
     )
-    cfg = SimpleNamespace(radius={"UAV1": 1.0}, obstacles=())
+    cfg = SimpleNamespace(radius={"UAV1": 1.0}, obstacles=(), meets_memo={})
     return cooperative._detour_to_length("UAV1", track, target, cfg, 1), tried
 
 
@@ -431,6 +431,38 @@ def test_stretch_raised_skips_the_setters_only_before_the_last_raise(monkeypatch
     assert cooperative._stretch_raised(safe, targets, failed, cfg, 1, {}, {}) is None
     assert log == ["UAV1", "UAV1", "UAV2"]
     assert failed["UAV2"].count("UAV1 fails") == 2 and failed["UAV2"].count("UAV2 fails") == 1
+
+
+def test_stretch_raised_gives_every_reason_when_no_second_raise_follows(monkeypatch) -> None:
+    """UAV2 failed at the reference and its loop (half UAV1's kappa_max) sets the first
+    raise; UAV1 fails there, and its smaller loop cannot raise it again: the plan is
+    infeasible, and its reason is the one found with every UAV stretched at every raise
+    (UAV2's failure at the raised arrival included), not only UAV1's."""
+    safe = {u: SimpleNamespace(path=SimpleNamespace(length=10.0)) for u in ("UAV1", "UAV2")}
+    cfg = SimpleNamespace(
+        speed=dict.fromkeys(safe, 1.0),
+        kappa={"UAV1": 1.0, "UAV2": 0.5},
+        family="dubins",
+        sharpness={},
+    )
+
+    def stretch_one(u: str, track: Any, target: float, cfg: Any, rnd: int, kept=frozenset()):  # noqa: ANN001, ANN202
+        return SimpleNamespace(tag=(u, target)), "", f"{u} fails at {target!r}"
+
+    reasons = []
+    for skip in (True, False):
+        with monkeypatch.context() as mp:
+            mp.setattr(cooperative, "_stretch_one", stretch_one)
+            if not skip:
+                every = cooperative._stretch_all
+                mp.setattr(cooperative, "_stretch_all", lambda *a, every=every: every(*a[:7]))
+            failed = {"UAV2": "UAV2 fails at the reference"}
+            targets = {"UAV1": 10.0, "UAV2": 10.0}
+            assert cooperative._stretch_raised(safe, targets, failed, cfg, 1, {}, {}) is None
+            reasons.append(failed["UAV2"])
+    assert reasons[0] == reasons[1]
+    raised = 10.0 + smallest_loop_gain("dubins", 0.5, None)
+    assert reasons[0].endswith(f"UAV1 fails at {raised!r}; UAV2 fails at {raised!r}")
 
 
 def test_the_uavs_that_set_a_raise_do_not_change_the_next_one() -> None:

@@ -191,23 +191,32 @@ def test_remembered_legs_are_the_computed_ones_and_asked_once(monkeypatch, famil
     assert runs.count(False) == len(pairs) * (1 if family == "ph" else 2)
 
 
-def test_memo_keys_are_the_exact_bits_and_the_builders_bounds():
+def _path_bits(p) -> bytes:
+    """The path's length and sampled poses as bits: the sign of a zero included."""
+    s = np.linspace(0.0, float(p.length), MEMO_SAMPLES)
+    return np.float64(p.length).tobytes() + np.asarray(p.poses(s), dtype=float).tobytes()
+
+
+@pytest.mark.parametrize(("family", "kappa"), [("dubins", 0.1), ("clothoid", 0.1), ("ph", 0.08)])
+def test_memo_keys_are_the_exact_bits_and_the_builders_bounds(family, kappa):
     """Builders with other bounds sharing one memo, and poses equal as numbers but not as
-    bits (0.0 and -0.0), get their own entries."""
-    memo = LegMemo()
+    bits (0.0 and -0.0, in either order of asking), get what builders without a memo
+    compute, bit for bit (signs of zeros included)."""
     a, b = Pose(0.0, 0.0, 0.0), Pose(30.0, 5.0, 1.0)
-    wide = LegBuilder("clothoid", 0.1, memo=memo)
-    tight = LegBuilder("clothoid", 0.2, memo=memo)
-    gentle = LegBuilder("clothoid", 0.1, 0.001, memo=memo)
-    legs = [x.build(a, b) for x in (wide, tight, gentle)]
-    assert len({id(leg) for leg in legs}) == 3 and len(memo.entries) == 3
-    for builder, leg in zip((wide, tight, gentle), legs, strict=True):
-        fresh = LegBuilder(builder.family, builder.kappa_max, builder.sharpness_max).build(a, b)
-        assert _same_path(leg.path, fresh.path)
-    signed = Pose(-0.0, 0.0, -0.0)
-    assert signed == a  # equal as numbers ...
-    assert wide.build(signed, b) is not legs[0]  # ... but not the same bits
-    assert len(memo.entries) == 4
+    signed_a, signed_b = Pose(-0.0, 0.0, -0.0), Pose(30.0, -0.0, 1.0)
+    assert signed_a == a  # equal as numbers
+    bounds = [(kappa, None), (2.0 * kappa, None)]
+    if family == "clothoid":
+        bounds.append((kappa, 0.001))
+    pairs = [(a, b), (signed_a, b), (a, signed_b), (signed_a, signed_b)]
+    for order in (pairs, pairs[::-1]):
+        memo = LegMemo()
+        for k, sharp in bounds:
+            builder = LegBuilder(family, k, sharp, memo=memo)
+            plain = LegBuilder(family, k, sharp)
+            for start, end in order:
+                got = _path_bits(builder.build(start, end).path)
+                assert got == _path_bits(plain.build(start, end).path)
 
 
 def test_a_bad_memo_is_rejected():

@@ -85,17 +85,38 @@ def _stretch_pair(monkeypatch: pytest.MonkeyPatch, *args, **kwargs):
     return with_bound, without
 
 
+#: The curvature bounds' radii and the radius ratios of the legs compared with and without
+#: the bound: small radii against long legs, and CSC legs whose radii are up to 30 times
+#: the minimum (the LSL/RSR radii knob of unequal radii, whose word may vanish below x = 1).
+STRETCH_R_MINS = (0.05, 0.2, 1.0)
+STRETCH_RADIUS_RATIO = 30.0
+
+
+def _stretch_leg(rng: np.random.Generator, a: Pose, b: Pose, r_min: float) -> dubins.DubinsPath:
+    """A CSC leg of random radii (each the minimum or up to STRETCH_RADIUS_RATIO times it)
+    when that word exists between the poses, else the shortest leg."""
+    word = str(rng.choice(CSC))
+    radii = tuple(
+        r_min * float(rng.choice([1.0, rng.uniform(1.0, STRETCH_RADIUS_RATIO)])) for _ in "01"
+    )
+    try:
+        return dubins.path(a, b, word, radii, min_radius=r_min)
+    except ValueError:
+        return dubins.shortest(a, b, r_min)
+
+
 def test_stretches_are_the_same_with_and_without_the_bound(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     rng = np.random.default_rng(7)
     compared = 0
-    for _ in range(60):
+    for _ in range(120):
+        r_min = float(rng.choice(STRETCH_R_MINS))
         n = int(rng.integers(2, 5))
         poses = [Pose(0.0, 0.0, 0.0)]
         for _ in range(n):
             p = poses[-1]
-            step = rng.uniform(3.0, 15.0)
+            step = rng.uniform(3.0, 15.0) * float(rng.choice([1.0, 5.0 * r_min]))
             ang = p.heading + rng.uniform(-1.2, 1.2)
             poses.append(
                 Pose(
@@ -104,12 +125,12 @@ def test_stretches_are_the_same_with_and_without_the_bound(
                     float(rng.uniform(-math.pi, math.pi)),
                 )
             )
-        legs = [dubins.shortest(a, b, R_MIN) for a, b in zip(poses[:-1], poses[1:], strict=True)]
+        legs = [_stretch_leg(rng, a, b, r_min) for a, b in zip(poses[:-1], poses[1:], strict=True)]
         total = math.fsum(leg.length for leg in legs)
         target = total + float(rng.choice([0.05, 0.5, 3.0, 10.0, 40.0]))
-        a, b = _stretch_pair(monkeypatch, "u", poses, legs, "dubins", target, 1.0 / R_MIN)
+        a, b = _stretch_pair(monkeypatch, "u", poses, legs, "dubins", target, 1.0 / r_min)
         assert (a.how, a.exact, a.reason, a.poses) == (b.how, b.exact, b.reason, b.poses)
         s = np.linspace(0.0, float(a.path.length), 101)
         assert np.array_equal(a.path.poses(s), b.path.poses(s))
         compared += 1
-    assert compared == 60
+    assert compared == 120

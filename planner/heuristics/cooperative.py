@@ -145,9 +145,9 @@ DETOUR_TRY_SHORTFALL = 0.5 * DETOUR_SHORTFALL
 #: the excess grows from 0.011 to ~0.04 over offsets 0.42-1.6, 0.1% of the target).
 DETOUR_AIM_SHORTFALL = 0.5 * DETOUR_TRY_SHORTFALL
 #: DETOUR_AIM_RULE's re-plans per side at most: the first aim, and one corrected by the
-#: excess measured there (a secant step of the excess) when the first lands within
-#: DETOUR_SHORTFALL but outside the try window; a third would cost what the scan's next
-#: re-plan does.
+#: excess measured there (a secant step of the excess) when the first lands more than
+#: DETOUR_TRY_SHORTFALL below the target (within DETOUR_SHORTFALL or farther below); a
+#: third would cost what the scan's next re-plan does.
 DETOUR_AIM_STEPS = 2
 #: DETOUR_AIM_RULE solves for the aimed offset on the closed-form Dubins bound to this
 #: share of the leg's chord: far finer than the window the aim allows (a quarter of a
@@ -245,9 +245,10 @@ RAISED_ARRIVAL_RULE = (
     "change and a loop), the common arrival is raised to the latest at which every such UAV "
     "has its safe length plus its smallest loop, and every UAV, the reference included, is "
     "stretched to it; UAVs that then cannot be raise it once more the same way (at the first "
-    "raise the UAVs whose loops set it are stretched after the others, and not at all once "
-    "one of the others cannot be: their loops fit, so they cannot raise it further); if one "
-    "still cannot be, the plan is infeasible with every reason"
+    "raise the UAVs whose loops set it are stretched after the others, and once one of the "
+    "others cannot be, only when those cannot raise it further, for the plan's reason: "
+    "their own loops fit, so they cannot raise it); if one still cannot be, the plan is "
+    "infeasible with every reason"
 )
 
 #: How many times :data:`RAISED_ARRIVAL_RULE` may raise the arrival: once for the UAVs that
@@ -768,8 +769,11 @@ class _Detour:
     target: float
     rnd: int
     fraction: float = 0.5  # where along the leg the offset starts, as a fraction of it
-    #: :meth:`bound` by offset: the side order, the aim and the scan ask for the same ones.
-    bounds: dict[float, float] = field(default_factory=dict, compare=False, repr=False)
+    #: :meth:`bound` by offset and curvature bound: the side order, the aim and the scan ask
+    #: for the same ones.
+    bounds: dict[tuple[float, float], float] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
     def through(self, d: float, cfg: _Config) -> _Track | None:
         """The re-planned track through the waypoint at offset ``d`` (None: not flyable or
@@ -808,12 +812,14 @@ class _Detour:
     def bound(self, d: float, cfg: _Config) -> float:
         """A lower bound on the length of the track :meth:`through` would give at offset
         ``d`` if it is flyable (:func:`_detour_bound` of the re-planned leg, plus the other
-        legs).  Remembered by offset (the same config throughout: one detour search)."""
-        kept = self.bounds.get(d)
+        legs).  Remembered by offset and the UAV's curvature bound (all it reads of
+        ``cfg``)."""
+        kappa = cfg.kappa[self.uav_id]
+        kept = self.bounds.get((d, kappa))
         if kept is None:
             a, b = self.track.poses[self.leg], self.track.poses[self.leg + 1]
-            kept = self.rest + _detour_bound(a, self.pose_at(d), b, cfg.kappa[self.uav_id])
-            self.bounds[d] = kept
+            kept = self.rest + _detour_bound(a, self.pose_at(d), b, kappa)
+            self.bounds[d, kappa] = kept
         return kept
 
     @functools.cached_property
@@ -983,16 +989,13 @@ def _detour_to_length(
     uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
 ) -> tuple[_Track, str, str] | None:
     """:data:`DETOUR_RULE`: a length waypoint, then the stretch; None when none works."""
-    from planner.heuristics import conflicts
-
     legs = track.legs
     offsets = np.concatenate([[0.0], np.cumsum([float(leg.length) for leg in legs])])
-    r = cfg.radius[uav_id]
 
     def finished(found: _Track) -> tuple[_Track, str, str] | None:
         """``found`` stretched exactly and clear (None when it is not)."""
         st = _stretch(uav_id, found, target, cfg, rnd)
-        if st.exact and not conflicts.meets_obstacle(st.path, cfg.obstacles, r):
+        if st.exact and not _meets_obstacle(uav_id, st.path, cfg):
             added = found.added + _added_from(st.added, rnd)
             out = _Track(tuple(st.poses), tuple(st.legs), st.path, added)
             return out, f"{uav_id}: detour waypoint, then {st.how} ({st.reason})", ""
@@ -1118,8 +1121,9 @@ def _stretch_raised(
         if not raised:
             return None
         # The UAVs in ``why`` have their loops' room at ``raised`` (its maximum): in the next
-        # raise they count for nothing (:func:`_raised_targets`), so only the last one needs
-        # their stretches once another UAV has failed (for every reason).
+        # raise they count for nothing (:func:`_raised_targets`), so once another UAV has
+        # failed their stretches are needed only for the reasons of a plan that cannot be
+        # raised again (the last raise, or no later arrival for the new failures).
         setters = frozenset(why) if k < MAX_ARRIVAL_RAISES - 1 else frozenset()
         out, notes, fails = _stretch_all(safe, raised, "", cfg, rnd, frozen, done, setters)
         u0 = next(iter(raised))
@@ -1130,6 +1134,14 @@ def _stretch_raised(
         if not fails:
             note = f"{change}: " + "; ".join(why.values()) + " (a loop fits beyond that)"
             return out, [note, *notes], raised
+        skipped = [u for u in safe if u in setters and u not in out]
+        if skipped and not _raised_targets(safe, list(fails), raised, cfg):
+            # No further raise: the plan is infeasible, and its reason needs the skipped
+            # UAVs' too (their stretches cost time only on a failing plan).
+            more = _stretch_all({u: safe[u] for u in skipped}, raised, "", cfg, rnd, frozen, done)
+            fails = {u: fails.get(u) or more[2][u] for u in safe if u in fails or u in more[2]}
+            failed[first] += f"; with the {change}: " + "; ".join(fails.values())
+            return None
         failed[first] += f"; with the {change}: " + "; ".join(fails.values())
         why, current = fails, raised
     return None

@@ -760,7 +760,8 @@ def _csc_reach_bound(
     at its end of the leg is tangent to the other circle: ``s_j R_j (1 - cos dh) = (p_j -
     p_k) . n_k`` (``s`` the turn, ``n`` the pose's left normal), linear in ``x``.  The word
     exists while ``|c1 - c0|^2 - (s1 R1 - s0 R0)^2 >= 0``, quadratic in ``x``.  With no wrap
-    in the scanned range, the samples from ``lo`` up to the last grid point before the word
+    in the scanned range and no end of the word between ``lo`` and the leg (``x = 1``,
+    where it exists), the samples from ``lo`` up to the last grid point before the word
     ends (or ``hi``) are at most the length there: one evaluation there, and one beyond
     showing that the scan stops, replace the scan.  ``bound`` holds for the length at every
     ``x`` in ``[lo, top]`` (``top`` that last grid point), and the word does not exist at the
@@ -785,13 +786,18 @@ def _csc_reach_bound(
             ends = [(-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)]
     elif qb != 0.0:
         ends = [-qc / qb]
+    if any(lo <= x < 1.0 for x in ends):
+        # The word may vanish between lo and the leg (LSL/RSR scaling one radius, unequal
+        # radii): the length below that gap is not bounded by the length above it.
+        return unproven
     up = _scan_grid(lo, hi)[0]
     stop = min([x for x in ends if 1.0 < x <= hi], default=math.inf)
     last = max(j for j, x in enumerate(up) if x <= stop) if stop < math.inf else len(up) - 1
     top = up[last]
     # Wraps: arc 1 where the start line touches circle 2, arc 2 where the end line touches
     # circle 1.
-    one_minus_cos = 1.0 - (cs0 * cs1 + sn0 * sn1)
+    # 1 - cos dh as half the squared chord of the unit headings: no cancellation near dh = 0.
+    one_minus_cos = 0.5 * ((cs0 - cs1) ** 2 + (sn0 - sn1) ** 2)
     for s, a, b, rhs in (
         (d3, a1, b1, -dx * sn0 + dy * cs0),
         (d1, a0, b0, dx * sn1 - dy * cs1),
@@ -1646,7 +1652,11 @@ class StretchMemo:
     it is a function of (bit patterns of numbers; a leg by identity, kept alive here) and is
     always computed by the same kernel, so a value found is the value that would be
     computed: a stretch returns the same with or without a memo, whatever other stretches
-    share it.
+    share it.  For the detour scans' batched Dubins lengths
+    (:func:`~planner.curves.dubins.lengths_and_turning` with ``rowwise=False``) this rests
+    on numpy giving each element the same result whatever the batch it is computed in
+    (the same elementwise operations on every row), which
+    ``tests/test_dubins.py::test_forced_vectorised_rows_do_not_depend_on_the_batch`` guards.
 
     Create one per plan and pass it to each of its :func:`stretch_to_length` calls.
     """
@@ -2187,7 +2197,8 @@ class _Detours:
         if self.memo is None or not sc.key:
             n = len(sc.d) if stop is None else min(stop, len(sc.d))
             return self._first_roots, (sc.leg, sc.side, sc.turn_at, value, tol, n), stop
-        n = len(sc.d) if stop is None else stop
+        # Clamped as the local key: a stop past the scan's end is the whole scan.
+        n = len(sc.d) if stop is None else min(stop, len(sc.d))
         return self.memo._roots, sc.key + _KEY2.pack(value, tol) + n.to_bytes(4, "little"), n
 
     def first_root(
