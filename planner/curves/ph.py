@@ -391,7 +391,7 @@ def _dgeev() -> Any:
     return lapack.dgeev
 
 
-#: :func:`no_unit_roots` proves a polynomial root-free on ``[0, 1]`` when its Bernstein
+#: :func:`_no_unit_roots` proves a polynomial root-free on ``[0, 1]`` when its Bernstein
 #: coefficients all have one sign and are at least this times the sum of the absolute
 #: power coefficients ``S`` away from zero.  Sound: the computed Bernstein coefficients
 #: err by at most ``(degree + 2) eps S`` (weights at most 1), far below; and a polynomial
@@ -402,21 +402,43 @@ def _dgeev() -> Any:
 BERNSTEIN_EXCLUSION_RTOL = 1e-6
 
 
+def bernstein_weights(degree: int) -> tuple[tuple[float, ...], ...]:
+    """The power-to-Bernstein map on ``[0, 1]`` of polynomials of ``degree``: the Bernstein
+    coefficients of ``p(t) = sum_j c_j t**j`` are ``b_k = sum_{j <= k} W[k][j] c_j`` with
+    ``W[k][j] = C(k, j) / C(degree, j)`` (each weight in ``(0, 1]``).
+
+    Parameters
+    ----------
+    degree : int
+        ``>= 0``.
+
+    Returns
+    -------
+    tuple of tuple of float
+        ``degree + 1`` rows, row ``k`` of length ``k + 1`` (lower triangular).
+    """
+    if isinstance(degree, bool) or not isinstance(degree, int | np.integer) or degree < 0:
+        raise ValueError(f"degree must be an integer >= 0, got {degree!r}")
+    return _bernstein_weights(int(degree))
+
+
 @lru_cache(maxsize=16)
 def _bernstein_weights(degree: int) -> tuple[tuple[float, ...], ...]:
-    """Rows ``k``: ``C(k, j) / C(degree, j)`` for ``j <= k``, the power-to-Bernstein map
-    on ``[0, 1]`` (``b_k = sum_j C(k, j) / C(degree, j) c_j``)."""
+    # :func:`bernstein_weights` without the check, for the root-free test's hot path.
     return tuple(
         tuple(math.comb(k, j) / math.comb(degree, j) for j in range(k + 1))
         for k in range(degree + 1)
     )
 
 
-def no_unit_roots(coefficients: Sequence[float]) -> bool:
+def _no_unit_roots(coefficients: Sequence[float]) -> bool:
     """True when the polynomial with these ascending power coefficients provably has no
     root in ``[0, 1]``: its Bernstein coefficients on ``[0, 1]`` all share one sign, clear
     of zero by :data:`BERNSTEIN_EXCLUSION_RTOL` (then ``p(t)``, a convex combination of
-    them, does too).  False means only "not proven" (the caller finds the roots)."""
+    them, does too).  False means only "not proven" (the caller finds the roots).
+
+    Private and unchecked (the root finders' hot path; they pass one or more finite or
+    non-finite floats): non-finite coefficients give False."""
     c = coefficients
     # The end coefficients are p(0) and p(1): opposite signs (a root inside, the common
     # case) settle it at once.
@@ -452,10 +474,10 @@ def _unit_root_list(coefficients: Sequence[float]) -> list[float]:
 
     Scalar bookkeeping around one LAPACK call: the fitting loops call this tens of times
     per fit, and numpy's per-call overhead on five-element arrays cost more than the
-    eigenvalue solve itself.  A polynomial :func:`no_unit_roots` proves root-free on the
+    eigenvalue solve itself.  A polynomial :func:`_no_unit_roots` proves root-free on the
     interval (a third of the calls of a PH plan) skips the call.
     """
-    if no_unit_roots(coefficients):
+    if _no_unit_roots(coefficients):
         return []
     degree = len(coefficients) - 1
     while degree > 0 and coefficients[degree] == 0.0:

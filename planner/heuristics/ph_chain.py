@@ -494,7 +494,7 @@ def unit_roots(coefficients: Sequence[float]) -> list[float]:
     """
     c = [float(v) for v in coefficients]
     scale = max(map(abs, c)) if c else 0.0
-    if scale == 0.0 or ph.no_unit_roots(c):
+    if scale == 0.0 or ph._no_unit_roots(c):
         return []
     degree = len(c) - 1
     # Leading coefficients that vanish relative to the rest lower the degree.
@@ -998,10 +998,10 @@ _B2P_MATRIX = np.array([[(_B2P[j][k] if k <= j else 0.0) for k in range(6)] for 
 
 @functools.lru_cache(maxsize=16)
 def _bernstein_matrix(degree: int) -> np.ndarray:
-    """:func:`planner.curves.ph._bernstein_weights` as a lower-triangular matrix
+    """:func:`planner.curves.ph.bernstein_weights` as a lower-triangular matrix
     (read-only): Bernstein coefficients ``= power coefficients @ M.T``."""
     m = np.zeros((degree + 1, degree + 1))
-    for k, row in enumerate(ph._bernstein_weights(degree)):
+    for k, row in enumerate(ph.bernstein_weights(degree)):
         m[k, : k + 1] = row
     m.flags.writeable = False
     return m
@@ -1016,8 +1016,14 @@ def batch_unit_roots(
     Returns ``(roots, valid)`` of shape ``(P, degree)``.  Rows whose leading coefficient
     vanishes (exactly, or relative to the row's largest when ``relative``, the rules of
     :func:`planner.curves.ph.curvature_critical_parameters` and :func:`unit_roots`) or
-    that are not finite go through ``scalar`` (the one-polynomial routine), so every row
-    gets exactly the one-at-a-time treatment; the others share one LAPACK call.
+    that are not finite go through ``scalar`` (the one-polynomial routine); the others
+    share one LAPACK call.  Rows the Bernstein sign test proves root-free get no roots, as
+    one at a time, but the test here is a matrix product, which may round differently
+    from the scalar sums (BLAS's order of summation; an error of a few ulps of the
+    coefficients), so a row whose Bernstein coefficient lies within that of the test's
+    threshold may be proven here and not one at a time, or the reverse.  Either way is
+    sound: the threshold is far above any such error, so a proven row has no root in
+    ``[0, 1]``, and an unproven one has its roots found by the eigenvalues.
     """
     c = coefficients
     count, degree = c.shape[0], c.shape[1] - 1
@@ -1026,8 +1032,9 @@ def batch_unit_roots(
     lead = c[:, -1]
     scale = np.max(np.abs(c), axis=1)
     full = np.isfinite(scale) & (np.abs(lead) > (1e-14 * scale if relative else 0.0))
-    # Rows proven root-free on [0, 1] (planner.curves.ph.no_unit_roots, vectorised: the
-    # same test and margin) have no roots to find, on either path.
+    # Rows proven root-free on [0, 1] (planner.curves.ph._no_unit_roots, vectorised: the
+    # same test and margin, rounded as a matrix product) have no roots to find, on either
+    # path.
     bern = c @ _bernstein_matrix(degree).T
     bar = ph.BERNSTEIN_EXCLUSION_RTOL * np.sum(np.abs(c), axis=1)[:, None]
     with np.errstate(invalid="ignore"):
@@ -3001,11 +3008,22 @@ def no_flyable_quintic(
     bool
     """
     k = _check_kappa(kappa_max)
-    a, b = _check_poses([start, end])
+    for name, p in (("start", start), ("end", end)):
+        if not isinstance(p, Pose):
+            raise ValueError(f"{name} must be a Pose, got {type(p).__name__}")
+    if start.x == end.x and start.y == end.y:
+        raise ValueError(f"start and end coincide at ({start.x}, {start.y})")
+    a, b = start, end
     try:
-        low, high = (float(v) for v in speeds)
-    except (TypeError, ValueError):
-        raise ValueError(f"speeds must be a pair (low, high) of numbers, got {speeds!r}") from None
+        pair = tuple(speeds)
+    except TypeError:
+        pair = ()
+    if len(pair) != 2 or not all(
+        isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+        for v in pair
+    ):
+        raise ValueError(f"speeds must be a pair (low, high) of numbers, got {speeds!r}")
+    low, high = float(pair[0]), float(pair[1])
     if not (0.0 < low <= high < math.inf):
         raise ValueError(f"speeds must satisfy 0 < low <= high < inf, got {speeds!r}")
     legs = [_Leg(a, b, k, sign, complex(ref, 0.0)) for sign in (1.0, -1.0) for ref in (1.0, -1.0)]
@@ -3265,15 +3283,15 @@ def stretch_by_speeds(
     # the first direction's scans, and the search for a bound that does not exist costs
     # more than they do): a scan they would skip finds no step anyway, so skipping it
     # only saves time.
-    ceiling_memo: list[list[float] | None] = []
+    # The legs and speeds the ceilings bound, captured now: a failure's reason asks for
+    # them after ``_other_branches`` may have rebound ``legs`` to other branches, and the
+    # certified bound it reports is the one of the chain's own branches.
     ceiling_legs, ceiling_x = legs, x
 
+    @functools.cache
     def ceilings() -> list[float] | None:
-        if not ceiling_memo:
-            ceiling_memo.append(
-                _ceilings(ceiling_legs, ceiling_x, k, target) if target > length else None
-            )
-        return ceiling_memo[0]
+        # Computed on the first call only (this call's own cache, not shared).
+        return _ceilings(ceiling_legs, ceiling_x, k, target) if target > length else None
 
     lengths = [leg.length_at(*xi) for leg, xi in zip(legs, x, strict=True)]
 

@@ -71,6 +71,11 @@ Choices this module makes where the chapter is silent (each is recorded in the w
   not when the chapter's legs are no longer than the straight lines through any point of
   the other waypoint's ray (no legs there could beat them), nor than the shortest Dubins
   legs at ``kappa_max`` through it where it is first placed (:data:`OTHER_SIDE_RULE`).
+* **Outward search, PH legs that cannot fly** (:data:`PH_UNFLYABLE_RULE`): the outward
+  search's probes of a leg skip building its PH candidates when a branch and bound over
+  their speeds proves none of the leg's quintics flyable (the probe's answer is the same:
+  no flyable candidate); the leg finally chosen is built as usual.  A proof, so the plans
+  are those without it, and no note records it.
 * **Adjusting a waypoint** (step (vii) of the chapter's loop, "adjust the waypoint and
   repeat"): when the hit lies on a leg that ends at a waypoint added for the same cluster,
   moving that waypoint further outward along its own line (by the hit's depth) is weighed
@@ -154,9 +159,12 @@ OTHER_SIDE_RULE = (
 #: How the PH outward search skips legs that cannot fly, in words (a proof, so the plans are
 #: those without it; :func:`_no_flyable_ph`).
 PH_UNFLYABLE_RULE = (
-    "a PH leg's candidates (kappa_max and the ladder's bounds) are not built when a branch "
-    "and bound over the speeds every one of them searches proves that no PH quintic of the "
-    "leg's four Hermite branches is flyable there: none could be chosen as a flyable leg"
+    "the outward search's probes of a PH leg (how clear its best flyable candidate is) do "
+    "not build its candidates (kappa_max and the ladder's bounds) when a branch and bound "
+    "over the speeds every one of them searches proves that no PH quintic of the leg's "
+    "four Hermite branches is flyable there: the probe then counts no flyable candidate, "
+    "as building them would; the leg chosen where the waypoint ends up is still built and "
+    "judged as usual"
 )
 #: The outward search (:func:`_outward_search`): a waypoint whose legs still enter the
 #: obstacle is moved outward along its line, first by the depth of the cut (at least
