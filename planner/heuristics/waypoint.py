@@ -1541,8 +1541,12 @@ def _probe(
     then exact, is negative) the other is asked only until a candidate is as good (the
     smaller of the two, exact, is what counts); when it can, each leg's candidates stop at
     the first clear one.  Most points so cost one or two legs instead of every candidate of
-    both judged against every circle.  Each point's answer is cached (its signs and its
-    smaller value, when negative, do not depend on ``first``)."""
+    both judged against every circle.  Each point's answer is cached: its signs and its
+    smaller value, when negative, do not depend on ``first``, but the other value may (a leg
+    asked second stops once it is as good), so where :func:`_built_search` probes next can
+    depend on which search of the same screen asked about a point first (the searches run
+    in a fixed order, so plans stay deterministic); every point's clear or not-clear
+    answer does not."""
     key = (
         line.centre.tobytes(),
         line.direction.tobytes(),
