@@ -1911,7 +1911,10 @@ def _ccc_entries(
         chord_scale, mu = peak[14], peak[15]
         word = 8 if lrl else 7
         # The middle turn first (it depends on beta alone), then the first: a side whose turns
-        # so far exceed the best (to the tie tolerance) is ruled out.
+        # so far exceed the best (to the tie tolerance) is ruled out.  The two turns' length
+        # (exact, or the sharpness/chord lower bound) is written out twice rather than called
+        # as a helper: this loop runs per word, peak and side of every cc_path call, and a
+        # Python call per turn would add to its hot path.
         for side in (0, 1):
             q = (beta if side == 0 else -beta) + half
             exact = True
