@@ -40,9 +40,10 @@ PLACEMENT_SPACING = 1e-3
 POSE_TOLERANCE = 1e-9
 
 
-def _distance_to_path(points: np.ndarray, path) -> np.ndarray:
+def _distance_to_path(points: np.ndarray, path, spacing: float = PLACEMENT_SPACING) -> np.ndarray:
     """Distance from points (N, 2) to a path, from geometry's closed forms on lines and
-    arcs and dense samples on clothoids."""
+    arcs and samples ``spacing`` apart on clothoids (an overestimate by at most
+    ``spacing / 2`` there)."""
     best = np.full(len(points), np.inf)
     for e in flatten(path):
         if e.length == 0.0:
@@ -53,7 +54,7 @@ def _distance_to_path(points: np.ndarray, path) -> np.ndarray:
             phi0 = e.start.heading - e.direction * math.pi / 2
             d = min_distance_to_arc(points, e.center, e.radius, phi0, e.sweep).distance
         else:
-            q = e.poses(sample_uniform(e, PLACEMENT_SPACING))[:, :2]
+            q = e.poses(sample_uniform(e, spacing))[:, :2]
             d = np.min(
                 np.hypot(points[:, None, 0] - q[None, :, 0], points[:, None, 1] - q[None, :, 1]),
                 axis=1,

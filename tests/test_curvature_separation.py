@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 import pytest
+from test_curvature_repair import _distance_to_path
 
 from planner.curves import clothoid
-from planner.curves.path import Arc, Line, flatten, sample_uniform
-from planner.geometry import Circle, Pose, min_distance_to_arc, min_distance_to_segment
+from planner.geometry import Circle, Pose
 from planner.heuristics import curvature
 
 KAPPA = 0.25
@@ -42,21 +42,7 @@ BOUNDARY_POINTS = 2001
 def _distance(point: tuple[float, float], path) -> float:
     """Distance from a point to a path: exact on lines and arcs, dense samples on clothoids
     (an overestimate by at most ``SPACING / 2``)."""
-    p = np.array([point])
-    best = math.inf
-    for e in flatten(path):
-        if e.length == 0.0:
-            continue
-        if isinstance(e, Line):
-            d = min_distance_to_segment(p, e.start.position, e.end.position).distance
-        elif isinstance(e, Arc):
-            phi0 = e.start.heading - e.direction * math.pi / 2
-            d = min_distance_to_arc(p, e.center, e.radius, phi0, e.sweep).distance
-        else:
-            q = e.poses(sample_uniform(e, SPACING))[:, :2]
-            d = np.hypot(q[:, 0] - point[0], q[:, 1] - point[1])
-        best = min(best, float(np.min(d)))
-    return best
+    return float(_distance_to_path(np.array([point]), path, SPACING)[0])
 
 
 def _case(rng: np.random.Generator, turn: float) -> tuple[Pose, Pose, list[Circle]]:
