@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.integrate import quad
 
 from planner.curves.path import (
     Arc,
@@ -19,15 +18,24 @@ from planner.curves.path import (
 )
 from planner.geometry import Pose, wrap_angle
 
-#: Closed forms against quadrature of the heading: quad reaches ~1e-13 on these smooth
-#: integrands, so 1e-10 leaves room without hiding a wrong formula.
+#: Closed forms against quadrature of the heading: Gauss-Legendre with
+#: :data:`QUADRATURE_NODES` nodes reaches ~1e-13 on these integrands (at most one period of
+#: cos/sin), so 1e-10 leaves room without hiding a wrong formula.
 QUADRATURE_TOLERANCE = 1e-10
+
+#: Nodes of the fixed Gauss-Legendre rule: exact for polynomials of degree 127, far beyond
+#: what one period of cos/sin needs for 1e-13.  (A fixed rule rather than adaptive ``quad``,
+#: which warns of round-off when a full turn makes the integral cancel to zero.)
+QUADRATURE_NODES = 64
 
 
 def integrate_constant_curvature(start: Pose, curvature: float, s: float) -> tuple[float, float]:
     """Position after arc length ``s`` by quadrature of (cos theta, sin theta)."""
-    x = quad(lambda u: math.cos(start.heading + curvature * u), 0.0, s)[0]
-    y = quad(lambda u: math.sin(start.heading + curvature * u), 0.0, s)[0]
+    nodes, weights = np.polynomial.legendre.leggauss(QUADRATURE_NODES)
+    u = 0.5 * s * (nodes + 1.0)
+    theta = start.heading + curvature * u
+    x = 0.5 * s * float(np.dot(weights, np.cos(theta)))
+    y = 0.5 * s * float(np.dot(weights, np.sin(theta)))
     return start.x + x, start.y + y
 
 
