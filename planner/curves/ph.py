@@ -1007,38 +1007,78 @@ class _Scan:
 
     ``ratio``, ``length`` and ``root`` have shape ``(4, SCAN_GRID, SCAN_GRID)``: branch,
     index of ``x0 = log(|d0| / scale)`` and of ``x1`` in ``grid``.  ``ratio`` is the sampled
-    ``max |kappa| / kappa_max`` (an under-estimate), ``root`` the square root in ``w1``.
+    ``max |kappa| / kappa_max`` (an under-estimate) wherever it can be at most
+    :data:`NEAR_RATIO`, ``root`` the square root in ``w1``.  Elsewhere (``~exact``) it holds
+    the maximum over the :data:`SCAN_BOUND_STEP`-th samples only, a lower bound above
+    :data:`NEAR_RATIO`, which every use of the scan's near-flyable cells (:func:`_starts`)
+    treats as the sampled value would; :func:`_complete_ratio` fills in the rest.
     """
 
     grid: np.ndarray
     ratio: np.ndarray
     length: np.ndarray
     root: np.ndarray
+    exact: np.ndarray
+    coefficients_q: np.ndarray  # (3, 4 * SCAN_GRID**2), columns in the order of ratio
+    coefficients_s: np.ndarray  # (5, 4 * SCAN_GRID**2)
+    kappa_max: float
+
+
+#: The scan first samples ``|kappa|`` at every ``SCAN_BOUND_STEP``-th of its parameters
+#: (9 of 33): their maximum is a lower bound on the sampled one, and the cells where it
+#: exceeds :data:`NEAR_RATIO` (~95 % of them on the plans' legs) are neither flyable nor
+#: near-flyable whatever the other samples give, so only the rest are sampled in full.
+SCAN_BOUND_STEP = 4
 
 
 @lru_cache(maxsize=4)
-def _scan_constants(lo: float, hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The scan's grid of log speeds and its power-basis matrices at the sample parameters
-    (read-only)."""
+def _scan_constants(
+    lo: float, hi: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The scan's grid of log speeds and its power-basis matrices at the bound's sample
+    parameters and at the other sample parameters (read-only)."""
     t = np.linspace(0.0, 1.0, SCAN_SAMPLES)
+    bound = np.zeros(SCAN_SAMPLES, dtype=bool)
+    bound[::SCAN_BOUND_STEP] = True
     return (
         _frozen(np.linspace(lo, hi, SCAN_GRID)),
-        _frozen(np.vander(t, 3, increasing=True)),
-        _frozen(np.vander(t, 5, increasing=True)),
+        _frozen(np.vander(t[bound], 3, increasing=True)),
+        _frozen(np.vander(t[bound], 5, increasing=True)),
+        _frozen(np.vander(t[~bound], 3, increasing=True)),
+        _frozen(np.vander(t[~bound], 5, increasing=True)),
     )
+
+
+def _sampled_ratio(
+    vq: np.ndarray, vs: np.ndarray, cq: np.ndarray, cs: np.ndarray, kappa_max: float
+) -> np.ndarray:
+    """``max |kappa| / kappa_max`` over the sample parameters of the power-basis rows
+    ``vq (T, 3)`` and ``vs (T, 5)``, for the columns ``cq (3, M)`` (of ``q``) and ``cs (5,
+    M)`` (of ``sigma``); ``inf`` where a sample is 0/0 (a stop)."""
+    q = vq @ cq
+    sigma = vs @ cs
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # In place: these (samples, cells) arrays dominate the scan.
+        np.multiply(sigma, sigma, out=sigma)
+        np.divide(q, sigma, out=q)
+        kappa = np.abs(q, out=q).max(axis=0) * 2.0
+    return np.where(np.isnan(kappa), np.inf, kappa) / kappa_max
 
 
 def _scan(family: _HermiteFamily, kappa_max: float, lo: float, hi: float) -> _Scan:
     """Curvature and length on a log-spaced grid of speeds, all branches at once.
 
     ``q = Im(conj(w) w')`` and ``sigma = |w|**2`` are formed per candidate in power form and
-    evaluated at the sample parameters by one matrix product each.  What does not depend on
-    the branch (the speeds, ``w0``, the square root per sign of ``w2`` and the length's
-    terms without ``w1``) is formed once, per grid axis where it depends on one speed only;
-    the branches are stacked in the arrays' first axis.
+    evaluated at the sample parameters by matrix products, first at the bound's samples
+    (:data:`SCAN_BOUND_STEP`) for every cell, then at the others for the cells that may be
+    near-flyable.  The maximum over all samples is that of the two maxima, hence the same
+    however the samples are split.  What does not depend on the branch (the speeds, ``w0``,
+    the square root per sign of ``w2`` and the length's terms without ``w1``) is formed
+    once, per grid axis where it depends on one speed only; the branches are stacked in the
+    arrays' first axis.
     """
     n = SCAN_GRID
-    grid, vq, vs = _scan_constants(lo, hi)
+    grid, vq_bound, vs_bound, vq_rest, vs_rest = _scan_constants(lo, hi)
     shape = (len(_BRANCHES), n, n)
     # The speeds, w0 and the square root (one per sign of w2) are shared by the branches;
     # each branch takes the root on its side (_HermiteFamily), the imaginary part deciding
@@ -1072,24 +1112,25 @@ def _scan(family: _HermiteFamily, kappa_max: float, lo: float, hi: float) -> _Sc
     ab = np.conjugate(a) * b
     ac = np.conjugate(a) * c
     bc = np.conjugate(b) * c
-    coefficients_q = np.empty((len(_BRANCHES), 3, n * n))
-    coefficients_q[:, 0] = ab.imag
-    np.multiply(ac.imag, 2.0, out=coefficients_q[:, 1])
-    coefficients_q[:, 2] = bc.imag
-    q = vq @ coefficients_q
-    coefficients_s = np.empty((len(_BRANCHES), 5, n * n))
-    coefficients_s[:, 0] = w0_norm
-    np.multiply(ab.real, 2.0, out=coefficients_s[:, 1])
-    coefficients_s[:, 2] = np.abs(b) ** 2 + 2.0 * ac.real
-    np.multiply(bc.real, 2.0, out=coefficients_s[:, 3])
-    coefficients_s[:, 4] = np.abs(c) ** 2
-    sigma = vs @ coefficients_s
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # In place: these (branches, SCAN_SAMPLES, SCAN_GRID**2) arrays dominate the scan.
-        np.multiply(sigma, sigma, out=sigma)
-        np.divide(q, sigma, out=q)
-        kappa = np.abs(q, out=q).max(axis=1) * 2.0
-    ratio = np.where(np.isnan(kappa), np.inf, kappa).reshape(shape) / kappa_max
+    # (coefficient, branch, cell): the columns of one coefficient are contiguous.
+    cells = len(_BRANCHES) * n * n
+    coefficients_q = np.empty((3, len(_BRANCHES), n * n))
+    coefficients_q[0] = ab.imag
+    np.multiply(ac.imag, 2.0, out=coefficients_q[1])
+    coefficients_q[2] = bc.imag
+    coefficients_s = np.empty((5, len(_BRANCHES), n * n))
+    coefficients_s[0] = w0_norm
+    np.multiply(ab.real, 2.0, out=coefficients_s[1])
+    coefficients_s[2] = np.abs(b) ** 2 + 2.0 * ac.real
+    np.multiply(bc.real, 2.0, out=coefficients_s[3])
+    coefficients_s[4] = np.abs(c) ** 2
+    cq = coefficients_q.reshape(3, cells)
+    cs = coefficients_s.reshape(5, cells)
+    ratio = _sampled_ratio(vq_bound, vs_bound, cq, cs, kappa_max)
+    exact = ratio <= NEAR_RATIO
+    if np.any(exact):
+        rest = _sampled_ratio(vq_rest, vs_rest, cq[:, exact], cs[:, exact], kappa_max)
+        ratio[exact] = np.maximum(ratio[exact], rest)
     # _length_array, its terms added in its order.
     length = (
         (
@@ -1101,7 +1142,34 @@ def _scan(family: _HermiteFamily, kappa_max: float, lo: float, hi: float) -> _Sc
         )
         / 5.0
     ).reshape(shape)
-    return _Scan(grid, ratio, length, r.reshape(shape))
+    return _Scan(
+        grid,
+        ratio.reshape(shape),
+        length,
+        r.reshape(shape),
+        exact.reshape(shape),
+        cq,
+        cs,
+        kappa_max,
+    )
+
+
+def _complete_ratio(scan: _Scan) -> np.ndarray:
+    """The sampled ``max |kappa| / kappa_max`` of every cell of ``scan`` (``(4, SCAN_GRID,
+    SCAN_GRID)``, a new array): :attr:`_Scan.ratio` with its lower bounds replaced."""
+    ratio = scan.ratio.reshape(-1).copy()
+    missing = ~scan.exact.reshape(-1)
+    if np.any(missing):
+        _, _, _, vq_rest, vs_rest = _scan_constants(float(scan.grid[0]), float(scan.grid[-1]))
+        rest = _sampled_ratio(
+            vq_rest,
+            vs_rest,
+            scan.coefficients_q[:, missing],
+            scan.coefficients_s[:, missing],
+            scan.kappa_max,
+        )
+        ratio[missing] = np.maximum(ratio[missing], rest)
+    return ratio.reshape(scan.ratio.shape)
 
 
 @dataclass(frozen=True)
@@ -1194,11 +1262,10 @@ class _BranchModel:
         self._key: tuple[float, float] | None = None
         self._arrays: tuple[np.ndarray, np.ndarray] | None = None
 
-    def _evaluate(self, x: np.ndarray) -> None:
-        x0 = min(max(float(x[0]), self.lo), self.hi)
-        x1 = min(max(float(x[1]), self.lo), self.hi)
-        if (x0, x1) == self._key:
-            return
+    def _coefficients(
+        self, x0: float, x1: float
+    ) -> tuple[float, float, complex, complex, complex, complex]:
+        """``(|d0|, |d1|, w0, w1, w2, root)`` at log speeds ``(x0, x1)`` (within the box)."""
         f = self.family
         a = f.scale * math.exp(x0)
         b = f.scale * math.exp(x1)
@@ -1209,6 +1276,23 @@ class _BranchModel:
         if rel.real < 0.0 or (rel.real == 0.0 and rel.imag < 0.0):
             root = -root
         w1 = -0.75 * (w0 + w2) + 0.25 * root
+        return a, b, w0, w1, w2, root
+
+    def preimage_at(self, x0: float, x1: float) -> tuple[complex, complex, complex]:
+        """``(w0, w1, w2)`` at log speeds ``(x0, x1)``, as :meth:`_evaluate` forms them (the
+        same arithmetic), without evaluating the curvature."""
+        x0 = min(max(float(x0), self.lo), self.hi)
+        x1 = min(max(float(x1), self.lo), self.hi)
+        _, _, w0, w1, w2, _ = self._coefficients(x0, x1)
+        return w0, w1, w2
+
+    def _evaluate(self, x: np.ndarray) -> None:
+        x0 = min(max(float(x[0]), self.lo), self.hi)
+        x1 = min(max(float(x[1]), self.lo), self.hi)
+        if (x0, x1) == self._key:
+            return
+        f = self.family
+        a, b, w0, w1, w2, root = self._coefficients(x0, x1)
         # d w_k / d x_i: w0 depends on x0 only, w2 on x1 only, w1 on both through the root
         # (d root = d radicand / (2 root); at a zero root the branch point has no gradient).
         g0 = 0.5 * w0
@@ -1688,11 +1772,15 @@ def _onto_bound(peaks: Sequence[tuple[float, ...]], bound: float) -> tuple[float
 
 
 def _known_index(
-    model: _BranchModel, x0: float, x1: float, known: Sequence[tuple[float, float, complex]]
+    preimage: tuple[complex, complex, complex],
+    x0: float,
+    x1: float,
+    known: Sequence[tuple[float, float, complex]],
 ) -> int | None:
-    """The index in ``known`` of an optimum within :data:`NEWTON_SAME` of the model's
-    current point ``(x0, x1)`` (log speeds, and ``w1`` relative to the preimage), or None."""
-    w0, w1, w2 = model.preimage
+    """The index in ``known`` of an optimum within :data:`NEWTON_SAME` of the point
+    ``(x0, x1)`` of preimage ``(w0, w1, w2)`` (log speeds, and ``w1`` relative to the
+    preimage), or None."""
+    w0, w1, w2 = preimage
     size = abs(w0) + abs(w1) + abs(w2)
     for index, (k0, k1, k_w1) in enumerate(known):
         if max(abs(x0 - k0), abs(x1 - k1)) <= NEWTON_SAME and abs(w1 - k_w1) <= NEWTON_SAME * size:
@@ -1793,11 +1881,12 @@ def _kkt_newton(
             (peaks[k][3], lam) for k, lam in zip(active, lams, strict=True) if k < n_peaks
         ]
         wanted = [t for t, _ in step_carried]
-        trial = model.second_order(t0, t1, wanted)
         if known:
-            same = _known_index(model, t0, t1, known)
+            # Before the evaluation there, which only a run that goes on needs.
+            same = _known_index(model.preimage_at(t0, t1), t0, t1, known)
             if same is not None:
                 return same
+        trial = model.second_order(t0, t1, wanted)
         if size > NEWTON_LOCAL:
             merit = length + penalty * (max(0.0, peaks[0][0] - bound) if peaks else 0.0)
             tp = trial[2]
@@ -2071,7 +2160,10 @@ def shortest_flyable(
        candidates too; for collinear data one is the straight line, returned at once (no
        curve is shorter than the chord).
     1. A vectorised scan of all four branches on a ``SCAN_GRID``-squared log grid, with
-       ``|kappa|`` sampled at ``SCAN_SAMPLES`` parameters (an under-estimate).
+       ``|kappa|`` sampled at ``SCAN_SAMPLES`` parameters (an under-estimate); cells whose
+       maximum over every ``SCAN_BOUND_STEP``-th sample already exceeds ``NEAR_RATIO`` are
+       not sampled further (no use of the scan but step 4 tells them apart, which completes
+       them).
     2. Starts are the scan's local optima per branch (:func:`_starts`): local minima of the
        length among the sampled-flyable and among the near-flyable points (sampled ratio
        ``<= NEAR_RATIO``), and local minima of the sampled ratio.  The last catch flyable
@@ -2180,8 +2272,9 @@ def shortest_flyable(
 
     if found.best is None and longest == math.inf:
         chosen: list[tuple[int, int, int]] = []
-        for index in np.argsort(scan.ratio, axis=None, kind="stable"):
-            k, i, j = (int(v) for v in np.unravel_index(index, scan.ratio.shape))
+        full = _complete_ratio(scan)
+        for index in np.argsort(full, axis=None, kind="stable"):
+            k, i, j = (int(v) for v in np.unravel_index(index, full.shape))
             if any(k == c[0] and max(abs(i - c[1]), abs(j - c[2])) <= BASIN_CELLS for c in chosen):
                 continue
             chosen.append((k, i, j))
