@@ -53,10 +53,11 @@ Candidates, in this order; the first whose changed legs clear every obstacle win
    midpoint (a clothoid leg: its zero-curvature point nearest the middle), heading kept,
    splits the leg into two shortest flyable legs; ``d`` is found by scan and ``brentq`` and
    the pose recorded as an :class:`~planner.plan.AddedWaypoint` of kind ``"length"``.  Legs
-   are tried longest first, left then right.  When no single leg can take the deficit
-   (short legs, each with little room for an S-bend), detours on several legs: each leg's
-   continuous detour branch with the largest gain first, set to its longest sample, until
-   the rest fits the next, which is solved.
+   are tried longest first, left then right.  A turned clothoid waypoint's scan that
+   :data:`CC_DUBINS_BOUND_RULE` proves wholly above the need is not measured.  When no
+   single leg can take the deficit (short legs, each with little room for an S-bend),
+   detours on several legs: each leg's continuous detour branch with the largest gain
+   first, set to its longest sample, until the rest fits the next, which is solved.
 
 When nothing reaches the target the legs come back unchanged with ``exact=False`` and a
 reason.  That happens for deficits smaller than a loop on legs through tight turns: paths
@@ -175,6 +176,18 @@ DETOUR_TURNS = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 4, math.pi / 4)
 #: Clothoid legs try the first this many of :data:`DETOUR_TURNS` (parallel and the quarter
 #: turns): a CC leg costs several times a Dubins leg to measure.
 CC_DETOUR_TURNS = 3
+#: How a clothoid detour scan is known to have no root without measuring its CC legs.
+CC_DUBINS_BOUND_RULE = (
+    "a CC leg whose turns peak at curvature kappa has |curvature| <= kappa everywhere, so by "
+    "Dubins' theorem it is no shorter than the shortest Dubins path of radius 1 / kappa "
+    "between its poses; a turned detour waypoint whose two Dubins legs are longer than the "
+    "need at every scanned offset has CC legs longer than the need there too: the scan has "
+    "no sample near the need and no sign change, and is not measured"
+)
+#: :data:`CC_DUBINS_BOUND_RULE`'s margin on the Dubins lengths: the vectorised Dubins kernel
+#: and the CC kernel each round to ~1e-14 relative, and a CC leg that is a straight line has
+#: the Dubins length exactly; far below any difference between a detour and its need.
+CC_DUBINS_BOUND_RTOL = 1e-9
 #: Steps on the guide's target in :data:`PH_GUIDE_RULE`: the PH pieces' length follows the
 #: guide's with a slope near 1, so each step gains about two digits (measured: 1e-2 to
 #: 1e-3 per step on the built-in scenarios) and ten reach :data:`GUIDE_TOLERANCE`; failing
@@ -961,13 +974,30 @@ def _cc_build(start: Pose, end: Pose, word: str | None, kappa: float, sigma: flo
 
 
 def _cc_measure(
-    start: Pose, end: Pose, word: str | None, kappa: float, sigma: float
+    start: Pose,
+    end: Pose,
+    word: str | None,
+    kappa: float,
+    sigma: float,
+    seen: dict[float, tuple[Any, ...] | None] | None = None,
 ) -> tuple[float, float]:
     """Length and total turning of the CC word (the shortest when ``word`` is None); inf
-    when it does not exist."""
-    try:
-        words = clothoid.cc_words(start, end, _cc_geometry(kappa, sigma))
-    except ValueError:
+    when it does not exist.  ``seen``: the words of ``start``, ``end`` and ``sigma`` by
+    ``kappa`` (None: none join them), computed before: a leg's word knob and its any-word
+    knob evaluate the same peaks while the shortest word is the leg's (their scans and
+    root-finds then visit the same parameters), and the words are a function of these
+    numbers alone, so a remembered tuple is the one a new call would return."""
+    words: tuple[Any, ...] | None
+    if seen is not None and kappa in seen:
+        words = seen[kappa]
+    else:
+        try:
+            words = tuple(clothoid.cc_words(start, end, _cc_geometry(kappa, sigma)))
+        except ValueError:
+            words = None
+        if seen is not None:
+            seen[kappa] = words
+    if words is None:
         return math.inf, math.inf
     if word is not None:
         words = tuple(w for w in words if w.word == word)
@@ -1019,11 +1049,13 @@ def _clothoid_knobs(i: int, leg: Any, kappa_max: float, cap: float) -> list[_Kno
     start, end = leg.start, leg.end
     k0, sigma = cc_leg_peak(leg), leg.sharpness_max
     knobs = []
+    # Shared by the leg's two knobs (see _cc_measure), for this stretch only.
+    seen: dict[float, tuple[Any, ...] | None] = {}
     # The leg's word, then any word (see _dubins_knobs).
     for word in (leg.word, None):
 
         def measure(x: float, word: str | None = word) -> tuple[float, float]:
-            return _cc_measure(start, end, word, k0 / x, sigma)
+            return _cc_measure(start, end, word, k0 / x, sigma, seen)
 
         def build(x: float, word: str | None = word) -> Any:
             return _cc_build(start, end, word, min(kappa_max, k0 / x), sigma)
@@ -1863,6 +1895,9 @@ class _Detours:
         self._batches: list[tuple[list[tuple[int, int, float]], list[np.ndarray]]] = []
         self._batch_of: dict[tuple[int, int, float], int] = {}
         self._rootless: dict[tuple[int, float], dict[tuple[int, int, float], bool]] = {}
+        # Clothoid family: :meth:`above_need`'s lower bounds by turned scan.
+        self._lower: dict[tuple[int, int, float], float] = {}
+        self._above: set[tuple[int, int, float]] = set()  # proven by it, not measured
 
     def measure_leg(self, i: int, a: Any, b: Any) -> tuple[float, float]:
         """A leg replacing part of leg ``i``: Dubins at the minimum radius; CC at leg
@@ -1908,6 +1943,8 @@ class _Detours:
         making the scans (most turned waypoints' scans lie wholly above the need)."""
         key = (i, side, turn_at)
         if self.family != "dubins":
+            if key not in self._scans and self.above_need(i, side, turn_at, value, tol):
+                return True
             return self.scan(i, side, turn_at).sign_brackets(value, tol) == []
         self._measure_dubins(i, side, turn_at)
         batch = self._batch_of.get(key)
@@ -1918,6 +1955,61 @@ class _Detours:
         if flags is None:
             flags = self._rootless[(batch, tol)] = self._rootless_flags(batch, tol)
         return flags[key]
+
+    def above_need(self, i: int, side: int, turn_at: float, value: float, tol: float) -> bool:
+        """Clothoid family, turned waypoints: whether the CC scan ``(i, side, turn_at)``
+        provably lies wholly above ``value + tol`` (so :meth:`rootless`), by
+        :data:`CC_DUBINS_BOUND_RULE` on its offsets, without measuring the CC legs.  The
+        bounds of every free leg's turned scans are computed at once (one vectorised Dubins
+        call) and kept."""
+        if turn_at == 0.0 or turn_at not in DETOUR_TURNS[:CC_DETOUR_TURNS]:
+            return False
+        key = (i, side, turn_at)
+        if not self._lower:
+            self._dubins_lower_bounds()
+            # The scans proven above their own need (the value the single detours solve
+            # them for, with this call's tol) are left out of the CC batches.
+            self._above.update(
+                k for k, b in self._lower.items() if b > self.current[k[0]] + self.deficit + tol
+            )
+        bound = self._lower.get(key)
+        return bound is not None and bound > value + tol
+
+    def _dubins_lower_bounds(self) -> None:
+        """:data:`CC_DUBINS_BOUND_RULE`'s bound on every sample of each free leg's turned CC
+        scans (both sides, the turns the single detours try): the least over the offsets of
+        the two Dubins legs' length at the leg's peak radius, less the rounding margin."""
+        keys = [
+            (i, side, turn_at)
+            for turn_at in DETOUR_TURNS[:CC_DETOUR_TURNS]
+            if turn_at != 0.0
+            for i in range(len(self.current))
+            if i not in self.fixed
+            for side in (1, -1)
+        ]
+        starts, ends, radii, sizes = [], [], [], []
+        for i, side, turn_at in keys:
+            mid = self._anchor(i)
+            nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
+            dv = self._offsets(i)
+            n = len(dv)
+            w = np.column_stack(
+                [mid.x + dv * nx, mid.y + dv * ny, np.full(n, mid.heading + side * turn_at)]
+            )
+            starts += [np.tile(self.poses[i].to_array(), (n, 1)), w]
+            ends += [w, np.tile(self.poses[i + 1].to_array(), (n, 1))]
+            radii.append(np.full(2 * n, 1.0 / self.peak(i)))
+            sizes.append(n)
+        if not keys:
+            return
+        s = dubins.lengths_and_turning(
+            np.concatenate(starts), np.concatenate(ends), np.concatenate(radii), rowwise=False
+        )
+        at = 0
+        for key, n in zip(keys, sizes, strict=True):
+            both = s.length[at : at + n] + s.length[at + n : at + 2 * n]
+            self._lower[key] = float(np.min(both)) * (1.0 - CC_DUBINS_BOUND_RTOL)
+            at += 2 * n
 
     def _rootless_flags(self, batch: int, tol: float) -> dict[tuple[int, int, float], bool]:
         """:meth:`rootless` of every scan of a batch at its need ``current + deficit``:
@@ -1968,6 +2060,9 @@ class _Detours:
             if i not in self.fixed
             for side in (1, -1)
             if (i, side, turn_at) not in self._scans
+            # Proven rootless at the value the single detours solve it for: not measured
+            # unless asked for (then alone, the same rows: they do not change the others').
+            and (i, side, turn_at) not in self._above
         ]
         by_peak: dict[float, list[tuple[int, int, float]]] = {}
         for key in keys:
