@@ -993,9 +993,9 @@ def test_ph_hugging_leg_is_clean_and_within_the_slack_of_the_ladders_leg(monkeyp
     choose = wp._choose_leg
     asked: list[tuple] = []
 
-    def recording(builder, a, b, own, screen, wrap, rho_w, at_end):
+    def recording(builder, a, b, own, screen, wrap, rho_w, at_end, lazy=False):
         asked.append((builder, a, b, tuple(own), screen, wrap, rho_w, at_end))
-        return choose(builder, a, b, own, screen, wrap, rho_w, at_end)
+        return choose(builder, a, b, own, screen, wrap, rho_w, at_end, lazy)
 
     monkeypatch.setattr(wp, "_choose_leg", recording)
     for uav_id in ("UAV1", "UAV4"):

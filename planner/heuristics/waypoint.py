@@ -1087,9 +1087,15 @@ def _choose_leg(
     wrap: str,
     rho_w: float,
     at_end: bool,
+    lazy: bool = False,
 ) -> _Choice:
     """The best candidate leg ``a -> b``: flyable first, then clear of the obstacles
-    ``own``, then entering the fewest other inflated circles, then the shortest."""
+    ``own``, then entering the fewest other inflated circles, then the shortest.
+
+    With ``lazy`` (PH legs through a waypoint, :func:`_through_at`), raises
+    :class:`_NoFlyableLeg` instead once no candidate can be flyable: every one judged is
+    unflyable and the others are built unflyable by the proof of :func:`_no_flyable_ph`
+    (so the answer, asked for again without ``lazy``, would be an unflyable leg)."""
     own = list(own)
 
     def measured(leg: Leg) -> list[int]:
@@ -1192,7 +1198,8 @@ def _choose_leg(
                 and hug.leg.path.length <= limit
             ):
                 return hug
-        for kappa in kappas:
+        proved = not (lazy and builder.family == "ph")  # the proof asked at most once
+        for n, kappa in enumerate(kappas):
             choice = candidate(kappa)
             key = (a, b, kappa, tuple(own))
             if choice is None:
@@ -1203,9 +1210,25 @@ def _choose_leg(
                 best = choice
             if tried[-1].key[:3] == (False, False, 0):
                 break
+            if not proved and best.key[0]:
+                # Nothing flyable so far: the rest unflyable too (built so, or proven)?
+                proved = True
+                rest = kappas[n + 1 :]
+                todo = [k for k in rest if (a, b, k, tuple(own)) not in screen.built]
+                if all(
+                    screen.built[(a, b, k, tuple(own))] is None
+                    or not screen.built[(a, b, k, tuple(own))].flyable
+                    for k in rest
+                    if k not in todo
+                ) and (not todo or _no_flyable_ph(builder, screen, a, b, todo)):
+                    raise _NoFlyableLeg
         if not tried:
             raise ValueError(f"no {builder.family} leg joins {a} to {b}")
         return min(tried, key=lambda c: c.key)
+
+
+class _NoFlyableLeg(Exception):
+    """:func:`_choose_leg` with ``lazy``: no candidate of the leg is flyable."""
 
 
 class _Prober:
@@ -1255,20 +1278,48 @@ class _Prober:
         return any(math.hypot(x - qx, y - qy) < limit for x, y in self._points)
 
 
-@dataclass(frozen=True)
 class _Through:
     """A waypoint on the line ``centre + s * direction`` (asked for at ``asked``; ``s`` is
-    beyond it when the point had to leave another inflated circle) and the legs through it."""
+    beyond it when the point had to leave another inflated circle) and the legs through it.
 
-    asked: float
-    s: float
-    pose: Pose
-    into: _Choice
-    out: _Choice
-    pushed: tuple[int, ...]
+    A leg given as a function (no arguments, returning its :class:`_Choice`) is chosen only
+    when asked for: the PH legs through a waypoint into which no leg can fly
+    (:func:`_through_at`).  ``flyable`` is then False without choosing it, and so are
+    ``clear`` and ``margin``; the legs, their ``length`` and anything ranking this
+    waypoint's legs among other unflyable ones choose them (the same legs as choosing them
+    at once: the choice is a value of the repair's caches)."""
+
+    __slots__ = ("_into", "_out", "_unflyable", "asked", "pose", "pushed", "s")
+
+    def __init__(
+        self,
+        asked: float,
+        s: float,
+        pose: Pose,
+        into: _Choice | Any,
+        out: _Choice | Any,
+        pushed: tuple[int, ...],
+        unflyable: bool = False,
+    ) -> None:
+        self.asked, self.s, self.pose, self.pushed = asked, s, pose, pushed
+        self._into, self._out, self._unflyable = into, out, unflyable
+
+    @property
+    def into(self) -> _Choice:
+        if not isinstance(self._into, _Choice):
+            self._into = self._into()
+        return self._into
+
+    @property
+    def out(self) -> _Choice:
+        if not isinstance(self._out, _Choice):
+            self._out = self._out()
+        return self._out
 
     @property
     def flyable(self) -> bool:
+        if self._unflyable:
+            return False
         return self.into.leg.flyable and self.out.leg.flyable
 
     @property
@@ -1383,8 +1434,38 @@ def _through_at(builder: LegBuilder, line: _Line, s: float, screen: _Screen) -> 
             ]
             into, out = _dubins_choose(legs, screen)
         else:
-            into = _choose_leg(builder, line.a, w, line.own, screen, line.wrap, s_w, True)
-            out = _choose_leg(builder, w, line.b, line.own, screen, line.wrap, s_w, False)
+            lazy = builder.family == "ph"
+
+            def choose(a: Pose, b: Pose, at_end: bool, lazy: bool = False) -> _Choice:
+                return _choose_leg(builder, a, b, line.own, screen, line.wrap, s_w, at_end, lazy)
+
+            # PH legs are costly: once one of the two cannot fly (built unflyable, or proven
+            # so by PH_UNFLYABLE_RULE's proof before its last candidates are built), the
+            # waypoint's legs are not flyable whatever the other is, so that leg's choice
+            # (and the rest of this one's) is left until something asks for it (ranking
+            # unflyable answers, which the repair meets only when nothing flies).  The
+            # deferred choice cannot fail: PH candidates build between any two distinct
+            # poses (ph.shortest_flyable raises only on invalid arguments).
+            try:
+                into = choose(line.a, w, True, lazy)
+            except _NoFlyableLeg:
+                into = None
+            if into is None or not into.leg.flyable:
+                return _Through(
+                    s,
+                    s_w,
+                    w,
+                    into or (lambda: choose(line.a, w, True)),
+                    lambda: choose(w, line.b, False),
+                    tuple(pushed),
+                    unflyable=True,
+                )
+            try:
+                out = choose(w, line.b, False, lazy)
+            except _NoFlyableLeg:
+                return _Through(
+                    s, s_w, w, into, lambda: choose(w, line.b, False), tuple(pushed), True
+                )
     except ValueError:
         return None
     return _Through(s, s_w, w, into, out, tuple(pushed))
@@ -1568,6 +1649,16 @@ def _probe(
         ends = ((line.a, w), (w, line.b))
         a, b = ends[first]
         v0 = _leg_value(builder, screen, a, b, line.own, s_w, 0.0)
+        if first == 0 and v0 == -math.inf:
+            # No flyable leg into the waypoint: the point cannot clear (the smaller value is
+            # -inf whatever the other is), and with the first value -inf the order of the
+            # two (which leg cuts: the first, as -inf <= any value) does not depend on the
+            # other either, so that leg (a costly search, for PH) is not built.  When the
+            # leg out of it comes first (first == 1), whether the other is -inf too decides
+            # which one cuts, so it is asked.
+            got = (v0, -math.inf)
+            screen.probes[key] = got
+            return got
         a, b = ends[1 - first]
         v1 = _leg_value(builder, screen, a, b, line.own, s_w, min(v0, 0.0))
         got = (v0, v1) if first == 0 else (v1, v0)
@@ -1775,7 +1866,16 @@ class _Option:
     index: int
     through: _Through
     meta: _Added
-    length: float  # total path length with this option
+    base: float  # total path length without the two legs through the waypoint
+
+    @property
+    def length(self) -> float:
+        """Total path length with this option."""
+        return self.base + self.through.length
+
+    @property
+    def flyable(self) -> bool:
+        return self.through.flyable
 
     @property
     def key(self) -> tuple:
@@ -1789,7 +1889,8 @@ class _Option:
 
     @property
     def clean(self) -> bool:
-        return self.key[:3] == (False, False, 0)
+        # Unflyable legs (possibly not chosen yet, see _Through) are not clean.
+        return self.through.flyable and self.key[:3] == (False, False, 0)
 
     def legs_note(self) -> str:
         a, b = self.through.into, self.through.out
@@ -1811,9 +1912,22 @@ class _Replan:
     length: float  # total path length with this option
 
     @property
+    def flyable(self) -> bool:
+        return self.choice.leg.flyable
+
+    @property
     def key(self) -> tuple:
         c = self.choice
         return (not c.leg.flyable, not c.clear_own, c.others, self.length)
+
+
+def _least(options: Sequence[_Option | _Replan]) -> _Option | _Replan:
+    """The first option of least key.  When some option is flyable the unflyable ones are
+    set aside first (their keys, which start with True, are larger): their legs may not be
+    chosen yet (:class:`_Through`), and need not be."""
+    if any(o.flyable for o in options):
+        options = [o for o in options if o.flyable]
+    return min(options, key=lambda o: o.key)
 
 
 def _replan_options(
@@ -1969,16 +2083,20 @@ def _insert_options(
                 note=note,
                 pushed_by=wp.pushed_by + t.pushed,
             )
-        length = total - float(legs[i].length) + t.length
+        base = total - float(legs[i].length)
         reason = f"{name}: X1 {_fmt(hit.entry_point)}, X2 {_fmt(hit.exit_point)}; {note}"
         meta = _Added(rounds + 1, reason, j, centre, direction, t.s, wp.side, wp)
-        out.append(_Option("insert", i, t, meta, length))
-    if len(out) == 2 and out[1].key < out[0].key:
+        out.append(_Option("insert", i, t, meta, base))
+    if len(out) == 2 and _least(out) is out[1]:  # out[1].key < out[0].key
         first, second = out
+        theirs = (
+            f"{first.through.length:.6g}{'' if first.clean else ', which still hit'}"
+            if first.flyable
+            else "which cannot fly"
+        )
         extra = (
             f"; the other candidate taken: its legs ({second.through.length:.6g}) beat the "
-            f"chapter's side's ({first.through.length:.6g}"
-            f"{'' if first.clean else ', which still hit'})"
+            f"chapter's side's ({theirs})"
         )
         meta = replace(second.meta, reason=second.meta.reason + extra)
         out = [replace(second, meta=meta), first]
@@ -2021,7 +2139,7 @@ def _adjust_options(
         found, evaluations = _outward_search(builder, line, meta.s, -hit.depth, rho, screen)
         if found is None:
             continue  # no place further out clears it: not an option
-        length = total - float(legs[k - 1].length) - float(legs[k].length) + found.length
+        base = total - float(legs[k - 1].length) - float(legs[k].length)
         extra = f"; round {rounds + 1}, for {name}: " + _moved_note(
             found.s - meta.s, -hit.depth, evaluations
         )
@@ -2037,7 +2155,7 @@ def _adjust_options(
             pushed_by=meta.wp.pushed_by + found.pushed,
         )
         new_meta = replace(meta, reason=meta.reason + extra, s=found.s, wp=wp)
-        out.append(_Option("adjust", k, found, new_meta, length))
+        out.append(_Option("adjust", k, found, new_meta, base))
     return out
 
 
@@ -2294,7 +2412,7 @@ def repair_with_waypoints(
             replans = _replan_options(builder, hit, screen, i, poses, legs, total)
             if not options and not replans:
                 return result(rounds, False, f"no intermediate waypoint for {name}: {why}", hits)
-            choice = min([*options, *replans], key=lambda o: o.key)
+            choice = _least([*options, *replans])
             rep = min(replans, key=lambda o: o.key, default=None)
             if (
                 rep is not None
