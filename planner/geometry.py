@@ -187,7 +187,18 @@ class Pose:
     heading: float
 
     def __post_init__(self) -> None:
-        _check_finite("Pose", x=self.x, y=self.y, heading=self.heading)
+        x, y, h = self.x, self.y, self.heading
+        # Fast path for the common case (poses built by the curves' closed forms, thousands
+        # per plan): floats need no conversion, and they are finite exactly when
+        # (x - x) + (y - y) + (h - h) is 0 (an inf or NaN makes it NaN).
+        if (
+            type(x) is float
+            and type(y) is float
+            and type(h) is float
+            and (x - x) + (y - y) + (h - h) == 0.0
+        ):
+            return
+        _check_finite("Pose", x=x, y=y, heading=h)
         object.__setattr__(self, "x", float(self.x))
         object.__setattr__(self, "y", float(self.y))
         object.__setattr__(self, "heading", float(self.heading))

@@ -869,3 +869,199 @@ def test_rowwise_must_be_none_or_a_bool(bad):
     z = np.zeros((3, 3))
     with pytest.raises(ValueError, match="rowwise must be None, True or False"):
         dubins.lengths_and_turning(z, z, 1.0, rowwise=bad)
+
+
+# ------------------------------------------------------------------------------------------
+# Fused kernels and element-free evaluation against the per-word / per-element references
+# ------------------------------------------------------------------------------------------
+
+_CSC_DIRS = ((1, 1), (1, -1), (-1, 1), (-1, -1))  # LSL, LSR, RSL, RSR
+_CCC_DIRS = (-1, 1)  # RLR, LRL
+
+
+def _normal(h):
+    return np.array([-math.sin(h), math.cos(h)])
+
+
+def fused_cases(seed, count):
+    """Pose pairs (as dx, dy, h0, h1) and radii (r1, r2, r3), random and built to sit on the
+    kernels' branch points: circles touching for an inner or outer tangent, coincident end
+    circles, CCC triangles at their flat limits, headings a full or half turn apart, tiny
+    and large offsets.  The built ones land there only to rounding, which is the point: the
+    snapping branches are taken on one side or the other."""
+    rng = np.random.default_rng(seed)
+    for t in range(count):
+        r1, r2, r3 = (float(v) for v in 10.0 ** rng.uniform(-1.0, 1.5, 3))
+        if t % 2:
+            r2 = r3 = r1  # the equal-radius case of shortest() and the stretch
+        h0 = float(rng.uniform(-7.0, 7.0))
+        h1 = float(rng.uniform(-7.0, 7.0))
+        kind = t % 8
+        if kind == 0:  # random offset of a random scale
+            dx, dy = (float(v) for v in rng.normal(0.0, 10.0 ** rng.uniform(-3.0, 3.0), 2))
+        else:
+            d1, d2 = _CSC_DIRS[int(rng.integers(4))]
+            c1 = r1 * d1 * _normal(h0)
+            rr = r3
+            gap = {
+                1: r1 + rr,  # inner tangent at its limit
+                2: abs(r1 - rr),  # outer tangent at its limit
+                3: 0.0,  # coincident circles
+                4: r1 + 2.0 * r2 + rr,  # CCC at its widest
+                5: abs(r1 - rr) + 1e-13,  # just past a limit
+                6: float(rng.uniform(0.0, 2.0 * (r1 + r2 + rr))),  # CCC range
+                7: r1 + rr,
+            }[kind]
+            if kind == 7:
+                h1 = h0 + math.pi * float(rng.integers(-2, 3))
+            u = float(rng.uniform(-math.pi, math.pi))
+            c2 = c1 + gap * np.array([math.cos(u), math.sin(u)])
+            dx, dy = (float(v) for v in c2 - d2 * rr * _normal(h1))
+        yield dx, dy, h0, h1, (r1, r2, r3)
+
+
+def test_fused_word_kernels_equal_the_per_word_kernels_bit_for_bit():
+    # csc_words / ccc_words promise the floats of csc_pieces / ccc_pieces, word for word.
+    branches = set()
+    for dx, dy, h0, h1, (r1, r2, r3) in fused_cases(11, 6000):
+        sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
+        ref = [
+            dubins.csc_pieces(d1, d2, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r3)
+            for d1, d2 in _CSC_DIRS
+        ]
+        ref += [
+            dubins.ccc_pieces(d, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r2, r3) for d in _CCC_DIRS
+        ]
+        got = dubins.csc_words(dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r3)
+        got += dubins.ccc_words(dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r2, r3)
+        assert got == ref, (dx, dy, h0, h1, r1, r2, r3)
+        for p in ref:
+            branches.add("infeasible" if p[0] == math.inf else "zero" if p[1] == 0.0 else "ok")
+    # The cases reach the infeasible words and the zero-length middles (touching circles).
+    assert branches == {"infeasible", "zero", "ok"}
+
+
+def test_all_word_pieces_equal_word_pieces_bit_for_bit():
+    for dx, dy, h0, h1, (r, _, _) in fused_cases(12, 4000):
+        a = Pose(3.0, -2.0, h0)
+        b = Pose(3.0 + dx, -2.0 + dy, h1)
+        ref = [dubins.word_pieces(w, a, b, (r,) * (3 if w[1] != "S" else 2)) for w in WORDS]
+        # word_pieces measures from b - a: the same offsets as all_word_pieces.
+        assert dubins.all_word_pieces(a, b, r) == ref
+
+
+def test_shortest_length_and_turning_are_those_of_the_shortest_path():
+    for dx, dy, h0, h1, (r, _, _) in fused_cases(13, 3000):
+        a = Pose(-1.0, 4.0, h0)
+        b = Pose(-1.0 + dx, 4.0 + dy, h1)
+        p = dubins.shortest(a, b, r)
+        length, turning = dubins.shortest_length_and_turning(a, b, r)
+        assert length == p.length
+        arcs = p.length if p.word[1] != "S" else p.lengths[0] + p.lengths[2]
+        assert turning == arcs / r
+
+
+def _element_reference(p):
+    """``p``'s end and poses through its Line / Arc elements and a Chain of them."""
+    from planner.curves.path import Chain
+
+    fresh = dubins.path_from_pieces(p.start, p.word, p.radii, p.lengths)
+    return fresh.elements[2].end, Chain(fresh.elements)
+
+
+def test_end_and_poses_equal_those_of_the_elements_bit_for_bit():
+    rng = np.random.default_rng(14)
+    cases = 0
+    for dx, dy, h0, h1, (r1, r2, r3) in fused_cases(14, 1500):
+        a = Pose(7.0, 1.0, h0)
+        b = Pose(7.0 + dx, 1.0 + dy, h1)
+        for word in WORDS:
+            radii = (r1, r2, r3) if word[1] != "S" else (r1, r3)
+            pieces = dubins.word_pieces(word, a, b, radii)
+            if pieces[0] == math.inf:
+                continue
+            p = dubins.path_from_pieces(a, word, radii, pieces)
+            end, chain = _element_reference(p)
+            assert (p.end.x, p.end.y, p.end.heading) == (end.x, end.y, end.heading)
+            joints = np.cumsum(p.lengths)
+            s = np.concatenate([[0.0, p.length], joints, rng.uniform(0.0, p.length, 4)])
+            assert np.array_equal(p.poses(s), chain.poses(s)), (word, p)
+            cases += 1
+    assert cases > 3000
+    # A path of zero length has no pieces with length: its poses are the chain's too.
+    z = dubins.shortest(Pose(1.0, 2.0, 0.3), Pose(1.0, 2.0, 0.3), 1.0)
+    assert z.length == 0.0
+    assert np.array_equal(z.poses([0.0]), _element_reference(z)[1].poses([0.0]))
+
+
+def test_end_is_cached_and_unchanged_by_building_the_elements():
+    p = dubins.shortest(Pose(0.0, 0.0, 0.4), Pose(12.0, -5.0, 2.9), 2.0)
+    first = p.end
+    assert p.end is first
+    _ = p.elements
+    assert p.end == p.elements[2].end
+
+
+def _unpruned_shortest(dx, dy, h0, h1, r):
+    """The minimum over all six words' pieces (ties to the first), nothing skipped."""
+    best_i, best_len, best = 0, math.inf, None
+    for i, p in enumerate(dubins.all_word_pieces(Pose(0.0, 0.0, h0), Pose(dx, dy, h1), r)):
+        total = p[0] + p[1] + p[2]
+        if total < best_len:
+            best_i, best_len, best = i, total, p
+    return best_i, best_len, best
+
+
+def short_leg_cases(seed, count):
+    """Pose pairs within a few radii (where CCC words exist and compete) and the
+    degenerate ones of :func:`fused_cases`, all arcs of one radius."""
+    rng = np.random.default_rng(seed)
+    for dx, dy, h0, h1, (r, _, _) in fused_cases(seed, count):
+        yield dx, dy, h0, h1, r
+        dist = r * float(rng.uniform(0.0, 6.0))
+        u = float(rng.uniform(-4.0, 4.0))
+        yield (
+            dist * math.cos(u),
+            dist * math.sin(u),
+            float(rng.uniform(-7.0, 7.0)),
+            float(rng.uniform(-7.0, 7.0)),
+            r,
+        )
+
+
+def test_skipping_ccc_words_by_their_bound_never_changes_the_shortest_path():
+    # _shortest_word_at measures the CCC words only when _ccc_length_bound leaves them a
+    # chance; shortest() and shortest_length_and_turning must still be the unpruned minimum.
+    skipped = 0
+    for dx, dy, h0, h1, r in short_leg_cases(41, 30000):
+        want = _unpruned_shortest(dx, dy, h0, h1, r)
+        assert dubins._shortest_word_at(dx, dy, h0, h1, r) == want, (dx, dy, h0, h1, r)
+        p = dubins.shortest(Pose(0.0, 0.0, h0), Pose(dx, dy, h1), r)
+        assert (dubins.WORDS.index(p.word), p.lengths) == (want[0], want[2])
+        sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
+        if want[1] < dubins._ccc_length_bound(dx, dy, sn0, cs0, sn1, cs1, r):
+            skipped += 1
+    assert skipped > 1000  # the skip is exercised, not vacuous
+
+
+def test_ccc_length_bound_holds_for_every_ccc_word_that_beats_the_csc_words():
+    # The lemma behind the skip, checked on the computed lengths: a CCC word shorter than
+    # every CSC word is at least the bound (less the rounding slack), unless the shortest
+    # CSC word has no straight: two touching arcs are also a CCC path with an empty arc, the
+    # same path, which either word may win by an ulp (the skip measures all those).
+    wins = ties = 0
+    for dx, dy, h0, h1, r in short_leg_cases(42, 30000):
+        pieces = dubins.all_word_pieces(Pose(0.0, 0.0, h0), Pose(dx, dy, h1), r)
+        totals = [p[0] + p[1] + p[2] for p in pieces]
+        k = min(range(4), key=lambda i: totals[i])
+        ccc = min(totals[4:])
+        if ccc < totals[k]:
+            slack = dubins.CCC_BOUND_SLACK * (r + abs(dx) + abs(dy))
+            if pieces[k][1] <= slack:
+                ties += 1  # not skipped: the CCC words are measured
+                continue
+            sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
+            bound = dubins._ccc_length_bound(dx, dy, sn0, cs0, sn1, cs1, r)
+            assert ccc >= bound - slack, (dx, dy, h0, h1, r, ccc, bound)
+            wins += 1
+    assert wins > 1000 and ties > 0

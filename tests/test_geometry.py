@@ -1035,3 +1035,25 @@ def test_wrap_angle_of_a_float_is_the_array_arithmetic() -> None:
     wrapped = wrap_angle(x)
     assert all(wrap_angle(float(v)) == w for v, w in zip(x, wrapped, strict=True))
     assert all(-np.pi < w <= np.pi for w in wrapped)
+
+
+@pytest.mark.parametrize("field", [0, 1, 2])
+@pytest.mark.parametrize("bad", [math.inf, -math.inf, math.nan])
+def test_pose_rejects_non_finite_floats_in_every_field(field, bad):
+    # Plain floats take Pose's fast path: it must reject exactly what the full check does.
+    values = [1.5, -2.0, 0.25]
+    values[field] = bad
+    name = ("x", "y", "heading")[field]
+    with pytest.raises(ValueError, match=f"Pose.{name} must be a finite number"):
+        Pose(*values)
+
+
+def test_pose_fields_are_plain_floats_whatever_number_type_comes_in():
+    for values in [(1, 2, 3), (np.float64(1.0), 2.0, 3.0), (1.0, np.int64(2), np.float32(0.5))]:
+        p = Pose(*values)
+        assert all(type(v) is float for v in (p.x, p.y, p.heading))
+        assert (p.x, p.y, p.heading) == tuple(float(v) for v in values)
+    big = Pose(1e308, -1e308, 1e308)  # finite extremes: x - x is 0, no overflow
+    assert (big.x, big.y, big.heading) == (1e308, -1e308, 1e308)
+    with pytest.raises(ValueError, match="Pose.y"):
+        Pose(0.0, np.float64(math.inf), 0.0)

@@ -34,7 +34,11 @@ The scalar path (:func:`path`, :func:`shortest`, :func:`candidates`) uses :mod:`
 speed and builds the path's :class:`~planner.curves.path.Line` / :class:`~planner.curves.path.Arc`
 elements only when they are first needed; :func:`lengths` evaluates the same geometry,
 vectorised over batches of pose pairs (row by row with the scalar kernels below
-:data:`SMALL_BATCH` pairs, where numpy's per-call overhead dominates).
+:data:`SMALL_BATCH` pairs, where numpy's per-call overhead dominates).  The per-word kernels
+(:func:`csc_pieces`, :func:`ccc_pieces`) are the reference; :func:`csc_words` and
+:func:`ccc_words` give the same floats for all four CSC / both CCC words in one pass, and the
+shortest word skips the CCC words when Dubins' bound on an optimal CCC path
+(:func:`_ccc_length_bound`) proves that neither can be the shortest.
 """
 
 from __future__ import annotations
@@ -49,8 +53,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from planner.curves.path import Arc, Chain, Line, register_segment
-from planner.geometry import Pose
+from planner.curves.path import (
+    Arc,
+    Chain,
+    Line,
+    _line_arc_poses,
+    as_arc_lengths,
+    register_segment,
+)
+from planner.geometry import Pose, wrap_angle
 
 #: The six Dubins words, in the order ties are broken by :func:`shortest`.
 WORDS: tuple[str, ...] = ("LSL", "LSR", "RSL", "RSR", "RLR", "LRL")
@@ -286,7 +297,8 @@ def ccc_pieces(
     b1 = _sweep(d * (phi - h0) - g1 + _HALF_PI)
     b3 = _sweep(d * (h1 - phi) - g3 + _HALF_PI)
     short = (r1 * b1, r2 * max(0.0, math.pi - g1 - g3), r3 * b3)
-    return short if sum(short) < sum(long) else long
+    # Summed left to right, as ccc_words and every caller's comparison of totals.
+    return short if short[0] + short[1] + short[2] < long[0] + long[1] + long[2] else long
 
 
 def word_pieces(word: str, start: Pose, end: Pose, radii: tuple[float, ...]) -> tuple[float, ...]:
@@ -415,13 +427,58 @@ class DubinsPath:
     def _chain(self) -> Chain:
         return Chain(self.elements)
 
-    @property
+    @cached_property
+    def _walk(self) -> tuple[tuple[float, float, float], ...]:
+        """``(x, y, heading)`` at the start of each piece and at the end: the poses of
+        :attr:`elements`, bit for bit (the closed forms of ``Line.end`` and ``Arc.end``,
+        curvature ``d / r``, in their operation order), without building them."""
+        start = self.start
+        x, y, h = start.x, start.y, start.heading
+        out = [(x, y, h)]
+        for d, r, length in zip(
+            WORD_DIRECTIONS[self.word], self.arc_radii, self.lengths, strict=True
+        ):
+            if d == 0:
+                x, y = x + length * math.cos(h), y + length * math.sin(h)
+            else:
+                k = d / r
+                h1 = h + k * length
+                x = x + (math.sin(h1) - math.sin(h)) / k
+                y = y - (math.cos(h1) - math.cos(h)) / k
+                h = wrap_angle(h1)
+            out.append((x, y, h))
+        return tuple(out)
+
+    @cached_property
     def end(self) -> Pose:
-        return self.elements[2].end
+        """Pose at ``s = length``: ``elements[2].end`` bit for bit, without building the
+        elements (the stretch and the chains ask for thousands of ends, and three pieces
+        with their poses cost several times the walk)."""
+        return Pose(*self._walk[3])
+
+    @cached_property
+    def _table(self) -> np.ndarray | None:
+        """The rows of ``Chain(elements)``'s line-and-arc table (offset, length, x, y,
+        heading, curvature, cos, sin of the pieces that have length), the same numbers
+        without building the chain; None for a path of zero length."""
+        rows = []
+        offset = 0.0
+        for (x, y, h), d, r, length in zip(
+            self._walk[:3], WORD_DIRECTIONS[self.word], self.arc_radii, self.lengths, strict=True
+        ):
+            if length > 0.0:
+                k = d / r if d != 0 else 0.0
+                rows.append((offset, length, x, y, h, k, math.cos(h), math.sin(h)))
+            offset += length  # the chain's cumulative offsets, summed in the same order
+        return np.array(rows, dtype=float) if rows else None
 
     def poses(self, s: ArrayLike) -> np.ndarray:
-        """Poses ``(N, 3)`` (``x, y, heading``) at arc lengths ``s`` ``(N,)``."""
-        return self._chain.poses(s)
+        """Poses ``(N, 3)`` (``x, y, heading``) at arc lengths ``s`` ``(N,)``: those of
+        ``Chain(elements)``, from the same table."""
+        table = self._table
+        if table is None:
+            return self._chain.poses(s)
+        return _line_arc_poses(table, as_arc_lengths(s, self.length))
 
     def curvature(self, s: ArrayLike) -> np.ndarray:
         """Signed curvature ``(N,)`` at arc lengths ``s`` ``(N,)``: ``+-1/r`` on arcs, 0 on
@@ -531,14 +588,117 @@ def _all_pieces_at(
 ) -> list[tuple[float, float, float]]:
     """:func:`all_word_pieces` from the end position relative to the start, ``dx, dy``."""
     sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
-    return [
-        csc_pieces(1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
-        csc_pieces(1, -1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
-        csc_pieces(-1, 1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
-        csc_pieces(-1, -1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r),
-        ccc_pieces(-1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r, r),
-        ccc_pieces(1, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r, r),
-    ]
+    out = csc_words(dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r)
+    out += ccc_words(dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r, r)
+    return out
+
+
+def csc_words(
+    dx: float,
+    dy: float,
+    h0: float,
+    h1: float,
+    sn0: float,
+    cs0: float,
+    sn1: float,
+    cs1: float,
+    r1: float,
+    r2: float,
+) -> list[tuple[float, float, float]]:
+    """:func:`csc_pieces` of LSL, LSR, RSL and RSR (in that order) with radii ``r1``, ``r2``,
+    the same floats in one pass (the repairs and the stretch measure thousands of legs, and
+    four kernel calls cost about twice the geometry).  ``d r`` is ``+-r`` exactly, so the
+    circle offsets ``r sin h``, ``r cos h`` are computed once and added or subtracted, and
+    ``k = d2 r2 - d1 r1`` is one of ``r2 - r1``, ``-(r2 + r1)``, ``r2 + r1``, ``r1 - r2``."""
+    rs0, rc0, rs1, rc1 = r1 * sn0, r1 * cs0, r2 * sn1, r2 * cs1
+    eps = COINCIDENCE_TOLERANCE * (r1 + r2 + abs(dx) + abs(dy))
+    # The last circle's centre relative to the start, for a left / right last turn.
+    xl, xr, yl, yr = dx - rs1, dx + rs1, dy + rc1, dy - rc1
+    out: list[tuple[float, float, float]] = []
+    for d1, d2, bdx, bdy, k in (
+        (1, 1, xl + rs0, yl - rc0, r2 - r1),
+        (1, -1, xr + rs0, yr - rc0, -(r2 + r1)),
+        (-1, 1, xl - rs0, yl + rc0, r2 + r1),
+        (-1, -1, xr - rs0, yr + rc0, r1 - r2),
+    ):
+        dist2 = bdx * bdx + bdy * bdy
+        if dist2 <= eps * eps and abs(k) <= eps:
+            c = d2 * (h1 - h0) % _TAU
+            out.append((0.0, 0.0, r2 * (0.0 if c > _SNAP else c)))
+            continue
+        k2 = k * k
+        l2 = dist2 - k2
+        tol = FEASIBILITY_TOLERANCE * (dist2 + k2)
+        if l2 <= tol:
+            if l2 < -tol:
+                out.append(_INFEASIBLE)
+                continue
+            l2 = 0.0
+        length = math.sqrt(l2)
+        psi = math.atan2(length * bdy - k * bdx, length * bdx + k * bdy)
+        a = d1 * (psi - h0) % _TAU
+        c = d2 * (h1 - psi) % _TAU
+        out.append((r1 * (0.0 if a > _SNAP else a), length, r2 * (0.0 if c > _SNAP else c)))
+    return out
+
+
+def ccc_words(
+    dx: float,
+    dy: float,
+    h0: float,
+    h1: float,
+    sn0: float,
+    cs0: float,
+    sn1: float,
+    cs1: float,
+    r1: float,
+    r2: float,
+    r3: float,
+) -> list[tuple[float, float, float]]:
+    """:func:`ccc_pieces` of RLR and LRL (in that order) with radii ``r1, r2, r3``, the same
+    floats in one pass (the end circles' offsets computed once, as in :func:`csc_words`)."""
+    rs0, rc0, rs1, rc1 = r1 * sn0, r1 * cs0, r3 * sn1, r3 * cs1
+    eps = COINCIDENCE_TOLERANCE * (r1 + r3 + abs(dx) + abs(dy))
+    a = r1 + r2
+    b = r2 + r3
+    ab = (a - b) * (a + b)
+    out: list[tuple[float, float, float]] = []
+    for d, bdx, bdy in ((-1, dx + rs1 - rs0, dy - rc1 + rc0), (1, dx - rs1 + rs0, dy + rc1 - rc0)):
+        dist = math.hypot(bdx, bdy)
+        if dist <= eps:
+            if abs(r1 - r3) <= eps:
+                c = d * (h1 - h0) % _TAU
+                out.append((0.0, 0.0, r3 * (0.0 if c > _SNAP else c)))
+            else:
+                out.append(_INFEASIBLE)
+            continue
+        c1 = (dist * dist + ab) / (2.0 * a * dist)
+        if not (-1.0 - FEASIBILITY_TOLERANCE <= c1 <= 1.0 + FEASIBILITY_TOLERANCE):
+            out.append(_INFEASIBLE)
+            continue
+        if abs(c1) >= 1.0 - FEASIBILITY_TOLERANCE:
+            c1, s1 = math.copysign(1.0, c1), 0.0
+        else:
+            s1 = math.sqrt((1.0 - c1) * (1.0 + c1))
+        phi = math.atan2(bdy, bdx)
+        g1 = math.atan2(s1, c1)
+        g3 = math.atan2(a * s1, dist - a * c1)
+        u, v = d * (phi - h0), d * (h1 - phi)
+        p, q = (u + g1 + _HALF_PI) % _TAU, (v + g3 + _HALF_PI) % _TAU
+        long = (
+            r1 * (0.0 if p > _SNAP else p),
+            r2 * (math.pi + g1 + g3),
+            r3 * (0.0 if q > _SNAP else q),
+        )
+        p, q = (u - g1 + _HALF_PI) % _TAU, (v - g3 + _HALF_PI) % _TAU
+        short = (
+            r1 * (0.0 if p > _SNAP else p),
+            r2 * max(0.0, math.pi - g1 - g3),
+            r3 * (0.0 if q > _SNAP else q),
+        )
+        shorter = short[0] + short[1] + short[2] < long[0] + long[1] + long[2]
+        out.append(short if shorter else long)
+    return out
 
 
 def candidates(
@@ -569,13 +729,9 @@ def shortest(
     start = _as_pose("start", start)
     end = _as_pose("end", end)
     r = _check_radius("radius", radius)
-    best_i = 0
-    best_len = _INF
-    best: tuple[float, float, float] = _INFEASIBLE
-    for i, p in enumerate(all_word_pieces(start, end, r)):
-        total = p[0] + p[1] + p[2]
-        if total < best_len:
-            best_i, best_len, best = i, total, p
+    best_i, _, best = _shortest_word_at(
+        end.x - start.x, end.y - start.y, start.heading, end.heading, r
+    )
     return path_from_pieces(start, WORDS[best_i], (r,) * (3 if best_i >= 4 else 2), best)
 
 
@@ -822,14 +978,70 @@ def shortest_length_and_turning(start: Pose, end: Pose, r: float) -> tuple[float
 
 
 def _shortest_at(dx: float, dy: float, h0: float, h1: float, r: float) -> tuple[float, float]:
-    # The words in the order of WORDS (see all_word_pieces); ties go to the first.
+    best_i, best_len, best = _shortest_word_at(dx, dy, h0, h1, r)
+    arcs = best_len if best_i >= 4 else best[0] + best[2]
+    return best_len, arcs / r
+
+
+#: :func:`_shortest_word_at` skips the CCC words when the shortest CSC word is below
+#: :func:`_ccc_length_bound` by more than this share of the problem's scale
+#: (``r + |dx| + |dy|``).  The bound holds for the exact paths; the computed lengths are
+#: within ~1e-12 of the scale (1e-8 at a touching limit, where angles are sqrt-sensitive to
+#: rounding, see FEASIBILITY_TOLERANCE), so 1e-6 keeps the skip sound with a wide margin.
+CCC_BOUND_SLACK = 1e-6
+
+
+def _ccc_length_bound(
+    dx: float, dy: float, sn0: float, cs0: float, sn1: float, cs1: float, r: float
+) -> float:
+    """A lower bound on any CCC word that is shorter than every CSC word (all arcs ``r``).
+
+    Dubins (1957): of the paths with curvature at most ``1 / r``, a shortest is CSC or CCC,
+    and a CCC one has a middle arc longer than ``pi r``, i.e. it is the long fold, whose
+    middle arc is ``r (pi + 2 g)`` with ``cos g = D / (4 r)`` (``D`` its end circles'
+    distance; equal radii make the triangle isosceles).  If a CCC word (either fold) is
+    shorter than every CSC word, a shortest path is shorter than every CSC word too, so it is
+    the long fold of LRL or RLR; the word is at least as long as it, hence at least
+    ``r (pi + 2 g)`` for the larger ``D`` of LRL's and RLR's end circles.  ``-inf`` (no
+    bound) when either pair nearly coincides, where the CCC kernel resolves the degenerate
+    geometry by its own rule."""
+    rs0, rc0, rs1, rc1 = r * sn0, r * cs0, r * sn1, r * cs1
+    left = math.hypot(dx - rs1 + rs0, dy + rc1 - rc0)
+    right = math.hypot(dx + rs1 - rs0, dy - rc1 + rc0)
+    far = max(left, right)
+    if min(left, right) <= CCC_BOUND_SLACK * (r + abs(dx) + abs(dy)):
+        return -_INF
+    return r * (math.pi + 2.0 * math.acos(min(1.0, far / (4.0 * r))))
+
+
+def _shortest_word_at(
+    dx: float, dy: float, h0: float, h1: float, r: float
+) -> tuple[int, float, tuple[float, float, float]]:
+    """``(index in WORDS, length, pieces)`` of the shortest word with every arc ``r``: the
+    minimum over :func:`all_word_pieces` (the same floats, ties to the first word), with the
+    CCC words measured only when :func:`_ccc_length_bound` leaves them a chance."""
+    sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
     best_i, best_len, best = 0, _INF, _INFEASIBLE
-    for i, p in enumerate(_all_pieces_at(dx, dy, h0, h1, r)):
+    for i, p in enumerate(csc_words(dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r)):
         total = p[0] + p[1] + p[2]
         if total < best_len:
             best_i, best_len, best = i, total, p
-    arcs = best_len if best_i >= 4 else best[0] + best[2]
-    return best_len, arcs / r
+    # The bound is on a CCC word strictly shorter than the shortest path.  A CSC path
+    # without a straight (two touching arcs) is also a CCC one with an empty arc: the two
+    # words measure the same path to an ulp, and rounding decides; those are measured.
+    slack = CCC_BOUND_SLACK * (r + abs(dx) + abs(dy))
+    # (The bound is at most 2 pi r: above that it is not worth computing.)
+    if (
+        best[1] > slack
+        and best_len + slack < _TAU * r
+        and best_len + slack < _ccc_length_bound(dx, dy, sn0, cs0, sn1, cs1, r)
+    ):
+        return best_i, best_len, best
+    for i, p in enumerate(ccc_words(dx, dy, h0, h1, sn0, cs0, sn1, cs1, r, r, r), start=4):
+        total = p[0] + p[1] + p[2]
+        if total < best_len:
+            best_i, best_len, best = i, total, p
+    return best_i, best_len, best
 
 
 def _unit_frame(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> tuple:
@@ -857,13 +1069,24 @@ def _unit_lengths(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> np.ndarray:
 
 def _unit_words(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Shortest lengths and their total turning (radians), pose rows ``(n, 3)``, radii
-    ``(n,)``."""
+    ``(n,)``.
+
+    Both turn directions go through :func:`_same_side` and :func:`_inner` as one stacked
+    batch (``d = +1`` rows, then ``d = -1`` rows): elementwise the same operations on the
+    same numbers, at half the numpy calls (their overhead is most of a small batch's cost).
+    """
     x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim = _unit_frame(p0, p1, r)
-    best, straight = _same_side(1, x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim)
+    n = x.shape[0]
+    d = np.repeat(_DIRECTIONS, n)
+    rows = [np.concatenate((a, a)) for a in (x, y, h0, h1, sn0, cs0, sn1, cs1)]
+    same, same_line = _same_side(d, *rows, np.concatenate((eps, eps)), lim)
+    inner, inner_line = _inner(d, *rows)
+    best, straight = same[:n], same_line[:n]
+    # The words' order: same side left, same side right, inner left, inner right.
     for total, line in (
-        _same_side(-1, x, y, h0, h1, sn0, cs0, sn1, cs1, eps, lim),
-        _inner(1, x, y, h0, h1, sn0, cs0, sn1, cs1),
-        _inner(-1, x, y, h0, h1, sn0, cs0, sn1, cs1),
+        (same[n:], same_line[n:]),
+        (inner[:n], inner_line[:n]),
+        (inner[n:], inner_line[n:]),
     ):
         shorter = total < best
         best = np.where(shorter, total, best)
@@ -872,8 +1095,12 @@ def _unit_words(p0: np.ndarray, p1: np.ndarray, r: np.ndarray) -> tuple[np.ndarr
     return best * r, best - straight
 
 
+#: The first turn's direction of the two stacked halves in :func:`_unit_words`.
+_DIRECTIONS = np.array([1.0, -1.0])
+
+
 def _same_side(
-    d: int,
+    d: float | np.ndarray,
     x: np.ndarray,
     y: np.ndarray,
     h0: np.ndarray,
@@ -914,7 +1141,7 @@ def _same_side(
 
 
 def _inner(
-    d1: int,
+    d1: float | np.ndarray,
     x: np.ndarray,
     y: np.ndarray,
     h0: np.ndarray,

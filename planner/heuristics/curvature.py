@@ -950,10 +950,8 @@ class _DubinsMeter:
         dx, dy, h0, h1, sn0, cs0, sn1, cs1 = self._args
         csc = self._csc.get((r1, r3))
         if csc is None:
-            csc = [
-                dubins.csc_pieces(d1, d3, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r3)
-                for _, d1, d3 in _CSC_WORDS
-            ]
+            # dubins.csc_pieces of every CSC word, in the order of _CSC_WORDS, in one pass.
+            csc = dubins.csc_words(dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r3)
             self._csc[(r1, r3)] = csc
         best_i, best_len = -1, _INF
         best: tuple[float, float, float] = (_INF, _INF, _INF)
@@ -964,8 +962,8 @@ class _DubinsMeter:
         # The end circles are at least |b - a| - r1 - r3 apart, and a CCC word needs them
         # within r1 + 2 r2 + r3: a long leg has none (dubins.ccc_pieces would say infeasible).
         if self._gap <= 2.0 * (r1 + r2 + r3) * (1.0 + CULL_SLACK):
-            for i, d in _CCC_WORDS:
-                p = dubins.ccc_pieces(d, dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r2, r3)
+            ccc = dubins.ccc_words(dx, dy, h0, h1, sn0, cs0, sn1, cs1, r1, r2, r3)
+            for (i, _), p in zip(_CCC_WORDS, ccc, strict=True):
                 total = p[0] + p[1] + p[2]
                 if total < best_len:
                     best_i, best_len, best = i, total, p
