@@ -494,12 +494,15 @@ def test_certain_conflict_screen_respects_the_verifiers_tolerance(both):
 
 
 def test_separation_choice_is_the_same_without_the_screen_or_the_repair_memo(monkeypatch):
-    # The two-UAV polygon case resolves a conflict with four candidates, three of them
-    # screened out as certainly conflicting, and repairs legs shared through the plan's
-    # repair memo: the plan is the one measured in full without either.
+    # The two-UAV polygon case, with the fallback keeping its curvature repair whatever its
+    # length (the rule before FALLBACK_DETOUR_RULE, under which the built-in plans screen
+    # nothing), resolves a conflict with four candidates, three of them screened out as
+    # certainly conflicting, and repairs legs shared through the plan's repair memo: the plan
+    # is the one measured in full without either.
     from planner.heuristics import cooperative, curvature
 
     scenario = planner.scenario.load_builtin("two_uav_polygons")
+    monkeypatch.setattr(cooperative, "_keeps_curvature_repair", lambda again, legs: True)
     screened = []
     screen = cooperative._certainly_in_conflict
     monkeypatch.setattr(

@@ -570,8 +570,10 @@ def _without_leg_and_obstacle_memos(mp: pytest.MonkeyPatch) -> None:
     [
         # The waypoint repair rebuilds the legs step (i) built between the poses.
         ("five_uav_ellipses", "clothoid", "waypoint", "cc_path"),
-        # ... and those the safety-circle repair built before its fallback.
-        ("two_uav_polygons", "clothoid", "curvature", "cc_path"),
+        # ... and those the safety-circle repair built before its fallback (with the
+        # fallback's curvature repair kept whatever its length, the rule before
+        # FALLBACK_DETOUR_RULE: its separation round re-plans several candidates).
+        ("two_uav_polygons", "clothoid", "curvature-kept", "cc_path"),
         # Step (vi) re-checks a stretch that a round kept.
         ("five_uav_ellipses", "dubins", "waypoint", "obstacle_hits"),
         # The fallback's second curvature attempt asks of the chain its repair checked.
@@ -594,6 +596,9 @@ def test_leg_and_obstacle_memos_leave_the_plan_as_it_is_and_save_work(
         return original(*a, **k)
 
     with pytest.MonkeyPatch.context() as mp:
+        if method == "curvature-kept":
+            mp.setattr(cooperative, "_keeps_curvature_repair", lambda again, legs: True)
+            method = "curvature"
         mp.setattr(owner, what, count)
         fast = _plan(name, family, method)
         memoised = len(calls)

@@ -214,8 +214,10 @@ def test_the_chapter_clothoid_plans_give_up_only_solves_without_a_root(
     sharpness_factor: float | None, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """five_uav_ellipses with clothoids (the default sharpness and the chapter's setting,
-    ``2 kappa_max^2``): every solve of its stretches, with and without the rule, and the
-    rule saves evaluations where the old solves converged onto jumps."""
+    ``2 kappa_max^2``): every solve of its stretches, with and without the rule, and (the
+    chapter's setting) the rule saves evaluations where the old solves converged onto jumps.
+    At the default sharpness the plans' stretches meet no jump since FALLBACK_DETOUR_RULE
+    shortened the curvature plan, so there only the equality is checked."""
     from planner.heuristics import cooperative
     from planner.scenario import load_builtin
 
@@ -236,9 +238,10 @@ def test_the_chapter_clothoid_plans_give_up_only_solves_without_a_root(
     monkeypatch.setattr(st, "stretch_to_length", original)
     assert calls
     recorder = _check(calls, monkeypatch)
-    # Not vacuous: the rule gave up on jumps here, with far fewer evaluations.
-    assert recorder.given_up > 0
-    assert 2 * recorder.evaluations[0] < recorder.evaluations[1]
+    if sharpness_factor is not None:
+        # Not vacuous: the rule gave up on jumps here, with far fewer evaluations.
+        assert recorder.given_up > 0
+        assert 2 * recorder.evaluations[0] < recorder.evaluations[1]
 
 
 def test_the_rule_is_stated_with_its_parameters() -> None:

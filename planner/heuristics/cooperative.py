@@ -234,8 +234,9 @@ SEPARATION_RULE = (
 CURVATURE_FALLBACK_RULE = (
     "when no curvature within kappa_max clears an obstacle, the intermediate waypoints of "
     "the waypoint algorithm are added for it and the curvature repair is run again through "
-    "the new poses (the chapter's two-UAV Dubins case repairs UAV2 this way); both attempts "
-    "are recorded in the history"
+    "the new poses (the chapter's two-UAV Dubins case repairs UAV2 this way), whose path is "
+    "kept unless the waypoint legs are shorter (fallback_detour_rule); both attempts are "
+    "recorded in the history"
 )
 
 #: What happens when a UAV cannot be stretched to the reference length.
@@ -250,6 +251,28 @@ RAISED_ARRIVAL_RULE = (
     "their own loops fit, so they cannot raise it); if one still cannot be, the plan is "
     "infeasible with every reason"
 )
+
+#: What the safety-circle method keeps of its fallback (:data:`CURVATURE_FALLBACK_RULE`).  The
+#: curvature repair through the fallback's waypoints starts again from turns at
+#: ``curvature_ratio * kappa_max``, and from there it may settle on another route (a loop or
+#: a wide turn the reduced curvature forced) instead of other turns on the route of the
+#: waypoint legs: two_uav_polygons clothoid UAV1 78.02 against the legs' 41.38 (the plan was
+#: 190.55, now 77.22), five_uav_ellipses Dubins UAV5 279.19 against 188.23.  The legs are the
+#: shortest flyable legs through the waypoints, at kappa_max, where raising the curvature
+#: ends, so they are a repair of the same kind and the shorter one is kept.
+FALLBACK_DETOUR_RULE = (
+    "of the curvature repair through the fallback's intermediate waypoints and the waypoint "
+    "legs through them (the shortest flyable legs, at kappa_max, where raising the curvature "
+    "ends), the shorter safe path is kept (the waypoint legs unless the curvature repair is "
+    "shorter by more than rounding); Dubins legs that are each the shortest Dubins path at "
+    "kappa_max are kept without running the curvature repair, which by Dubins' theorem "
+    "cannot be shorter"
+)
+
+#: :data:`FALLBACK_DETOUR_RULE`'s rounding: the curvature repair through the waypoints must
+#: be shorter than their legs by more than this, relative; two lengths of one path computed
+#: by different sums differ by ~1e-15, and a real shortcut is far larger.
+FALLBACK_SHORTER_RTOL = 1e-12
 
 #: How many times :data:`RAISED_ARRIVAL_RULE` may raise the arrival: once for the UAVs that
 #: could not be stretched, once more for those that then cannot reach the raised length.
@@ -626,6 +649,31 @@ def _by_curvature_once(
     return new, bool(res.cleared), res.reason, int(res.iterations)
 
 
+def _keeps_curvature_repair(again: _Track, legs: _Track) -> bool:
+    """:data:`FALLBACK_DETOUR_RULE`: the curvature repair through the fallback's waypoints
+    (``again``) is kept over their waypoint legs (``legs``): it is shorter by more than
+    :data:`FALLBACK_SHORTER_RTOL`."""
+    return float(again.path.length) < float(legs.path.length) * (1.0 - FALLBACK_SHORTER_RTOL)
+
+
+def _shortest_dubins_legs(track: _Track, kappa: float) -> bool:
+    """:data:`FALLBACK_DETOUR_RULE`'s shortcut: every leg of ``track`` is a Dubins path as
+    short as the shortest Dubins path at ``kappa`` between its poses (to
+    :data:`FALLBACK_SHORTER_RTOL`).  No path of curvature at most ``kappa`` between a leg's
+    poses is shorter (Dubins' theorem), so no curvature repair through the poses is."""
+    from planner.curves import dubins
+
+    if len(track.legs) != len(track.poses) - 1 or not track.legs:
+        return False
+    if not all(isinstance(leg, dubins.DubinsPath) for leg in track.legs):
+        return False
+    starts = np.array([p.to_list() for p in track.poses[:-1]], dtype=float)
+    ends = np.array([p.to_list() for p in track.poses[1:]], dtype=float)
+    bound = dubins.lengths(starts, ends, 1.0 / kappa)
+    have = np.array([float(leg.length) for leg in track.legs])
+    return bool(np.all(have <= bound * (1.0 + FALLBACK_SHORTER_RTOL)))
+
+
 def _by_curvature(
     uav_id: str, track: _Track, cfg: _Config, rnd: int, known_hit: bool = False
 ) -> _Safe:
@@ -644,9 +692,27 @@ def _by_curvature(
             f"waypoint fallback ({fallback.reason})",
             note,
         )
+    if cfg.family == "dubins" and _shortest_dubins_legs(fallback.track, cfg.kappa[uav_id]):
+        return _Safe(
+            fallback.track,
+            True,
+            "",
+            note + "; their legs are the shortest Dubins paths at kappa_max, which no "
+            "curvature repair through them can beat (kept)",
+        )
     again, cleared2, reason2, _ = _by_curvature_once(uav_id, fallback.track, cfg)
-    if cleared2:
+    if cleared2 and _keeps_curvature_repair(again, fallback.track):
         return _Safe(again, True, "", note + ", then curvature raised through them")
+    if cleared2:
+        # FALLBACK_DETOUR_RULE: the legs at kappa_max are the shorter repair.
+        return _Safe(
+            fallback.track,
+            True,
+            "",
+            note + f"; curvature raised through them gives {float(again.path.length):.6g}, "
+            f"longer than their legs at kappa_max ({float(fallback.track.path.length):.6g}), "
+            "which are kept",
+        )
     return _Safe(fallback.track, True, "", note + f" (curvature through them failed: {reason2})")
 
 
@@ -1583,7 +1649,8 @@ def cooperative_plan(
         ``curvature_ratio`` (None for the waypoint repair), ``sharpness_max`` (clothoid, per
         UAV), ``free_heading_rule``, ``chosen_headings``, and the rules the loop follows:
         ``separation_rule``, ``stretch_hit_rule``, ``raised_arrival_rule``, ``detour_rule``,
-        ``adjustment_rule``, (curvature) ``curvature_fallback_rule`` and (PH)
+        ``adjustment_rule``, (curvature) ``curvature_fallback_rule``,
+        ``fallback_detour_rule`` and (PH)
         ``ph_leg_rule``, ``ph_stretch_rule``.
 
     Raises
@@ -1649,6 +1716,7 @@ def cooperative_plan(
         options["ph_repair_start_rule"] = PH_REPAIR_START_RULE
     if repair == "curvature":
         options["curvature_fallback_rule"] = CURVATURE_FALLBACK_RULE
+        options["fallback_detour_rule"] = FALLBACK_DETOUR_RULE
 
     # (i) flyable paths.
     initial: dict[str, Any] = {}
@@ -1849,6 +1917,7 @@ def curvature_method(scenario: Any, family: str, **options: Any) -> Any:
 __all__ = [
     "CURVATURE_FALLBACK_RULE",
     "DEFAULT_MAX_ROUNDS",
+    "FALLBACK_DETOUR_RULE",
     "LENGTH_TOLERANCE",
     "REPAIRS",
     "SEPARATION_RULE",
