@@ -8,6 +8,7 @@ by Gauss quadrature (see ``tests/test_ph.py``).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -123,3 +124,53 @@ def test_scan_ratio_is_exact_where_near_flyable_and_a_lower_bound_elsewhere() ->
             np.testing.assert_array_equal(got[branch][exact[branch]], full[branch][exact[branch]])
             assert np.all(got[branch][~exact[branch]] > ph.NEAR_RATIO)
             assert np.all(full[branch][~exact[branch]] > ph.NEAR_RATIO)
+
+
+def _infeasible_pairs(count: int) -> list[tuple[Pose, Pose, float]]:
+    """Pose pairs with sharp turns over a short chord: mostly no flyable quintic, so the
+    least-curvature search (which reads the completed scan) runs."""
+    rng = np.random.default_rng(GRID_SEED + 1)
+    out = []
+    for _ in range(count):
+        chord = float(rng.uniform(0.5, 3.0))
+        angle = float(rng.uniform(-math.pi, math.pi))
+        a = Pose(0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))
+        b = Pose(chord * math.cos(angle), chord * math.sin(angle), float(rng.uniform(-3, 3)))
+        out.append((a, b, float(rng.uniform(0.2, 1.0))))
+    return out
+
+
+def test_two_pass_scan_gives_the_fits_of_the_fully_sampled_scan(monkeypatch) -> None:
+    """The scan's first pass changes no fit: with every cell sampled in full (the completed
+    ratio, every cell exact), shortest_flyable returns the same curves bit for bit, on the
+    grid cases and on mostly infeasible pairs (whose least-curvature search reads every
+    cell's ratio, including those the first pass only bounds)."""
+    cases = grid_cases() + _infeasible_pairs(30)
+    fast = [ph.shortest_flyable(a, b, k) for a, b, k in cases]
+    original = ph._scan
+
+    def fully_sampled(*args, **kwargs):
+        scan = original(*args, **kwargs)
+        return replace(scan, ratio=ph._complete_ratio(scan), exact=np.ones_like(scan.exact))
+
+    monkeypatch.setattr(ph, "_scan", fully_sampled)
+    full = [ph.shortest_flyable(a, b, k) for a, b, k in cases]
+    assert sum(not f.feasible for f in fast) >= 10  # the least-curvature search ran
+    for f, g in zip(fast, full, strict=True):
+        assert np.array_equal(f.curve.control_points, g.curve.control_points)
+        assert f.max_curvature_ratio == g.max_curvature_ratio
+        assert f.feasible == g.feasible
+
+
+def test_coincident_positions_with_a_length_bound_give_the_least_curved_scan_cell() -> None:
+    """Coincident positions have no default-speed candidates; with a ``longest`` that every
+    start exceeds, the fit is still a curve (the scan's least-curved cell), not an error."""
+    a, b, kappa = Pose(0.0, 0.0, 0.0), Pose(0.0, 0.0, 1.0), 0.1
+    bounded = ph.shortest_flyable(a, b, kappa, longest=1.0)
+    assert not bounded.feasible
+    assert bounded.curve.length > 1.0
+    p = bounded.curve.control_points
+    assert np.allclose(p[0], [0.0, 0.0]) and np.allclose(p[-1], [0.0, 0.0])
+    # No curve is less curved than the least-curvature search's, which the bound skipped.
+    free = ph.shortest_flyable(a, b, kappa)
+    assert bounded.max_curvature_ratio >= free.max_curvature_ratio * (1.0 - SCAN_RTOL)

@@ -986,8 +986,11 @@ def _shortest_at(dx: float, dy: float, h0: float, h1: float, r: float) -> tuple[
 #: :func:`_shortest_word_at` skips the CCC words when the shortest CSC word is below
 #: :func:`_ccc_length_bound` by more than this share of the problem's scale
 #: (``r + |dx| + |dy|``).  The bound holds for the exact paths; the computed lengths are
-#: within ~1e-12 of the scale (1e-8 at a touching limit, where angles are sqrt-sensitive to
-#: rounding, see FEASIBILITY_TOLERANCE), so 1e-6 keeps the skip sound with a wide margin.
+#: within ~1e-12 of the scale, except at a touching limit, where FEASIBILITY_TOLERANCE's
+#: snap of the end circles' distance moves a CCC length by up to ~6e-6 r.  The skip stays
+#: sound there for a geometric reason: a computed CCC is at least pi r, the bound is then at
+#: most pi r + 3e-6 r, and end circles ~4r apart force ``|dx| + |dy| >= 2r``, so the slack
+#: is at least 3e-6 r.
 CCC_BOUND_SLACK = 1e-6
 
 

@@ -2141,7 +2141,7 @@ class _Candidates:
 
     def fit(self) -> PHFlyableFit:
         curve = self.best if self.best is not None else self.least
-        if curve is None:  # unreachable: shortest_flyable always evaluates the scan's starts
+        if curve is None:  # unreachable: shortest_flyable always considers a curve
             raise RuntimeError("shortest_flyable: no candidate curve was evaluated")
         r = curve.max_curvature / self.kappa_max
         return PHFlyableFit(curve=curve, max_curvature_ratio=r, feasible=bool(r <= 1.0))
@@ -2286,6 +2286,12 @@ def shortest_flyable(
                 found.consider(_shortest_on_branch(model, x, elastic=False))
             if len(chosen) == LEAST_CURVED_STARTS:
                 break
+    if not found.seen:
+        # Coincident positions (no default-speed candidates) and every start longer than
+        # ``longest``: the scan's least-curved cell is the least-curved curve seen.
+        full = _complete_ratio(scan)
+        k, i, j = (int(v) for v in np.unravel_index(int(np.argmin(full)), full.shape))
+        found.consider(model_at(k, i, j).curve(scan.grid[[i, j]]))
     return found.fit()
 
 

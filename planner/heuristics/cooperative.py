@@ -234,8 +234,8 @@ SEPARATION_RULE = (
 CURVATURE_FALLBACK_RULE = (
     "when no curvature within kappa_max clears an obstacle, the intermediate waypoints of "
     "the waypoint algorithm are added for it and the curvature repair is run again through "
-    "the new poses (the chapter's two-UAV Dubins case repairs UAV2 this way), whose path is "
-    "kept unless the waypoint legs are shorter (fallback_detour_rule); both attempts are "
+    "the new poses (unless fallback_detour_rule's Dubins shortcut applies), whose path is "
+    "kept unless the waypoint legs are shorter (fallback_detour_rule); the attempts made are "
     "recorded in the history"
 )
 
@@ -258,15 +258,15 @@ RAISED_ARRIVAL_RULE = (
 #: a wide turn the reduced curvature forced) instead of other turns on the route of the
 #: waypoint legs: two_uav_polygons clothoid UAV1 78.02 against the legs' 41.38 (the plan was
 #: 190.55, now 77.22), five_uav_ellipses Dubins UAV5 279.19 against 188.23.  The legs are the
-#: shortest flyable legs through the waypoints, at kappa_max, where raising the curvature
-#: ends, so they are a repair of the same kind and the shorter one is kept.
+#: fallback's own flyable legs, each within kappa_max (bent turns raised toward it, or
+#: hugging a waypoint's circle), so they are a repair of the same kind and the shorter one
+#: is kept.
 FALLBACK_DETOUR_RULE = (
     "of the curvature repair through the fallback's intermediate waypoints and the waypoint "
-    "legs through them (the shortest flyable legs, at kappa_max, where raising the curvature "
-    "ends), the shorter safe path is kept (the waypoint legs unless the curvature repair is "
-    "shorter by more than rounding); Dubins legs that are each the shortest Dubins path at "
-    "kappa_max are kept without running the curvature repair, which by Dubins' theorem "
-    "cannot be shorter"
+    "legs through them (the fallback's own flyable legs, each within kappa_max), the shorter "
+    "safe path is kept (the waypoint legs unless the curvature repair is shorter by more "
+    "than rounding); Dubins legs that are each the shortest Dubins path at kappa_max are "
+    "kept without running the curvature repair, which by Dubins' theorem cannot be shorter"
 )
 
 #: :data:`FALLBACK_DETOUR_RULE`'s rounding: the curvature repair through the waypoints must
@@ -704,13 +704,13 @@ def _by_curvature(
     if cleared2 and _keeps_curvature_repair(again, fallback.track):
         return _Safe(again, True, "", note + ", then curvature raised through them")
     if cleared2:
-        # FALLBACK_DETOUR_RULE: the legs at kappa_max are the shorter repair.
+        # FALLBACK_DETOUR_RULE: the waypoint legs are the shorter repair (or as short).
         return _Safe(
             fallback.track,
             True,
             "",
             note + f"; curvature raised through them gives {float(again.path.length):.6g}, "
-            f"longer than their legs at kappa_max ({float(fallback.track.path.length):.6g}), "
+            f"not shorter than their legs ({float(fallback.track.path.length):.6g}), "
             "which are kept",
         )
     return _Safe(fallback.track, True, "", note + f" (curvature through them failed: {reason2})")
