@@ -2,7 +2,9 @@
 does not build the legs out of a waypoint into which no leg can fly) against the unpruned
 one (every leg's value asked, as before the pruning), and the deferred PH legs of a
 waypoint whose legs cannot fly (waypoint._through_at) against legs chosen at once, on many
-random repairs: the same answers where they are used, and the same plans."""
+random repairs: the same answers where they are used, and the same plans.  Each random
+repair is also flown backwards (the sharp turn past the circle then comes at its end), so
+that legs *out of* waypoints cannot fly too: there the pruning must not apply."""
 
 from __future__ import annotations
 
@@ -16,7 +18,8 @@ from planner.heuristics import waypoint as wpm
 from planner.heuristics.legs import LegBuilder
 
 #: Random single-UAV PH repairs: a path that must turn sharply past a circle close to its
-#: start, so that the legs into many waypoints cannot fly (the case the pruning skips).
+#: start, so that the legs into many waypoints cannot fly (the case the pruning skips); each
+#: is also flown backwards (:func:`_reversed`), where the legs out of them cannot.
 CASES = 30
 
 
@@ -65,6 +68,21 @@ def _cases(seed: int) -> list[tuple]:
     return out
 
 
+def _reversed(cases: list[tuple]) -> list[tuple]:
+    """The same repairs flown the other way (from the end pose to the start pose, headings
+    turned by pi): the sharp turn past the circle is then the last one, so the legs out of
+    many waypoints cannot fly while the legs into them can."""
+    return [
+        (builder, [Pose(q.x, q.y, q.heading + math.pi) for q in reversed(poses)], obstacles)
+        for builder, poses, obstacles in cases
+    ]
+
+
+def _all_cases() -> list[tuple]:
+    cases = _cases(97)
+    return cases + _reversed(cases)
+
+
 @pytest.fixture(scope="module")
 def recorded() -> tuple[list[tuple], list]:
     """Every probe the random repairs ask, and the repairs' results (pruned)."""
@@ -86,7 +104,7 @@ def recorded() -> tuple[list[tuple], list]:
 
     wpm._through_at = record_through
     try:
-        for builder, poses, obstacles in _cases(97):
+        for builder, poses, obstacles in _all_cases():
             results.append(
                 wpm.repair_with_waypoints("U", poses, builder, obstacles, 0.5, max_rounds=3)
             )
@@ -98,8 +116,8 @@ def recorded() -> tuple[list[tuple], list]:
 
 def test_pruned_probe_answers_as_the_unpruned_one(recorded):
     calls, _, _ = recorded
-    pruned = 0
-    for builder, line, s, screen, _ in calls:
+    pruned = out_unflyable = 0
+    for builder, line, s, screen, asked in calls:
         for first in (0, 1):
             fresh = wpm._Screen(screen.centres, screen.radii)
             got = wpm._probe(builder, line, s, fresh, first)
@@ -115,14 +133,21 @@ def test_pruned_probe_answers_as_the_unpruned_one(recorded):
             if got != ref:
                 pruned += 1
                 assert first == 0 and ref[0] == -math.inf and ref[1] > -math.inf
-    # The premise: many probes asked, and the pruning met (legs that could not fly).
-    assert len(calls) >= 30 and pruned >= 10
+            if first == asked == 1 and ref[1] == -math.inf < ref[0]:
+                # The leg out of the waypoint, asked first as the search did, cannot fly but
+                # the leg into it can: not pruned (the leg into it is asked, and the leg out
+                # cuts), not answered as a point whose legs into it cannot fly.
+                out_unflyable += 1
+                assert got == ref and got[1] < got[0]
+    # The premise: many probes asked, the pruning met (legs into waypoints that could not
+    # fly), and legs out of waypoints that could not fly asked first (the reversed repairs).
+    assert len(calls) >= 60 and pruned >= 10 and out_unflyable >= 10
 
 
 def test_repairs_are_those_of_the_unpruned_probe(recorded, monkeypatch):
     _, results, _ = recorded
     monkeypatch.setattr(wpm, "_probe", _unpruned_probe)
-    for (builder, poses, obstacles), got in zip(_cases(97), results, strict=True):
+    for (builder, poses, obstacles), got in zip(_all_cases(), results, strict=True):
         ref = wpm.repair_with_waypoints("U", poses, builder, obstacles, 0.5, max_rounds=3)
         assert got.poses == ref.poses
         assert (got.rounds, got.cleared, got.flyable, got.reason) == (
@@ -182,7 +207,7 @@ def test_deferred_legs_are_those_chosen_at_once(recorded, monkeypatch):
 def test_repairs_are_those_of_legs_chosen_at_once(recorded, monkeypatch):
     _, results, _ = recorded
     monkeypatch.setattr(wpm, "_choose_leg", _eager_choose_leg)
-    for (builder, poses, obstacles), got in zip(_cases(97), results, strict=True):
+    for (builder, poses, obstacles), got in zip(_all_cases(), results, strict=True):
         ref = wpm.repair_with_waypoints("U", poses, builder, obstacles, 0.5, max_rounds=3)
         assert got.poses == ref.poses
         assert (got.rounds, got.cleared, got.flyable) == (ref.rounds, ref.cleared, ref.flyable)
