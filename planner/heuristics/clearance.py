@@ -57,6 +57,19 @@ SCREEN_MARGIN = 0.5
 #: by more than rounding).
 SCREEN_PRECISION = 0.25 * CLEARANCE_TOLERANCE
 
+#: The lines and arcs of a path are measured by scalar :mod:`math`
+#: (:func:`line_arc_distances`) when there are at most this many (piece, circle) pairs: the
+#: repairs screen every candidate leg (a Dubins word: three pieces; a clothoid turn path: one
+#: to three lines and arcs besides its clothoids) against one to a few dozen circles, where
+#: numpy's fixed cost (~20 us for each of the two array passes) dwarfs the arithmetic; the
+#: scalar loop costs ~0.5 us per pair, so it is ahead up to ~90 pairs (measured on the
+#: built-in plans' paths).  Both routes give the same values bit for bit.
+SCALAR_PAIRS = 72
+#: numpy's and :mod:`math`'s ``hypot`` and ``arctan2`` differ in the last bit now and then
+#: (numpy's are vectorised); a decision made with :mod:`math`'s is taken as numpy's would be
+#: only when it holds by this much, relative (far above ulps, far below any tolerance).
+ROUNDING_MARGIN = 1e-12
+
 _TAU = 2.0 * math.pi
 
 
@@ -93,21 +106,24 @@ def _lines_distances(px: np.ndarray, py: np.ndarray, lines: Sequence[tuple]) -> 
     )
 
 
+def _arc_constants(x: float, y: float, h: float, k: float, length: float) -> tuple:
+    """The per-arc constants of the distance ``(x, y, ox, oy, a, turn, sgn, phi0, ex, ey)``:
+    start, centre, radius, sweep, turning sign, the start's polar angle about the centre and
+    the end, by :mod:`math` (shared by both routes of :func:`clearances`)."""
+    ox, oy = x - math.sin(h) / k, y + math.cos(h) / k
+    a = 1.0 / abs(k)
+    turn = abs(k) * length
+    sgn = 1.0 if k > 0 else -1.0
+    # The start's polar angle about the centre is the heading turned back by a right angle.
+    phi0 = h - sgn * 0.5 * math.pi
+    phi1 = phi0 + sgn * turn
+    return (x, y, ox, oy, a, turn, sgn, phi0, ox + a * math.cos(phi1), oy + a * math.sin(phi1))
+
+
 def _arcs_distances(px: np.ndarray, py: np.ndarray, arcs: Sequence[tuple]) -> np.ndarray:
     """Distances ``(A, K)`` from points to many arcs ``(x, y, h, k, length)`` at once, as
     :func:`arc_distances` (the per-arc constants by :mod:`math`, once per arc)."""
-    rows = []
-    for x, y, h, k, length in arcs:
-        ox, oy = x - math.sin(h) / k, y + math.cos(h) / k
-        a = 1.0 / abs(k)
-        turn = abs(k) * length
-        sgn = 1.0 if k > 0 else -1.0
-        # The start's polar angle about the centre is the heading turned back by a right angle.
-        phi0 = h - sgn * 0.5 * math.pi
-        phi1 = phi0 + sgn * turn
-        rows.append(
-            (x, y, ox, oy, a, turn, sgn, phi0, ox + a * math.cos(phi1), oy + a * math.sin(phi1))
-        )
+    rows = [_arc_constants(*arc) for arc in arcs]
     x, y, ox, oy, a, turn, sgn, phi0, ex, ey = (c[:, None] for c in np.array(rows).T)
     rx, ry = px - ox, py - oy
     rp = np.hypot(rx, ry)
@@ -117,24 +133,150 @@ def _arcs_distances(px: np.ndarray, py: np.ndarray, arcs: Sequence[tuple]) -> np
     return np.where((psi <= turn) | (rp == 0.0), np.abs(rp - a), ends)
 
 
+def line_arc_distances(
+    jobs: Sequence[tuple[Sequence[tuple], Sequence[tuple], Sequence[float], Sequence[float]]],
+) -> list[list[float]]:
+    """For each ``(lines, arcs, xs, ys)`` of ``jobs``, the least distance from the segments
+    ``(x, y, h, length)`` and arcs ``(x, y, h, k, length)`` to each point ``(xs[i], ys[i])``
+    (a list as long as ``xs``; ``inf`` without pieces), equal bit for bit to the least of
+    :func:`_lines_distances` and :func:`_arcs_distances` (the numpy route of
+    :func:`clearances`).
+
+    Every (piece, point) pair takes the numpy route's per-piece constants, comparisons and
+    operation order in scalar :mod:`math`, except where :mod:`math`'s last bit may differ
+    from numpy's.  An ``arctan2`` whose :mod:`math` value comes within
+    :data:`ROUNDING_MARGIN` of deciding otherwise whether the point's polar angle lies
+    within an arc's sweep is numpy's (the comparison is then numpy's own).  A distance that
+    is a ``hypot`` is numpy's wherever it can be the least: :mod:`math`'s value is known to
+    within :data:`ROUNDING_MARGIN` of numpy's, so a candidate whose lower bound exceeds
+    another's upper bound (or an exact perpendicular distance) cannot be, and the others'
+    are numpy's, for all points of all jobs in one call.  For a few pairs this is far
+    cheaper than numpy arrays per piece (:data:`SCALAR_PAIRS`).
+    """
+    atan2, hypot = math.atan2, math.hypot
+    margin = ROUNDING_MARGIN
+    # Per point (of all jobs, in turn): the least distance known exactly (perpendicular to a
+    # segment: no hypot); per hypot that may be the least: its arguments, what it is
+    # subtracted from (|hypot - subtract|) and its point.
+    best: list[float] = []
+    hx: list[float] = []
+    hy: list[float] = []
+    subs: list[float] = []
+    owner: list[int] = []
+    for lines, arcs, xs, ys in jobs:
+        segs = [(x, y, math.cos(h), math.sin(h), length) for x, y, h, length in lines]
+        rows = []
+        for arc in arcs:
+            c = _arc_constants(*arc)
+            # psi carries the rounding of sgn * (atan2 - phi0), an ulp of |phi0| + pi.
+            m = margin * max(_TAU, abs(c[7]) + math.pi)
+            rows.append((*c, m, _TAU - m))
+        for cx, cy in zip(xs, ys, strict=True):
+            known = math.inf
+            # (lower bound of numpy's value, hypot's arguments, subtract) per hypot that may
+            # be the least so far (the upper bound of the least of numpy's values: upper).
+            cands = []
+            upper = math.inf
+            for x, y, dx, dy, length in segs:
+                wx, wy = cx - x, cy - y
+                t = wx * dx + wy * dy
+                if t <= 0.0:
+                    u, v = wx, wy
+                elif t >= length:
+                    u, v = wx - length * dx, wy - length * dy
+                else:
+                    d = abs(wx * dy - wy * dx)
+                    if d < known:
+                        known = d
+                    continue
+                d = hypot(u, v)
+                e = margin * (1.0 + d)
+                if d + e < upper:
+                    upper = d + e
+                if d - e <= upper:
+                    cands.append((d - e, u, v, 0.0))
+            for x, y, ox, oy, a, turn, sgn, phi0, ex, ey, m, top in rows:
+                rx, ry = cx - ox, cy - oy
+                psi = (sgn * (atan2(ry, rx) - phi0)) % _TAU
+                # Near the sweep's end, or near its start (where psi wraps between 0 and
+                # tau), the comparison is numpy's.
+                if abs(psi - turn) <= m or psi <= m or psi >= top:
+                    psi = float(np.mod(sgn * (np.arctan2(ry, rx) - phi0), _TAU))
+                # At the centre (hypot 0 exactly when both are 0) every point is at a.
+                if psi <= turn or (rx == 0.0 and ry == 0.0):
+                    r = hypot(rx, ry)
+                    d = abs(r - a)
+                    # |r - a| is rounded too: monotone, so within an ulp of max(r, a) more.
+                    e = margin * (1.0 + r + a)
+                    if d + e < upper:
+                        upper = d + e
+                    if d - e <= upper:
+                        cands.append((d - e, rx, ry, a))
+                    continue
+                for u, v in ((cx - x, cy - y), (cx - ex, cy - ey)):
+                    d = hypot(u, v)
+                    e = margin * (1.0 + d)
+                    if d + e < upper:
+                        upper = d + e
+                    if d - e <= upper:
+                        cands.append((d - e, u, v, 0.0))
+            if known < upper:
+                upper = known
+            k = len(best)
+            best.append(known)
+            for lower, u, v, sub in cands:
+                if lower <= upper:
+                    hx.append(u)
+                    hy.append(v)
+                    subs.append(sub)
+                    owner.append(k)
+    if hx:
+        for r, sub, k in zip(np.hypot(hx, hy).tolist(), subs, owner, strict=True):
+            d = abs(r - sub)
+            if d < best[k]:
+                best[k] = d
+    out = []
+    i = 0
+    for job in jobs:
+        n = len(job[2])
+        out.append(best[i : i + n])
+        i += n
+    return out
+
+
+def dubins_pieces(
+    x: float,
+    y: float,
+    h: float,
+    word: str,
+    arc_radii: Sequence[float],
+    lengths: Sequence[float],
+) -> list[tuple]:
+    """The pieces ``("S", x, y, h, length)`` / ``("C", x, y, h, k, length)`` of the Dubins
+    path of ``word`` from ``(x, y, h)`` with the arcs' radii ``arc_radii`` (``inf`` at a
+    straight) and the pieces' ``lengths``, walked with :mod:`math` (as :func:`path_pieces`
+    walks a Dubins path, without building it)."""
+    out: list[tuple] = []
+    for letter, radius, length in zip(word, arc_radii, lengths, strict=True):
+        if letter == "S":
+            out.append(("S", x, y, h, length))
+            x, y = x + length * math.cos(h), y + length * math.sin(h)
+            continue
+        k = (1.0 if letter == "L" else -1.0) / radius
+        out.append(("C", x, y, h, k, length))
+        h1 = h + k * length
+        x, y = x + (math.sin(h1) - math.sin(h)) / k, y - (math.cos(h1) - math.cos(h)) / k
+        h = h1
+    return out
+
+
 def path_pieces(path: Any) -> list[tuple]:
     """The path as ``("S", x, y, h, length)``, ``("C", x, y, h, k, length)``,
     ``("K", clothoid)`` and ``("P", piece)`` (sampled) tuples.  Dubins paths are walked with
     :mod:`math`, without building element objects (this screens every candidate word)."""
     if hasattr(path, "word") and hasattr(path, "arc_radii"):
-        out: list[tuple] = []
-        x, y, h = path.start.x, path.start.y, path.start.heading
-        for letter, radius, length in zip(path.word, path.arc_radii, path.lengths, strict=True):
-            if letter == "S":
-                out.append(("S", x, y, h, length))
-                x, y = x + length * math.cos(h), y + length * math.sin(h)
-                continue
-            k = (1.0 if letter == "L" else -1.0) / radius
-            out.append(("C", x, y, h, k, length))
-            h1 = h + k * length
-            x, y = x + (math.sin(h1) - math.sin(h)) / k, y - (math.cos(h1) - math.cos(h)) / k
-            h = h1
-        return out
+        st = path.start
+        return dubins_pieces(st.x, st.y, st.heading, path.word, path.arc_radii, path.lengths)
     if isinstance(path, Chain):
         return [p for seg in path.segments for p in path_pieces(seg)]
     out = []
@@ -479,10 +621,14 @@ def clearances(
             float(np.min(radii)) if smallest is None else smallest
         ) / SCREEN_SAMPLES_PER_RADIUS
         best = np.minimum(best, _ph_chain_distances(quintics, px, py, radii, spacing, mask))
-    if lines:
-        best = np.minimum(best, _lines_distances(px, py, lines).min(axis=0))
-    if arcs:
-        best = np.minimum(best, _arcs_distances(px, py, arcs).min(axis=0))
+    if len(radii) * (len(lines) + len(arcs)) <= SCALAR_PAIRS:
+        (near,) = line_arc_distances([(lines, arcs, px.tolist(), py.tolist())])
+        best = np.minimum(best, near)
+    else:
+        if lines:
+            best = np.minimum(best, _lines_distances(px, py, lines).min(axis=0))
+        if arcs:
+            best = np.minimum(best, _arcs_distances(px, py, arcs).min(axis=0))
     if clothoids:
         best = _clothoid_distances(clothoids, px, py, radii, mask, best, smallest)
     return best - radii

@@ -103,7 +103,13 @@ import numpy as np
 
 from planner.curves.path import Arc, Chain
 from planner.geometry import Pose, positive_number
-from planner.heuristics.clearance import SCREEN_MARGIN, clearances
+from planner.heuristics.clearance import (
+    ROUNDING_MARGIN,
+    SCREEN_MARGIN,
+    clearances,
+    dubins_pieces,
+    line_arc_distances,
+)
 from planner.heuristics.conflicts import ObstacleHit, obstacle_hits
 from planner.heuristics.legs import Leg, LegBuilder, flyable_length_lower_bound
 from planner.plan import AddedWaypoint
@@ -209,8 +215,8 @@ PUSH_RULES = ("cluster", "inside")
 _TAU = 2.0 * math.pi
 #: numpy's and math's ``hypot`` and ``arctan2`` differ in the last bit now and then; a
 #: decision made with one is taken as the other's only when it holds by this much,
-#: relative (far above ulps, far below any tolerance).
-_ROUNDING_MARGIN = 1e-12
+#: relative (the clearance screen's margin: far above ulps, far below any tolerance).
+_ROUNDING_MARGIN = ROUNDING_MARGIN
 #: The reach bound of a Dubins candidate (:class:`_DubinsLeg`) is relaxed by this,
 #: relative: the path's pieces and their lengths agree with its end poses to ~1e-12
 #: (dubins.FEASIBILITY_TOLERANCE), its distances to rounding.
@@ -732,100 +738,25 @@ def _dubins_distances(
     path to the centres ``circles`` (indices into ``px``, ``py``), each equal bit for bit to
     what :func:`clearances` computes (before subtracting the radius).
 
-    The scalars of every piece and the arithmetic of every (piece, centre) pair are those of
-    :func:`path_pieces`, :func:`line_distances` and :func:`arc_distances`, in :mod:`math`,
-    except where :mod:`math`'s last bit may differ from numpy's: every ``hypot`` is numpy's,
-    for all pairs of all jobs in one call, and so is an ``arctan2`` whose :mod:`math` value
-    is within :data:`_ROUNDING_MARGIN` of deciding otherwise whether the centre's polar angle
-    lies within an arc's sweep.  For a few pairs this is far cheaper than numpy arrays per
-    piece.
+    The pieces are :func:`path_pieces`' walk (:func:`~planner.heuristics.clearance.
+    dubins_pieces`, without building the path), their distances :func:`clearances`' own
+    scalar kernel (:func:`~planner.heuristics.clearance.line_arc_distances`: bit for bit its
+    numpy route too), all jobs in one call (one numpy ``hypot`` for all their pairs).
     """
-    hx: list[float] = []
-    hy: list[float] = []
-    # Per (job, circle): the distance known so far and the hypot slots still to resolve:
-    # (index, subtract) for |hypot - subtract|, (index, None) for the nearer of two ends.
-    slots: list[list] = []
+    batch = []
     for start, cand, circles in jobs:
-        x, y, h = start.x, start.y, start.heading
-        word, radii, lengths = cand[1], cand[2], cand[3]
+        radii = cand[2]
         arc_radii = radii if len(radii) == 3 else (radii[0], math.inf, radii[1])
-        pieces = []
-        for letter, radius, length in zip(word, arc_radii, lengths, strict=True):
-            if letter == "S":
-                dx, dy = math.cos(h), math.sin(h)
-                pieces.append((None, x, y, dx, dy, length))
-                x, y = x + length * dx, y + length * dy
-                continue
-            k = (1.0 if letter == "L" else -1.0) / radius
-            sn, cs = math.sin(h), math.cos(h)
-            ox, oy = x - sn / k, y + cs / k
-            turn = abs(k) * length
-            sgn = 1.0 if k > 0 else -1.0
-            phi0 = h - sgn * 0.5 * math.pi
-            phi1 = phi0 + sgn * turn
-            a = 1.0 / abs(k)
-            ex, ey = ox + a * math.cos(phi1), oy + a * math.sin(phi1)
-            pieces.append((a, x, y, ox, oy, turn, sgn, phi0, ex, ey))
-            h1 = h + k * length
-            x, y = x + (math.sin(h1) - sn) / k, y - (math.cos(h1) - cs) / k
-            h = h1
-        for j in circles:
-            cx, cy = px[j], py[j]
-            known = math.inf
-            todo = []
-            for pc in pieces:
-                if pc[0] is None:
-                    _, x, y, dx, dy, length = pc
-                    wx, wy = cx - x, cy - y
-                    t = wx * dx + wy * dy
-                    if t <= 0.0:
-                        todo.append((len(hx), 0.0))
-                        hx.append(wx)
-                        hy.append(wy)
-                    elif t >= length:
-                        todo.append((len(hx), 0.0))
-                        hx.append(wx - length * dx)
-                        hy.append(wy - length * dy)
-                    else:
-                        d = abs(wx * dy - wy * dx)
-                        if d < known:
-                            known = d
-                    continue
-                a, x, y, ox, oy, turn, sgn, phi0, ex, ey = pc
-                rx, ry = cx - ox, cy - oy
-                psi = (sgn * (math.atan2(ry, rx) - phi0)) % _TAU
-                if (
-                    abs(psi - turn) <= _ROUNDING_MARGIN * _TAU
-                    or psi <= _ROUNDING_MARGIN * _TAU
-                    or psi >= _TAU * (1.0 - _ROUNDING_MARGIN)
-                ):
-                    psi = float(np.mod(sgn * (np.arctan2(ry, rx) - phi0), _TAU))
-                if psi <= turn or (rx == 0.0 and ry == 0.0):
-                    todo.append((len(hx), a))
-                    hx.append(rx)
-                    hy.append(ry)
-                else:
-                    todo.append((len(hx), None))
-                    hx.extend((cx - x, cx - ex))
-                    hy.extend((cy - y, cy - ey))
-            slots.append([known, todo])
-    hyp = np.hypot(hx, hy).tolist() if hx else []
-    out = []
-    it = iter(slots)
-    for _, _, circles in jobs:
-        best = []
-        for _ in circles:
-            known, todo = next(it)
-            for i, sub in todo:
-                if sub is None:
-                    d = min(hyp[i], hyp[i + 1])
-                else:
-                    d = abs(hyp[i] - sub)
-                if d < known:
-                    known = d
-            best.append(known)
-        out.append(best)
-    return out
+        pieces = dubins_pieces(start.x, start.y, start.heading, cand[1], arc_radii, cand[3])
+        batch.append(
+            (
+                [p[1:] for p in pieces if p[0] == "S"],
+                [p[1:] for p in pieces if p[0] == "C"],
+                [px[j] for j in circles],
+                [py[j] for j in circles],
+            )
+        )
+    return line_arc_distances(batch)
 
 
 class _DubinsLeg:
