@@ -574,8 +574,9 @@ def _without_leg_and_obstacle_memos(mp: pytest.MonkeyPatch) -> None:
         # fallback's curvature repair kept whatever its length, the rule before
         # FALLBACK_DETOUR_RULE: its separation round re-plans several candidates).
         ("two_uav_polygons", "clothoid", "curvature-kept", "cc_path"),
-        # Step (vi) re-checks a stretch that a round kept.
-        ("five_uav_ellipses", "dubins", "waypoint", "obstacle_hits"),
+        # Step (vi) re-checks a stretch that a round kept (before LEAVE_TWO_OUT_RULE found
+        # the clear stretch in round 1, this plan's second round).
+        ("five_uav_ellipses", "dubins", "waypoint-one-out", "obstacle_hits"),
         # The fallback's second curvature attempt asks of the chain its repair checked.
         ("five_uav_ellipses", "ph", "curvature", "meets_obstacle"),
     ],
@@ -599,6 +600,11 @@ def test_leg_and_obstacle_memos_leave_the_plan_as_it_is_and_save_work(
         if method == "curvature-kept":
             mp.setattr(cooperative, "_keeps_curvature_repair", lambda again, legs: True)
             method = "curvature"
+        if method == "waypoint-one-out":
+            from planner.heuristics import stretch
+
+            mp.setattr(stretch, "LEAVE_OUT_MAX", 1)
+            method = "waypoint"
         mp.setattr(owner, what, count)
         fast = _plan(name, family, method)
         memoised = len(calls)

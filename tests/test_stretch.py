@@ -848,15 +848,26 @@ def test_dropping_too_deep_multi_detours_keeps_the_least_deep_stretch(monkeypatc
     cooperative.waypoint_method(load_builtin("five_uav_ellipses"), "dubins")
     monkeypatch.setattr(st, "stretch_to_length", original)
     assert calls
-    pruned = [original(*a, **k) for a, k in calls]
     multi = st._multi_detour_candidates
+    drops = []
+
+    def counting(detours, tol, too_deep=None):
+        def judged(parts):
+            deep = too_deep(parts)
+            drops.append(deep)
+            return deep
+
+        return multi(detours, tol, None if too_deep is None else judged)
+
+    monkeypatch.setattr(st, "_multi_detour_candidates", counting)
+    pruned = [original(*a, **k) for a, k in calls]
+    assert any(drops)  # the drop has something to skip
 
     def measure_all(detours, tol, too_deep=None):
         return multi(detours, tol)
 
     monkeypatch.setattr(st, "_multi_detour_candidates", measure_all)
     reference = [original(*a, **k) for a, k in calls]
-    assert any("least" in s.reason for s in reference)  # the drop has something to skip
     for got, want in zip(pruned, reference, strict=True):
         assert (got.how, got.exact, got.poses, got.added) == (
             want.how,

@@ -57,7 +57,9 @@ Candidates, in this order; the first whose changed legs clear every obstacle win
    :data:`CC_DUBINS_BOUND_RULE` proves wholly above the need is not measured.  When no
    single leg can take the deficit (short legs, each with little room for an S-bend),
    detours on several legs: each leg's continuous detour branch with the largest gain
-   first, set to its longest sample, until the rest fits the next, which is solved.
+   first, set to its longest sample, until the rest fits the next, which is solved; then
+   the deficit spread over the legs in proportion to their gains (all legs, all but one,
+   all but two: :data:`LEAVE_TWO_OUT_RULE`).
 
 When nothing reaches the target the legs come back unchanged with ``exact=False`` and a
 reason.  That happens for deficits smaller than a loop on legs through tight turns: paths
@@ -140,6 +142,20 @@ STAGE_LIMIT = 12
 #: the margin is far above the relative rounding of summing a few dozen non-negative depths
 #: in two orders (~1e-14); it only makes the drop a little less eager.
 PRUNE_MARGIN = 1e-9
+#: Which further multi-detour candidates are tried when every earlier one meets an obstacle.
+LEAVE_TWO_OUT_RULE = (
+    "after the deficit spread over every leg's detour and over all legs but one (each left "
+    "out in turn), it is spread over all legs but two (each pair left out in turn, the "
+    f"legs of the largest gains first), at most {STAGE_LIMIT} less 2 less the number of "
+    "free legs such groups tried (whether or not their candidate is measured), so that the "
+    "stage stays within its limit: a leg whose detour meets an obstacle at every share is "
+    "then left out together with another, and one round can find the clear stretch that a "
+    "second round, the leg kept fixed, would"
+)
+#: How many legs :func:`_multi_detour_candidates` leaves out together: 2 is
+#: :data:`LEAVE_TWO_OUT_RULE` (1, the stage before it, is kept for tests of plans that needed
+#: a second round without it).
+LEAVE_OUT_MAX = 2
 #: Interior samples when a scan bracket has a turning jump (see :func:`_roots`).
 REFINE_SAMPLES = 8
 #: :data:`JUMP_RULE`'s parameters: the width of the sign-changing sub-bracket, as a fraction
@@ -1273,6 +1289,9 @@ def _anchors(leg: Any, start: Pose, end: Pose) -> list[tuple[str, Pose, float, C
 #: :meth:`_Obstacles._far`'s margin, relative to the sums compared: their rounding (and that
 #: of a leg's computed end and length) is ~1e-15 relative; this is far above it.
 FAR_SCREEN_RTOL = 1e-9
+#: :meth:`_Obstacles._near` tests up to this many circles by scalar :mod:`math` (a numpy
+#: pass costs about as much as ~30 scalar tests), more in one vectorised pass.
+NEAR_SCALAR_CIRCLES = 32
 
 
 @dataclass(frozen=True)
@@ -1308,7 +1327,9 @@ class _Obstacles:
         A leg of lines, arcs and clothoids (Dubins and CC legs and their loops) is judged by
         the repairs' clearance screen (:func:`planner.heuristics.clearance.clearances`:
         closed form on lines and arcs, branch and bound on clothoids to what decides a hit),
-        the depth being the circle's radius minus the distance.  Other legs are decided on
+        the depth being the circle's radius minus the distance, on the circles that
+        :meth:`_near`'s ends-and-length test does not already prove clear (the others add
+        nothing: the sum is the same, bit for bit).  Other legs are decided on
         dense samples where that is rigorous -- every point of a leg is within half a sample
         spacing ``h`` of a sample, so a leg whose samples all keep ``h / 2`` clear is clear,
         and one with a sample inside a circle hits it (its depth then the deepest sample's,
@@ -1328,19 +1349,19 @@ class _Obstacles:
             if known is not None and known[0] is leg:
                 total += known[1]
                 continue
-            if isinstance(leg, dubins.DubinsPath) and self._far(leg):
-                # Every margin is >= 0: the screen's sum below would be 0.0.
+            if self._screenable(leg):
+                # The circles the ends-and-length screen cannot keep clear: every other
+                # circle's margin is >= 0, so it adds nothing to the sum, and each kept
+                # circle's margin is the one it has among all of them (the clearance screen
+                # resolves every circle on its own, at the spacing of the smallest).
+                near = self._near(leg)
+                term = 0.0
+                if near.size:
+                    margin = self._clearances(leg, near)
+                    term = float(np.sum(-margin[margin < -tol[near]]))
                 if memo is not None:
-                    memo[id(leg)] = (leg, 0.0)
-                continue
-            margin = self._screened_margins(leg)
-            if margin is not None and memo is not None:
-                term = float(np.sum(-margin[margin < -tol]))
-                memo[id(leg)] = (leg, term)
+                    memo[id(leg)] = (leg, term)
                 total += term
-                continue
-            if margin is not None:
-                total += float(np.sum(-margin[margin < -tol]))
                 continue
             length = float(leg.length)
             n = int(min(MAX_SAMPLES, max(CULL_SAMPLES, math.ceil(length / self._spacing) + 1)))
@@ -1382,6 +1403,47 @@ class _Obstacles:
             if reach - need < FAR_SCREEN_RTOL * (reach + need):
                 return False
         return True
+
+    def _near(self, leg: Any) -> np.ndarray:
+        """Indices ``(k,)`` (ascending) of the inflated circles that :meth:`_far`'s
+        ends-and-length test does not prove ``leg`` keeps out of, each circle on its own
+        (scalar for few circles, vectorised for many: either way a circle left out is at
+        least its radius from every point of the leg)."""
+        a, b = leg.start, leg.end
+        ax, ay, bx, by = a.x, a.y, b.x, b.y
+        length = float(leg.length)
+        if len(self.radii) > NEAR_SCALAR_CIRCLES:
+            c = self.centers
+            reach = np.hypot(c[:, 0] - ax, c[:, 1] - ay) + np.hypot(c[:, 0] - bx, c[:, 1] - by)
+            need = length + 2.0 * self.radii
+            return np.flatnonzero(reach - need < FAR_SCREEN_RTOL * (reach + need))
+        hypot = math.hypot
+        out = []
+        for k, (cx, cy, rho) in enumerate(self._circles):
+            reach = hypot(cx - ax, cy - ay) + hypot(cx - bx, cy - by)
+            need = length + 2.0 * rho
+            if reach - need < FAR_SCREEN_RTOL * (reach + need):
+                out.append(k)
+        return np.array(out, dtype=np.intp)
+
+    def _screenable(self, leg: Any) -> bool:
+        """Whether ``leg`` is of lines, arcs and clothoids (:meth:`_screened_margins`)."""
+        return isinstance(leg, dubins.DubinsPath | clothoid.CCPath) or all(
+            isinstance(e, Line | Arc | clothoid.Clothoid) for e in flatten(leg)
+        )
+
+    def _clearances(self, leg: Any, near: np.ndarray) -> np.ndarray:
+        """:meth:`_screened_margins` of the circles ``near`` only, each the value it has
+        among all the circles."""
+        from planner.heuristics.clearance import clearances
+
+        return clearances(leg, self.centers[near], self.radii[near], smallest=self._smallest)
+
+    @cached_property
+    def _smallest(self) -> float:
+        """The smallest inflated radius: what sets the clearance screen's sample spacing
+        on clothoids when it is given every circle."""
+        return float(np.min(self.radii))
 
     @cached_property
     def _circles(self) -> list[tuple[float, float, float]]:
@@ -2441,14 +2503,15 @@ def _multi_detour_candidates(
     First, each leg's continuous detour branch with the largest gain first, set to its
     longest sample, until the rest fits the next leg's branch, which is solved.  Then the
     deficit spread over the legs in proportion to their branches' gains (all legs, then all
-    but one, for each leg left out in turn): other shapes for the obstacle check to choose
-    from when the first meets an obstacle.
+    but one, for each leg left out in turn, then :data:`LEAVE_TWO_OUT_RULE`'s all but two):
+    other shapes for the obstacle check to choose from when the first meets an obstacle.
 
     ``too_deep(parts)``: True when the detours ``parts`` alone already meet the obstacles at
     least as deeply as the best stretch so far, so that no candidate holding them can be
     chosen; such a candidate is dropped before its remaining roots are solved.  Dropping
     never changes which candidates the caller's :data:`STAGE_LIMIT` keeps: this stage yields
-    at most ``2 + legs`` candidates, and drops only while that is within the limit."""
+    at most ``2 + legs`` candidates and the pairs' groups it tries (counted whether dropped
+    or not) up to the limit, and drops only while that is within the limit."""
     current, deficit = detours.current, detours.deficit
     # Parallel waypoints only: at offset 0 they reproduce the leg, so every share of a
     # branch's gain is reached on it (a turned waypoint's branch starts above the leg).
@@ -2481,11 +2544,21 @@ def _multi_detour_candidates(
         parts.append((sc, float(sc.d[j])))
         rest -= gain
     useful = [t for t in best if t[0] > tol]
-    for left_out in [None, *range(len(useful))]:
-        group = [t for k, t in enumerate(useful) if k != left_out]
+    groups: list[tuple[int, ...]] = [(), *((k,) for k in range(len(useful)))]
+    # LEAVE_TWO_OUT_RULE: the groups of all but two, while the stage stays within the limit
+    # (counted in groups tried, which no drop changes).
+    pairs_left = STAGE_LIMIT - (2 + len(best))
+    if LEAVE_OUT_MAX >= 2:
+        groups += [(j, k) for j in range(len(useful)) for k in range(j + 1, len(useful))]
+    for left_out in groups:
+        group = [t for k, t in enumerate(useful) if k not in left_out]
         total = sum(g for g, _, _ in group)
         if len(group) < 2 or total < deficit + tol:
             continue
+        if len(left_out) == 2:
+            if pairs_left <= 0:
+                return
+            pairs_left -= 1
         spread = []
         for gain, sc, _ in group:
             share = deficit * gain / total
