@@ -214,3 +214,18 @@ def test_repairs_are_those_of_legs_chosen_at_once(recorded, monkeypatch):
         assert got.path.length == ref.path.length
         s = np.linspace(0.0, float(ref.path.length), 100)
         assert np.array_equal(got.path.poses(s), ref.path.poses(s))
+
+
+def test_a_through_repr_does_not_choose_its_deferred_legs() -> None:
+    """A deferred leg is chosen only when asked for: printing the waypoint (a debugger, a
+    log) must not build it."""
+    from planner.geometry import Pose
+    from planner.heuristics import waypoint
+
+    def never():
+        raise AssertionError("the deferred leg was chosen")
+
+    through = waypoint._Through(1.0, 2.0, Pose(0.0, 1.0, 0.5), never, never, (), True)
+    text = repr(through)
+    assert "into=<not chosen>" in text and "out=<not chosen>" in text
+    assert not through.flyable and not through.clear

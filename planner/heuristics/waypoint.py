@@ -559,7 +559,7 @@ class _Screen:
         # candidate's clearance to its own obstacles (by the keys of ``built``), and each
         # point's answer (by the keys of ``throughs``).
         self.own_values: dict[tuple, float] = {}
-        self.probes: dict[tuple, tuple[float, int]] = {}
+        self.probes: dict[tuple, tuple[float, float]] = {}
         # PH_UNFLYABLE_RULE: per (start, end, speed box), whether no PH quintic is flyable.
         self.unflyable: dict[tuple, bool] = {}
         self.labels = _cluster_labels(centres, radii) if len(radii) else np.zeros(0, dtype=int)
@@ -1266,6 +1266,14 @@ class _Through:
     @property
     def length(self) -> float:
         return float(self.into.leg.path.length + self.out.leg.path.length)
+
+    def __repr__(self) -> str:
+        # Legs not chosen yet are shown as such: a repr must not choose them.
+        legs = ", ".join(
+            f"{name}={leg!r}" if isinstance(leg, _Choice) else f"{name}=<not chosen>"
+            for name, leg in (("into", self._into), ("out", self._out))
+        )
+        return f"_Through(asked={self.asked!r}, s={self.s!r}, pose={self.pose!r}, {legs})"
 
 
 @dataclass(frozen=True)
