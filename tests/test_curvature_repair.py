@@ -171,11 +171,23 @@ def test_dubins_circle_on_the_straight_cannot_be_cleared():
     assert res.leg_repairs[0].remaining == (0,)
     _check_flyable_dubins(res.legs)
     _check_ends(res.legs, [a, b])
-    # It went all the way to kappa_max (both end arcs, one step each at a time at least).
-    assert res.iterations >= curvature.DEFAULT_CURVATURE_STEPS
-    assert "every arc of the leg at kappa_max" in res.reason
-    # Every curvature the same depth: the best attempt is the least-curvature one.
+    # The separation certificate decides it (every curvature gives the straight leg through
+    # the circle): the initial leg is the attempt, and the certificate covers every step.
+    assert "must cross that circle" in res.reason
+    assert res.iterations == curvature.DEFAULT_CURVATURE_STEPS
     assert res.leg_repairs[0].parameters == (0.5 * KAPPA, 0.5 * KAPPA)
+    # Without it, the stepping goes all the way to kappa_max (both end arcs, one step each
+    # at a time at least) and fails the same way; every curvature the same depth, its best
+    # attempt is the least-curvature one, the same leg.
+    circles = curvature._inflated(obstacles, R_UAV)
+    k0 = 0.5 * KAPPA
+    args = (a, b, k0, KAPPA, curvature.DEFAULT_CURVATURE_STEPS, 64, circles, "U leg 0", str)
+    unpruned = curvature._stepwise_dubins(*args, certify=False)
+    assert not unpruned.cleared and unpruned.remaining == (0,)
+    assert unpruned.steps >= curvature.DEFAULT_CURVATURE_STEPS
+    assert "every arc of the leg at kappa_max" in unpruned.reason
+    assert unpruned.parameters == (k0, k0)
+    assert unpruned.path.length == res.legs[0].length and unpruned.path.word == res.legs[0].word
 
 
 def test_dubins_pose_inside_an_obstacle_is_reported():

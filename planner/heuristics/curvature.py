@@ -27,7 +27,13 @@ Dubins legs (the textbook rule, ``strategy="stepwise"``, the default)
     clears (least curvature change, not least length).  When every arc near the conflict
     (and then every arc of the word) is at ``kappa_max`` and the leg still meets an
     obstacle, no curvature within the bound clears it: the repair says so and returns the
-    visited leg of least total penetration as its best attempt.
+    visited leg of least total penetration as its best attempt.  Before any step is built,
+    a separation certificate may decide that none can clear (as for clothoid legs, below):
+    every arc's curvature is ``kappa0`` or one of its capped steps, so every state's leg is
+    no longer than the longest least CSC word over those end curvatures (one vectorised
+    pass of the CSC closed forms), and when a circle the initial leg meets cuts across
+    the ellipse of that length deeper than :data:`SEPARATION_DEPTH` tolerances, the
+    repair fails at once and keeps the initial leg as its attempt.
 ``strategy="shortest"`` (Dubins)
     The least-length alternative: every word on a grid of the curvature box
     ``[kappa0, kappa_max]^2`` (CSC, first and last arc) or ``^3`` (CCC), refined around the
@@ -137,6 +143,12 @@ SEPARATION_DIRECTIONS = 16
 #: thin ellipse is a quadratic's root (rounding ``~sqrt(eps)`` of the scale at worst); this
 #: is far above all of them and far below any penetration worth a certificate.
 SEPARATION_SLACK = 1e-6
+#: The Dubins certificate's length bound (:func:`_csc_length_bound`) counts a CSC word as
+#: feasible only when its tangent length squared exceeds this share of ``dist^2 + k^2``:
+#: a thousand times dubins' ``FEASIBILITY_TOLERANCE``, so every word counted is one
+#: dubins builds (rounding moves that quantity by ~1e-16 of it); a word left out only
+#: raises the bound.
+CSC_FEASIBLE_RTOL = 1e-9
 #: A step is certified to meet a circle only when the bound on its penetration exceeds this
 #: many times the circle's hit tolerance: the repair's clearances are resolved to half that
 #: tolerance, so its own evaluation of the step then reports the hit too.
@@ -1136,6 +1148,82 @@ class _LegOutcome:
     reason: str
 
 
+def _csc_length_bound(a: Pose, b: Pose, kappas: Sequence[float]) -> float:
+    """An upper bound on the length of the shortest Dubins word from ``a`` to ``b`` whose
+    first and last arcs have curvatures in ``kappas`` (every pair; the middle arc of a CCC
+    word any curvature): the largest, over the pairs, of the least CSC word's length.
+
+    The shortest word is at most as long as every feasible CSC word with those end radii,
+    whatever its middle arc.  The four CSC words' closed forms are those of
+    :func:`planner.curves.dubins.csc_words` (the same operations, for every pair at once),
+    made conservative where rounding could decide: a turn just short of a full turn is
+    not snapped to zero (dubins snaps it within ``ANGLE_TOLERANCE``, so its turn is never
+    longer), and a word whose tangent length squared is within :data:`CSC_FEASIBLE_RTOL`
+    of zero counts as infeasible (dubins' own feasibility tolerance is far smaller, so
+    every word counted here is one it builds, to rounding).  ``inf`` when some pair has
+    no word counted."""
+    k = np.asarray(kappas, dtype=float)
+    r1 = np.repeat(1.0 / k, k.size)
+    r2 = np.tile(1.0 / k, k.size)
+    dx, dy, h0, h1 = b.x - a.x, b.y - a.y, a.heading, b.heading
+    sn0, cs0, sn1, cs1 = math.sin(h0), math.cos(h0), math.sin(h1), math.cos(h1)
+    rs0, rc0, rs1, rc1 = r1 * sn0, r1 * cs0, r2 * sn1, r2 * cs1
+    xl, xr, yl, yr = dx - rs1, dx + rs1, dy + rc1, dy - rc1
+    least = np.full(r1.size, _INF)
+    for d1, d2, bdx, bdy, kk in (
+        (1, 1, xl + rs0, yl - rc0, r2 - r1),
+        (1, -1, xr + rs0, yr - rc0, -(r2 + r1)),
+        (-1, 1, xl - rs0, yl + rc0, r2 + r1),
+        (-1, -1, xr - rs0, yr + rc0, r1 - r2),
+    ):
+        dist2 = bdx * bdx + bdy * bdy
+        k2 = kk * kk
+        l2 = dist2 - k2
+        ok = l2 > CSC_FEASIBLE_RTOL * (dist2 + k2)
+        line = np.sqrt(np.where(ok, l2, 0.0))
+        psi = np.arctan2(line * bdy - kk * bdx, line * bdx + kk * bdy)
+        first = np.mod(d1 * (psi - h0), _TAU)
+        last = np.mod(d2 * (h1 - psi), _TAU)
+        total = r1 * first + line + r2 * last
+        least = np.minimum(least, np.where(ok, total, _INF))
+    return float(least.max())
+
+
+def _dubins_separated(
+    a: Pose,
+    b: Pose,
+    k0: float,
+    kappa_max: float,
+    steps: int,
+    max_iterations: int,
+    circles: _Circles,
+    near: Any,
+) -> tuple[int, float, int] | None:
+    """(position in ``circles``, depth, curvature steps covered) of a circle that the leg
+    of every curvature state the stepwise Dubins repair can visit is proven to meet deeper
+    than :data:`SEPARATION_DEPTH` times its tolerance, the most deeply bounded one; None
+    when that is not proven.  ``near``: the positions of the circles to try.
+
+    Every arc's curvature moves only by the loop's step, capped at ``kappa_max``, from
+    ``k0``: so every state visited (cut-backs happen only after a step that clears) has
+    each curvature among ``k0`` and :func:`_step_kappas`, and its leg is no longer than
+    :func:`_csc_length_bound` of those.  Every leg then lies in the ellipse of that
+    length with the poses as foci, and :func:`_separation_depth` bounds how deep it
+    enters each circle."""
+    if not near:
+        return None
+    grid = [k0, *_step_kappas(k0, kappa_max, steps, max_iterations)]
+    longest = _csc_length_bound(a, b, grid)
+    if not math.isfinite(longest):
+        return None
+    best, best_depth = None, 0.0
+    for k in near:
+        depth = _separation_depth(a, b, longest, circles, k)
+        if depth > SEPARATION_DEPTH * circles.tol[k] and depth > best_depth:
+            best, best_depth = k, depth
+    return None if best is None else (best, best_depth, len(grid) - 1)
+
+
 def _stepwise_dubins(
     a: Pose,
     b: Pose,
@@ -1146,9 +1234,36 @@ def _stepwise_dubins(
     circles: _Circles,
     where: str,
     names: Any,
+    first: _Eval | None = None,
+    certify: bool = True,
 ) -> _LegOutcome:
-    meter = _DubinsMeter(a, b, circles)
+    """The Dubins stepwise repair (module docstring).  With ``certify`` and ``first`` (the
+    initial leg's evaluation on ``circles``, which must not clear), the separation
+    certificate (:func:`_dubins_separated`) is asked first: when it proves that no state
+    the steps can visit clears, the repair fails at once with the initial leg as its
+    attempt, before any step is built."""
     delta = (kappa_max - k0) / steps
+    if certify and first is not None and delta != 0.0:
+        cut = _dubins_separated(a, b, k0, kappa_max, steps, max_iterations, circles, first.hits)
+        if cut is not None:
+            k, depth, covered = cut
+            capped = covered < steps
+            at = f"kappa {k0 + covered * delta:.6g}" if capped else "kappa_max"
+            cap = f" (max_iterations={max_iterations})" if capped else ""
+            return _LegOutcome(
+                first.path,
+                _arc_curvatures(first.path),
+                tuple(circles.index[h] for h in first.hits),
+                covered,
+                0,
+                False,
+                f"{where} still meets {names(circles.index[k])}: the leg of every curvature "
+                f"state of its arcs, each raised in up to {covered} steps to {at}{cap}, must "
+                f"cross that circle, by {depth:.6g} at least (their lengths keep them in an "
+                "ellipse the circle cuts across): no curvature within kappa_max clears it "
+                "(the initial leg is kept as the attempt)",
+            )
+    meter = _DubinsMeter(a, b, circles)
     state = (k0, k0, k0)
     ev = meter.shortest(state)
     best = ev
@@ -1780,10 +1895,11 @@ def repair_with_curvature(
     CurvatureRepair
         ``cleared=False`` with a reason naming the leg and the obstacle when no curvature
         within the bound clears it; the legs are then the best attempts: the least deep
-        step's leg (least total penetration among the steps).  Exception: a clothoid leg
-        whose failure the separation certificate proves before any step is built (every
-        step's leg must cross one circle) keeps its initial leg: its ``LegRepair`` has
-        ``path is initial``, ``parameters == (curvature_ratio * kappa_max,)``,
+        step's leg (least total penetration among the steps).  Exception: a Dubins
+        (stepwise) or clothoid leg whose failure the separation certificate proves before
+        any step is built (every step's leg must cross one circle) keeps its initial leg:
+        its ``LegRepair`` has ``path is initial``, ``parameters`` the initial curvatures
+        (``(curvature_ratio * kappa_max,)`` for a clothoid, one per arc for Dubins),
         ``remaining`` the obstacles the initial leg meets, ``refinements == 0``, and
         ``steps`` the number of curvature steps the certificate covers (``steps``, or
         fewer when ``max_iterations`` caps them), none of which was built.
@@ -1857,7 +1973,9 @@ def repair_with_curvature(
         if family == "dubins" and strategy == "shortest":
             out = _shortest_dubins(a, b, k0, kappa_max, near, where, names)
         elif family == "dubins":
-            out = _stepwise_dubins(a, b, k0, kappa_max, steps, max_iterations, near, where, names)
+            out = _stepwise_dubins(
+                a, b, k0, kappa_max, steps, max_iterations, near, where, names, first
+            )
         else:
             out = _stepwise_clothoid(
                 a, b, k0, kappa_max, sharpness, steps, max_iterations, near, where, names, first
