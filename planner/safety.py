@@ -715,8 +715,23 @@ _TWO_PI = 2.0 * math.pi
 # --------------------------------------------------------------------------------------
 
 
+#: The members of the :class:`~planner.curves.path.Path` protocol: data members, then the
+#: methods (which must not be None), as ``isinstance(path, Path)`` tests them.
+_PATH_DATA = ("length", "start", "end")
+_PATH_METHODS = ("poses", "curvature")
+
+
+def _is_path(path: Any) -> bool:
+    """``isinstance(path, Path)`` for the runtime-checkable protocol, by its own test (every
+    member present, no method None) without :mod:`typing`'s per-call walk of the protocol's
+    members, which costs more than the rest of a small obstacle check."""
+    return all(hasattr(path, a) for a in _PATH_DATA) and all(
+        getattr(path, a, None) is not None for a in _PATH_METHODS
+    )
+
+
 def _check_path(name: str, path: Any) -> None:
-    if not isinstance(path, Path):
+    if not _is_path(path):
         raise ValueError(
             f"{name} must satisfy the Path protocol (length, start, end, poses, curvature), "
             f"got {type(path).__name__}"

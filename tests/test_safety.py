@@ -1809,3 +1809,51 @@ def test_separation_through_the_motion_model_is_the_full_models_bit_for_bit() ->
             grazing += k >= 2 and bool(got)
     # Not vacuous: deep and grazing conflicts (overlaps of about a tolerance) compared.
     assert found >= 20 and grazing >= 10
+
+
+def test_path_check_is_the_protocols_isinstance() -> None:
+    # safety._is_path replaces isinstance(x, Path) (the runtime-checkable protocol's own
+    # test, which walks the protocol's members on every call): the same answer on paths of
+    # every family and on objects lacking a member, with a method None, or not paths at all.
+    from planner.curves.path import Path
+
+    class _NoEnd:
+        length = 1.0
+        start = Pose(0.0, 0.0, 0.0)
+
+        def poses(self, s: Any) -> Any:
+            return s
+
+        def curvature(self, s: Any) -> Any:
+            return s
+
+    class _Full(_NoEnd):
+        end = Pose(1.0, 0.0, 0.0)
+
+    class _NoneMethod(_Full):
+        poses = None  # type: ignore[assignment]
+
+    class _RaisingEnd(_NoEnd):
+        @property
+        def end(self) -> Pose:
+            raise AttributeError("no end")
+
+    a, b = Pose(0.0, 0.0, 0.0), Pose(5.0, 3.0, 1.0)
+    objects: list[Any] = [
+        dubins.shortest(a, b, 1.0),
+        clothoid.cc_path(a, b, 0.5, 0.25),
+        Line(a, 2.0),
+        Arc(a, 0.5, 1.0),
+        Chain([Line(a, 2.0), Line(Line(a, 2.0).end, 1.0)]),
+        _NoEnd(),
+        _Full(),
+        _NoneMethod(),
+        _RaisingEnd(),
+        None,
+        3.0,
+        "path",
+        a,
+    ]
+    answers = [safety._is_path(x) for x in objects]
+    assert answers == [isinstance(x, Path) for x in objects]
+    assert answers.count(True) == 6 and answers.count(False) == 7

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from planner.curves import clothoid, dubins
-from planner.curves.path import Arc, Chain
+from planner.curves.path import Arc, Chain, Line
 from planner.geometry import Circle, Pose
 from planner.heuristics import clearance
 from planner.heuristics.stretch import NEAR_SCALAR_CIRCLES, _Obstacles
@@ -25,15 +25,9 @@ from planner.safety import CLEARANCE_TOLERANCE
 
 KAPPA_MAX = 0.2
 SAFETY_RADIUS = 0.5
-#: The clearance screen may measure lines and arcs against few circles by scalar ``math`` and
-#: against many by numpy (its kernel switch, by the number of circles or pairs); the two
-#: kernels' values differ by a few ulps of the coordinates (their ``hypot`` / ``atan2``), so
-#: with the switch on a kept circle's margin is the full call's only to this (absolute;
-#: coordinates and radii here are below 100, so 1e-12 is ~1000 ulps).
-KERNEL_ROUNDING = 1e-12
-#: The clearance screen's kernel switches (whichever it has): set to 0, every path is
-#: measured by the vectorised kernel whatever the number of circles.
-_KERNEL_SWITCHES = ("SCALAR_PAIRS", "DUBINS_SCALAR_CIRCLES")
+#: The clearance screen's kernel switch: set to 0, every path is measured by the vectorised
+#: kernel whatever the number of circles (its scalar kernel gives the same bits).
+_KERNEL_SWITCHES = ("SCALAR_PAIRS",)
 
 
 class _Obstacle:
@@ -49,19 +43,33 @@ def _random_leg(rng: np.random.Generator, kind: str):  # noqa: ANN202
     if kind == "cc":
         kappa = KAPPA_MAX * float(rng.uniform(0.5, 1.0))
         return clothoid.cc_path(a, b, kappa, kappa * kappa)
+    if kind == "lines":
+        first = Line(a, float(rng.uniform(1.0, 20.0)))
+        turn = Arc(first.end, float(rng.choice([-1.0, 1.0])) * KAPPA_MAX, 5.0)
+        return Chain([first, turn, Line(turn.end, float(rng.uniform(1.0, 20.0)))])
     leg = dubins.shortest(a, b, 1.0 / KAPPA_MAX)
     loop = Arc(a, float(rng.choice([-1.0, 1.0])) * KAPPA_MAX, 2.0 * math.pi / KAPPA_MAX)
     return Chain([loop, leg])
 
 
-def _circles_around(rng: np.random.Generator, leg, count: int) -> list[Circle]:  # noqa: ANN001
+def _circles_around(
+    rng: np.random.Generator,
+    leg,  # noqa: ANN001
+    count: int,
+    crossing_first: bool = False,
+) -> list[Circle]:
     pts = leg.poses(np.linspace(0.0, float(leg.length), 60))[:, :2]
     circles = []
     for _ in range(count):
         p = pts[int(rng.integers(len(pts)))]
         direction = rng.uniform(-math.pi, math.pi)
-        # Crossing, far, or touching to rounding (the inflated circle's edge on a point).
-        gap = float(rng.choice([rng.uniform(-3.0, 80.0), rng.uniform(-1e-9, 1e-9)]))
+        # Crossing, far, or touching to rounding (the inflated circle's edge on a point);
+        # ``crossing_first``: a third of them crossing, a third far.
+        if crossing_first:
+            gaps = [rng.uniform(-3.0, 0.0), rng.uniform(0.0, 60.0), rng.uniform(-1e-9, 1e-9)]
+        else:
+            gaps = [rng.uniform(-3.0, 80.0), rng.uniform(-1e-9, 1e-9)]
+        gap = float(rng.choice(gaps))
         radius = float(rng.uniform(0.5, 6.0))
         centre = p + (radius + gap + SAFETY_RADIUS) * np.array(
             [math.cos(direction), math.sin(direction)]
@@ -99,14 +107,11 @@ def test_screened_depth_is_the_sum_over_every_circle(
         # Sound: every circle left out is clear of the leg (margin >= 0, not just > -tol).
         assert bool(np.all(margins[out] >= 0.0))
         kept_margins = obs._clearances(leg, near)
-        if one_kernel:
-            # Each circle kept has the margin it has among all of them, and the depth is
-            # the unscreened sum, bit for bit.
-            assert np.array_equal(kept_margins, margins[near])
-            assert obs.depth((leg,)) == full
-        else:
-            assert np.allclose(kept_margins, margins[near], rtol=0.0, atol=KERNEL_ROUNDING)
-            assert obs.depth((leg,)) == pytest.approx(full, rel=0.0, abs=count * KERNEL_ROUNDING)
+        # Each circle kept has the margin it has among all of them, and the depth is the
+        # unscreened sum, bit for bit (with the kernel switch on too: the clearance screen's
+        # scalar and vectorised kernels give the same bits).
+        assert np.array_equal(kept_margins, margins[near])
+        assert obs.depth((leg,)) == full
         left_out += out.size
         kept += near.size
         crossing += int(np.count_nonzero(margins < -tol))

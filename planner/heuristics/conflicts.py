@@ -306,8 +306,12 @@ def separation_hits(
     samples = {u: _Samples.of(paths[u], SCREEN_SPACING_FRACTION * safety_radii[u]) for u in ids}
     for k, (a, b) in enumerate(pairs):
         reach = safety_radii[a] + safety_radii[b]
-        if _apart(samples[a], samples[b], reach) or _apart_in_time(
-            samples[a], speeds[a], samples[b], speeds[b], reach
+        # The equal-time screen first: it needs no tree of the samples, and whenever the
+        # paths are apart everywhere they are nearly always apart at equal times too (paths
+        # that cross at different times pass it alone), so the spatial one rarely runs.
+        # Both are pure tests of the same samples: the order changes nothing but the cost.
+        if _apart_in_time(samples[a], speeds[a], samples[b], speeds[b], reach) or _apart(
+            samples[a], samples[b], reach
         ):
             continue
         found = conflict_intervals(

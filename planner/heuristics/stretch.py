@@ -1338,9 +1338,7 @@ class _Obstacles:
         """
         if not self.items:
             return 0.0
-        from planner.safety import CLEARANCE_TOLERANCE
-
-        tol = CLEARANCE_TOLERANCE * np.maximum(1.0, self.radii)
+        tol = self._tolerance
         total = 0.0
         for leg in legs:
             if total >= bound:
@@ -1349,7 +1347,8 @@ class _Obstacles:
             if known is not None and known[0] is leg:
                 total += known[1]
                 continue
-            if self._screenable(leg):
+            term = self._line_arc_term(leg)
+            if term is None and self._screenable(leg):
                 # The circles the ends-and-length screen cannot keep clear: every other
                 # circle's margin is >= 0, so it adds nothing to the sum, and each kept
                 # circle's margin is the one it has among all of them (the clearance screen
@@ -1359,6 +1358,7 @@ class _Obstacles:
                 if near.size:
                     margin = self._clearances(leg, near)
                     term = float(np.sum(-margin[margin < -tol[near]]))
+            if term is not None:
                 if memo is not None:
                     memo[id(leg)] = (leg, term)
                 total += term
@@ -1425,6 +1425,77 @@ class _Obstacles:
             if reach - need < FAR_SCREEN_RTOL * (reach + need):
                 out.append(k)
         return np.array(out, dtype=np.intp)
+
+    def _line_arc_term(self, leg: Any) -> float | None:
+        """:meth:`depth`'s term of a leg of lines and arcs only (Dubins legs and their loops)
+        against few circles, by scalar :mod:`math` on the clearance screen's scalar kernel
+        (:func:`~planner.heuristics.clearance.line_arc_distances`), without its numpy
+        wrapping: the same margins bit for bit (``clearances`` takes the least of ``inf``
+        and those distances and subtracts the radii, as here), the same tolerances, and the
+        same sum (numpy's for three terms or more).  None for any other leg, or more pairs
+        than :data:`~planner.heuristics.clearance.SCALAR_PAIRS` (the general route then)."""
+        from planner.heuristics.clearance import SCALAR_PAIRS, line_arc_distances, path_pieces
+
+        if not self._screenable(leg):
+            return None
+        near = self._near_list(leg)
+        if not near:
+            return 0.0
+        lines: list[tuple] = []
+        arcs: list[tuple] = []
+        for piece in path_pieces(leg):
+            kind = piece[0]
+            if kind == "S":
+                lines.append(piece[1:])
+            elif kind == "C":
+                arcs.append(piece[1:])
+            else:
+                return None
+        if len(near) * (len(lines) + len(arcs)) > SCALAR_PAIRS:
+            return None
+        circles = self._circles
+        tolerances = self._tolerances
+        xs = [circles[k][0] for k in near]
+        ys = [circles[k][1] for k in near]
+        (dist,) = line_arc_distances([(lines, arcs, xs, ys)])
+        terms = []
+        for k, d in zip(near, dist, strict=True):
+            rho = circles[k][2]
+            margin = d - rho  # clearances' min(inf, d) is d (nan stays nan)
+            if margin < -tolerances[k]:
+                terms.append(-margin)
+        if len(terms) >= 3:
+            return float(np.sum(np.array(terms)))
+        return sum(terms, 0.0)
+
+    @cached_property
+    def _tolerance(self) -> np.ndarray:
+        """:data:`planner.safety.CLEARANCE_TOLERANCE` ``* max(1, rho)`` ``(M,)`` per inflated
+        circle: the verifier's tangency tolerance."""
+        from planner.safety import CLEARANCE_TOLERANCE
+
+        return CLEARANCE_TOLERANCE * np.maximum(1.0, self.radii)
+
+    @cached_property
+    def _tolerances(self) -> list[float]:
+        """:attr:`_tolerance` as floats (for scalar tests)."""
+        return self._tolerance.tolist()
+
+    def _near_list(self, leg: Any) -> list[int]:
+        """:meth:`_near` as a list of indices."""
+        if len(self.radii) > NEAR_SCALAR_CIRCLES:
+            return self._near(leg).tolist()
+        a, b = leg.start, leg.end
+        ax, ay, bx, by = a.x, a.y, b.x, b.y
+        length = float(leg.length)
+        hypot = math.hypot
+        out = []
+        for k, (cx, cy, rho) in enumerate(self._circles):
+            reach = hypot(cx - ax, cy - ay) + hypot(cx - bx, cy - by)
+            need = length + 2.0 * rho
+            if reach - need < FAR_SCREEN_RTOL * (reach + need):
+                out.append(k)
+        return out
 
     def _screenable(self, leg: Any) -> bool:
         """Whether ``leg`` is of lines, arcs and clothoids (:meth:`_screened_margins`)."""
@@ -1696,7 +1767,9 @@ def _loop_candidates(
                         )
     small = maker.net_min(1)
     excess = small - deficit
-    if excess <= 0.0:
+    if excess <= 0.0 or len(legs) < 2:
+        # A loop with a shrunk leg needs another leg to shrink: with one leg, every leg
+        # _shrink could shorten is the loop's own (skipped below), so it is not scanned.
         return
     shrunk = list(_shrink(knobs, current, excess, tol))
     for i in order:
