@@ -722,9 +722,11 @@ _PATH_METHODS = ("poses", "curvature")
 
 
 def _is_path(path: Any) -> bool:
-    """``isinstance(path, Path)`` for the runtime-checkable protocol, by its own test (every
-    member present, no method None) without :mod:`typing`'s per-call walk of the protocol's
-    members, which costs more than the rest of a small obstacle check."""
+    """``isinstance(path, Path)`` for the runtime-checkable protocol as Python 3.11 decides
+    it, by its own test (every member present by ``hasattr``, no method None) without
+    :mod:`typing`'s per-call walk of the protocol's members, which costs more than the rest
+    of a small obstacle check.  (Python 3.12 looks members up statically instead, so an
+    object serving them through ``__getattr__`` passes here and fails there.)"""
     return all(hasattr(path, a) for a in _PATH_DATA) and all(
         getattr(path, a, None) is not None for a in _PATH_METHODS
     )

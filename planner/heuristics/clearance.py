@@ -140,7 +140,8 @@ def line_arc_distances(
     ``(x, y, h, length)`` and arcs ``(x, y, h, k, length)`` to each point ``(xs[i], ys[i])``
     (a list as long as ``xs``; ``inf`` without pieces), equal bit for bit to the least of
     :func:`_lines_distances` and :func:`_arcs_distances` (the numpy route of
-    :func:`clearances`).
+    :func:`clearances`) for finite input (a NaN gives ``inf`` here, NaN there; paths and
+    circles are finite by construction).
 
     Every (piece, point) pair takes the numpy route's per-piece constants, comparisons and
     operation order in scalar :mod:`math`, except where :mod:`math`'s last bit may differ
