@@ -1409,22 +1409,13 @@ class _Obstacles:
         ends-and-length test does not prove ``leg`` keeps out of, each circle on its own
         (scalar for few circles, vectorised for many: either way a circle left out is at
         least its radius from every point of the leg)."""
+        if len(self.radii) <= NEAR_SCALAR_CIRCLES:
+            return np.array(self._near_list(leg), dtype=np.intp)
         a, b = leg.start, leg.end
-        ax, ay, bx, by = a.x, a.y, b.x, b.y
-        length = float(leg.length)
-        if len(self.radii) > NEAR_SCALAR_CIRCLES:
-            c = self.centers
-            reach = np.hypot(c[:, 0] - ax, c[:, 1] - ay) + np.hypot(c[:, 0] - bx, c[:, 1] - by)
-            need = length + 2.0 * self.radii
-            return np.flatnonzero(reach - need < FAR_SCREEN_RTOL * (reach + need))
-        hypot = math.hypot
-        out = []
-        for k, (cx, cy, rho) in enumerate(self._circles):
-            reach = hypot(cx - ax, cy - ay) + hypot(cx - bx, cy - by)
-            need = length + 2.0 * rho
-            if reach - need < FAR_SCREEN_RTOL * (reach + need):
-                out.append(k)
-        return np.array(out, dtype=np.intp)
+        c = self.centers
+        reach = np.hypot(c[:, 0] - a.x, c[:, 1] - a.y) + np.hypot(c[:, 0] - b.x, c[:, 1] - b.y)
+        need = float(leg.length) + 2.0 * self.radii
+        return np.flatnonzero(reach - need < FAR_SCREEN_RTOL * (reach + need))
 
     def _line_arc_term(self, leg: Any) -> float | None:
         """:meth:`depth`'s term of a leg of lines and arcs only (Dubins legs and their loops)
@@ -2110,6 +2101,25 @@ class _Detours:
         bound = self._lower.get(key)
         return bound is not None and bound > value + tol
 
+    def _detour_rows(
+        self, i: int, side: int, turn_at: float, dv: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The pose pairs of both legs through the detour waypoints of leg ``i`` at the
+        offsets ``dv`` (starts, ends: ``(2 n, 3)``, the legs into the waypoints first): the
+        one construction of those waypoints that the scans, their batches and
+        :data:`CC_DUBINS_BOUND_RULE`'s bound share (the bound is sound only on the scanned
+        poses themselves)."""
+        mid = self._anchor(i)
+        nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
+        n = len(dv)
+        w = np.column_stack(
+            [mid.x + dv * nx, mid.y + dv * ny, np.full(n, mid.heading + side * turn_at)]
+        )
+        return (
+            np.concatenate([np.tile(self.poses[i].to_array(), (n, 1)), w]),
+            np.concatenate([w, np.tile(self.poses[i + 1].to_array(), (n, 1))]),
+        )
+
     def _dubins_lower_bounds(self) -> None:
         """:data:`CC_DUBINS_BOUND_RULE`'s bound on every sample of each free leg's turned CC
         scans (both sides, the turns the single detours try): the least over the offsets of
@@ -2124,15 +2134,11 @@ class _Detours:
         ]
         starts, ends, radii, sizes = [], [], [], []
         for i, side, turn_at in keys:
-            mid = self._anchor(i)
-            nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
             dv = self._offsets(i)
             n = len(dv)
-            w = np.column_stack(
-                [mid.x + dv * nx, mid.y + dv * ny, np.full(n, mid.heading + side * turn_at)]
-            )
-            starts += [np.tile(self.poses[i].to_array(), (n, 1)), w]
-            ends += [w, np.tile(self.poses[i + 1].to_array(), (n, 1))]
+            first, second = self._detour_rows(i, side, turn_at, dv)
+            starts.append(first)
+            ends.append(second)
             radii.append(np.full(2 * n, 1.0 / self.peak(i)))
             sizes.append(n)
         if not keys:
@@ -2205,17 +2211,12 @@ class _Detours:
         for peak, group in by_peak.items():
             starts, ends, sizes = [], [], []
             for i, side, turn_at in group:
-                mid = self._anchor(i)
-                nx, ny = -side * math.sin(mid.heading), side * math.cos(mid.heading)
                 dv = self._offsets(i)
-                n = len(dv)
                 # The waypoints as :meth:`_scan`'s both_many makes them.
-                w = np.column_stack(
-                    [mid.x + dv * nx, mid.y + dv * ny, np.full(n, mid.heading + side * turn_at)]
-                )
-                starts += [np.tile(self.poses[i].to_array(), (n, 1)), w]
-                ends += [w, np.tile(self.poses[i + 1].to_array(), (n, 1))]
-                sizes.append(n)
+                first, second = self._detour_rows(i, side, turn_at, dv)
+                starts.append(first)
+                ends.append(second)
+                sizes.append(len(dv))
             s = clothoid.cc_lengths_and_turning(
                 np.concatenate(starts), np.concatenate(ends), _cc_geometry(peak, self.sigma)
             )
@@ -2288,12 +2289,7 @@ class _Detours:
         batch = self._batch(i)
 
         def pairs(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            n = len(dv)
-            w = np.column_stack([mid.x + dv * nx, mid.y + dv * ny, np.full(n, heading)])
-            return (
-                np.concatenate([np.tile(a.to_array(), (n, 1)), w]),
-                np.concatenate([w, np.tile(b.to_array(), (n, 1))]),
-            )
+            return self._detour_rows(i, side, turn_at, dv)
 
         def both_many(dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             # Both legs of every offset in one vectorised call instead of two scalar ones per
