@@ -45,9 +45,16 @@ def _distance(point: tuple[float, float], path) -> float:
     return float(_distance_to_path(np.array([point]), path, SPACING)[0])
 
 
-def _case(rng: np.random.Generator, turn: float) -> tuple[Pose, Pose, list[Circle]]:
+def _case(
+    rng: np.random.Generator,
+    turn: float,
+    along: tuple[float, float] = (0.15, 0.85),
+    radius: tuple[float, float] = (1.0, 9.0),
+) -> tuple[Pose, Pose, list[Circle]]:
     """Two poses headed roughly along their chord (headings off by up to ``turn``) and a
-    circle about a point near the chord: it cuts across the legs, grazes them or misses."""
+    circle about a point near the chord: it cuts across the legs, grazes them or misses.
+    ``along``: where on the chord (fractions of its length) the point lies; ``radius``: the
+    range of the circle's radius."""
     length = rng.uniform(15.0, 80.0)
     angle = rng.uniform(-math.pi, math.pi)
     a = Pose(rng.uniform(-20, 20), rng.uniform(-20, 20), angle + rng.uniform(-turn, turn))
@@ -56,13 +63,13 @@ def _case(rng: np.random.Generator, turn: float) -> tuple[Pose, Pose, list[Circl
         a.y + length * math.sin(angle),
         angle + rng.uniform(-turn, turn),
     )
-    along = rng.uniform(0.15, 0.85) * length
+    at = rng.uniform(*along) * length
     side = rng.uniform(-6.0, 6.0)
     centre = (
-        a.x + along * math.cos(angle) - side * math.sin(angle),
-        a.y + along * math.sin(angle) + side * math.cos(angle),
+        a.x + at * math.cos(angle) - side * math.sin(angle),
+        a.y + at * math.sin(angle) + side * math.cos(angle),
     )
-    return a, b, [Circle(centre, rng.uniform(1.0, 9.0))]
+    return a, b, [Circle(centre, rng.uniform(*radius))]
 
 
 def _check(a, b, obstacles, sharpness, steps, max_iterations) -> bool:

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 from test_curvature_repair import _distance_to_path
+from test_curvature_separation import _case as _separation_case
 
 from planner.curves import dubins
 from planner.geometry import Circle, Pose
@@ -32,21 +33,9 @@ LENGTH_BOUND_TOLERANCE = 1e-12
 
 
 def _case(rng: np.random.Generator, turn: float) -> tuple[Pose, Pose, list[Circle]]:
-    """Two poses headed roughly along their chord (headings off by up to ``turn``) and a
-    circle about a point near the chord: it cuts across the legs, grazes them or misses."""
-    length = rng.uniform(15.0, 80.0)
-    angle = rng.uniform(-math.pi, math.pi)
-    a = Pose(rng.uniform(-20, 20), rng.uniform(-20, 20), angle + rng.uniform(-turn, turn))
-    b = Pose(
-        a.x + length * math.cos(angle),
-        a.y + length * math.sin(angle),
-        angle + rng.uniform(-turn, turn),
-    )
-    along = rng.uniform(0.05, 0.95) * length
-    side = rng.uniform(-6.0, 6.0)
-    cx = a.x + along * math.cos(angle) - side * math.sin(angle)
-    cy = a.y + along * math.sin(angle) + side * math.cos(angle)
-    return a, b, [Circle((cx, cy), rng.uniform(1.0, 8.0))]
+    """test_curvature_separation's cases, the point anywhere from 5% to 95% along the chord
+    and radii up to 8."""
+    return _separation_case(rng, turn, along=(0.05, 0.95), radius=(1.0, 8.0))
 
 
 def _lattice(k0: float, steps: int, cap: int) -> list[float]:

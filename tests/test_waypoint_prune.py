@@ -26,16 +26,7 @@ CASES = 30
 def _unpruned_probe(builder, line, s, screen, first):
     """waypoint._probe without the pruning: both legs' values always asked (the leg asked
     second until a candidate is as good as the first's value), cached alike."""
-    key = (
-        line.centre.tobytes(),
-        line.direction.tobytes(),
-        line.heading,
-        line.a,
-        line.b,
-        line.own,
-        line.wrap,
-        s,
-    )
+    key = wpm._point_key(line, s)
     got = screen.probes.get(key)
     if got is not None:
         return got

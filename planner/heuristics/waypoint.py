@@ -1336,11 +1336,10 @@ def _follow_margin(
     return min(d[m] - screen.radii_list[j] for d in dist for m, j in enumerate(own))
 
 
-def _through(builder: LegBuilder, line: _Line, s: float, screen: _Screen) -> _Through | None:
-    """The waypoint at ``s`` on ``line`` (moved on out of any inflated circle it lands in) and
-    the best legs through it; None when it coincides with an end pose or no leg builds.
-    Each asked once per repair (:attr:`_Screen.throughs`)."""
-    key = (
+def _point_key(line: _Line, s: float) -> tuple:
+    """What the point at ``s`` on ``line`` and the legs through it are a function of: the key
+    of the repair's per-point caches (:attr:`_Screen.throughs`, :attr:`_Screen.probes`)."""
+    return (
         line.centre.tobytes(),
         line.direction.tobytes(),
         line.heading,
@@ -1350,6 +1349,13 @@ def _through(builder: LegBuilder, line: _Line, s: float, screen: _Screen) -> _Th
         line.wrap,
         s,
     )
+
+
+def _through(builder: LegBuilder, line: _Line, s: float, screen: _Screen) -> _Through | None:
+    """The waypoint at ``s`` on ``line`` (moved on out of any inflated circle it lands in) and
+    the best legs through it; None when it coincides with an end pose or no leg builds.
+    Each asked once per repair (:attr:`_Screen.throughs`)."""
+    key = _point_key(line, s)
     if key in screen.throughs:
         return screen.throughs[key]
     t = _through_at(builder, line, s, screen)
@@ -1567,16 +1573,7 @@ def _probe(
     depend on which search of the same screen asked about a point first (the searches run
     in a fixed order, so plans stay deterministic); every point's clear or not-clear
     answer does not."""
-    key = (
-        line.centre.tobytes(),
-        line.direction.tobytes(),
-        line.heading,
-        line.a,
-        line.b,
-        line.own,
-        line.wrap,
-        s,
-    )
+    key = _point_key(line, s)
     got = screen.probes.get(key)
     if got is not None:
         return got
@@ -1596,11 +1593,10 @@ def _probe(
             # leg out of it comes first (first == 1), whether the other is -inf too decides
             # which one cuts, so it is asked.
             got = (v0, -math.inf)
-            screen.probes[key] = got
-            return got
-        a, b = ends[1 - first]
-        v1 = _leg_value(builder, screen, a, b, line.own, s_w, min(v0, 0.0))
-        got = (v0, v1) if first == 0 else (v1, v0)
+        else:
+            a, b = ends[1 - first]
+            v1 = _leg_value(builder, screen, a, b, line.own, s_w, min(v0, 0.0))
+            got = (v0, v1) if first == 0 else (v1, v0)
     screen.probes[key] = got
     return got
 
