@@ -251,7 +251,9 @@ def test_no_obstacles_keeps_the_initial_legs():
 )
 def test_dubins_detection_and_result_agree_with_the_verifier(x, y, heading, t, offset, radius):
     a, b = Pose(0.0, 0.0, 0.0), Pose(x, y, heading)
-    wide = dubins.shortest(a, b, 8.0)
+    # The initial leg: radius 8 (half KAPPA), or tighter where that loops (LOOP_FREE_START_RULE).
+    (start,) = curvature.start_curvatures([a, b], "dubins", KAPPA)
+    wide = dubins.shortest(a, b, 1.0 / start)
     p = wide.poses([t * wide.length])[0]
     centre = (p[0] - offset * math.sin(p[2]), p[1] + offset * math.cos(p[2]))
     obstacles = [Circle(centre, radius)]

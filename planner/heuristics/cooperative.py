@@ -528,6 +528,19 @@ def _flyable(uav_id: str, poses: tuple[Pose, ...], cfg: _Config) -> _Flyable:
                     memo=cfg.repair_memo,
                 )
             )
+            starts = curvature.start_curvatures(
+                poses, cfg.family, kappa, curvature_ratio=cfg.curvature_ratio
+            )
+            tighter = [
+                f"leg {i} at {k / kappa:.6g} kappa_max"
+                for i, k in enumerate(starts)
+                if k != cfg.curvature_ratio * kappa
+            ]
+            if tighter:
+                note = (
+                    f"{uav_id}: {', '.join(tighter)} (a loop at {cfg.curvature_ratio:g} "
+                    "kappa_max; loop-free start rule)"
+                )
         except ValueError as exc:
             # No clothoid word at the reduced curvature: the legs at kappa_max instead.
             note = f"{uav_id}: initial turns at kappa_max ({exc})"
@@ -1717,6 +1730,10 @@ def cooperative_plan(
     if repair == "curvature":
         options["curvature_fallback_rule"] = CURVATURE_FALLBACK_RULE
         options["fallback_detour_rule"] = FALLBACK_DETOUR_RULE
+        if family == "dubins":
+            from planner.heuristics.curvature import LOOP_FREE_START_RULE
+
+            options["loop_free_start_rule"] = LOOP_FREE_START_RULE
 
     # (i) flyable paths.
     initial: dict[str, Any] = {}

@@ -10,7 +10,11 @@ move, so the chain stays continuous.
 
 Dubins legs (the textbook rule, ``strategy="stepwise"``, the default)
     Every arc of a leg has its own curvature: the first turn, the middle turn (CCC words)
-    and the last turn, all starting at ``kappa0 = curvature_ratio * kappa_max``.  The leg
+    and the last turn, all starting at ``kappa0 = curvature_ratio * kappa_max`` -- unless
+    the poses are too close for such gentle turns and the shortest path there loops where
+    the one at ``kappa_max`` does not; that leg then starts at the first curvature step
+    without the loop (:data:`LOOP_FREE_START_RULE`, :func:`start_curvatures`), and
+    ``kappa0`` below is that leg's start.  The leg
     for given curvatures is the shortest Dubins word with those radii
     (:func:`planner.curves.dubins.path`, one radius per arc), which for equal radii is
     :func:`planner.curves.dubins.shortest`.  One *iteration* raises, by one step
@@ -103,6 +107,22 @@ DEFAULT_CURVATURE_STEPS = 8
 #: three curvatures by one step, so ``3 * steps`` steps always suffice; the cap only binds
 #: for very fine steps.
 DEFAULT_MAX_ITERATIONS = 64
+#: A shortest Dubins path "loops" when it turns through more than this many radians more
+#: than the shortest path between the same poses at ``kappa_max``: it then goes round the
+#: long way (a left turn of 2 pi - x where a right turn of x would do, or a full extra
+#: turn), and is longer by at least that turning times the start radius minus the chord's
+#: share.  Half a turn tells a loop from a change of word, whose turnings differ by less.
+LOOP_TURNING_EXCESS = math.pi
+#: Where the Dubins legs of the curvature method start (:func:`start_curvatures`), in words;
+#: recorded in the curvature plans' options.
+LOOP_FREE_START_RULE = (
+    "a Dubins leg starts at curvature_ratio * kappa_max unless its shortest path there turns "
+    "through more than half a turn more than its shortest path at kappa_max (a loop that "
+    "tighter turns avoid: poses too close for the gentle turns); it then starts at the first "
+    "of the repair's curvature steps (curvature_ratio * kappa_max + j (kappa_max - "
+    "curvature_ratio * kappa_max) / steps, j = 1 .. steps) whose shortest path does not, and "
+    "its steps run from there to kappa_max"
+)
 #: The repair strategies for Dubins legs (see the module docstring).
 STRATEGIES: tuple[str, ...] = ("stepwise", "shortest")
 
@@ -1779,6 +1799,79 @@ def _memo_initial(
 # --------------------------------------------------------------------------------------
 
 
+def start_curvatures(
+    poses: Sequence[Pose],
+    family: str,
+    kappa_max: float,
+    *,
+    curvature_ratio: float = DEFAULT_CURVATURE_RATIO,
+    steps: int = DEFAULT_CURVATURE_STEPS,
+) -> tuple[float, ...]:
+    """The curvature each leg's turns start at in the curvature method.
+
+    ``curvature_ratio * kappa_max`` for every leg, except that a Dubins leg whose shortest
+    path there loops (turns through more than :data:`LOOP_TURNING_EXCESS` more than its
+    shortest path at ``kappa_max``) starts at the first of the repair's curvature steps whose
+    shortest path does not (:data:`LOOP_FREE_START_RULE`); ``kappa_max`` itself never loops
+    by this test.  Clothoid legs keep ``curvature_ratio * kappa_max``: their loops come from
+    the sharpness bound as much as from the peak curvature (the CC paths of the chapter's
+    ``two_uav_ph`` poses loop at ``kappa_max`` too), and PH legs have no turn curvature.
+
+    Parameters
+    ----------
+    poses : sequence of Pose
+        At least two.
+    family : {"dubins", "clothoid", "ph"}
+    kappa_max : float
+        > 0.
+    curvature_ratio : float
+        In ``(0, 1]``.
+    steps : int
+        The repair's number of curvature steps from ``curvature_ratio * kappa_max`` to
+        ``kappa_max`` (>= 1).
+
+    Returns
+    -------
+    tuple of float
+        One per leg (``len(poses) - 1``), each in ``[curvature_ratio * kappa_max,
+        kappa_max]``.
+    """
+    poses = _check_poses(poses)
+    check_family(family)
+    kappa_max = positive_number("kappa_max", kappa_max)
+    ratio = _check_ratio(curvature_ratio)
+    steps = _check_int("steps", steps, 1)
+    return _start_curvatures(poses, family, ratio * kappa_max, kappa_max, steps)
+
+
+def _start_curvatures(
+    poses: Sequence[Pose], family: str, k0: float, kappa_max: float, steps: int
+) -> tuple[float, ...]:
+    """:func:`start_curvatures` on checked input."""
+    pairs = list(zip(poses[:-1], poses[1:], strict=True))
+    if family != "dubins" or k0 == kappa_max:
+        return tuple(k0 for _ in pairs)
+    delta = (kappa_max - k0) / steps
+    out = []
+    for a, b in pairs:
+        turning = dubins.shortest_length_and_turning(a, b, 1.0 / k0)[1]
+        k = k0
+        # No path turning through at most LOOP_TURNING_EXCESS can exceed another by more.
+        if turning > LOOP_TURNING_EXCESS:
+            least = dubins.shortest_length_and_turning(a, b, 1.0 / kappa_max)[1]
+            if turning > least + LOOP_TURNING_EXCESS:
+                k = kappa_max
+                # The steps' curvatures exactly as the stepwise repair forms them.
+                for j in range(1, steps):
+                    kj = k0 + j * delta
+                    t = dubins.shortest_length_and_turning(a, b, 1.0 / kj)[1]
+                    if t <= least + LOOP_TURNING_EXCESS:
+                        k = kj
+                        break
+        out.append(k)
+    return tuple(out)
+
+
 def initial_legs(
     poses: Sequence[Pose],
     family: str,
@@ -1787,6 +1880,7 @@ def initial_legs(
     curvature_ratio: float = DEFAULT_CURVATURE_RATIO,
     sharpness_max: float | None = None,
     memo: RepairMemo | None = None,
+    steps: int = DEFAULT_CURVATURE_STEPS,
 ) -> tuple[Any, ...]:
     """The curvature method's initial flyable legs, one per consecutive pose pair.
 
@@ -1799,7 +1893,8 @@ def initial_legs(
         The UAV's maximum curvature (> 0).
     curvature_ratio : float
         In ``(0, 1]``: the turns use ``curvature_ratio * kappa_max``.  Dubins: the shortest
-        path with radius ``1 / (curvature_ratio * kappa_max)``; clothoid:
+        path with radius ``1 / (curvature_ratio * kappa_max)``, or with the start curvature
+        of :func:`start_curvatures` where that loops; clothoid:
         :func:`~planner.curves.clothoid.cc_path` with that arc curvature.  PH: not used —
         the legs of :func:`planner.heuristics.ph_chain.continuous_chain` (curvature-
         continuous and flyable), whose curvature is changed through the end-derivative
@@ -1810,6 +1905,8 @@ def initial_legs(
     memo : RepairMemo, optional
         Dubins, clothoid: legs built before (by this or :func:`repair_with_curvature`) are
         taken from it, new ones stored; the legs are the same with or without it.
+    steps : int
+        The repair's curvature steps (>= 1), which :func:`start_curvatures` picks from.
 
     Returns
     -------
@@ -1827,10 +1924,15 @@ def initial_legs(
     sharpness = _check_sharpness(family, sharpness_max, kappa_max)
     if memo is not None and not isinstance(memo, RepairMemo):
         raise ValueError(f"memo must be a RepairMemo, got {type(memo).__name__}")
+    steps = _check_int("steps", steps, 1)
     pairs = list(zip(poses[:-1], poses[1:], strict=True))
     k0 = ratio * kappa_max
     if family == "dubins":
-        return tuple(_memo_initial(memo, family, a, b, k0, None) for a, b in pairs)
+        starts = _start_curvatures(poses, family, k0, kappa_max, steps)
+        return tuple(
+            _memo_initial(memo, family, a, b, k, None)
+            for (a, b), k in zip(pairs, starts, strict=True)
+        )
     if family == "clothoid":
         out = []
         for i, (a, b) in enumerate(pairs):
@@ -1932,13 +2034,20 @@ def repair_with_curvature(
     def names(j: int) -> str:
         return _obstacle_name(obstacles, j)
 
-    k0 = ratio * kappa_max
     initial = initial_legs(
-        poses, family, kappa_max, curvature_ratio=ratio, sharpness_max=sharpness_max, memo=memo
+        poses,
+        family,
+        kappa_max,
+        curvature_ratio=ratio,
+        sharpness_max=sharpness_max,
+        memo=memo,
+        steps=steps,
     )
+    starts = _start_curvatures(poses, family, ratio * kappa_max, kappa_max, steps)
     settings = _circles_key(circles, obstacles) if memo is not None else None
     repairs: list[LegRepair] = []
     for i, (a, b) in enumerate(zip(poses[:-1], poses[1:], strict=True)):
+        k0 = starts[i]
         where = f"{uav_id} leg {i} (pose {i} -> {i + 1})"
         key = None
         if memo is not None and settings is not None:
