@@ -280,12 +280,25 @@ def test_cases_feasible_at_defaults_stay_feasible(plans, name, family, method):
     assert verify(load_builtin(name), plan).feasible
 
 
-@pytest.mark.parametrize("method", METHODS)
-def test_two_uav_polygons_ph_raises_the_arrival_for_a_loop(plans, method):
-    # UAV2's PH path cannot be stretched by the +10 to UAV1's length in this cluttered field
-    # (no shape between an S-bend and a loop); the arrival is raised so that its loop fits,
-    # and UAV1 is stretched to that as well.
-    plan = plans("two_uav_polygons", "ph", method)
+def test_two_uav_polygons_ph_waypoint_legs_follow_the_dubins_path(plans):
+    # The waypoint method: UAV1's leg into its waypoint, where no single PH quintic flies
+    # but a long one, follows the shortest Dubins path (PH_WAYPOINT_FOLLOW_RULE), so UAV1's
+    # safe path is no longer the +10 one that UAV2 could not be stretched to: no arrival is
+    # raised, and the common length is that of the longer safe path.
+    plan = plans("two_uav_polygons", "ph", "waypoint")
+    assert plan.status is Status.FEASIBLE, stage_table(plan) + f"\n{plan.reason}"
+    note = stage(plan, "equal length").note
+    assert "common arrival raised" not in note
+    safe = stage(plan, "safe").lengths
+    assert max(plan.lengths.values()) == pytest.approx(max(safe.values()), rel=1e-6)
+    assert_equal_lengths(plan)
+
+
+def test_two_uav_polygons_ph_raises_the_arrival_for_a_loop(plans):
+    # The curvature method: UAV2's PH path cannot be stretched by the +20 to UAV1's length
+    # (curvature-cleared) in this cluttered field (no shape between an S-bend and a loop);
+    # the arrival is raised so that its loop fits, and UAV1 is stretched to that as well.
+    plan = plans("two_uav_polygons", "ph", "curvature")
     assert plan.status is Status.FEASIBLE, stage_table(plan) + f"\n{plan.reason}"
     note = stage(plan, "equal length").note
     assert "common arrival raised" in note and "UAV2: could not be stretched" in note

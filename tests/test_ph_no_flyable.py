@@ -247,9 +247,14 @@ def test_waypoint_plan_is_the_one_without_the_proof(monkeypatch):
     # PH_UNFLYABLE_RULE only skips candidates that would be built unflyable: the plan is
     # bit for bit the one that builds them (two_uav_polygons meets such legs).
     from planner.heuristics import cooperative, waypoint
+    from planner.heuristics.legs import LegPieces
     from planner.scenario import load_builtin
 
     sc = load_builtin("two_uav_polygons")
+    # Followers fly where the proof's single quintics cannot (PH_WAYPOINT_FOLLOW_RULE), and
+    # a flyable follower leaves the proof unasked: without them the single-quintic
+    # candidates of the original rule are built and the proof is exercised.
+    monkeypatch.setattr(waypoint, "_follower", lambda s, a, b, k: LegPieces((), (a, b), False))
     calls = []
     real = waypoint._no_flyable_ph
 

@@ -74,6 +74,44 @@ def _all_cases() -> list[tuple]:
     return cases + _reversed(cases)
 
 
+def _no_follower(screen, a, b, kappa):
+    """The Dubins follower as if it could not fly: the candidates are then the single
+    quintics alone, as before PH_WAYPOINT_FOLLOW_RULE (a flyable follower of any bound
+    leaves PH_UNFLYABLE_RULE's proof unasked, so only the quintics' part is a proof)."""
+    from planner.heuristics.legs import LegPieces
+
+    return LegPieces((), (a, b), False)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def single_quintics():
+    """These tests are about the proof over single quintics: followers fly where the random
+    cases' quintics cannot (the premise), so they are set aside in every test here."""
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(wpm, "_follower", _no_follower)
+        yield
+
+
+_REAL_FOLLOWER = wpm._follower
+
+
+def test_a_flyable_follower_leaves_the_proof_unasked(monkeypatch):
+    # With the followers, the proof (no single quintic flies) is not asked where one flies,
+    # and the random repairs' legs fly where, by quintics alone, many cannot.
+    monkeypatch.setattr(wpm, "_follower", _REAL_FOLLOWER)
+    from planner.heuristics import ph_chain
+
+    proofs = []
+
+    orig = ph_chain.no_flyable_quintic
+    monkeypatch.setattr(ph_chain, "no_flyable_quintic", lambda *a: proofs.append(a) or orig(*a))
+    flew = 0
+    for builder, poses, obstacles in _all_cases()[:6]:
+        got = wpm.repair_with_waypoints("U", poses, builder, obstacles, 0.5, max_rounds=3)
+        flew += got.flyable
+    assert flew == 6 and not proofs
+
+
 @pytest.fixture(scope="module")
 def recorded() -> tuple[list[tuple], list]:
     """Every probe the random repairs ask, and the repairs' results (pruned)."""

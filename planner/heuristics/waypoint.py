@@ -52,7 +52,13 @@ Choices this module makes where the chapter is silent (each is recorded in the w
     curvature bounds ``f / rho_w`` of :data:`CURVATURE_LADDER` below ``kappa_max`` (both
     turns of the leg get the bound; the sharpness bound is the builder's).
   - **PH**: :func:`~planner.curves.ph.shortest_flyable` with ``kappa_max`` and, likewise,
-    with the bounds of :data:`CURVATURE_LADDER`.
+    with the bounds of :data:`CURVATURE_LADDER`; at each bound, where that quintic cannot
+    fly or is more than :data:`PH_WAYPOINT_FOLLOW_GAIN` longer (a loop), the PH quintics
+    along the shortest Dubins path at the bound instead (:data:`PH_WAYPOINT_FOLLOW_RULE`),
+    unless one of their joints is inside an inflated circle.  Such a leg is one leg of the
+    repair between its real poses (a later round that hits it re-plans it between them);
+    in the result its joints are poses and its pieces legs (the joints are not added
+    waypoints).
 
   Candidates are ranked flyable first, then clear of the obstacle being repaired, then
   entering the fewest other inflated circles, then the shortest.  Dubins candidates'
@@ -143,6 +149,26 @@ CURVATURE_LADDER = (1.0, 0.75, 0.5)
 #: most this much shorter (0.25%: the PH legs at ``kappa_max`` of the chapter's scenarios
 #: come within 0.01-0.3% of that bound, the hugging ones within 0.01-0.2% when clean).
 PH_HUG_SLACK = 2.5e-3
+#: A PH candidate leg next to a waypoint (:data:`PH_WAYPOINT_FOLLOW_RULE`) is the Dubins
+#: follower instead of the single shortest quintic only when it is shorter than that by more
+#: than this fraction: its joints become poses of the path, which the cooperative loop's
+#: curvature-continuous re-fit and its stretch must then pass through, so a follower a few
+#: percent shorter is not worth them (two_uav_ph: followers ~0.2-0.6% shorter leave UAV2
+#: no stretch by speeds to the reference); where no single quintic flies but a loop the
+#: follower is several times shorter (two_uav_polygons UAV1: 4 pieces instead of a detour).
+PH_WAYPOINT_FOLLOW_GAIN = 0.1
+#: What a PH candidate leg next to an added waypoint is, in words; recorded with the PH
+#: waypoint plans' options.
+PH_WAYPOINT_FOLLOW_RULE = (
+    "a PH candidate leg next to an added waypoint with curvature bound kappa (kappa_max or "
+    "one of the ladder's) is the shortest PH quintic within kappa, or, when that is not "
+    "flyable (within kappa_max) or more than "
+    f"{PH_WAYPOINT_FOLLOW_GAIN:.0%} longer, the PH quintics (default end-derivative "
+    "magnitudes) along the shortest Dubins path of radius 1 / (0.95 kappa) (0.9, 0.8, 0.7, "
+    "0.6 if a piece exceeds kappa), one per straight and per at most 45 degrees of arc, "
+    "when they are within kappa and none of their joints is inside an inflated circle; "
+    "the joints become poses of the path (not added waypoints)"
+)
 #: What :data:`PH_HUG_SLACK` does, in words; recorded with the PH waypoint plans' options.
 PH_HUG_RULE = (
     "a PH leg next to an added waypoint is first built with the curvature bound that hugs "
@@ -166,7 +192,8 @@ OTHER_SIDE_RULE = (
 #: those without it; :func:`_no_flyable_ph`).
 PH_UNFLYABLE_RULE = (
     "the outward search's probes of a PH leg (how clear its best flyable candidate is) do "
-    "not build its candidates (kappa_max and the ladder's bounds) when a branch and bound "
+    "not build its candidates (kappa_max and the ladder's bounds) when the Dubins follower "
+    "of none of the bounds is within it and a branch and bound "
     "over the speeds every one of them searches proves that no PH quintic of the leg's "
     "four Hermite branches is flyable there: the probe then counts no flyable candidate, "
     "as building them would; the leg chosen where the waypoint ends up is still built and "
@@ -546,6 +573,9 @@ class _Screen:
         # ... the legs built for such keys (None: no leg within the bound), judged or not,
         # and the circles each judged one enters (positions into the centres).
         self.built: dict[tuple, Leg | None] = {}
+        # PH_WAYPOINT_FOLLOW_RULE: the joints of every multi-piece PH leg built (a Chain of
+        # quintics), by the leg's id, with the leg (ids are unique while it lives).
+        self.joints: dict[int, tuple[Any, tuple[Pose, ...]]] = {}
         self.entered: dict[tuple, tuple[int, ...]] = {}
         # The closed-form probes of each leg (:class:`_Prober`): a leg kept by the cache above
         # is probed again whenever a later search meets it.
@@ -562,6 +592,8 @@ class _Screen:
         self.probes: dict[tuple, tuple[float, float]] = {}
         # PH_UNFLYABLE_RULE: per (start, end, speed box), whether no PH quintic is flyable.
         self.unflyable: dict[tuple, bool] = {}
+        # ... and per (start, end, bound), the Dubins follower at the bound.
+        self.followers: dict[tuple, Any] = {}
         self.labels = _cluster_labels(centres, radii) if len(radii) else np.zeros(0, dtype=int)
 
     def prober(self, path: Any) -> _Prober:
@@ -594,6 +626,18 @@ class _Screen:
             u + v - 2.0 * r - _BOUND_SLACK * (1.0 + u + v)
             for u, v, r in zip(da, db, self.radii_list, strict=True)
         ]
+
+    def outside_strictly(self, pose: Pose) -> bool:
+        """Whether the pose's position is outside every circle, tolerance none (as the
+        cooperative loop judges a pose, :func:`~planner.heuristics.cooperative._inside_any`,
+        and stricter than the repair's check of its given poses)."""
+        return all(d >= r for d, r in zip(self.distances(pose), self.radii_list, strict=True))
+
+    def joints_of(self, leg: Any) -> tuple[Pose, ...]:
+        """The poses where the pieces of a multi-piece PH leg built by the repair meet
+        (empty for any other leg)."""
+        got = self.joints.get(id(leg))
+        return got[1] if got is not None and got[0] is leg else ()
 
     def outside(self, point: np.ndarray) -> bool:
         """Whether ``point`` is outside every circle by more than the clearance tolerance
@@ -868,39 +912,85 @@ def _other_side_bound(builder: LegBuilder, a: Pose, w: Pose, b: Pose) -> float:
     return flyable_length_lower_bound(a, w, k) + flyable_length_lower_bound(w, b, k)
 
 
-def _bounded_leg(builder: LegBuilder, a: Pose, b: Pose, kappa: float) -> Leg:
-    """The clothoid / PH leg with curvature bound ``kappa <= kappa_max``.
+def _bounded_leg(
+    builder: LegBuilder, a: Pose, b: Pose, kappa: float, screen: _Screen
+) -> tuple[Leg, tuple[Pose, ...]]:
+    """The clothoid / PH leg with curvature bound ``kappa <= kappa_max``, and the poses where
+    its pieces meet (empty for a single piece).
+
+    PH (:data:`PH_WAYPOINT_FOLLOW_RULE`): the shortest single quintic within ``kappa``, or
+    the quintics along the shortest Dubins path at that bound
+    (:func:`~planner.heuristics.legs.ph_following_dubins`, a
+    :class:`~planner.curves.path.Chain` of them) when they fly and the single one does not
+    or is more than :data:`PH_WAYPOINT_FOLLOW_GAIN` longer; a follower with a joint inside
+    an inflated circle of ``screen`` is not taken (a joint becomes a pose of the repair's
+    result, and no path through a pose inside a circle clears it).  Flyable when within
+    ``kappa_max``, not only within the tighter bound.
 
     Raises
     ------
     ValueError
         When the clothoid family has no continuous-curvature path with these bounds.
     """
-    if kappa == builder.kappa_max:
-        return builder.build(a, b)
     if builder.family == "clothoid":
+        if kappa == builder.kappa_max:
+            return builder.build(a, b), ()
         from planner.curves import clothoid
 
-        return Leg(clothoid.cc_path(a, b, kappa, builder.sharpness_max), True)
-    from planner.curves import ph
+        return Leg(clothoid.cc_path(a, b, kappa, builder.sharpness_max), True), ()
+    at = builder if kappa == builder.kappa_max else LegBuilder("ph", kappa, memo=builder.memo)
+    single = at.build(a, b)
+    if kappa != builder.kappa_max:
+        # Flyable for the UAV when within kappa_max, not only within the tighter bound.
+        single = Leg(single.path, bool(single.path.max_curvature <= builder.kappa_max))
+    if single.flyable and (1.0 - PH_WAYPOINT_FOLLOW_GAIN) * single.path.length <= _dubins_length(
+        a, b, kappa
+    ):
+        # A follower flies within kappa, so it is no shorter than the Dubins path at that
+        # bound (Dubins 1957): it cannot beat this quintic by the gain.
+        return single, ()
+    follow = _follower(screen, a, b, kappa)
+    joints = follow.poses[1:-1]
+    if (
+        joints
+        and follow.flyable
+        and (
+            not single.flyable
+            or follow.length < (1.0 - PH_WAYPOINT_FOLLOW_GAIN) * single.path.length
+        )
+        and all(screen.outside_strictly(q) for q in joints)
+    ):
+        # The follower: every piece within kappa (<= kappa_max).
+        return Leg(Chain(list(follow.paths)), True), joints
+    return single, ()
 
-    fit = ph.shortest_flyable(a, b, kappa)
-    # Flyable for the UAV when within kappa_max, not only within the tighter bound.
-    return Leg(fit.curve, bool(fit.curve.max_curvature <= builder.kappa_max))
+
+def _follower(screen: _Screen, a: Pose, b: Pose, kappa: float) -> Any:
+    """:func:`~planner.heuristics.legs.ph_following_dubins` at ``kappa``, once per repair."""
+    from planner.heuristics.legs import ph_following_dubins
+
+    key = (a, b, kappa)
+    got = screen.followers.get(key)
+    if got is None:
+        got = screen.followers[key] = ph_following_dubins(a, b, kappa)
+    return got
 
 
 def _no_flyable_ph(
     builder: LegBuilder, screen: _Screen, a: Pose, b: Pose, kappas: Sequence[float]
 ) -> bool:
-    """:data:`PH_UNFLYABLE_RULE`: whether no PH quintic from ``a`` to ``b`` within the
-    speeds any of the bounds ``kappas`` searches is flyable (at ``kappa_max``), proven
-    (:func:`~planner.heuristics.ph_chain.no_flyable_quintic`); False for other families.
+    """:data:`PH_UNFLYABLE_RULE`: whether no candidate leg from ``a`` to ``b`` of the bounds
+    ``kappas`` is flyable (at ``kappa_max``), proven; False for other families.
 
-    :func:`~planner.curves.ph.shortest_flyable` with bound ``kappa`` searches speeds in
-    ``[SPEED_MIN, SPEED_MAX] * max(chord, 1 / kappa)`` and tries the chord as both speeds,
-    and a candidate counts as flyable when within ``kappa_max`` (:func:`_bounded_leg`):
-    the box below holds all of them, so when this is True every candidate of the bounds
-    is built unflyable."""
+    A candidate with bound ``kappa`` (:func:`_bounded_leg`) is the Dubins follower
+    (:func:`~planner.heuristics.legs.ph_following_dubins` at ``kappa``) or a single quintic
+    feasible within ``kappa`` when that follower is flyable, so a flyable follower at any of
+    the bounds leaves this False.  Otherwise it is a single quintic of
+    :func:`~planner.curves.ph.shortest_flyable` with bound ``kappa``, which searches speeds
+    in ``[SPEED_MIN, SPEED_MAX] * max(chord, 1 / kappa)`` and tries the chord as both
+    speeds, and counts as flyable when within ``kappa_max``: the box below holds all of
+    them, and :func:`~planner.heuristics.ph_chain.no_flyable_quintic` proves none of it
+    flyable, so when this is True every candidate of the bounds is built unflyable."""
     if builder.family != "ph":
         return False
     from planner.curves import ph
@@ -908,6 +998,8 @@ def _no_flyable_ph(
 
     chord = math.hypot(b.x - a.x, b.y - a.y)
     if chord == 0.0:
+        return False
+    if any(_follower(screen, a, b, kappa).flyable for kappa in kappas):
         return False
     low = min(ph.SPEED_MIN * max(chord, 1.0 / max(kappas)), chord)
     high = ph.SPEED_MAX * max(chord, 1.0 / min(kappas))
@@ -948,9 +1040,11 @@ def _built_leg(builder: LegBuilder, screen: _Screen, key: tuple) -> Leg | None:
     if key in screen.built:
         return screen.built[key]
     try:
-        leg = _bounded_leg(builder, key[0], key[1], key[2])
+        leg, joints = _bounded_leg(builder, key[0], key[1], key[2], screen)
     except ValueError:
-        leg = None  # no leg of the family within this bound: not a candidate
+        leg, joints = None, ()  # no leg of the family within this bound: not a candidate
+    if joints:
+        screen.joints[id(leg.path)] = (leg.path, joints)
     screen.built[key] = leg
     return leg
 
@@ -1114,6 +1208,11 @@ def _choose_leg(
                 if kappa == builder.kappa_max
                 else f"{builder.family} leg with curvature bound {kappa:.6g}"
             )
+            joints = screen.joints_of(leg.path)
+            if joints:
+                how += (
+                    f" ({len(joints) + 1} PH quintics along the shortest Dubins path at that bound)"
+                )
             choice, screen.entered[key] = judge(leg, how)
             screen.choices[key] = choice
             return choice
@@ -2118,10 +2217,11 @@ def _trap_note(
     j: int,
     screen: _Screen,
     obstacles: Sequence[Any],
+    legs: Sequence[Any],
 ) -> str:
     """Why a hit on leg ``i`` of obstacle ``j`` may be beyond any waypoint: a given pose at an
     end of the leg from (into) which even the family's sharpest turns to both sides enter the
-    obstacle's inflated circle."""
+    obstacle's inflated circle (poses numbered as in the result, :func:`_flat_index`)."""
     notes = []
     for k, forward in ((i, True), (i + 1, False)):
         if origin[k] is not None:
@@ -2133,12 +2233,47 @@ def _trap_note(
         if all(g < -screen.tol[j] for g in gaps):
             limits = "kappa_max" + (" and sharpness_max" if builder.family == "clothoid" else "")
             notes.append(
-                f"even the sharpest turns {'out of' if forward else 'into'} pose {k} "
+                f"even the sharpest turns {'out of' if forward else 'into'} pose "
+                f"{_flat_index(legs, screen, k)} "
                 f"{_fmt(poses[k].position)}, left and right, enter the inflated circle of "
                 f"{_obstacle_name(obstacles, j)} (by {-gaps[0]:.6g} and {-gaps[1]:.6g}): "
                 f"the pose is too close to it for {limits}"
             )
     return "".join(f"; {n}" for n in notes)
+
+
+def _flat_index(legs: Sequence[Any], screen: _Screen, k: int) -> int:
+    """The index in the repair's result of its pose ``k``: the joints of the multi-piece
+    legs before it (:data:`PH_WAYPOINT_FOLLOW_RULE`) become poses too."""
+    return k + sum(len(screen.joints_of(leg)) for leg in legs[:k])
+
+
+def _flattened(
+    poses: Sequence[Pose],
+    legs: Sequence[Any],
+    flyable: Sequence[bool],
+    origin: Sequence[Any],
+    screen: _Screen,
+) -> tuple[list[Pose], list[Any], list[bool], list[Any]]:
+    """The repair's poses, legs, their flyability and the poses' origins (None: not an added
+    waypoint) with every multi-piece leg (:data:`PH_WAYPOINT_FOLLOW_RULE`) split into its
+    pieces, whose joints become poses (of origin None)."""
+    out_poses, out_legs, out_flyable, out_origin = [], [], [], []
+    for k, leg in enumerate(legs):
+        out_poses.append(poses[k])
+        out_origin.append(origin[k])
+        joints = screen.joints_of(leg)
+        if joints:
+            out_legs += leg.segments
+            out_flyable += [flyable[k]] * len(leg.segments)
+            out_poses += joints
+            out_origin += [None] * len(joints)
+        else:
+            out_legs.append(leg)
+            out_flyable.append(flyable[k])
+    out_poses.append(poses[-1])
+    out_origin.append(origin[-1])
+    return out_poses, out_legs, out_flyable, out_origin
 
 
 #: How far (relative to the larger of 1 and the poses' coordinates) an ``initial_legs``
@@ -2253,23 +2388,28 @@ def repair_with_waypoints(
     replanned: list[str] = []  # what _Replan options did, for the reason
 
     def result(rounds: int, cleared: bool, reason: str, hits=()) -> WaypointRepair:
-        kept = [(i, p, o) for i, (p, o) in enumerate(zip(poses, origin, strict=True)) if o]
+        # PH_WAYPOINT_FOLLOW_RULE: a multi-piece leg's joints become poses of the result
+        # (not added waypoints), its pieces legs.
+        out_poses, out_legs, out_flyable, out_origin = _flattened(
+            poses, legs, flyable, origin, screen
+        )
+        kept = [(i, p, o) for i, (p, o) in enumerate(zip(out_poses, out_origin, strict=True)) if o]
         added = tuple(
             AddedWaypoint(uav_id, p, i, "obstacle", o.round, o.reason) for i, p, o in kept
         )
         if replanned:
             reason += "; " + "; ".join(replanned)
-        if not all(flyable):
-            bad = [i for i, f in enumerate(flyable) if not f]
+        if not all(out_flyable):
+            bad = [i for i, f in enumerate(out_flyable) if not f]
             reason += f"; leg(s) {bad} exceed kappa_max (no flyable leg of the family found)"
         return WaypointRepair(
-            tuple(poses),
-            Chain(legs),
+            tuple(out_poses),
+            Chain(out_legs),
             added,
             rounds,
             cleared,
             reason,
-            all(flyable),
+            all(out_flyable),
             tuple(hits),
             tuple(o.wp for _, _, o in kept),
         )
@@ -2328,7 +2468,9 @@ def repair_with_waypoints(
                 f"{why} with {len(hits)} hit(s) left (the best attempt, after round {kept}, is "
                 f"kept); the first enters {_obstacle_name(obstacles, first.obstacle_index)} "
                 f"at s = {first.entry_s:.6g} (depth {first.depth:.6g})"
-                + _trap_note(builder, poses, origin, i, first.obstacle_index, screen, obstacles),
+                + _trap_note(
+                    builder, poses, origin, i, first.obstacle_index, screen, obstacles, legs
+                ),
                 hits,
             )
         hit = hits[0]
@@ -2361,8 +2503,12 @@ def repair_with_waypoints(
             again = choice if _unchanged(choice, legs, flyable) else None
             legs[i] = choice.choice.leg.path
             flyable[i] = choice.choice.leg.flyable
+            # Indices as in the result, joints of multi-piece legs counted as poses.
+            first, last = _flat_index(legs, screen, i), _flat_index(legs, screen, i + 1) - 1
+            which = f"leg {first}" if first == last else f"legs {first}-{last}"
+            at = _flat_index(legs, screen, choice.pose)
             replanned.append(
-                f"round {rounds}: leg {i} re-planned around {name} next to pose {choice.pose} "
+                f"round {rounds}: {which} re-planned around {name} next to pose {at} "
                 f"({choice.choice.how})"
             )
             continue
