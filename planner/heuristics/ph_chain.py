@@ -64,7 +64,7 @@ import functools
 import math
 import struct
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -261,6 +261,17 @@ CEILING_ROUND = 1e-9
 NO_FLYABLE_LEVELS = 12
 NO_FLYABLE_CELLS = 2048
 
+#: :func:`_no_clear_flyable`'s branch and bound (the proof that no speeds give a leg that
+#: is flyable and clear of its circles): the halvings of its 8 x 8 cells at most, the live
+#: cells at a level at most (past either it gives up: the NLPs run as without it), and
+#: the parameters at which a cell's positions are bounded (interior ones of a uniform grid;
+#: a curve that cuts a circle stays inside it over a stretch of parameters, which a grid
+#: of 32 steps hits wherever the cut is more than a few percent of the leg deep).  On the
+#: chapter's failing five-UAV legs the proof takes 5-8 levels and a few hundred cells.
+CLEAR_PROOF_LEVELS = 12
+CLEAR_PROOF_CELLS = 2048
+CLEAR_PROOF_SAMPLES = 33
+
 _LOG_MIN = math.log(SPEED_MIN)
 _LOG_MAX = math.log(SPEED_MAX)
 #: Ratio reported for a candidate where the curve stops (``w = 0``): no curvature bound.
@@ -313,6 +324,41 @@ def _quadratic_basis(t: np.ndarray) -> tuple[np.ndarray, ...]:
 
 _CEILING_BASIS = _quadratic_basis(np.linspace(0.0, 1.0, CEILING_SAMPLES)[:, None])
 for _column in _CEILING_BASIS:
+    _column.flags.writeable = False
+
+
+def _position_basis(t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """At parameters ``t``, the real coefficients of a leg's position in its speeds' square
+    roots and root (:func:`_cell_bounds`): with ``w = al s0 u0 + be s2 u2 + ga q``
+    (:func:`_quadratic_basis`), ``r(t) = p0 + int_0^t w**2``, and ``q**2`` replaced by the
+    radicand ``120 dp - 15 (s0**2 u0**2 + s2**2 u2**2) + 10 u0 u2 s0 s2``,
+    ``r(t) = p0 + 120 dp Aqq + s0**2 u0**2 (A00 - 15 Aqq) + s2**2 u2**2 (A22 - 15 Aqq)
+    + s0 s2 u0 u2 (2 A02 + 10 Aqq) + 2 q (s0 u0 A0q + s2 u2 A2q)`` with ``Axy = int_0^t x
+    y`` of the basis polynomials: returns ``(Aqq, A00 - 15 Aqq, A22 - 15 Aqq, 2 A02 + 10
+    Aqq, 2 A0q, 2 A2q)``, each shaped like ``t``.  (At ``t = 1``: ``r = p0 + dp``.)"""
+    poly = np.polynomial.polynomial
+    al = poly.polysub([1.0, -2.0, 1.0], [0.0, 1.5, -1.5])
+    be = poly.polysub([0.0, 0.0, 1.0], [0.0, 1.5, -1.5])
+    ga = np.array([0.0, 0.5, -0.5])
+
+    def a(f: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return poly.polyval(t, poly.polyint(poly.polymul(f, g)))
+
+    aqq = a(ga, ga)
+    return (
+        aqq,
+        a(al, al) - 15.0 * aqq,
+        a(be, be) - 15.0 * aqq,
+        2.0 * a(al, be) + 10.0 * aqq,
+        2.0 * a(al, ga),
+        2.0 * a(be, ga),
+    )
+
+
+# The interior parameters of the uniform grid (the ends are the poses, which no speeds
+# move), as a column.
+_CLEAR_BASIS = _position_basis(np.linspace(0.0, 1.0, CLEAR_PROOF_SAMPLES)[1:-1, None])
+for _column in _CLEAR_BASIS:
     _column.flags.writeable = False
 
 
@@ -2443,6 +2489,15 @@ def clear_by_speeds(
     the attempts the best is returned: flyable (and continuous) first, then the least
     clearance deficit, then the shortest.
 
+    NLPs that cannot succeed are skipped: when a branch and bound over the speed box
+    (:func:`_no_clear_flyable`, sound) proves that a hit leg has no flyable curve on its
+    branch clear of the circles it cuts, no chain of the search can be flyable and clear.
+    It is tried for the first hit leg of a continuous chain before the chain's NLP (proven:
+    the input speeds are the attempt returned), before each further hit leg is cleared
+    alone, and for a leg whose first solve alone fails (its restarts, and the other legs'
+    solves, are skipped).  The outcome (``ok``, ``cleared``) is the one the NLPs would reach;
+    the attempt returned is then less refined, and ``reason`` says what was certified.
+
     Parameters
     ----------
     chain : PHChain
@@ -2542,9 +2597,21 @@ def clear_by_speeds(
     def rank(xs: np.ndarray) -> tuple[float, float, float]:
         return parts(every, xs, continuous)[1:]
 
+    hit_legs = sorted({i for i, _, _ in hits})
+    proofs: dict[int, bool] = {}
+
+    def certified(i: int) -> bool:
+        """Proven (:func:`_no_clear_flyable`): no speeds within the bounds give hit leg
+        ``i`` a flyable curve clear of the circles it cuts at the input speeds."""
+        if i not in proofs:
+            cut = [circles[j] for j in sorted({j for h, j, _ in hits if h == i})]
+            proofs[i] = _no_clear_flyable(legs[i], cut, k)
+        return proofs[i]
+
     def clear_leg(i: int) -> np.ndarray:
         """Leg ``i`` alone (its ends' curvatures free): the shortest flyable speeds clear of
-        every circle found, from its own, then from the restarts; ``(2,)``."""
+        every circle found, from its own, then from the restarts (unless :func:`certified`
+        proves they cannot succeed); ``(2,)``."""
         nonlocal iterations, rounds
         sub = [legs[i]]
 
@@ -2573,7 +2640,7 @@ def clear_by_speeds(
             return parts([i], xs, False)[1:]
 
         best = alone(x[i : i + 1])
-        if leg_score(best)[0] > 0.0:
+        if leg_score(best)[0] > 0.0 and not certified(i):
             for xs in sorted(_restarts(sub, x[i : i + 1], [0]), key=leg_score)[:RESTARTS]:
                 got = alone(xs)
                 if leg_rank(got) < leg_rank(best):
@@ -2582,23 +2649,33 @@ def clear_by_speeds(
                     break
         return best[0]
 
-    hit_legs = sorted({i for i, _, _ in hits})
     if not continuous:
         # The legs are independent (no joint constraint): each hit leg is its own
         # two-variable problem, restarted alone if it fails.
         best = x.copy()
         for i in hit_legs:
             best[i] = clear_leg(i)
+            if proofs.get(i):
+                # The chain fails whatever the other legs do: their NLPs are skipped.
+                break
         blocked: list[int] = []
     else:
-        best = attempt(x)
-        blocked = []
-        if score(best)[0] > 0.0:
+        # The first hit leg is tried for a proof before the chain's NLP (on the chapter's
+        # failing chains it settles most; where it fails, at the first cells, it costs
+        # a fraction of a solve).
+        blocked = [i for i in hit_legs[:1] if certified(i)]
+        best = x.copy() if blocked else attempt(x)
+        if score(best)[0] > 0.0 and not blocked:
             # Each hit leg alone (joints free: a relaxation, small and robust): a leg that
             # cannot be cleared even so settles it; otherwise continuity is restored from
             # the legs' clear speeds, then from the restarts.
             alone_x = x.copy()
             for i in hit_legs:
+                # A leg proven unable to be flyable and clear even alone settles it without
+                # its NLPs (they would end with a deficit or unflyable: a failure either way).
+                if certified(i):
+                    blocked.append(i)
+                    break
                 alone_x[i] = clear_leg(i)
                 if parts([i], alone_x[i : i + 1], False)[2] > 0.0:
                     blocked.append(i)
@@ -2628,6 +2705,12 @@ def clear_by_speeds(
             if blocked
             else ""
         )
+        proven = sorted(i for i, p in proofs.items() if p)
+        if proven:
+            alone += (
+                f"certified: no speeds within the bounds make leg(s) {proven} flyable and "
+                "clear of the circles they cut (no NLPs run for them); "
+            )
         return _with(
             out,
             ok=False,
@@ -2781,6 +2864,51 @@ def _reach(
     return xr
 
 
+@dataclass(frozen=True)
+class _CellDiscs:
+    """What :func:`_cell_bounds` knows of each of its cells (arrays ``(C,)``): the leg
+    index ``li``, the centres ``m0, m2`` and half-widths ``h0, h2`` (rounding included) of
+    the intervals of the speeds' square roots, the root disc ``D(q, rq)`` (``q`` on the
+    leg's reference side; ``crossing`` where the disc crosses the side line, so that the
+    leg's root may be in ``D(-q, rq)`` instead), ``w0c = m0 u0`` and ``w2c = m2 u2``."""
+
+    li: np.ndarray
+    m0: np.ndarray
+    m2: np.ndarray
+    h0: np.ndarray
+    h2: np.ndarray
+    q: np.ndarray
+    rq: np.ndarray
+    crossing: np.ndarray
+    w0c: np.ndarray
+    w2c: np.ndarray
+
+    def take(self, rows: np.ndarray) -> _CellDiscs:
+        """The cells ``rows`` (an index or mask array)."""
+        return _CellDiscs(*(getattr(self, f)[rows] for f in self.__dataclass_fields__))
+
+
+def _kappa_lower(
+    cells: _CellDiscs, qs: np.ndarray, rows: np.ndarray | slice, basis: tuple[np.ndarray, ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """At each parameter (row of ``basis``, columns the cells ``rows``): the least
+    ``|kappa|`` over the cell with its root in ``D(qs, rq)``, and the ``|kappa|`` of its
+    centre curve (:func:`_cell_bounds`)."""
+    al, be, ga, ald, bed, gad = basis
+    r0, r2, r1 = cells.h0[rows], cells.h2[rows], cells.rq[rows]
+    w0c, w2c = cells.w0c[rows], cells.w2c[rows]
+    wc = al * w0c + be * w2c + ga * qs
+    dc = ald * w0c + bed * w2c + gad * qs
+    rw = np.abs(al) * r0 + np.abs(be) * r2 + np.abs(ga) * r1
+    rd = np.abs(ald) * r0 + np.abs(bed) * r2 + np.abs(gad) * r1
+    aw, ad = np.abs(wc), np.abs(dc)
+    cross = np.abs((np.conjugate(wc) * dc).imag)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        low = 2.0 * (cross - (aw * rd + ad * rw + rw * rd)) / (aw + rw) ** 4
+        centre = 2.0 * cross / aw**4
+    return np.where(np.isfinite(low), low, 0.0), np.where(np.isnan(centre), np.inf, centre)
+
+
 def _cell_bounds(
     legs: Sequence[_Leg],
     li: np.ndarray,
@@ -2819,6 +2947,22 @@ def _cell_bounds(
     the default radius, and finite at a branch point, ``Rc = 0``).  Off by default: the
     stretch's ceilings (:func:`_ceilings`) keep the bounds they were tested with.
     """
+    cells, upper, length = _cell_discs(legs, li, lo0, lo1, width0, width1, tight_root)
+    _, unflyable, flyable = _cell_curvature(cells, kappa_max)
+    return upper, unflyable, length, flyable
+
+
+def _cell_discs(
+    legs: Sequence[_Leg],
+    li: np.ndarray,
+    lo0: np.ndarray,
+    lo1: np.ndarray,
+    width0: np.ndarray,
+    width1: np.ndarray,
+    tight_root: bool,
+) -> tuple[_CellDiscs, np.ndarray, np.ndarray]:
+    """:func:`_cell_bounds`' discs of the cells, the bound on their lengths and the
+    length of their centre curves."""
     rs = np.array([math.sqrt(leg.scale) for leg in legs])[li]
     u0 = np.array([leg.u0 for leg in legs])[li]
     u2 = np.array([leg.u2 for leg in legs])[li]
@@ -2871,25 +3015,22 @@ def _cell_bounds(
             rq = rho / np.sqrt(size) + CEILING_ROUND * np.sqrt(size)
     rq = np.where(np.isfinite(rq), rq, np.inf)
     crossing = np.abs(side) <= rq
-    w0c, w2c = m0 * u0, m2 * u2
+    return _CellDiscs(li, m0, m2, h0, h2, q, rq, crossing, m0 * u0, m2 * u2), upper, length
+
+
+def _cell_curvature(
+    cells: _CellDiscs, kappa_max: float, both: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_cell_bounds`' curvature test of ``cells``: ``(unflyable with the root q,
+    unflyable, flyable)``, the second also trying ``-q`` where the root disc crosses the
+    side line (only with ``both``; else it is the first), the third the sampled flyability
+    of the centre curve."""
+    q, crossing = cells.q, cells.crossing
 
     def lower(
         qs: np.ndarray, rows: np.ndarray | slice, basis: tuple[np.ndarray, ...]
     ) -> tuple[np.ndarray, np.ndarray]:
-        # At each parameter (row of ``basis``): the least |kappa| over the cell and the
-        # |kappa| of its centre curve.
-        al, be, ga, ald, bed, gad = basis
-        r0, r2, r1 = h0[rows], h2[rows], rq[rows]
-        wc = al * w0c[rows] + be * w2c[rows] + ga * qs
-        dc = ald * w0c[rows] + bed * w2c[rows] + gad * qs
-        rw = np.abs(al) * r0 + np.abs(be) * r2 + np.abs(ga) * r1
-        rd = np.abs(ald) * r0 + np.abs(bed) * r2 + np.abs(gad) * r1
-        aw, ad = np.abs(wc), np.abs(dc)
-        cross = np.abs((np.conjugate(wc) * dc).imag)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            low = 2.0 * (cross - (aw * rd + ad * rw + rw * rd)) / (aw + rw) ** 4
-            centre = 2.0 * cross / aw**4
-        return np.where(np.isfinite(low), low, 0.0), np.where(np.isnan(centre), np.inf, centre)
+        return _kappa_lower(cells, qs, rows, basis)
 
     bar = kappa_max * (1.0 + CEILING_ROUND)
     low, centre = lower(q, slice(None), _CEILING_BASIS)
@@ -2906,8 +3047,9 @@ def _cell_bounds(
     t = ((top + shift) / (CEILING_SAMPLES - 1))[None, :]
     peak = _quadratic_basis(t)
     low_t, centre_t = lower(q, slice(None), peak)
-    unflyable = np.maximum(low.max(axis=0), low_t[0]) > bar
-    rows = np.flatnonzero(crossing & unflyable)
+    first = np.maximum(low.max(axis=0), low_t[0]) > bar
+    unflyable = first.copy()
+    rows = np.flatnonzero(crossing & unflyable) if both else np.zeros(0, dtype=int)
     if rows.size:
         other = np.maximum(
             lower(-q[rows], rows, _CEILING_BASIS)[0].max(axis=0),
@@ -2915,7 +3057,7 @@ def _cell_bounds(
         )
         unflyable[rows] = other > bar
     flyable = np.maximum(centre.max(axis=0), centre_t[0]) <= kappa_max
-    return upper, unflyable, length, flyable
+    return first, unflyable, flyable
 
 
 def _ceilings(
@@ -3052,6 +3194,143 @@ def no_flyable_quintic(
         li = np.tile(li, 4)
         lo0 = np.concatenate([lo0, lo0 + half, lo0, lo0 + half])
         lo1 = np.concatenate([lo1, lo1, lo1 + half, lo1 + half])
+    return False
+
+
+def _cells_far(
+    leg: _Leg, cells: _CellDiscs, center: complex
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For the cells of ``leg`` with the root in ``D(q, rq)``: ``(far, k, near)``, ``far``
+    an upper bound on ``|r(t_k) - center|`` over every curve of the cell at the parameter
+    ``t_k`` of :data:`_CLEAR_BASIS` (row ``k``) where the cell's centre curve comes nearest
+    ``center``, and ``near`` that least sampled distance of the centre curve.
+
+    The position (:func:`_position_basis`) is a quadratic in ``(s0, s2)`` plus ``q`` times
+    a linear form; about the cell's centre it is the centre position, a part affine in
+    ``(ds0, ds2)`` (whose distance from ``center`` is largest at a corner of the cell: a
+    convex function of ``ds``), and remainders bounded by their coefficients' moduli:
+    ``|P00| h0**2 + |P22| h2**2 + |P02| h0 h2`` and ``rq`` times the linear form's bound.
+    Radii carry :data:`CEILING_ROUND` of the terms' magnitudes for rounding.  Any parameter
+    is sound; the nearest one makes the bound converge to the centre curve's depth as the
+    cells shrink.  Shapes ``(C,)``; ``far`` is NaN where the root disc is unbounded."""
+    aqq, a00, a22, a02, a0q, a2q = (b[:, 0] for b in _CLEAR_BASIS)
+    u0, u2 = leg.u0, leg.u2
+    base = leg.p0 + 120.0 * leg.dp * aqq
+    p00, p22, p02 = leg.e0 * a00, leg.e1 * a22, (u0 * u2) * a02
+    f0, f2 = u0 * a0q, u2 * a2q
+    m0, m2, h0, h2, rq, qs = cells.m0, cells.m2, cells.h0, cells.h2, cells.rq, cells.q
+    lin = f0[:, None] * m0 + f2[:, None] * m2
+    gap = np.abs(
+        base[:, None]
+        + p00[:, None] * (m0 * m0)
+        + p22[:, None] * (m2 * m2)
+        + p02[:, None] * (m0 * m2)
+        + qs * lin
+        - center
+    )
+    k = np.argmin(gap, axis=0)
+    cols = np.arange(m0.size)
+    b, c00, c22, c02, g0, g2 = (v[k] for v in (base, p00, p22, p02, f0, f2))
+    lk = lin[k, cols]
+    off = b + c00 * (m0 * m0) + c22 * (m2 * m2) + c02 * (m0 * m2) + qs * lk - center
+    j0 = 2.0 * c00 * m0 + c02 * m2 + qs * g0
+    j2 = 2.0 * c22 * m2 + c02 * m0 + qs * g2
+    n00, n22, n02, n0, n2 = (np.abs(v) for v in (c00, c22, c02, g0, g2))
+    with np.errstate(invalid="ignore", over="ignore"):
+        far = np.maximum.reduce(
+            [np.abs(off + s0 * h0 * j0 + s2 * h2 * j2) for s0 in (-1.0, 1.0) for s2 in (-1.0, 1.0)]
+        )
+        far += (
+            n00 * (h0 * h0)
+            + n22 * (h2 * h2)
+            + n02 * (h0 * h2)
+            + rq * (np.abs(lk) + n0 * h0 + n2 * h2)
+            + CEILING_ROUND
+            * (
+                np.abs(b)
+                + n00 * (m0 * m0)
+                + n22 * (m2 * m2)
+                + n02 * (m0 * m2)
+                + np.abs(qs) * (np.abs(lk) + n0 * h0 + n2 * h2)
+                + abs(center)
+            )
+        )
+    return far, k, gap[k, cols]
+
+
+def _cells_enter(
+    leg: _Leg, cells: _CellDiscs, circles: Sequence[tuple[complex, float]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """For the cells of ``leg`` with the root in ``D(q, rq)``: whether every curve of the
+    cell cuts one of ``circles`` (comes closer to its centre than :func:`_clear_radius`,
+    proven by :func:`_cells_far`), and whether the centre curve clears them all at the
+    sampled parameters (an estimate).  Shapes ``(C,)``."""
+    enters = np.zeros(cells.m0.shape, dtype=bool)
+    clear = np.ones(cells.m0.shape, dtype=bool)
+    for center, rho in circles:
+        far, _, near = _cells_far(leg, cells, center)
+        # NaN (an unbounded root disc) proves nothing.
+        enters |= far < _clear_radius(rho)
+        clear &= near >= rho
+    return enters, clear
+
+
+def _no_clear_flyable(
+    leg: _Leg, circles: Sequence[tuple[complex, float]], kappa_max: float
+) -> bool:
+    """Whether it is proven that no log speeds in the box ``[log SPEED_MIN, log
+    SPEED_MAX]**2`` (where every NLP of :func:`clear_by_speeds` keeps a leg) give ``leg``
+    (on its branch) a curve with ``|kappa| <= kappa_max`` everywhere that is clear of every
+    circle of ``circles`` (no closer to a centre than :func:`_clear_radius`).  False: not
+    proven.
+
+    Branch and bound over cells of log speeds: a cell is ruled out when, for the root on
+    the leg's side and (where the cell's root disc crosses the side line) for its
+    negative, the curvature bound of :func:`_cell_bounds` (tighter root disc) rules it out
+    or every curve of it cuts a circle (:func:`_cells_enter`).  Proven when every cell is
+    ruled out within :data:`CLEAR_PROOF_LEVELS` halvings and :data:`CLEAR_PROOF_CELLS`
+    cells; the search gives up as soon as a cell's centre curve is flyable and clear at
+    its samples (a clear flyable curve is then likely)."""
+    k = kappa_max
+    base = (_LOG_MAX - _LOG_MIN) / CEILING_GRID
+    grid = np.arange(CEILING_GRID)
+    g0, g1 = (v.ravel() for v in np.meshgrid(grid, grid, indexing="ij"))
+    lo0 = _LOG_MIN + g0 * base
+    lo1 = _LOG_MIN + g1 * base
+    for level in range(CLEAR_PROOF_LEVELS + 1):
+        width = np.full(lo0.size, base / 2.0**level)
+        li = np.zeros(lo0.size, dtype=int)
+        cells = _cell_discs([leg], li, lo0, lo1, width, width, True)[0]
+        # The clearance test first (the cheaper): the curvature is bounded only on the
+        # cells it leaves, and only their centre curves can be clear at the samples.
+        ruled, clear = _cells_enter(leg, cells, circles)
+        rest = np.flatnonzero(~ruled)
+        if rest.size:
+            unflyable, _, flyable = _cell_curvature(cells.take(rest), k, both=False)
+            if (flyable & clear[rest]).any():
+                return False
+            ruled[rest] = unflyable
+        rows = np.flatnonzero(cells.crossing & ruled)
+        if rows.size:
+            # The leg's root may be the other one: the cell must be ruled out with it too.
+            neg = cells.take(rows)
+            neg = replace(neg, q=-neg.q)
+            other = _cells_enter(leg, neg, circles)[0]
+            rest = np.flatnonzero(~other)
+            if rest.size:
+                other[rest] = _cell_curvature(neg.take(rest), k, both=False)[0]
+            ruled[rows] = other
+        live = ~ruled
+        if not live.any():
+            return True
+        lo0, lo1 = lo0[live], lo1[live]
+        if level == CLEAR_PROOF_LEVELS or 4 * lo0.size > CLEAR_PROOF_CELLS:
+            return False
+        half = width[live] / 2.0
+        lo0, lo1 = (
+            np.concatenate([lo0, lo0 + half, lo0, lo0 + half]),
+            np.concatenate([lo1, lo1, lo1 + half, lo1 + half]),
+        )
     return False
 
 
