@@ -309,7 +309,11 @@ def test_screen_keeps_the_built_in_detours_and_the_ph_lengths_track_the_bound(
     # The scan's offsets (in chords) and the midpoints between them.
     steps = math.sqrt(cooperative.DETOUR_GROWTH) ** np.arange(2 * cooperative.DETOUR_SCAN_STEPS)
     checked = 0
-    for case in (("two_uav_ph", "ph", "waypoint"), ("two_uav_polygons", "ph", "waypoint")):
+    for case in (
+        ("two_uav_ph", "ph", "waypoint"),
+        ("two_uav_polygons", "ph", "waypoint"),
+        ("two_uav_polygons", "ph", "curvature"),
+    ):
         for uav_id, track, target, cfg, rnd in _captured_detours(*case):
             screened = cooperative._detour_to_length(uav_id, track, target, cfg, rnd)
             with monkeypatch.context() as mp:
