@@ -241,6 +241,9 @@ def test_memos_leave_the_plan_as_it_is_and_save_work(method: str) -> None:
         return original(*a, **k)
 
     with pytest.MonkeyPatch.context() as mp:
+        # LENGTH_SWAP_RULE finishes this plan in one round; without it the plan takes the
+        # separation candidate this test is about.
+        mp.setattr(cooperative, "_swap_to_length", lambda *a, **k: None)
         mp.setattr(conflicts, "separation_hits", count)
         fast = _plan("two_uav_polygons", "clothoid", method)
         memoised = len(calls)
@@ -526,6 +529,8 @@ def test_raised_arrival_order_leaves_the_plan_as_it_is(monkeypatch, method: str)
                 return once(*a, **k)
 
             with monkeypatch.context() as mp:
+                # Without LENGTH_SWAP_RULE, which spares the clothoid plan the raise.
+                mp.setattr(cooperative, "_swap_to_length", lambda *a, **k: None)
                 mp.setattr(cooperative, "_stretch_once", counted)
                 if not skip:
                     every = cooperative._stretch_all

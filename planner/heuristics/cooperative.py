@@ -29,8 +29,9 @@ a scenario at once:
     safe paths (with equal speeds, the longest safe path);
 (v) **stretch** every other path to arrive with it
     (:func:`planner.heuristics.stretch.stretch_to_length`, exact to
-    :data:`LENGTH_TOLERANCE` relative; where it cannot, :data:`DETOUR_RULE`, and where no
-    length between a shape change and a loop exists, :data:`RAISED_ARRIVAL_RULE`);
+    :data:`LENGTH_TOLERANCE` relative; where it cannot, :data:`DETOUR_RULE`, then (Dubins,
+    clothoid) :data:`LENGTH_SWAP_RULE`, and where no length between a shape change and a loop
+    exists, :data:`RAISED_ARRIVAL_RULE`);
 (vi) **re-check**: obstacles (:func:`planner.heuristics.conflicts.obstacle_hits`) and
     inter-UAV conflicts in time (:func:`planner.heuristics.conflicts.separation_hits`);
 (vii) **adjust** and repeat from (iii): an obstacle hit created by stretching gets an
@@ -200,6 +201,50 @@ DETOUR_JUMP_SHARE = 0.5
 #: Where along a leg (fractions of its length) a detour waypoint is offset from, in order:
 #: the midpoint first; off-centre anchors for legs whose halves are not flyable through it.
 DETOUR_ANCHORS = (0.5, 0.3, 0.7)
+
+#: LENGTH_SWAP_RULE's grid: the replacement waypoint is moved outward from the other side's
+#: intermediate waypoint along its line (away from the obstacle's centre) by these shares of
+#: the obstacle's inflated radius: from the waypoint itself (0) to two radii beyond it, in
+#: steps of an eighth of a radius.  Clothoid and Dubins legs threading a gap between two
+#: inflated circles are clear only over a few tenths of a radius (two_uav_polygons: UAV2's
+#: replacement east of obstacle 1 is clear from 0.5 to 0.9 radii out at the heading found),
+#: so a coarser step misses such gaps; two radii are about as far as a detour around one
+#: obstacle reaches before the legs are longer than any target a loop does not give.
+SWAP_EXTENSIONS = tuple(k / 8.0 for k in range(17))
+#: ... and its heading is turned from the waypoint's own (parallel to the hit's chord) by
+#: multiples of this (radians, both ways, half a turn each way): the clear headings of a
+#: waypoint between two obstacles span 10-20 degrees (two_uav_polygons: 58-67 degrees
+#: turned at 0.8 radii out), so a 15-degree step can straddle them.
+SWAP_TURN_STEP = math.radians(5.0)
+#: LENGTH_SWAP_RULE gives up after root-finding this many brackets (those whose ends are both
+#: flyable and clear, inner extensions and smaller turns first): each costs about ten leg
+#: pairs built, and the grid's brackets beyond the first few hold loops or near-misses.
+SWAP_MAX_BRACKETS = 6
+#: A grid bracket across the target whose lengths differ by more than this share of the
+#: target holds a jump (a loop appearing, the word changing), not a continuous crossing.
+SWAP_JUMP_SHARE = 0.1
+#: The heading root-finder (Illinois regula falsi) stops where the length is within this
+#: share of LENGTH_TOLERANCE of the target, so that the chain's own sum of the legs (rounded
+#: differently, ~1e-15) is still within the tolerance; or after SWAP_ROOT_STEPS steps (the
+#: length is smooth in the heading inside a bracket, where the method converges
+#: superlinearly: 5-7 steps on the built-in plans), or when the bracket is as narrow as
+#: SWAP_XTOL radians (a length that jumps inside it).
+SWAP_ROOT_SHARE = 0.25
+SWAP_ROOT_STEPS = 60
+SWAP_XTOL = 1e-15
+LENGTH_SWAP_RULE = (
+    "when neither the stretch nor a detour waypoint brings a Dubins or clothoid path to the "
+    "target length, an intermediate waypoint added for an obstacle is replaced by one on the "
+    "obstacle's other side: the other side's intermediate waypoint for the obstacle's hit of "
+    "the unsplit leg between the poses on either side of the replaced one, moved outward "
+    "along its line (0 to 2 inflated radii, in eighths) with its heading turned (up to half "
+    "a turn either way, in 5-degree steps); on that grid the two legs' lengths (the shortest "
+    "Dubins path, or the clothoid word table at kappa_max, an upper bound on the clothoid "
+    "leg) bracket the target between neighbouring headings, and where the family's legs at "
+    "both ends are clear, the heading is root-found until the path is exact; the first "
+    f"exact, clear path is the UAV's stretched path (at most {SWAP_MAX_BRACKETS} brackets "
+    "are root-found; none found: the plan goes on by raised_arrival_rule)"
+)
 
 #: How a waypoint added by an adjustment (steps (v) and (vii)) enters a UAV's path.
 ADJUSTMENT_RULE = (
@@ -388,6 +433,8 @@ class _Config:
     meets_memo: dict[tuple[str, int], tuple[Any, bool]] = field(
         default_factory=dict, compare=False, repr=False
     )
+    #: One per plan: the tracks :data:`LENGTH_SWAP_RULE` made (by identity, kept alive here).
+    swaps: dict[int, Any] = field(default_factory=dict, compare=False, repr=False)
 
 
 def _separation_hits(paths: Mapping[str, Any], cfg: _Config) -> tuple[Any, ...]:
@@ -827,6 +874,9 @@ def _stretch_once(
     detour = _detour_to_length(uav_id, track, target, cfg, rnd)
     if detour is not None:
         return detour
+    swap = _swap_to_length(uav_id, track, target, cfg, rnd)
+    if swap is not None:
+        return swap
     failure = (
         f"{uav_id}: could not be stretched to {target:.9g} (reached "
         f"{float(st.path.length):.9g} by {st.how}"
@@ -1135,6 +1185,222 @@ def _detour_sides(
     if right.bound(first, cfg) > left.bound(first, cfg):
         return right, left
     return left, right
+
+
+def _swap_lengths(uav_id: str, a: Pose, b: Pose, rows: np.ndarray, cfg: _Config) -> np.ndarray:
+    """:data:`LENGTH_SWAP_RULE`'s grid lengths: ``(N,)`` the two legs' lengths from ``a``
+    through each row ``x, y, heading`` of ``rows`` ``(N, 3)`` to ``b``, in one batched call:
+    the shortest Dubins paths at kappa_max (the family's legs, to rounding), or the clothoid
+    word table at kappa_max (:func:`~planner.curves.clothoid.cc_lengths_and_turning_at`; the
+    clothoid leg is the shortest over lower peaks too, so this bounds it from above)."""
+    n = rows.shape[0]
+    starts = np.concatenate([np.tile(a.to_array(), (n, 1)), rows])
+    ends = np.concatenate([rows, np.tile(b.to_array(), (n, 1))])
+    kappa = cfg.kappa[uav_id]
+    if cfg.family == "dubins":
+        from planner.curves import dubins
+
+        both = dubins.lengths(starts, ends, 1.0 / kappa)
+    else:
+        from planner.curves import clothoid
+
+        both = clothoid.cc_lengths_and_turning_at(starts, ends, kappa, cfg.sharpness[uav_id]).length
+    return both[:n] + both[n:]
+
+
+def _swap_brackets(lengths: np.ndarray, target: float) -> list[tuple[int, int, int]]:
+    """The grid brackets of :data:`LENGTH_SWAP_RULE`: ``(extension, turn, next turn)``
+    indices of neighbouring headings (the last and the first are neighbours: half a turn
+    either way) whose lengths ``(E, H)`` are finite, on either side of ``target`` and within
+    :data:`SWAP_JUMP_SHARE` of it apart; inner extensions first, then smaller turns."""
+    n_turns = lengths.shape[1]
+    nxt = np.roll(lengths, -1, axis=1)
+    ok = (
+        np.isfinite(lengths)
+        & np.isfinite(nxt)
+        & ((lengths - target) * (nxt - target) < 0.0)
+        & (np.abs(nxt - lengths) <= SWAP_JUMP_SHARE * target)
+    )
+    turns = np.abs(_swap_turns(n_turns))
+    found = [(int(e), int(k), int((k + 1) % n_turns)) for e, k in zip(*np.nonzero(ok), strict=True)]
+    return sorted(found, key=lambda t: (t[0], min(turns[t[1]], turns[t[2]])))
+
+
+def _swap_turns(n_turns: int) -> np.ndarray:
+    """The heading turns of :data:`LENGTH_SWAP_RULE` (radians, ``(H,)``): multiples of
+    :data:`SWAP_TURN_STEP` from just above minus half a turn to half a turn."""
+    half = n_turns // 2
+    return SWAP_TURN_STEP * np.arange(1 - half, half + 1, dtype=float)
+
+
+def _swap_to_length(
+    uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
+) -> tuple[_Track, str, str] | None:
+    """:data:`LENGTH_SWAP_RULE`: the track with one obstacle waypoint replaced so that it is
+    exactly ``target`` long and clear (remembered in ``cfg.swaps``); None when no
+    replacement is found."""
+    if cfg.family not in ("dubins", "clothoid") or len(track.legs) != len(track.poses) - 1:
+        return None
+    for j in range(1, len(track.poses) - 1):
+        replaced = next(
+            (w for w in track.added if w.kind == "obstacle" and w.pose == track.poses[j]), None
+        )
+        if replaced is not None:
+            found = _swap_at(uav_id, track, j, replaced, target, cfg, rnd)
+            if found is not None:
+                cfg.swaps[id(found[0])] = found[0]
+                return found
+    return None
+
+
+class _SwapLegs:
+    """The family's two legs from ``a`` through a waypoint at ``points[e]`` with a heading to
+    ``b`` (None: not flyable), remembered by grid row and heading, and the track's excess
+    over the target with them (``rest``: the other legs' length)."""
+
+    def __init__(self, builder: LegBuilder, a: Pose, b: Pose, points: np.ndarray, rest: float):
+        self.builder, self.a, self.b, self.points, self.rest = builder, a, b, points, rest
+        self.seen: dict[tuple[int, float], tuple[Any, Any] | None] = {}
+
+    def at(self, e: int, heading: float) -> tuple[Any, Any] | None:
+        key = (e, heading)
+        if key not in self.seen:
+            pose = Pose(float(self.points[e, 0]), float(self.points[e, 1]), heading)
+            first, second = self.builder.build(self.a, pose), self.builder.build(pose, self.b)
+            ok = first.flyable and second.flyable
+            self.seen[key] = (first.path, second.path) if ok else None
+        return self.seen[key]
+
+    def excess(self, e: int, heading: float, target: float) -> float:
+        legs = self.at(e, heading)
+        if legs is None:
+            return math.inf
+        return self.rest + float(legs[0].length) + float(legs[1].length) - target
+
+    def clear(self, e: int, heading: float, cfg: _Config, r: float) -> bool:
+        from planner.heuristics import conflicts
+
+        legs = self.at(e, heading)
+        return legs is not None and not conflicts.meets_obstacle(_chain(legs), cfg.obstacles, r)
+
+
+def _swap_root(
+    f: Callable[[float], float], a: float, fa: float, b: float, fb: float, target: float
+) -> float:
+    """A root of ``f`` (the length's excess over ``target``) in ``[a, b]``, where ``fa`` and
+    ``fb`` have opposite signs, by the Illinois variant of regula falsi (Dowell & Jarratt
+    1971): to :data:`SWAP_ROOT_SHARE` of :data:`LENGTH_TOLERANCE` relative to ``target``,
+    or the last estimate once :data:`SWAP_ROOT_STEPS` or :data:`SWAP_XTOL` end it (the
+    caller checks the path it gives)."""
+    tol = SWAP_ROOT_SHARE * LENGTH_TOLERANCE * target
+    if abs(fa) <= tol:
+        return a
+    if abs(fb) <= tol:
+        return b
+    side = 0
+    x = a
+    for _ in range(SWAP_ROOT_STEPS):
+        x = (a * fb - b * fa) / (fb - fa)
+        fx = f(x)
+        if abs(fx) <= tol or abs(b - a) <= SWAP_XTOL:
+            return x
+        if (fx < 0.0) == (fb < 0.0):
+            b, fb = x, fx
+            if side == 1:
+                fa *= 0.5  # Illinois: the end kept twice in a row has its value halved
+            side = 1
+        else:
+            a, fa = x, fx
+            if side == -1:
+                fb *= 0.5
+            side = -1
+    return x
+
+
+def _swap_at(
+    uav_id: str,
+    track: _Track,
+    j: int,
+    replaced: _Added,
+    target: float,
+    cfg: _Config,
+    rnd: int,
+) -> tuple[_Track, str, str] | None:
+    """:data:`LENGTH_SWAP_RULE` for the obstacle waypoint ``replaced``, pose ``j`` of
+    ``track``: the exact, clear track, or None."""
+    from planner.heuristics import conflicts, waypoint
+
+    builder = cfg.builders[uav_id]
+    r = cfg.radius[uav_id]
+    w_old = track.poses[j]
+    a, b = track.poses[j - 1], track.poses[j + 1]
+    unsplit = builder.build(a, b)
+    hits = conflicts.obstacle_hits(unsplit.path, cfg.obstacles, r) if unsplit.flyable else ()
+    if not hits:
+        return None
+    # The obstacle the replaced waypoint passes: the hit circle nearest to it.
+    hit = min(
+        hits, key=lambda h: math.hypot(w_old.x - h.circle.center[0], w_old.y - h.circle.center[1])
+    )
+    sides = [
+        waypoint.intermediate_waypoint(hit, cfg.obstacles, r, side=s) for s in ("left", "right")
+    ]
+    iw = max(sides, key=lambda i: math.hypot(i.pose.x - w_old.x, i.pose.y - w_old.y))
+    centre = np.asarray(hit.circle.center, dtype=float)
+    away = np.array([iw.pose.x, iw.pose.y]) - centre
+    norm = math.hypot(away[0], away[1])
+    if iw.pose == w_old or not norm > 0.0:
+        return None
+    ext = (hit.circle.radius + r) * np.asarray(SWAP_EXTENSIONS)
+    points = np.array([iw.pose.x, iw.pose.y]) + ext[:, None] * (away / norm)  # (E, 2)
+    n_turns = int(round(2.0 * math.pi / SWAP_TURN_STEP))
+    headings = iw.pose.heading + _swap_turns(n_turns)  # (H,)
+    rows = np.empty((len(ext), n_turns, 3))
+    rows[:, :, :2] = points[:, None, :]
+    rows[:, :, 2] = headings
+    lengths = _swap_lengths(uav_id, a, b, rows.reshape(-1, 3), cfg).reshape(len(ext), n_turns)
+    # A waypoint inside an inflated circle is a pose no path through it clears.
+    lengths[[_inside_any(p, r, cfg.obstacles) for p in points]] = math.nan
+    rest = math.fsum(float(x.length) for i, x in enumerate(track.legs) if i not in (j - 1, j))
+    legs = _SwapLegs(builder, a, b, points, rest)
+    tried = 0
+    for e, k0, k1 in _swap_brackets(lengths, target):
+        h0 = float(headings[k0])
+        h1 = float(headings[k1]) + (2.0 * math.pi if k1 < k0 else 0.0)
+        f0, f1 = legs.excess(e, h0, target), legs.excess(e, h1, target)
+        if not (math.isfinite(f0) and math.isfinite(f1) and f0 * f1 < 0.0):
+            continue
+        if abs(f1 - f0) > SWAP_JUMP_SHARE * target:
+            continue  # the family's legs jump across the target (a lower peak, a loop)
+        if not (legs.clear(e, h0, cfg, r) and legs.clear(e, h1, cfg, r)):
+            continue
+        tried += 1
+        h = _swap_root(lambda x, e=e: legs.excess(e, x, target), h0, f0, h1, f1, target)
+        why = (
+            f"replaces the intermediate waypoint for obstacles[{hit.obstacle_index}] at "
+            f"({w_old.x:.6g}, {w_old.y:.6g}) by one on that obstacle's {iw.side} that clears "
+            f"it: {float(ext[e]):.6g} out from the intermediate waypoint on that side, its "
+            f"heading turned {math.degrees(h - iw.pose.heading):.6g} deg, so that {uav_id} is "
+            f"{target:.9g} long"
+        )
+        pose = Pose(float(points[e, 0]), float(points[e, 1]), h)
+        poses = (*track.poses[:j], *track.poses[j + 1 :])
+        unsplit_legs = (*track.legs[: j - 1], unsplit.path, *track.legs[j + 1 :])
+        kept = tuple(w for w in track.added if w is not replaced)
+        joined = _Track(poses, unsplit_legs, _chain(unsplit_legs), kept)
+        split = _split_leg(uav_id, joined, j - 1, _Added(pose, "length", rnd, why), cfg)
+        if not isinstance(split, str):
+            exact = abs(float(split.path.length) - target) <= LENGTH_TOLERANCE * target
+            new = _chain(split.legs[j - 1 : j + 1])
+            if exact and not conflicts.meets_obstacle(new, cfg.obstacles, r):
+                note = (
+                    f"{uav_id}: its intermediate waypoint for obstacles[{hit.obstacle_index}] "
+                    f"replaced by one on the obstacle's {iw.side} (length swap, exact)"
+                )
+                return split, note, ""
+        if tried >= SWAP_MAX_BRACKETS:
+            break
+    return None
 
 
 def _stretch_all(
@@ -1662,7 +1928,7 @@ def cooperative_plan(
         ``curvature_ratio`` (None for the waypoint repair), ``sharpness_max`` (clothoid, per
         UAV), ``free_heading_rule``, ``chosen_headings``, and the rules the loop follows:
         ``separation_rule``, ``stretch_hit_rule``, ``raised_arrival_rule``, ``detour_rule``,
-        ``adjustment_rule``, (curvature) ``curvature_fallback_rule``,
+        ``length_swap_rule``, ``adjustment_rule``, (curvature) ``curvature_fallback_rule``,
         ``fallback_detour_rule`` and (PH)
         ``ph_leg_rule``, ``ph_stretch_rule``.
 
@@ -1712,6 +1978,7 @@ def cooperative_plan(
         "stretch_hit_rule": STRETCH_HIT_RULE,
         "raised_arrival_rule": RAISED_ARRIVAL_RULE,
         "detour_rule": DETOUR_RULE,
+        "length_swap_rule": LENGTH_SWAP_RULE,
         "adjustment_rule": ADJUSTMENT_RULE,
         "stretch_jump_rule": JUMP_RULE,
         "other_side_rule": OTHER_SIDE_RULE,
@@ -1935,6 +2202,7 @@ __all__ = [
     "CURVATURE_FALLBACK_RULE",
     "DEFAULT_MAX_ROUNDS",
     "FALLBACK_DETOUR_RULE",
+    "LENGTH_SWAP_RULE",
     "LENGTH_TOLERANCE",
     "REPAIRS",
     "SEPARATION_RULE",
