@@ -1988,11 +1988,12 @@ def cooperative_plan(
     if family == "ph":
         from planner.heuristics.legs import PH_FOLLOW_RULE
         from planner.heuristics.stretch import PH_GUIDE_RULE
-        from planner.heuristics.waypoint import PH_HUG_RULE
+        from planner.heuristics.waypoint import PH_HUG_RULE, PH_WAYPOINT_FOLLOW_RULE
 
         options["ph_leg_rule"] = PH_FOLLOW_RULE
         options["ph_stretch_rule"] = PH_GUIDE_RULE
         options["ph_hug_rule"] = PH_HUG_RULE
+        options["ph_waypoint_follow_rule"] = PH_WAYPOINT_FOLLOW_RULE
         options["ph_repair_start_rule"] = PH_REPAIR_START_RULE
     if repair == "curvature":
         options["curvature_fallback_rule"] = CURVATURE_FALLBACK_RULE
