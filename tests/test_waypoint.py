@@ -683,11 +683,17 @@ def _best_margin(builder, a, w, b, obstacles, j, r, rho_w) -> float:
     return min(gaps)
 
 
-def test_dubins_waypoint_moved_outward_is_the_smallest_offset_that_clears():
+def test_dubins_waypoint_moved_outward_is_the_smallest_offset_that_clears(monkeypatch):
     # two_uav_ph, UAV2: through the chapter's waypoint the shortest leg out of it cuts the
     # circle, so the waypoint moves outward until a leg (RLR) clears; just below that offset
-    # the leg chosen is again one that cuts deeply, so the clearance jumps there.
+    # the leg chosen is again one that cuts deeply, so the clearance jumps there.  Those legs
+    # loop, so the repair itself slides the waypoint along the circle instead
+    # (LOOP_FREE_WAYPOINT_RULE, tests/test_waypoint_loops.py); the outward search's
+    # guarantee is tested here on the chapter's waypoint, the slide switched off.
+    from planner.heuristics import waypoint as wp_module
     from planner.heuristics.waypoint import OUTWARD_TOLERANCE
+
+    monkeypatch.setattr(wp_module, "_slid", lambda *args: None)
 
     sc = load_builtin("two_uav_ph")
     uav = sc.uavs[1]

@@ -1966,7 +1966,7 @@ def cooperative_plan(
     equalise = cfg.equalise
 
     from planner.heuristics.stretch import JUMP_RULE
-    from planner.heuristics.waypoint import OTHER_SIDE_RULE
+    from planner.heuristics.waypoint import LOOP_FREE_WAYPOINT_RULE, OTHER_SIDE_RULE
 
     options: dict[str, Any] = {
         "repair": repair,
@@ -1982,6 +1982,7 @@ def cooperative_plan(
         "adjustment_rule": ADJUSTMENT_RULE,
         "stretch_jump_rule": JUMP_RULE,
         "other_side_rule": OTHER_SIDE_RULE,
+        "loop_free_waypoint_rule": LOOP_FREE_WAYPOINT_RULE,
     }
     if family == "clothoid":
         options["sharpness_max"] = sharpness

@@ -77,6 +77,13 @@ Choices this module makes where the chapter is silent (each is recorded in the w
   not when the chapter's legs are no longer than the straight lines through any point of
   the other waypoint's ray (no legs there could beat them), nor than the shortest Dubins
   legs at ``kappa_max`` through it where it is first placed (:data:`OTHER_SIDE_RULE`).
+* **Legs that loop** (:data:`LOOP_FREE_WAYPOINT_RULE`): where the shortest Dubins legs at
+  ``kappa_max`` through the chapter's waypoint turn more than half a turn beyond the leg's
+  own shortest path (its heading, parallel to X1X2, leaves no room to turn), the waypoint is
+  slid along the inflated circle (tangent, same side) by steps of
+  :data:`WAYPOINT_SLIDE_STEP` to the nearest step without the loop, then on to the nearest
+  local minimum of those legs' length; the chapter's is placed too when the slid one's legs
+  are not clean.
 * **Outward search, PH legs that cannot fly** (:data:`PH_UNFLYABLE_RULE`): the outward
   search's probes of a leg skip building its PH candidates when a branch and bound over
   their speeds proves none of the leg's quintics flyable (the probe's answer is the same:
@@ -117,6 +124,7 @@ from planner.heuristics.clearance import (
     line_arc_distances,
 )
 from planner.heuristics.conflicts import ObstacleHit, obstacle_hits
+from planner.heuristics.curvature import LOOP_TURNING_EXCESS
 from planner.heuristics.legs import Leg, LegBuilder, flyable_length_lower_bound
 from planner.plan import AddedWaypoint
 from planner.safety import CLEARANCE_TOLERANCE
@@ -186,7 +194,39 @@ OTHER_SIDE_RULE = (
     "flyable legs clear of every circle, or when its legs are longer than both the straight "
     "lines through any point farther out along the other waypoint's line (a bound) and the "
     "shortest Dubins legs at kappa_max through the other waypoint where it is first placed "
-    "(a heuristic: farther out, where its outward search would move it, it is not tried)"
+    "(a heuristic: farther out, where its outward search would move it, or slid along the "
+    "circle by the loop-free waypoint rule, it is not tried)"
+)
+#: LOOP_FREE_WAYPOINT_RULE: the legs through a waypoint "loop" when their shortest Dubins
+#: paths at ``kappa_max`` turn through more than this many radians more than the shortest
+#: Dubins path of the leg being repaired (the curvature method's test of a loop,
+#: :data:`~planner.heuristics.curvature.LOOP_TURNING_EXCESS`: half a turn tells going round
+#: the long way, or a full extra turn, from passing the obstacle on one side).
+WAYPOINT_LOOP_EXCESS = LOOP_TURNING_EXCESS
+#: LOOP_FREE_WAYPOINT_RULE slides a looping waypoint along the inflated circle in steps of
+#: this angle (2.5 degrees: the legs' lengths change by a few tenths of a percent of the
+#: circle's circumference a step, and a loop that appears at the chapter's place vanishes
+#: within a step or two of it in the chapter's scenarios) ...
+WAYPOINT_SLIDE_STEP = math.pi / 72
+#: ... and at most this far either way (a quarter turn: farther, the waypoint's heading
+#: would point back across the chord X1X2 it replaces).
+WAYPOINT_SLIDE_LIMIT = math.pi / 2
+#: Where the waypoint goes when the legs through the chapter's loop, in words; recorded with
+#: the waypoint plans' options.
+LOOP_FREE_WAYPOINT_RULE = (
+    "when the shortest Dubins legs at kappa_max through the chapter's waypoint (after its "
+    "cluster push) turn through more than half a turn more than the shortest Dubins path "
+    "of the leg it repairs (a loop: the heading parallel to X1X2 leaves no room to turn "
+    "there), the waypoint is slid along the inflated circle, on the same side: placed as "
+    "for the chord X1X2 turned by the smallest multiple of "
+    f"{math.degrees(WAYPOINT_SLIDE_STEP):g} degrees (either way, up to "
+    f"{math.degrees(WAYPOINT_SLIDE_LIMIT):g}; of two, the one with the shorter Dubins legs) "
+    "at which those legs do not loop, then on by such steps that way while the next one's "
+    "legs do not loop and are shorter (the nearest local minimum of their length), tangent "
+    "to the circle there with the turned chord's heading; its legs are then chosen, and it "
+    "is moved outward, as the chapter's would be, "
+    "and the chapter's waypoint is placed too when the slid one's legs are not clean (the "
+    "better taken)"
 )
 #: How the PH outward search skips legs that cannot fly, in words (a proof, so the plans are
 #: those without it; :func:`_no_flyable_ph`).
@@ -470,9 +510,16 @@ def _construct(
     push: str,
     forced: str,
     labels: np.ndarray | None = None,
+    rotate: float = 0.0,
 ) -> IntermediateWaypoint:
     """:func:`intermediate_waypoint` on checked arguments, the inflated circles (and,
-    optionally, their :func:`_cluster_labels`) given."""
+    optionally, their :func:`_cluster_labels`) given.
+
+    ``rotate`` (radians, :data:`LOOP_FREE_WAYPOINT_RULE`): the side is chosen by the chord
+    X1X2 as the chapter says, and the waypoint is then placed as for a chord turned by this
+    angle (counterclockwise): on the same side, tangent to the inflated circle at the point
+    of the line through the centre orthogonal to the turned chord (moved outward along that
+    line as ``push`` says), with the turned chord's heading."""
     j0 = hit.obstacle_index
     centre = np.array(hit.circle.center, dtype=float)
     rho = float(hit.circle.radius)
@@ -518,6 +565,11 @@ def _construct(
     if forced != "auto" and forced != side:
         side = forced
         notes.append(f"the {side}-hand candidate forced instead")
+    if rotate:
+        c, sn = math.cos(rotate), math.sin(rotate)
+        u = np.array([c * u[0] - sn * u[1], sn * u[0] + c * u[1]])
+        left = np.array([-u[1], u[0]])
+        notes.append(f"slid {math.degrees(rotate):.6g} deg along the inflated circle")
     direction = left if side == "left" else -left
     s, pushed = rho, []
     if len(radii) > 1:
@@ -2045,6 +2097,127 @@ def _moved_note(moved: float, margin0: float, evaluations: int) -> str:
     )
 
 
+def _loop_turning(a: Pose, w: Pose, b: Pose, r: float) -> tuple[float, float]:
+    """The turning (radians) and the length of the shortest Dubins paths of radius ``r``
+    from ``a`` to ``w`` and on to ``b`` together (:data:`LOOP_FREE_WAYPOINT_RULE`)."""
+    from planner.curves import dubins
+
+    l1, t1 = dubins.shortest_length_and_turning(a, w, r)
+    l2, t2 = dubins.shortest_length_and_turning(w, b, r)
+    return t1 + t2, l1 + l2
+
+
+def _slid(
+    builder: LegBuilder,
+    hit: ObstacleHit,
+    wp: IntermediateWaypoint,
+    a: Pose,
+    b: Pose,
+    screen: _Screen,
+    push: str,
+) -> IntermediateWaypoint | None:
+    """:data:`LOOP_FREE_WAYPOINT_RULE`: the waypoint ``wp`` of the leg ``a -> b`` slid along
+    the inflated circle to the nearest step at which the legs through it do not loop, and on
+    in that direction while the next step's shortest Dubins legs are loop-free and shorter;
+    None when they do not loop at ``wp`` (or loop at every step)."""
+    from planner.curves import dubins
+
+    r = 1.0 / builder.kappa_max
+    turning = _loop_turning(a, wp.pose, b, r)[0]
+    base = dubins.shortest_length_and_turning(a, b, r)[1]
+    limit = base + WAYPOINT_LOOP_EXCESS
+    if turning <= limit:
+        return None
+    steps = round(WAYPOINT_SLIDE_LIMIT / WAYPOINT_SLIDE_STEP)
+
+    def at(n: int, sign: float) -> tuple[float, IntermediateWaypoint, float] | None:
+        """(Dubins length, waypoint, turning) at step ``n`` that way, None where it loops."""
+        try:
+            q = _construct(
+                hit,
+                screen.centres,
+                screen.radii,
+                push,
+                wp.side,
+                screen.labels,
+                sign * n * WAYPOINT_SLIDE_STEP,
+            )
+        except ValueError:
+            return None
+        t, length = _loop_turning(a, q.pose, b, r)
+        return (length, q, t) if t <= limit else None
+
+    for n in range(1, steps + 1):
+        found = [(got, sign) for sign in (1.0, -1.0) if (got := at(n, sign)) is not None]
+        if not found:
+            continue
+        # Of two at the same step, the shorter (the counterclockwise one on a tie).
+        (length, q, t), sign = min(found, key=lambda f: (f[0][0], -f[1]))
+        # On to the nearest local minimum of the legs' Dubins length along the circle: the
+        # first loop-free step is often where a leg is about to loop again (a straight or
+        # an arc of length near zero), which leaves the path no room to be stretched.
+        while n < steps:
+            nxt = at(n + 1, sign)
+            if nxt is None or nxt[0] >= length:
+                break
+            (length, q, t), n = nxt, n + 1
+        return replace(
+            q,
+            note=q.note + ": the shortest Dubins legs at kappa_max through the chapter's "
+            f"waypoint loop (they turn {turning:.6g} rad, {t:.6g} here, the leg's own path "
+            f"{base:.6g}; loop-free waypoint rule)",
+        )
+    return None
+
+
+def _placed(
+    builder: LegBuilder,
+    hit: ObstacleHit,
+    screen: _Screen,
+    wp: IntermediateWaypoint,
+    s_w: float,
+    direction: np.ndarray,
+    a: Pose,
+    b: Pose,
+    i: int,
+    total: float,
+    legs: list[Any],
+    rounds: int,
+    name: str,
+) -> _Option | str:
+    """The option of inserting ``wp`` (at ``s_w`` along ``direction`` from the hit circle's
+    centre) into leg ``i`` from ``a`` to ``b``, moved further outward along its line by
+    :func:`_outward_search` when its legs still enter the obstacle; a string saying why
+    when no legs join it to the poses."""
+    centre = np.array(hit.circle.center)
+    rho = float(hit.circle.radius)
+    j = hit.obstacle_index
+    w = wp.pose
+    wrap = "L" if wp.side == "right" else "R"
+    line = _Line(centre, direction, w.heading, a, b, (j,), wrap)
+    t = _through(builder, line, s_w, screen)
+    if t is None:
+        return f"no legs join the waypoint {_fmt(w.position)} to the poses of leg {i}"
+    note = wp.note
+    if not t.clear:
+        found, evaluations = _outward_search(builder, line, s_w, t.margin, rho, screen, t)
+        if found is not None:
+            note += "; " + _moved_note(found.s - s_w, t.margin, evaluations)
+            t = found
+    if t.s != s_w:
+        wp = replace(
+            wp,
+            pose=t.pose,
+            moved_outward=float(t.s - rho),
+            note=note,
+            pushed_by=wp.pushed_by + t.pushed,
+        )
+    base = total - float(legs[i].length)
+    reason = f"{name}: X1 {_fmt(hit.entry_point)}, X2 {_fmt(hit.exit_point)}; {note}"
+    meta = _Added(rounds + 1, reason, j, centre, direction, t.s, wp.side, wp)
+    return _Option("insert", i, t, meta, base)
+
+
 def _insert_options(
     builder: LegBuilder,
     hit: ObstacleHit,
@@ -2066,8 +2239,6 @@ def _insert_options(
     obstacle.  The string says why no waypoint could be placed, when none could."""
     a, b = poses[i], poses[i + 1]
     centre = np.array(hit.circle.center)
-    rho = float(hit.circle.radius)
-    j = hit.obstacle_index
     out: list[_Option] = []
     why = ""
     chapter_side = ""
@@ -2085,42 +2256,41 @@ def _insert_options(
         s_w = math.hypot(w.x - centre[0], w.y - centre[1])
         direction = (w.position - centre) / s_w
         if attempt == "other" and out and out[0].clean:
-            # Every waypoint the other candidate's search may reach lies on its ray beyond
-            # s_w (the outward search and the pushes out of circles only move it outward),
-            # and no legs through one are shorter than the straight lines.
+            # Every waypoint the other candidate's search may reach on its line lies on its
+            # ray beyond s_w (the outward search and the pushes out of circles only move it
+            # outward), and no legs through one are shorter than the straight lines.
             if out[0].through.length <= _ray_chord_bound(a, b, centre, direction, s_w):
                 break
             # OTHER_SIDE_RULE: nor where it is placed, by the Dubins legs at kappa_max,
             # which no flyable leg through it undercuts.  A heuristic, not a bound: the
             # outward search could move it to where the Dubins legs are shorter (loops
-            # vanish), and those points are not tried.
+            # vanish), and those points are not tried; nor is the other waypoint slid by
+            # LOOP_FREE_WAYPOINT_RULE then.
             if out[0].through.length <= _other_side_bound(builder, a, w, b):
                 break
+        # LOOP_FREE_WAYPOINT_RULE: where the legs through the chapter's waypoint loop, the
+        # waypoint slid along the inflated circle to where they do not; the chapter's own
+        # is placed too when the slid one's legs are not clean.
+        slid = _slid(builder, hit, wp, a, b, screen, push)
+        rays = [(wp, s_w, direction)]
+        if slid is not None:
+            s_q = math.hypot(slid.pose.x - centre[0], slid.pose.y - centre[1])
+            rays.insert(0, (slid, s_q, (slid.pose.position - centre) / s_q))
         chapter_side = chapter_side or wp.side
-        wrap = "L" if wp.side == "right" else "R"
-        line = _Line(centre, direction, w.heading, a, b, (j,), wrap)
-        t = _through(builder, line, s_w, screen)
-        if t is None:
-            why = f"no legs join the waypoint {_fmt(w.position)} to the poses of leg {i}"
-            continue
-        note = wp.note
-        if not t.clear:
-            found, evaluations = _outward_search(builder, line, s_w, t.margin, rho, screen, t)
-            if found is not None:
-                note += "; " + _moved_note(found.s - s_w, t.margin, evaluations)
-                t = found
-        if t.s != s_w:
-            wp = replace(
-                wp,
-                pose=t.pose,
-                moved_outward=float(t.s - rho),
-                note=note,
-                pushed_by=wp.pushed_by + t.pushed,
+        best: _Option | None = None
+        for q, s_q, direction in rays:
+            if best is not None and best.clean:
+                break  # the slid waypoint's legs are clean: the chapter's is not placed
+            got = _placed(
+                builder, hit, screen, q, s_q, direction, a, b, i, total, legs, rounds, name
             )
-        base = total - float(legs[i].length)
-        reason = f"{name}: X1 {_fmt(hit.entry_point)}, X2 {_fmt(hit.exit_point)}; {note}"
-        meta = _Added(rounds + 1, reason, j, centre, direction, t.s, wp.side, wp)
-        out.append(_Option("insert", i, t, meta, base))
+            if isinstance(got, str):
+                why = why or got
+                continue
+            if best is None or _least([best, got]) is got:
+                best = got
+        if best is not None:
+            out.append(best)
     if len(out) == 2 and _least(out) is out[1]:  # out[1].key < out[0].key
         first, second = out
         theirs = (
