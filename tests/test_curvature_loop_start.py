@@ -9,7 +9,7 @@ import pytest
 
 from planner.curves import dubins
 from planner.curves.path import Arc, flatten
-from planner.geometry import Pose
+from planner.geometry import Circle, Pose
 from planner.heuristics import curvature
 from planner.heuristics.cooperative import curvature_method
 from planner.scenario import load_builtin
@@ -115,3 +115,34 @@ def test_two_uav_ph_dubins_curvature_plan_has_no_loop():
         assert initial[uav] == pytest.approx(dubins.shortest(a, b, 1.0 / k).length, rel=1e-12)
     # Every UAV's final path is far shorter than the loops at half kappa_max (~180).
     assert max(plan.lengths.values()) < 60.0
+
+
+def test_repair_steps_up_from_the_loop_free_start():
+    a, b = CLOSE[0]
+    (k,) = curvature.start_curvatures([a, b], "dubins", KAPPA)
+    leg = dubins.shortest(a, b, 1.0 / k)
+    p = leg.poses([0.5 * leg.length])[0]
+    res = curvature.repair_with_curvature(
+        "U", [a, b], "dubins", KAPPA, 0.5, [Circle((float(p[0]), float(p[1])), 1.5)]
+    )
+    assert res.cleared
+    arcs = [e for e in flatten(res.legs[0]) if isinstance(e, Arc)]
+    assert arcs and all(k * (1 - 1e-12) <= 1.0 / abs(e.radius) <= KAPPA * (1 + 1e-12) for e in arcs)
+    # Not the loop at curvature_ratio * kappa_max.
+    assert res.legs[0].length < dubins.shortest(a, b, 2.0 / KAPPA).length - math.pi / KAPPA
+
+
+def test_repair_initial_leg_uses_the_repairs_steps():
+    a, b = CLOSE[0]
+    (k4,) = curvature.start_curvatures([a, b], "dubins", KAPPA, steps=4)
+    (k8,) = curvature.start_curvatures([a, b], "dubins", KAPPA, steps=8)
+    assert k4 != k8
+    res = curvature.repair_with_curvature("U", [a, b], "dubins", KAPPA, 1.0, [], steps=4)
+    assert res.legs[0].to_dict() == dubins.shortest(a, b, 1.0 / k4).to_dict()
+
+
+def test_two_uav_ph_records_the_rule_and_the_starts():
+    plan = curvature_method(load_builtin("two_uav_ph"), "dubins")
+    assert plan.options["loop_free_start_rule"] == curvature.LOOP_FREE_START_RULE
+    fly = plan.history[1].note
+    assert "UAV1: leg 0 at 0.8125 kappa_max" in fly and "UAV2: leg 0 at 0.75 kappa_max" in fly

@@ -299,3 +299,37 @@ def test_curvature_plan_is_the_one_without_the_proof(monkeypatch, name) -> None:
         assert p.length == q.length
         s = np.linspace(0.0, float(p.length), 200)
         assert np.array_equal(p.poses(s), q.poses(s))
+
+
+def test_cells_far_bounds_the_exact_polynomial_over_the_box():
+    # _cells_far's bound against the position polynomial itself (root fixed at the disc's
+    # centre, rq = 0): over a dense grid of the square-root box, corners included, the
+    # distance at the named parameter never exceeds ``far``.
+    rng = np.random.default_rng(5)
+    basis = [b[:, 0] for b in ph_chain._CLEAR_BASIS]
+    n = 64
+    for _ in range(200):
+        a = Pose(0.0, 0.0, float(rng.uniform(-3, 3)))
+        b = Pose(*rng.uniform(-5, 5, 2), float(rng.uniform(-3, 3)))
+        leg = ph_chain._Leg(a, b, 0.5, float(rng.choice([-1.0, 1.0])), 1.0 + 0j)
+        m0, m2 = rng.uniform(0.2, 2.0, (2, n))
+        h0, h2 = m0 * rng.uniform(0.05, 1.0, n), m2 * rng.uniform(0.05, 1.0, n)
+        q = rng.normal(size=n) + 1j * rng.normal(size=n)
+        z = np.zeros(n)
+        cells = ph_chain._CellDiscs(np.zeros(n, dtype=int), m0, m2, h0, h2, q, z, z > 0, z, z)
+        center = complex(*rng.uniform(-5, 5, 2))
+        far, k, _ = ph_chain._cells_far(leg, cells, center)
+        g = np.linspace(-1.0, 1.0, 21)
+        for c in range(n):
+            aqq, a00, a22, a02, a0q, a2q = (v[k[c]] for v in basis)
+            s0 = m0[c] + g[:, None] * h0[c]
+            s2 = m2[c] + g[None, :] * h2[c]
+            r = (
+                leg.p0
+                + 120.0 * leg.dp * aqq
+                + s0 * s0 * leg.e0 * a00
+                + s2 * s2 * leg.e1 * a22
+                + s0 * s2 * leg.u0 * leg.u2 * a02
+                + q[c] * (s0 * leg.u0 * a0q + s2 * leg.u2 * a2q)
+            )
+            assert np.max(np.abs(r - center)) <= far[c]

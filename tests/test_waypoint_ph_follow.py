@@ -122,3 +122,34 @@ def test_repair_output_is_consistent(name, uav_id):
     # Waypoint construction records align with the added waypoints.
     assert len(got.waypoints) == len(got.added)
     assert all(w.pose == a.pose for w, a in zip(got.waypoints, got.added, strict=True))
+
+
+def test_bounded_leg_early_exit_matches_the_rule_without_it():
+    # PH_WAYPOINT_FOLLOW_RULE applied literally (follower built for every pair) against
+    # _bounded_leg, whose Dubins-bound exit skips the follower.
+    rng = np.random.default_rng(3)
+    kappa = 0.25
+    screen = wpm._Screen(np.zeros((0, 2)), np.zeros(0))
+    builder = LegBuilder("ph", kappa)
+    taken = 0
+    for _ in range(300):
+        d = float(rng.uniform(0.5, 12.0))
+        phi = float(rng.uniform(-math.pi, math.pi))
+        a = Pose(0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))
+        b = Pose(d * math.cos(phi), d * math.sin(phi), float(rng.uniform(-math.pi, math.pi)))
+        for k in (kappa, 0.75 * kappa):
+            single = (builder if k == kappa else LegBuilder("ph", k)).build(a, b)
+            fly = bool(single.path.max_curvature <= kappa)
+            follow = ph_following_dubins(a, b, k)
+            want = bool(
+                len(follow.poses) > 2
+                and follow.flyable
+                and (
+                    not fly
+                    or follow.length < (1.0 - wpm.PH_WAYPOINT_FOLLOW_GAIN) * single.path.length
+                )
+            )
+            leg, joints = wpm._bounded_leg(builder, a, b, k, screen)
+            assert bool(joints) == want
+            taken += want
+    assert taken >= 5

@@ -258,3 +258,21 @@ def test_a_through_repr_does_not_choose_its_deferred_legs() -> None:
     text = repr(through)
     assert "into=<not chosen>" in text and "out=<not chosen>" in text
     assert not through.flyable and not through.clear
+
+
+def test_no_flyable_ph_only_where_no_candidate_flies():
+    # PH_UNFLYABLE_RULE's claim: when _no_flyable_ph is True, every candidate of the bounds
+    # (_bounded_leg, the Dubins follower included) is built unflyable.
+    rng = np.random.default_rng(9)
+    kappa = 0.25
+    builder = LegBuilder("ph", kappa)
+    kappas = [f * kappa for f in wpm.CURVATURE_LADDER]
+    for _ in range(400):
+        screen = wpm._Screen(np.zeros((0, 2)), np.zeros(0))
+        d = float(rng.uniform(0.2, 6.0))
+        phi = float(rng.uniform(-math.pi, math.pi))
+        a = Pose(0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))
+        b = Pose(d * math.cos(phi), d * math.sin(phi), float(rng.uniform(-math.pi, math.pi)))
+        if wpm._no_flyable_ph(builder, screen, a, b, kappas):
+            for k in kappas:
+                assert not wpm._bounded_leg(builder, a, b, k, screen)[0].flyable

@@ -9,8 +9,9 @@ a scenario at once:
     - ``repair="waypoint"``, Dubins/clothoid: the shortest flyable leg per pose pair
       (:class:`~planner.heuristics.legs.LegBuilder`);
     - ``repair="curvature"``, Dubins/clothoid: turns at ``curvature_ratio * kappa_max``
-      (:func:`planner.heuristics.curvature.initial_legs`), so that there is curvature left to
-      raise;
+      (:func:`planner.heuristics.curvature.initial_legs`; Dubins legs tighter where that
+      loops, :data:`~planner.heuristics.curvature.LOOP_FREE_START_RULE`), so that there is
+      curvature left to raise;
     - PH (both repairs), as in section 4.4.3 of the chapter: the Hermite quintics with default
       end-derivative magnitudes are the stage ``initial``
       (:func:`planner.heuristics.ph_chain.initial_chain`); made curvature-continuous at the
@@ -207,14 +208,14 @@ DETOUR_ANCHORS = (0.5, 0.3, 0.7)
 #: the obstacle's inflated radius: from the waypoint itself (0) to two radii beyond it, in
 #: steps of an eighth of a radius.  Clothoid and Dubins legs threading a gap between two
 #: inflated circles are clear only over a few tenths of a radius (two_uav_polygons: UAV2's
-#: replacement east of obstacle 1 is clear from 0.5 to 0.9 radii out at the heading found),
+#: replacement east of obstacle 1 is clear from 0.63 to 0.86 radii out at the heading found),
 #: so a coarser step misses such gaps; two radii are about as far as a detour around one
 #: obstacle reaches before the legs are longer than any target a loop does not give.
 SWAP_EXTENSIONS = tuple(k / 8.0 for k in range(17))
 #: ... and its heading is turned from the waypoint's own (parallel to the hit's chord) by
 #: multiples of this (radians, both ways, half a turn each way): the clear headings of a
-#: waypoint between two obstacles span 10-20 degrees (two_uav_polygons: 58-67 degrees
-#: turned at 0.8 radii out), so a 15-degree step can straddle them.
+#: waypoint between two obstacles span 10-20 degrees (two_uav_polygons: 57.5-68.5 degrees
+#: turned at 0.75 radii out), so a 15-degree step can straddle them.
 SWAP_TURN_STEP = math.radians(5.0)
 #: LENGTH_SWAP_RULE gives up after root-finding this many brackets (those whose ends are both
 #: flyable and clear, inner extensions and smaller turns first): each costs about ten leg
@@ -433,8 +434,6 @@ class _Config:
     meets_memo: dict[tuple[str, int], tuple[Any, bool]] = field(
         default_factory=dict, compare=False, repr=False
     )
-    #: One per plan: the tracks :data:`LENGTH_SWAP_RULE` made (by identity, kept alive here).
-    swaps: dict[int, Any] = field(default_factory=dict, compare=False, repr=False)
 
 
 def _separation_hits(paths: Mapping[str, Any], cfg: _Config) -> tuple[Any, ...]:
@@ -1237,8 +1236,7 @@ def _swap_to_length(
     uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
 ) -> tuple[_Track, str, str] | None:
     """:data:`LENGTH_SWAP_RULE`: the track with one obstacle waypoint replaced so that it is
-    exactly ``target`` long and clear (remembered in ``cfg.swaps``); None when no
-    replacement is found."""
+    exactly ``target`` long and clear; None when no replacement is found."""
     if cfg.family not in ("dubins", "clothoid") or len(track.legs) != len(track.poses) - 1:
         return None
     for j in range(1, len(track.poses) - 1):
@@ -1248,7 +1246,6 @@ def _swap_to_length(
         if replaced is not None:
             found = _swap_at(uav_id, track, j, replaced, target, cfg, rnd)
             if found is not None:
-                cfg.swaps[id(found[0])] = found[0]
                 return found
     return None
 
@@ -1286,13 +1283,16 @@ class _SwapLegs:
 
 def _swap_root(
     f: Callable[[float], float], a: float, fa: float, b: float, fb: float, target: float
-) -> float:
+) -> float | None:
     """A root of ``f`` (the length's excess over ``target``) in ``[a, b]``, where ``fa`` and
     ``fb`` have opposite signs, by the Illinois variant of regula falsi (Dowell & Jarratt
     1971): to :data:`SWAP_ROOT_SHARE` of :data:`LENGTH_TOLERANCE` relative to ``target``,
     or the last estimate once :data:`SWAP_ROOT_STEPS` or :data:`SWAP_XTOL` end it (the
-    caller checks the path it gives)."""
+    caller checks the path it gives).  None when an end's excess is not finite (the legs
+    there are not flyable): the secant through it is undefined, so the bracket is given up."""
     tol = SWAP_ROOT_SHARE * LENGTH_TOLERANCE * target
+    if not (math.isfinite(fa) and math.isfinite(fb)):
+        return None
     if abs(fa) <= tol:
         return a
     if abs(fb) <= tol:
@@ -1302,6 +1302,8 @@ def _swap_root(
     for _ in range(SWAP_ROOT_STEPS):
         x = (a * fb - b * fa) / (fb - fa)
         fx = f(x)
+        if not math.isfinite(fx):
+            return None  # not flyable inside the bracket: no secant step through it
         if abs(fx) <= tol or abs(b - a) <= SWAP_XTOL:
             return x
         if (fx < 0.0) == (fb < 0.0):
@@ -1351,7 +1353,7 @@ def _swap_at(
     norm = math.hypot(away[0], away[1])
     if iw.pose == w_old or not norm > 0.0:
         return None
-    ext = (hit.circle.radius + r) * np.asarray(SWAP_EXTENSIONS)
+    ext = hit.circle.radius * np.asarray(SWAP_EXTENSIONS)
     points = np.array([iw.pose.x, iw.pose.y]) + ext[:, None] * (away / norm)  # (E, 2)
     n_turns = int(round(2.0 * math.pi / SWAP_TURN_STEP))
     headings = iw.pose.heading + _swap_turns(n_turns)  # (H,)
@@ -1376,6 +1378,10 @@ def _swap_at(
             continue
         tried += 1
         h = _swap_root(lambda x, e=e: legs.excess(e, x, target), h0, f0, h1, f1, target)
+        if h is None:
+            if tried >= SWAP_MAX_BRACKETS:
+                break
+            continue
         why = (
             f"replaces the intermediate waypoint for obstacles[{hit.obstacle_index}] at "
             f"({w_old.x:.6g}, {w_old.y:.6g}) by one on that obstacle's {iw.side} that clears "
@@ -1911,8 +1917,10 @@ def cooperative_plan(
         Rounds of steps (iii)-(vii), at least 1.  A round that still finds a conflict after
         the last one ends the run with ``Status.ROUND_LIMIT``.
     curvature_ratio : float, optional
-        ``repair="curvature"`` only: the initial turns use ``curvature_ratio * kappa_max``;
-        default :data:`planner.heuristics.curvature.DEFAULT_CURVATURE_RATIO`.
+        ``repair="curvature"`` only: the initial turns use ``curvature_ratio * kappa_max``
+        (Dubins legs tighter where that loops,
+        :data:`planner.heuristics.curvature.LOOP_FREE_START_RULE`); default
+        :data:`planner.heuristics.curvature.DEFAULT_CURVATURE_RATIO`.
     sharpness_max : float or mapping of UAV id to float, optional
         Clothoid family only: bound on ``|dkappa/ds|`` (default ``kappa_max**2`` per UAV).
 
@@ -2036,6 +2044,12 @@ def cooperative_plan(
     if family == "ph":
         init_note = "PH quintics with default end-derivative magnitudes (the chord)"
         fly_note = "curvature-continuous at the joints, then |kappa| <= kappa_max"
+    elif repair == "curvature" and family == "dubins":
+        init_note = (
+            f"turns at {ratio:g} kappa_max (tighter where that loops: loop_free_start_rule); "
+            "flyable by construction (= flyable)"
+        )
+        fly_note = "the initial paths (flyable by construction)"
     elif repair == "curvature":
         init_note = f"turns at {ratio:g} kappa_max; flyable by construction (= flyable)"
         fly_note = "the initial paths (flyable by construction)"

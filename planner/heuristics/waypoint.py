@@ -53,12 +53,12 @@ Choices this module makes where the chapter is silent (each is recorded in the w
     turns of the leg get the bound; the sharpness bound is the builder's).
   - **PH**: :func:`~planner.curves.ph.shortest_flyable` with ``kappa_max`` and, likewise,
     with the bounds of :data:`CURVATURE_LADDER`; at each bound, where that quintic cannot
-    fly or is more than :data:`PH_WAYPOINT_FOLLOW_GAIN` longer (a loop), the PH quintics
-    along the shortest Dubins path at the bound instead (:data:`PH_WAYPOINT_FOLLOW_RULE`),
-    unless one of their joints is inside an inflated circle.  Such a leg is one leg of the
-    repair between its real poses (a later round that hits it re-plans it between them);
-    in the result its joints are poses and its pieces legs (the joints are not added
-    waypoints).
+    fly or the PH quintics along the shortest Dubins path at the bound are more than
+    :data:`PH_WAYPOINT_FOLLOW_GAIN` shorter than it (it loops), those instead
+    (:data:`PH_WAYPOINT_FOLLOW_RULE`), unless one of their joints is inside an inflated
+    circle.  Such a leg is one leg of the repair between its real poses (a later round
+    that hits it re-plans it between them); in the result its joints are poses and its
+    pieces legs (the joints are not added waypoints).
 
   Candidates are ranked flyable first, then clear of the obstacle being repaired, then
   entering the fewest other inflated circles, then the shortest.  Dubins candidates'
@@ -170,8 +170,8 @@ PH_WAYPOINT_FOLLOW_GAIN = 0.1
 PH_WAYPOINT_FOLLOW_RULE = (
     "a PH candidate leg next to an added waypoint with curvature bound kappa (kappa_max or "
     "one of the ladder's) is the shortest PH quintic within kappa, or, when that is not "
-    "flyable (within kappa_max) or more than "
-    f"{PH_WAYPOINT_FOLLOW_GAIN:.0%} longer, the PH quintics (default end-derivative "
+    "flyable (within kappa_max) or when the follower below is more than "
+    f"{PH_WAYPOINT_FOLLOW_GAIN:.0%} shorter than it, the PH quintics (default end-derivative "
     "magnitudes) along the shortest Dubins path of radius 1 / (0.95 kappa) (0.9, 0.8, 0.7, "
     "0.6 if a piece exceeds kappa), one per straight and per at most 45 degrees of arc, "
     "when they are within kappa and none of their joints is inside an inflated circle; "
@@ -974,9 +974,9 @@ def _bounded_leg(
     the quintics along the shortest Dubins path at that bound
     (:func:`~planner.heuristics.legs.ph_following_dubins`, a
     :class:`~planner.curves.path.Chain` of them) when they fly and the single one does not
-    or is more than :data:`PH_WAYPOINT_FOLLOW_GAIN` longer; a follower with a joint inside
-    an inflated circle of ``screen`` is not taken (a joint becomes a pose of the repair's
-    result, and no path through a pose inside a circle clears it).  Flyable when within
+    or they are more than :data:`PH_WAYPOINT_FOLLOW_GAIN` shorter than it; a follower with a
+    joint inside an inflated circle of ``screen`` is not taken (a joint becomes a pose of
+    the repair's result, and no path through a pose inside a circle clears it).  Flyable when within
     ``kappa_max``, not only within the tighter bound.
 
     Raises
