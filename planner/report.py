@@ -25,7 +25,8 @@ class ViolationKind(StrEnum):
     ARRIVAL = "arrival"
     #: A waypoint is missed, visited out of order or with the wrong heading.
     WAYPOINT = "waypoint"
-    #: The path is not tangent-continuous (a gap in position or heading between segments).
+    #: The path is not tangent-continuous (a gap in position or heading between segments),
+    #: or, in a plan of a curvature-continuous family (clothoid, PH), its curvature jumps.
     CONTINUITY = "continuity"
     #: The plan lacks a path for a UAV of the scenario, or has one for an unknown UAV.
     MISSING = "missing"
@@ -48,7 +49,8 @@ class Violation:
     amount : float
         By how much the constraint is broken, in its own unit: curvature ratio above 1 for
         curvature, penetration depth (scenario units) for obstacles and separation, seconds
-        for arrival, distance or radians for waypoints.
+        for arrival, distance or radians for waypoints and for a gap in continuity, the jump
+        divided by ``kappa_max`` for a curvature jump.
     where : tuple of float
         ``(x, y)`` of the worst point (empty when it has no place).
     detail : str

@@ -126,6 +126,16 @@ WAYPOINT_HEADING_TOLERANCE = 1e-6
 #: Joints between consecutive segments: the tolerances that :class:`Chain` enforces.
 CONTINUITY_POSITION_TOLERANCE = JOINT_POSITION_TOLERANCE
 CONTINUITY_HEADING_TOLERANCE = JOINT_HEADING_TOLERANCE
+#: The plan families whose paths must also be curvature-continuous: DESIGN.md, "The
+#: problem" -- a path is flyable when it is tangent-continuous (Dubins) or
+#: curvature-continuous (clothoid, PH) with ``|kappa| <= kappa_max``.  A plan of another or
+#: an unknown family is held to tangent continuity only.
+CURVATURE_CONTINUOUS_FAMILIES = ("clothoid", "ph")
+#: At a joint of such a plan the curvature may jump by this times ``kappa_max``: far above
+#: the rounding of the pieces' end curvatures (~1e-15 relative) and the PH chains' polish of
+#: their joint equalities (to 1e-9 of kappa_max), far below any jump a UAV would feel (a
+#: step in bank angle of a millionth of its maximum).
+CURVATURE_JUMP_TOLERANCE = 1e-6
 #: A plan's speed for a UAV must equal the scenario's to this relative accuracy (both are
 #: copies of the same number; anything else is a plan made for another scenario).
 SPEED_TOLERANCE = 1e-12
@@ -4185,6 +4195,36 @@ def _continuity_violations(model: _Model, uav_id: str, speed: float) -> list[Vio
     return out
 
 
+def _curvature_jump_violations(
+    model: _Model, uav_id: str, speed: float, kappa_max: float
+) -> list[Violation]:
+    """Joints where the signed curvature jumps by more than :data:`CURVATURE_JUMP_TOLERANCE`
+    times ``kappa_max`` (checked for :data:`CURVATURE_CONTINUOUS_FAMILIES` only)."""
+    out = []
+    tol = CURVATURE_JUMP_TOLERANCE * kappa_max
+    for a, b in zip(model.pieces[:-1], model.pieces[1:], strict=True):
+        ka = float(a.segment.curvature(np.array([float(a.segment.length)]))[0])
+        kb = float(b.segment.curvature(np.array([0.0]))[0])
+        jump = abs(kb - ka)
+        if jump > tol:
+            end = a.end
+            out.append(
+                Violation(
+                    ViolationKind.CONTINUITY,
+                    (uav_id,),
+                    b.offset,
+                    b.offset / speed,
+                    jump / kappa_max,
+                    (end.x, end.y),
+                    f"the curvature jumps from {ka:.9g} at the end of a "
+                    f"{type(a.segment).__name__} to {kb:.9g} at the start of the next "
+                    f"{type(b.segment).__name__} ({jump / kappa_max:.3g} kappa_max): the "
+                    "plan's family must be curvature-continuous",
+                )
+            )
+    return out
+
+
 def _curvature_violations(model: _Model, uav_id: str, speed: float, kappa_max: float):
     out = []
     for run in _curvature_runs(model, kappa_max * (1.0 + CURVATURE_TOLERANCE)):
@@ -4347,7 +4387,9 @@ def verify(scenario: Any, plan: Any, *, include_unmapped: bool = True) -> Report
     Checks, for every UAV of the scenario:
 
     * **continuity**: consecutive segments meet in position and heading (plans loaded by
-      other tools may bypass :class:`~planner.curves.path.Chain`'s check);
+      other tools may bypass :class:`~planner.curves.path.Chain`'s check), and for a plan
+      of :data:`CURVATURE_CONTINUOUS_FAMILIES` (``plan.family``) in curvature, to
+      :data:`CURVATURE_JUMP_TOLERANCE` of ``kappa_max``;
     * **curvature**: ``|kappa| <= kappa_max (1 + CURVATURE_TOLERANCE)`` everywhere;
     * **obstacles**: its safety circle never overlaps an obstacle's safety circle deeper
       than :data:`CLEARANCE_TOLERANCE` (one violation per obstacle and contiguous stretch);
@@ -4450,9 +4492,12 @@ def verify(scenario: Any, plan: Any, *, include_unmapped: bool = True) -> Report
     models = {uav.id: f.model for uav, f in zip(flying, flights, strict=True)}
 
     max_ratio = 0.0
+    curvature_continuous = getattr(plan, "family", None) in CURVATURE_CONTINUOUS_FAMILIES
     for uav in flying:
         model, speed, kappa_max = models[uav.id], float(uav.speed), float(uav.kappa_max)
         violations += _continuity_violations(model, uav.id, speed)
+        if curvature_continuous:
+            violations += _curvature_jump_violations(model, uav.id, speed, kappa_max)
         max_ratio = max(max_ratio, float(_curvature_peak(model)[0] / kappa_max))
         violations += _curvature_violations(model, uav.id, speed, kappa_max)
         violations += _waypoint_violations(model, uav)

@@ -251,8 +251,10 @@ def test_status_matches_verify_and_failures_say_why(plans, name, family, method)
 
 
 #: The cases every release must keep feasible at default options (a floor that only
-#: grows): each was feasible by verify when it was added here.  The PH team of five is
-#: slow (see :func:`matrix`).
+#: grows): each was feasible by verify when it was added here.  The PH cases of
+#: two_uav_polygons and five_uav_ellipses were taken out when verify began to check that
+#: PH and clothoid paths are curvature-continuous (DESIGN.md's "flyable"): their paths
+#: jumped in curvature at joints, so they had never been flyable (PH_FAILING_HONESTLY).
 FEASIBLE_AT_DEFAULTS = (
     ("two_uav_polygons", "dubins", "curvature"),
     ("two_uav_polygons", "dubins", "waypoint"),
@@ -264,10 +266,17 @@ FEASIBLE_AT_DEFAULTS = (
     ("two_uav_ph", "ph", "curvature"),
     ("two_uav_ph", "ph", "waypoint"),
     ("two_uav_polygons", "clothoid", "waypoint"),
-    ("two_uav_polygons", "ph", "curvature"),
-    ("two_uav_polygons", "ph", "waypoint"),
     ("five_uav_ellipses", "dubins", "curvature"),
     ("five_uav_ellipses", "dubins", "waypoint"),
+)
+
+#: PH cases for which the heuristic finds no curvature-continuous plan (PH_CONTINUITY_RULE
+#: in planner.heuristics.cooperative): they must say so -- infeasible, with the UAV and the
+#: reason -- until it does.  Moving one back to FEASIBLE_AT_DEFAULTS is progress.  The PH
+#: team of five is slow (see :func:`matrix`).
+PH_FAILING_HONESTLY = (
+    ("two_uav_polygons", "ph", "curvature"),
+    ("two_uav_polygons", "ph", "waypoint"),
     pytest.param("five_uav_ellipses", "ph", "waypoint", marks=pytest.mark.slow),
     pytest.param("five_uav_ellipses", "ph", "curvature", marks=pytest.mark.slow),
 )
@@ -280,29 +289,9 @@ def test_cases_feasible_at_defaults_stay_feasible(plans, name, family, method):
     assert verify(load_builtin(name), plan).feasible
 
 
-def test_two_uav_polygons_ph_waypoint_legs_follow_the_dubins_path(plans):
-    # The waypoint method: UAV1's leg into its waypoint, where no single PH quintic flies
-    # but a long one, follows the shortest Dubins path (PH_WAYPOINT_FOLLOW_RULE), so UAV1's
-    # safe path is no longer the +10 one that UAV2 could not be stretched to: no arrival is
-    # raised, and the common length is that of the longer safe path.
-    plan = plans("two_uav_polygons", "ph", "waypoint")
-    assert plan.status is Status.FEASIBLE, stage_table(plan) + f"\n{plan.reason}"
-    note = stage(plan, "equal length").note
-    assert "common arrival raised" not in note
-    safe = stage(plan, "safe").lengths
-    assert max(plan.lengths.values()) == pytest.approx(max(safe.values()), rel=1e-6)
-    assert_equal_lengths(plan)
-
-
-def test_two_uav_polygons_ph_raises_the_arrival_for_a_loop(plans):
-    # The curvature method: UAV2's PH path cannot be stretched by the +20 to UAV1's length
-    # (curvature-cleared) in this cluttered field (no shape between an S-bend and a loop);
-    # the arrival is raised so that its loop fits, and UAV1 is stretched to that as well.
-    plan = plans("two_uav_polygons", "ph", "curvature")
-    assert plan.status is Status.FEASIBLE, stage_table(plan) + f"\n{plan.reason}"
-    note = stage(plan, "equal length").note
-    assert "common arrival raised" in note and "UAV2: could not be stretched" in note
-    safe = stage(plan, "safe").lengths
-    lengths = plan.lengths
-    assert min(lengths.values()) > max(safe.values())  # beyond the old reference
-    assert_equal_lengths(plan)
+@pytest.mark.parametrize(("name", "family", "method"), PH_FAILING_HONESTLY)
+def test_ph_cases_without_a_curvature_continuous_plan_fail_honestly(plans, name, family, method):
+    plan = plans(name, family, method)
+    assert plan.status is Status.INFEASIBLE, stage_table(plan)
+    assert "curvature-continuous" in plan.reason or "stretched" in plan.reason, plan.reason
+    assert not verify(load_builtin(name), plan).feasible

@@ -379,7 +379,9 @@ def test_the_continuous_chain_is_fitted_once_per_poses_and_plans_are_as_without_
     asked: list[tuple[Any, ...]] = []
 
     def counted(poses, kappa, *args, **kwargs):
-        asked.append((tuple(poses), kappa))
+        # PH_CONTINUITY_RULE's warm-started re-fits depend on their start: not memoised.
+        if kwargs.get("start") is None:
+            asked.append((tuple(poses), kappa))
         return fit(poses, kappa, *args, **kwargs)
 
     monkeypatch.setattr(ph_chain, "continuous_chain", counted)

@@ -142,7 +142,7 @@ def _run_detour(
     track = SimpleNamespace(
         legs=(SimpleNamespace(length=10.0),), poses=(Pose(0, 0, 0), Pose(10, 0, 0)), path=path
     )
-    cfg = SimpleNamespace(radius={"UAV1": 1.0}, obstacles=(), meets_memo={})
+    cfg = SimpleNamespace(radius={"UAV1": 1.0}, obstacles=(), meets_memo={}, family="dubins")
     return cooperative._detour_to_length("UAV1", track, target, cfg, 1), tried
 
 
@@ -185,7 +185,6 @@ def test_the_built_in_detour_is_the_one_trying_every_track_at_once_finds(monkeyp
     (args,) = _captured_detours("two_uav_ph", "ph", "waypoint")
     monkeypatch.setattr(cooperative, "DETOUR_AIM_STEPS", 0)
     counted: list[float] = []
-    original = cooperative._stretch
 
     def count(*a: Any, **k: Any) -> Any:
         counted.append(float(a[1].path.length))
@@ -197,12 +196,14 @@ def test_the_built_in_detour_is_the_one_trying_every_track_at_once_finds(monkeyp
             for s in (1.0, -1.0)
         )
 
+    # A PH detour's finishing stretch is _ph_exact (PH_CONTINUITY_RULE: re-fitted, then speeds).
+    original = cooperative._ph_exact
     with monkeypatch.context() as mp:
-        mp.setattr(cooperative, "_stretch", count)
+        mp.setattr(cooperative, "_ph_exact", count)
         new = cooperative._detour_to_length(*args)
     fast = len(counted)
     with monkeypatch.context() as mp:
-        mp.setattr(cooperative, "_stretch", count)
+        mp.setattr(cooperative, "_ph_exact", count)
         mp.setattr(cooperative, "DETOUR_TRY_SHORTFALL", cooperative.DETOUR_SHORTFALL)
         mp.setattr(cooperative, "_detour_sides", left_first)
         old = cooperative._detour_to_length(*args)
@@ -325,7 +326,8 @@ def test_the_built_in_detour_aims_its_offset_and_stretches_once(monkeypatch) -> 
     for aim in (True, False):
         replans: list[tuple[Any, float, Any]] = []
         stretches: list[float] = []
-        through, stretch = cooperative._Detour.through, cooperative._stretch
+        # A PH detour's finishing stretch is _ph_exact (PH_CONTINUITY_RULE).
+        through, stretch = cooperative._Detour.through, cooperative._ph_exact
 
         def recorded(self: Any, d: float, c: Any, through: Any = through, out=replans) -> Any:  # noqa: ANN001
             t = through(self, d, c)
@@ -338,7 +340,7 @@ def test_the_built_in_detour_aims_its_offset_and_stretches_once(monkeypatch) -> 
 
         with monkeypatch.context() as mp:
             mp.setattr(cooperative._Detour, "through", recorded)
-            mp.setattr(cooperative, "_stretch", counted)
+            mp.setattr(cooperative, "_ph_exact", counted)
             if not aim:
                 mp.setattr(cooperative, "DETOUR_AIM_STEPS", 0)
             runs.append((cooperative._detour_to_length(*args), replans, stretches))

@@ -1352,7 +1352,8 @@ def test_short_elastic_window_only_stops_runs_that_fail(monkeypatch: pytest.Monk
     stalled = pc._Stall.stalled
 
     def record(self: pc._Stall, slack: float, objective: float) -> bool:
-        if not self.history:
+        # Patient runs (warm starts) never use the short window: the claim is not theirs.
+        if not self.history and not self.patient:
             histories.append(self.history)
         return stalled(self, slack, objective)
 

@@ -334,6 +334,26 @@ STRETCH_HIT_RULE = (
 )
 
 
+#: PH paths are curvature-continuous (DESIGN.md: flyable) at the end of every stage.
+PH_CONTINUITY_RULE = (
+    "every PH path the loop accepts is curvature-continuous at its joints and within "
+    "kappa_max: where the safe stage (the waypoint repair's legs, a Dubins follower's "
+    "pieces, the curvature fallback) leaves PH legs that are only tangent-continuous, they "
+    "are replaced by the curvature-continuous chain of least length through the UAV's "
+    "waypoints (its own and the added ones: a follower's joints dropped), else through all "
+    "its poses (from the legs' own speeds, then from the default ones), cleared by speeds "
+    "(keeping continuity) where it hits; the stretch changes speeds keeping continuity, and "
+    "a guide or detour stretch is re-fitted the same way through its poses, then stretched "
+    "by speeds to the exact length; a UAV for which none of this gives a curvature-"
+    "continuous path is not safe (or not stretched), with the reason"
+)
+#: Joints count as curvature-continuous when the curvature jumps by at most this times
+#: kappa_max: :data:`planner.heuristics.ph_chain.CONTINUITY_RTOL`, what the chains' Newton
+#: polish guarantees, a thousand times below the verifier's
+#: :data:`planner.safety.CURVATURE_JUMP_TOLERANCE`.
+PH_JOINT_RTOL = 1e-9
+
+
 # --------------------------------------------------------------------------------------
 # Per-UAV state
 # --------------------------------------------------------------------------------------
@@ -434,6 +454,9 @@ class _Config:
     meets_memo: dict[tuple[str, int], tuple[Any, bool]] = field(
         default_factory=dict, compare=False, repr=False
     )
+    #: Each UAV's own poses (start, waypoints, finish), filled by step (i): the poses a
+    #: curvature-continuous PH re-fit keeps with the added waypoints (PH_CONTINUITY_RULE).
+    own_poses: dict[str, tuple[Pose, ...]] = field(default_factory=dict, compare=False, repr=False)
 
 
 def _separation_hits(paths: Mapping[str, Any], cfg: _Config) -> tuple[Any, ...]:
@@ -492,6 +515,105 @@ def _continuous_chain(poses: Sequence[Pose], kappa: float, cfg: _Config) -> Any:
     if key not in cfg.chain_memo:
         cfg.chain_memo[key] = ph_chain.continuous_chain(poses, kappa)
     return cfg.chain_memo[key]
+
+
+def _joint_gap(legs: Sequence[Any]) -> float:
+    """The largest curvature jump at a joint of the pieces of ``legs`` (0.0 with one piece):
+    each piece's end curvatures from its own closed form (a PH quintic's hodograph)."""
+    from planner.curves.path import flatten
+
+    pieces = [p for leg in legs for p in flatten(leg)]
+    gap = 0.0
+    for a, b in zip(pieces[:-1], pieces[1:], strict=True):
+        ka = float(a.curvature(np.array([float(a.length)]))[0])
+        kb = float(b.curvature(np.array([0.0]))[0])
+        gap = max(gap, abs(ka - kb))
+    return gap
+
+
+def _ph_continuous(track: _Track, kappa: float) -> bool:
+    """:data:`PH_CONTINUITY_RULE`'s test: the track's pieces are curvature-continuous at
+    every joint (to :data:`PH_JOINT_RTOL` of ``kappa``) and within ``kappa``."""
+    from planner.curves.path import flatten
+
+    pieces = [p for leg in track.legs for p in flatten(leg)]
+    peak = max(float(p.max_curvature) for p in pieces)
+    return peak <= kappa * (1.0 + FLYABLE_TOLERANCE) and _joint_gap(track.legs) <= (
+        PH_JOINT_RTOL * kappa
+    )
+
+
+def _ph_refit(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track | None, str]:
+    """:data:`PH_CONTINUITY_RULE`: the curvature-continuous, flyable and clear PH chain
+    through the track's waypoints (own and added), else through all its poses (warm-started
+    from its legs when they are one PH quintic per pose pair, then from the default speeds);
+    (track, "") or (None, why not)."""
+    from planner.curves import ph
+    from planner.heuristics import ph_chain
+
+    kappa = cfg.kappa[uav_id]
+    keep = set(cfg.own_poses.get(uav_id, ())) | {w.pose for w in track.added}
+    poses = track.poses
+    fewer_list: list[Pose] = []
+    for i, p in enumerate(poses):
+        if not (p in keep or i in (0, len(poses) - 1)):
+            continue
+        # A loop's own joint may repeat a pose's position: one leg cannot join them.
+        if fewer_list and (fewer_list[-1].x, fewer_list[-1].y) == (p.x, p.y):
+            if i < len(poses) - 1:
+                continue
+            fewer_list.pop()  # the final pose is kept, whatever repeats it
+        fewer_list.append(p)
+    fewer = tuple(fewer_list)
+    attempts: list[tuple[str, Callable[[], Any]]] = []
+    if fewer != poses:
+        attempts.append(("through its waypoints", lambda: _continuous_chain(fewer, kappa, cfg)))
+    if len(track.legs) == len(poses) - 1 and all(isinstance(x, ph.PHQuintic) for x in track.legs):
+        legs = track.legs
+        attempts.append(
+            (
+                "through all its poses from its legs",
+                lambda: ph_chain.continuous_chain(poses, kappa, start=legs),
+            )
+        )
+    attempts.append(("through all its poses", lambda: _continuous_chain(poses, kappa, cfg)))
+    tried = []
+    for what, fit in attempts:
+        try:
+            fly = fit()
+        except ValueError as exc:  # poses no chain can join (a repeated position)
+            tried.append(f"{what}: {exc}")
+            continue
+        if not (fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)):
+            tried.append(f"{what}: {fly.reason}")
+            continue
+        if _meets_obstacle(uav_id, fly.path, cfg):
+            fly = ph_chain.clear_by_speeds(fly, kappa, cfg.obstacles, cfg.radius[uav_id])
+            if not fly.ok:
+                tried.append(f"{what}: it hits and {fly.reason}")
+                continue
+        out = _Track(tuple(fly.poses), tuple(fly.path.segments), fly.path, track.added, chain=fly)
+        return out, what
+    return None, "; ".join(tried)
+
+
+def _ph_exact(uav_id: str, track: _Track, target: float, cfg: _Config) -> _Track | str:
+    """:data:`PH_CONTINUITY_RULE` for a stretch: ``track`` re-fitted curvature-continuous
+    (:func:`_ph_refit`, unless it is already) and stretched by speeds to ``target``
+    (continuous, flyable and clear); the reason (a string) when that fails."""
+    from planner.heuristics import ph_chain
+
+    kappa = cfg.kappa[uav_id]
+    chain = track.chain
+    if chain is None or tuple(chain.poses) != track.poses or chain.path is not track.path:
+        fit, why = _ph_refit(uav_id, track, cfg)
+        if fit is None:
+            return f"no curvature-continuous PH chain through its poses ({why})"
+        chain, track = fit.chain, fit
+    st = ph_chain.stretch_by_speeds(chain, target, kappa, cfg.obstacles, cfg.radius[uav_id])
+    if not (st.ok and st.continuous(kappa)):
+        return f"its curvature-continuous chain cannot be stretched by speeds ({st.reason})"
+    return _Track(tuple(st.poses), tuple(st.path.segments), st.path, track.added, chain=st)
 
 
 def _chain(legs: Sequence[Any]) -> Any:
@@ -784,10 +906,25 @@ def _make_safe(
     rebuild identically when clear (Dubins and clothoid legs from the poses).
     """
     if check_first and not _meets_obstacle(uav_id, track.path, cfg):
-        return _Safe(track, True, "", "")
-    if cfg.repair == "waypoint":
-        return _by_waypoints(uav_id, track, cfg, rnd)
-    return _by_curvature(uav_id, track, cfg, rnd, known_hit=check_first)
+        res = _Safe(track, True, "", "")
+    elif cfg.repair == "waypoint":
+        res = _by_waypoints(uav_id, track, cfg, rnd)
+    else:
+        res = _by_curvature(uav_id, track, cfg, rnd, known_hit=check_first)
+    if cfg.family != "ph" or not res.cleared or _ph_continuous(res.track, cfg.kappa[uav_id]):
+        return res
+    # PH_CONTINUITY_RULE: legs only tangent-continuous are no flyable PH path.
+    fit, why = _ph_refit(uav_id, res.track, cfg)
+    if fit is None:
+        return _Safe(
+            res.track,
+            False,
+            f"{uav_id}: its safe PH legs are only tangent-continuous and no curvature-"
+            f"continuous chain within kappa_max is clear ({why})",
+            res.note,
+        )
+    note = f"{uav_id}: re-fitted curvature-continuous {why}"
+    return _Safe(fit, True, "", "; ".join(x for x in (res.note, note) if x))
 
 
 # --------------------------------------------------------------------------------------
@@ -868,7 +1005,15 @@ def _stretch_once(
     added = _added_from(st.added, rnd)
     out = _Track(tuple(st.poses), tuple(st.legs), st.path, track.added + added)
     note = f"{uav_id}: {st.how}" + (f" ({st.reason})" if st.reason else "")
-    if st.exact:
+    kappa = cfg.kappa[uav_id]
+    if st.exact and cfg.family == "ph" and not _ph_continuous(out, kappa):
+        # PH_CONTINUITY_RULE: a guide's followers are re-fitted, then stretched by speeds.
+        fixed = _ph_exact(uav_id, out, target, cfg)
+        if isinstance(fixed, str):
+            note += f"; not curvature-continuous, and {fixed}"
+        else:
+            return fixed, note + "; re-fitted curvature-continuous, then speeds", ""
+    elif st.exact:
         return out, note, ""
     detour = _detour_to_length(uav_id, track, target, cfg, rnd)
     if detour is not None:
@@ -1122,6 +1267,16 @@ def _detour_to_length(
 
     def finished(found: _Track) -> tuple[_Track, str, str] | None:
         """``found`` stretched exactly and clear (None when it is not)."""
+        if cfg.family == "ph":
+            # PH_CONTINUITY_RULE: re-fitted curvature-continuous, stretched by speeds.
+            fixed = _ph_exact(uav_id, found, target, cfg)
+            if isinstance(fixed, str):
+                return None
+            return (
+                fixed,
+                f"{uav_id}: detour waypoint, re-fitted curvature-continuous, then speeds",
+                "",
+            )
         st = _stretch(uav_id, found, target, cfg, rnd)
         if st.exact and not _meets_obstacle(uav_id, st.path, cfg):
             added = found.added + _added_from(st.added, rnd)
@@ -1145,7 +1300,9 @@ def _detour_to_length(
                 waiting: list[_Track] = []
                 for found in detour.search(chord, cfg, at_zero):
                     length = float(found.path.length)
-                    if abs(length - target) <= LENGTH_TOLERANCE * target:
+                    if abs(length - target) <= LENGTH_TOLERANCE * target and (
+                        cfg.family != "ph" or _ph_continuous(found, cfg.kappa[uav_id])
+                    ):
                         return found, f"{uav_id}: detour waypoint (exact)", ""
                     if target - length > DETOUR_TRY_SHORTFALL * target:
                         waiting.append(found)
@@ -2004,6 +2161,7 @@ def cooperative_plan(
         options["ph_hug_rule"] = PH_HUG_RULE
         options["ph_waypoint_follow_rule"] = PH_WAYPOINT_FOLLOW_RULE
         options["ph_repair_start_rule"] = PH_REPAIR_START_RULE
+        options["ph_continuity_rule"] = PH_CONTINUITY_RULE
     if repair == "curvature":
         options["curvature_fallback_rule"] = CURVATURE_FALLBACK_RULE
         options["fallback_detour_rule"] = FALLBACK_DETOUR_RULE
@@ -2032,6 +2190,7 @@ def cooperative_plan(
                 + ", ".join(f"#{i} {math.degrees(h):.2f}" for i, h in free.items())
             )
         own_poses[uav.id] = tuple(poses)
+        cfg.own_poses[uav.id] = tuple(poses)
         fly = _flyable(uav.id, tuple(poses), cfg)
         initial[uav.id] = fly.initial
         tracks[uav.id] = fly.track
@@ -2084,7 +2243,12 @@ def cooperative_plan(
     while True:
         rounds += 1
         # (iii)-(v) lengths, reference, stretch.
-        if equalise:
+        if family == "ph" and failures:
+            # PH_CONTINUITY_RULE: a UAV without a curvature-continuous safe path makes the
+            # plan infeasible whatever the stretch does; its stretches (re-fits) are skipped.
+            ref, targets = "", {u: float(t.path.length) for u, t in tracks.items()}
+            final, stretch_fail = dict(tracks), {}
+        elif equalise:
             ref, targets = _targets(tracks, cfg)
             final, stretch_notes, stretch_fail = _stretch_all(
                 tracks, targets, ref, cfg, rounds, frozen, stretched
@@ -2099,6 +2263,14 @@ def cooperative_plan(
         else:
             ref, targets = "", {u: float(t.path.length) for u, t in tracks.items()}
             final, stretch_fail = dict(tracks), {}
+        if family == "ph":
+            # PH_CONTINUITY_RULE: the loop's own check (never a jumping path as a success).
+            for u, t in final.items():
+                if u not in stretch_fail and not _ph_continuous(t, cfg.kappa[u]):
+                    stretch_fail[u] = (
+                        f"{u}: its PH path is not curvature-continuous within kappa_max (a "
+                        f"jump of {_joint_gap(t.legs) / cfg.kappa[u]:.6g} kappa_max at a joint)"
+                    )
         if failures or stretch_fail:
             status = Status.INFEASIBLE
             reason = "; ".join([*failures, *stretch_fail.values()])
@@ -2220,6 +2392,7 @@ __all__ = [
     "FALLBACK_DETOUR_RULE",
     "LENGTH_SWAP_RULE",
     "LENGTH_TOLERANCE",
+    "PH_CONTINUITY_RULE",
     "REPAIRS",
     "SEPARATION_RULE",
     "RAISED_ARRIVAL_RULE",

@@ -82,6 +82,9 @@ from planner.safety import CLEARANCE_TOLERANCE
 #: most this times ``kappa_max``.  The Newton polish drives the gap to rounding (~1e-16 of
 #: kappa_max); 1e-9 is the project's accuracy for every equality.
 CONTINUITY_RTOL = 1e-9
+#: A warm start's curve (:func:`continuous_chain`) must join its poses to this, relative to
+#: their coordinates: curves built between those poses meet them to rounding (~1e-15).
+START_POSE_TOL = 1e-9
 #: Lengths are made equal to this relative tolerance (the project's rule).
 LENGTH_RTOL = 1e-9
 #: The optimiser enforces ``max |kappa| <= (1 - margin) kappa_max`` so that the result meets
@@ -161,7 +164,9 @@ CONFIRM_RTOL_LEGS = 0.01
 #: PH plan are mostly such runs, waiting out the window.  A run stalled that long may
 #: still lower its slack later (on the built-in PH plans a quarter of them did, e.g.
 #: 0.40 -> 0.34), but in none of them down to SLACK_TOL: it ends a failure either way,
-#: only its best attempt is less refined.
+#: only its best attempt is less refined.  Runs from a warm start (``continuous_chain``'s
+#: ``start``: a repair's tangent-continuous legs) keep the long window: five of those on
+#: the built-in PH plans stalled that long and then met every constraint.
 STALL_ITERATIONS = 10
 ELASTIC_STALL_ITERATIONS = 5
 STALL_SLACK = 1e-9
@@ -1345,9 +1350,11 @@ class _Problem:
         target: float | None = None,
         elastic: bool = False,
         reach: float | None = None,
+        patient: bool = False,
     ) -> None:
         self.legs = legs
         self.reach = reach
+        self.patient = patient
         self.x_ref = np.array(x, dtype=float)
         self.free = list(free)
         self.kappa_max = kappa_max
@@ -1758,13 +1765,16 @@ class _Stall:
     objective any more is stuck on an infeasible problem (the chapter's cases then crawl on
     to the iteration limit); what remains of the equalities the polish solves."""
 
-    def __init__(self) -> None:
+    def __init__(self, patient: bool = False) -> None:
         self.history: list[tuple[float, float]] = []
+        self.patient = patient
 
     def stalled(self, slack: float, objective: float) -> bool:
         self.history.append((slack, objective))
-        # The short window while the run is still infeasible, else the plain run's.
-        window = ELASTIC_STALL_ITERATIONS if slack > SLACK_TOL else STALL_ITERATIONS
+        # The short window while the run is still infeasible (unless patient: a warm
+        # start), else the plain run's.
+        short = slack > SLACK_TOL and not self.patient
+        window = ELASTIC_STALL_ITERATIONS if short else STALL_ITERATIONS
         if len(self.history) <= window:
             return False
         z0, f0 = self.history[-1 - window]
@@ -1850,7 +1860,7 @@ def _slsqp(
 
     fx = values()
     g = gradients()
-    stall = _Stall() if problem.elastic else None
+    stall = _Stall(problem.patient) if problem.elastic else None
     plain = None if problem.elastic or not (meq or mieq) else _PlainStall()
     stopped = False
     iteration = 0
@@ -2284,7 +2294,11 @@ def initial_chain(poses: Sequence[Pose], kappa_max: float | None = None) -> PHCh
 
 
 def continuous_chain(
-    poses: Sequence[Pose], kappa_max: float, *, branch: str = "least_rotation"
+    poses: Sequence[Pose],
+    kappa_max: float,
+    *,
+    branch: str = "least_rotation",
+    start: Sequence[ph.PHQuintic] | None = None,
 ) -> PHChain:
     """Curvature-continuous at the joints and flyable, of least total length.
 
@@ -2310,6 +2324,10 @@ def continuous_chain(
         shape and the chapter's stage lengths compare like for like.  ``"shortest"``: each
         leg starts from :func:`planner.curves.ph.shortest_flyable` (all four branches,
         slower), then continuity is imposed from there.
+    start : sequence of PHQuintic, optional
+        A warm start: one PH quintic per pair of consecutive poses (e.g. a repair's legs,
+        tangent-continuous only); each leg then stays on the branch of its curve and the
+        NLPs start from its speeds.  Overrides ``branch``.
 
     Returns
     -------
@@ -2320,7 +2338,25 @@ def continuous_chain(
     """
     ps = _check_poses(poses)
     k = _check_kappa(kappa_max)
-    if branch == "least_rotation":
+    if start is not None:
+        curves = list(start)
+        if len(curves) != len(ps) - 1 or not all(isinstance(c, ph.PHQuintic) for c in curves):
+            raise ValueError(
+                f"start must hold one PHQuintic per pose pair ({len(ps) - 1}), got "
+                f"{[type(c).__name__ for c in curves]}"
+            )
+        for i, (c, a, b) in enumerate(zip(curves, ps[:-1], ps[1:], strict=True)):
+            ends = np.asarray(c.poses([0.0, float(c.length)]), dtype=float)
+            if not (
+                np.allclose(
+                    ends[0, :2], [a.x, a.y], atol=START_POSE_TOL * max(1.0, abs(a.x) + abs(a.y))
+                )
+                and np.allclose(
+                    ends[1, :2], [b.x, b.y], atol=START_POSE_TOL * max(1.0, abs(b.x) + abs(b.y))
+                )
+            ):
+                raise ValueError(f"start[{i}] does not join poses {i} and {i + 1}")
+    elif branch == "least_rotation":
         # :func:`initial_chain`'s legs.
         curves = [ph.quintic_hermite(a, b) for a, b in zip(ps[:-1], ps[1:], strict=True)]
     elif branch == "shortest":
@@ -2328,6 +2364,8 @@ def continuous_chain(
     else:
         raise ValueError(f"branch must be 'least_rotation' or 'shortest', got {branch!r}")
     legs, x0 = _legs_from(curves, ps, k)
+    # ELASTIC_STALL_ITERATIONS: runs from a warm start keep the long stall window.
+    patient = start is not None
     n = len(legs)
     every = list(range(n))
     measures = _Measures(legs, ())
@@ -2337,7 +2375,8 @@ def continuous_chain(
 
     def coupled(x_start: np.ndarray) -> bool:
         nonlocal iterations
-        solved = _solve(_Problem(legs, x_start, every, k, True, none), x_start)
+        problem = _Problem(legs, x_start, every, k, True, none, patient=patient)
+        solved = _solve(problem, x_start)
         iterations += solved.iterations
         candidates.append(solved.x)
         return measures.violation(every, solved.x, k, True) == 0.0
@@ -2349,7 +2388,8 @@ def continuous_chain(
 
         def refine(start: np.ndarray) -> np.ndarray:
             nonlocal iterations
-            solved = _solve(_Problem(leg, start[None, :], [0], k, False, [[]]), start[None, :])
+            problem = _Problem(leg, start[None, :], [0], k, False, [[]], patient=patient)
+            solved = _solve(problem, start[None, :])
             iterations += solved.iterations
             return solved.x
 
