@@ -4195,6 +4195,19 @@ def _continuity_violations(model: _Model, uav_id: str, speed: float) -> list[Vio
     return out
 
 
+def joint_curvatures(segments: Sequence[Any]) -> list[tuple[float, float]]:
+    """The signed curvatures on either side of each joint of consecutive ``segments``:
+    ``(kappa at the end of segments[k], kappa at the start of segments[k + 1])``, each from
+    the segment's own ``curvature`` (its closed form), ``len(segments) - 1`` pairs.  The
+    verifier's curvature-continuity check; the heuristics judge their own paths by it."""
+    out = []
+    for a, b in zip(segments[:-1], segments[1:], strict=True):
+        ka = float(a.curvature(np.array([float(a.length)]))[0])
+        kb = float(b.curvature(np.array([0.0]))[0])
+        out.append((ka, kb))
+    return out
+
+
 def _curvature_jump_violations(
     model: _Model, uav_id: str, speed: float, kappa_max: float
 ) -> list[Violation]:
@@ -4202,9 +4215,8 @@ def _curvature_jump_violations(
     times ``kappa_max`` (checked for :data:`CURVATURE_CONTINUOUS_FAMILIES` only)."""
     out = []
     tol = CURVATURE_JUMP_TOLERANCE * kappa_max
-    for a, b in zip(model.pieces[:-1], model.pieces[1:], strict=True):
-        ka = float(a.segment.curvature(np.array([float(a.segment.length)]))[0])
-        kb = float(b.segment.curvature(np.array([0.0]))[0])
+    sides = joint_curvatures([piece.segment for piece in model.pieces])
+    for a, b, (ka, kb) in zip(model.pieces[:-1], model.pieces[1:], sides, strict=True):
         jump = abs(kb - ka)
         if jump > tol:
             end = a.end

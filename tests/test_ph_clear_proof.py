@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from scipy.optimize import minimize
+from test_ph_no_flyable import assert_same_plan
 
 from planner.geometry import Circle, Pose
 from planner.heuristics import cooperative, ph_chain
@@ -293,12 +294,7 @@ def test_curvature_plan_is_the_one_without_the_proof(monkeypatch, name) -> None:
     with_proof = cooperative.curvature_method(sc, "ph")
     monkeypatch.setattr(ph_chain, "_no_clear_flyable", lambda *args: False)
     without = cooperative.curvature_method(sc, "ph")
-    assert with_proof.status == without.status
-    for u in with_proof.paths:
-        p, q = with_proof.paths[u], without.paths[u]
-        assert p.length == q.length
-        s = np.linspace(0.0, float(p.length), 200)
-        assert np.array_equal(p.poses(s), q.poses(s))
+    assert_same_plan(with_proof, without)
 
 
 def test_cells_far_bounds_the_exact_polynomial_over_the_box():

@@ -268,9 +268,15 @@ def test_waypoint_plan_is_the_one_without_the_proof(monkeypatch):
     assert any(calls)  # the proof did skip candidates
     monkeypatch.setattr(waypoint, "_no_flyable_ph", lambda *args: False)
     without = cooperative.waypoint_method(sc, "ph")
-    assert with_proof.status == without.status
-    for u in with_proof.paths:
-        p, q = with_proof.paths[u], without.paths[u]
+    assert_same_plan(with_proof, without)
+
+
+def assert_same_plan(a, b) -> None:
+    """Two plans are bit for bit the same: status, and every path's length and poses at 200
+    arc lengths."""
+    assert a.status == b.status
+    for u in a.paths:
+        p, q = a.paths[u], b.paths[u]
         assert p.length == q.length
         s = np.linspace(0.0, float(p.length), 200)
         assert np.array_equal(p.poses(s), q.poses(s))

@@ -519,16 +519,12 @@ def _continuous_chain(poses: Sequence[Pose], kappa: float, cfg: _Config) -> Any:
 
 def _joint_gap(legs: Sequence[Any]) -> float:
     """The largest curvature jump at a joint of the pieces of ``legs`` (0.0 with one piece):
-    each piece's end curvatures from its own closed form (a PH quintic's hodograph)."""
+    the verifier's arithmetic (:func:`planner.safety.joint_curvatures`)."""
     from planner.curves.path import flatten
+    from planner.safety import joint_curvatures
 
     pieces = [p for leg in legs for p in flatten(leg)]
-    gap = 0.0
-    for a, b in zip(pieces[:-1], pieces[1:], strict=True):
-        ka = float(a.curvature(np.array([float(a.length)]))[0])
-        kb = float(b.curvature(np.array([0.0]))[0])
-        gap = max(gap, abs(ka - kb))
-    return gap
+    return max((abs(kb - ka) for ka, kb in joint_curvatures(pieces)), default=0.0)
 
 
 def _ph_continuous(track: _Track, kappa: float) -> bool:

@@ -1925,25 +1925,31 @@ def initial_legs(
     if memo is not None and not isinstance(memo, RepairMemo):
         raise ValueError(f"memo must be a RepairMemo, got {type(memo).__name__}")
     steps = _check_int("steps", steps, 1)
-    pairs = list(zip(poses[:-1], poses[1:], strict=True))
-    k0 = ratio * kappa_max
-    if family == "dubins":
-        starts = _start_curvatures(poses, family, k0, kappa_max, steps)
-        return tuple(
-            _memo_initial(memo, family, a, b, k, None)
-            for (a, b), k in zip(pairs, starts, strict=True)
-        )
-    if family == "clothoid":
-        out = []
-        for i, (a, b) in enumerate(pairs):
-            try:
-                out.append(_memo_initial(memo, family, a, b, k0, sharpness))
-            except ValueError as exc:
-                raise ValueError(f"leg {i} (pose {i} -> {i + 1}): {exc}") from None
-        return tuple(out)
-    from planner.heuristics import ph_chain
+    if family == "ph":
+        from planner.heuristics import ph_chain
 
-    return tuple(ph_chain.continuous_chain(poses, kappa_max).path.segments)
+        return tuple(ph_chain.continuous_chain(poses, kappa_max).path.segments)
+    starts = _start_curvatures(poses, family, ratio * kappa_max, kappa_max, steps)
+    return _initial_legs_at(poses, family, starts, sharpness, memo)
+
+
+def _initial_legs_at(
+    poses: Sequence[Pose],
+    family: str,
+    starts: Sequence[float],
+    sharpness: float | None,
+    memo: RepairMemo | None,
+) -> tuple[Any, ...]:
+    """:func:`initial_legs` (Dubins, clothoid) on checked input, each leg at its start
+    curvature (:func:`_start_curvatures`)."""
+    pairs = list(zip(poses[:-1], poses[1:], strict=True))
+    out = []
+    for i, ((a, b), k) in enumerate(zip(pairs, starts, strict=True)):
+        try:
+            out.append(_memo_initial(memo, family, a, b, k, sharpness))
+        except ValueError as exc:
+            raise ValueError(f"leg {i} (pose {i} -> {i + 1}): {exc}") from None
+    return tuple(out)
 
 
 def repair_with_curvature(
@@ -2034,16 +2040,8 @@ def repair_with_curvature(
     def names(j: int) -> str:
         return _obstacle_name(obstacles, j)
 
-    initial = initial_legs(
-        poses,
-        family,
-        kappa_max,
-        curvature_ratio=ratio,
-        sharpness_max=sharpness_max,
-        memo=memo,
-        steps=steps,
-    )
     starts = _start_curvatures(poses, family, ratio * kappa_max, kappa_max, steps)
+    initial = _initial_legs_at(poses, family, starts, sharpness, memo)
     settings = _circles_key(circles, obstacles) if memo is not None else None
     repairs: list[LegRepair] = []
     for i, (a, b) in enumerate(zip(poses[:-1], poses[1:], strict=True)):
