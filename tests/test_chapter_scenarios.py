@@ -268,6 +268,8 @@ FEASIBLE_AT_DEFAULTS = (
     ("two_uav_polygons", "clothoid", "waypoint"),
     ("five_uav_ellipses", "dubins", "curvature"),
     ("five_uav_ellipses", "dubins", "waypoint"),
+    # Back since PH_G2_DETOUR_RULE: UAV2 reaches UAV1's 50.25 curvature-continuously.
+    ("two_uav_polygons", "ph", "curvature"),
 )
 
 #: PH cases for which the heuristic finds no curvature-continuous plan (PH_CONTINUITY_RULE
@@ -275,7 +277,6 @@ FEASIBLE_AT_DEFAULTS = (
 #: reason -- until it does.  Moving one back to FEASIBLE_AT_DEFAULTS is progress.  The PH
 #: team of five is slow (see :func:`matrix`).
 PH_FAILING_HONESTLY = (
-    ("two_uav_polygons", "ph", "curvature"),
     ("two_uav_polygons", "ph", "waypoint"),
     pytest.param("five_uav_ellipses", "ph", "waypoint", marks=pytest.mark.slow),
     pytest.param("five_uav_ellipses", "ph", "curvature", marks=pytest.mark.slow),

@@ -347,6 +347,24 @@ PH_CONTINUITY_RULE = (
     "by speeds to the exact length; a UAV for which none of this gives a curvature-"
     "continuous path is not safe (or not stretched), with the reason"
 )
+#: Where neither the speeds, the guide nor DETOUR_RULE's waypoint give a PH path of the
+#: target length that is curvature-continuous (a tight path: its shortest legs through a
+#: waypoint loop, or its re-fit through the detour has no continuous chain within kappa_max).
+PH_G2_DETOUR_RULE = (
+    "where no stretch and no detour waypoint of DETOUR_RULE gives a curvature-continuous PH "
+    "path of the target length, every leg is re-made as PH quintics following the shortest "
+    "continuous-curvature (CC) path between its poses (turns at "
+    "planner.heuristics.stretch.G2_GUIDE_RATIO of kappa_max, sharp clothoids), each quintic "
+    "matching its guide piece's end poses and end curvatures (so the joints are curvature-"
+    "continuous by construction), and one leg (longest first) gets a detour waypoint offset "
+    "sideways from its middle (then 0.3, 0.7 of it; left, then right), its heading the path's "
+    "there turned by 0, +-90, +-45, +-135 degrees; the offsets are screened on the CC guides' "
+    "closed-form lengths and the followers' total length is root-found (brentq) on the "
+    "offset to the target where the screen brackets it within one CC word (word changes "
+    "located by bisection; a bracket whose detour cuts an inflated circle at both ends is "
+    "passed over); kept when exact, within kappa_max and clear, else the next bracket, "
+    "family and leg"
+)
 #: Joints count as curvature-continuous when the curvature jumps by at most this times
 #: kappa_max: :data:`planner.heuristics.ph_chain.CONTINUITY_RTOL`, what the chains' Newton
 #: polish guarantees, a thousand times below the verifier's
@@ -1312,7 +1330,45 @@ def _detour_to_length(
                     done = finished(found)
                     if done is not None:
                         return done
+    if cfg.family == "ph":
+        return _stretch_g2_detour(uav_id, track, target, cfg, rnd)
     return None
+
+
+def _stretch_g2_detour(
+    uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
+) -> tuple[_Track, str, str] | None:
+    """:data:`PH_G2_DETOUR_RULE`: the curvature-continuous PH path through the track's poses
+    and one detour waypoint, exactly ``target`` long and clear; None when there is none."""
+    from planner.heuristics import ph_chain, stretch
+
+    kappa = cfg.kappa[uav_id]
+    st = stretch.ph_g2_detour(
+        uav_id,
+        track.poses,
+        track.legs,
+        target,
+        kappa,
+        obstacles=cfg.obstacles,
+        safety_radius=cfg.radius[uav_id],
+        round_number=rnd,
+    )
+    if not st.exact:
+        return None
+    curves = tuple(st.legs)
+    chain = ph_chain.PHChain(
+        poses=tuple(st.poses),
+        speeds=tuple((float(a), float(b)) for a, b in (c.speeds for c in curves)),
+        path=st.path,
+        max_curvature_ratio=max(float(c.max_curvature) for c in curves) / kappa,
+        joint_curvature_gap=_joint_gap(curves),
+        cleared=True,
+        reason=st.reason,
+    )
+    out = _Track(tuple(st.poses), curves, st.path, track.added + _added_from(st.added, rnd), chain)
+    if not _ph_continuous(out, kappa):
+        return None
+    return out, f"{uav_id}: G2 detour ({st.reason})", ""
 
 
 def _detour_sides(
@@ -2158,6 +2214,7 @@ def cooperative_plan(
         options["ph_waypoint_follow_rule"] = PH_WAYPOINT_FOLLOW_RULE
         options["ph_repair_start_rule"] = PH_REPAIR_START_RULE
         options["ph_continuity_rule"] = PH_CONTINUITY_RULE
+        options["ph_g2_detour_rule"] = PH_G2_DETOUR_RULE
     if repair == "curvature":
         options["curvature_fallback_rule"] = CURVATURE_FALLBACK_RULE
         options["fallback_detour_rule"] = FALLBACK_DETOUR_RULE

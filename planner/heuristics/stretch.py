@@ -70,7 +70,11 @@ PH paths are stretched by their end-derivative magnitudes, delegated to
 :func:`planner.heuristics.ph_chain.stretch_by_speeds` (``how="speeds"``); where those cannot
 reach the target (a leg at its curvature bound, a straight leg), by :data:`PH_GUIDE_RULE`
 (``how="guide"``): a Dubins guide through the same poses is stretched by everything above
-and followed by PH quintics, exact by secant steps on the guide's target.
+and followed by PH quintics, exact by secant steps on the guide's target.  Where a PH path
+must stay curvature-continuous and neither reaches the target, :func:`ph_g2_detour`
+(``how="detour"``): every leg re-made as the G2 PH follower of its shortest CC path
+(:func:`ph_g2_follower`, one quintic per guide piece matching its end curvatures) and one
+leg split by a detour waypoint whose offset is root-found to the exact length.
 
 Obstacles: a candidate is *clear* when none of the legs it changed meets an obstacle's safety
 circle inflated by the UAV's ``safety_radius``: decided on dense samples where that is
@@ -3172,3 +3176,722 @@ def _guided(
         why = f"the guide's PH length {length:.12g} missed {target:.12g}"
         guide_target += target - length
     return Stretch(Chain(list(legs)), legs, poses, target, False, "guide", (), why)
+
+
+# --------------------------------------------------------------------------------------
+# PH: curvature-continuous detour waypoint (cooperative.PH_G2_DETOUR_RULE)
+# --------------------------------------------------------------------------------------
+
+#: The guide of a G2 detour runs at this share of ``kappa_max``: the PH quintic that matches
+#: a guide piece's end poses and end curvatures bends a little more than the piece between
+#: its ends (a quarter turn of an arc: ~0.1%; a clothoid of a turn: up to ~3%), so the
+#: follower stays within ``kappa_max`` with this margin (checked exactly all the same).
+G2_GUIDE_RATIO = 0.95
+#: A guide piece (line, arc, clothoid) is followed by one PH quintic per at most this much
+#: turning (radians): the G2 Hermite data of a quarter turn has a solution near the piece
+#: on the least-rotation branch, a half turn's Newton may leave it.
+G2_PIECE_TURN = 0.5 * math.pi
+#: The G2 Hermite Newton stops when both end curvatures match to this times ``kappa_max``:
+#: a thousand times below the loop's :data:`~planner.heuristics.cooperative.PH_JOINT_RTOL`
+#: (the joints of the follower then jump by at most twice this).
+G2_HERMITE_RTOL = 1e-12
+#: At most this many Newton steps (converged pieces take 3-6), each changing a log speed by
+#: at most G2_HERMITE_STEP; a log speed more than G2_HERMITE_SPAN from the start (the
+#: piece's length) is given up (a near-cusp, not the piece's shape).
+G2_HERMITE_ITERATIONS = 40
+#: A guide primitive shorter than this times ``1 / kappa_max`` is not followed on its own
+#: but spanned by the next part (the last one: by the previous): a sliver's headings differ
+#: by rounding over its length, so its "end curvatures" are noise.
+G2_TINY_PIECE = 1e-3
+G2_HERMITE_STEP = 0.5
+G2_HERMITE_SPAN = 6.0
+#: Where along a leg (fraction of its length) the detour's offset starts: the middle, then
+#: the chapter's 0.3 and 0.7 (as DETOUR_RULE).
+G2_DETOUR_ANCHORS = (0.5, 0.3, 0.7)
+#: The detour waypoint's heading relative to the path's there, in eighths of a turn toward
+#: the side of the offset (negative: away from it): kept first, then the quarter turns
+#: (a waypoint on the flank of a lobe), the eighth turns and the three-eighth turns.
+G2_DETOUR_TURNS = tuple(k * 0.25 * math.pi for k in (0, 2, -2, 1, -1, 3, -3))
+#: The offsets screened: 0 (the point on the path), then G2_DETOUR_FIRST times the leg's
+#: scale (its chord, at least 1 / kappa_max), growing by G2_DETOUR_GROWTH, G2_DETOUR_STEPS
+#: of them (to ~10 scales out, beyond any field of the chapter's size).  The shortest CC
+#: legs through the waypoint change word often (a loop comes and goes), so a continuous
+#: stretch of lengths may begin or end between two offsets (two_uav_polygons' UAV2: 50.25
+#: lies at 8.2, 0.2 into a stretch that begins at 7.99 between the offsets 7.5 and 8.3):
+#: the word changes are located (G2_BOUNDARY_BISECTIONS) rather than the grid refined.
+G2_DETOUR_FIRST = 0.02
+G2_DETOUR_GROWTH = 1.1
+G2_DETOUR_STEPS = 66
+#: The screen is on the CC guides' lengths (closed form, batched); a bracket is then solved
+#: on the followers' lengths, which differ from the guides' by a nearly constant ratio (the
+#: base path's, applied to the target), widened by at most this many grid steps on either
+#: side (same words) when the followers do not bracket the target where the guides do.
+G2_BRACKET_WIDEN = 3
+#: The curvature bound of the guides' turns and their sharpness (times the squared bound):
+#: sharp clothoids, so the CC legs are near Dubins legs (which leave fewer gaps of length
+#: between a bend and a loop), yet each followed by one PH quintic per quarter turn.
+G2_GUIDE_SHARPNESS = 16.0
+#: A bracket is passed over without a solve when the detour's quintics at both its ends
+#: have a sample (G2_SCREEN_SAMPLES per quintic) more than this share of the safety radius
+#: inside an obstacle's inflated circle: a heuristic (the root between would cut it too
+#: unless the detour swings clear within the bracket), sparing the solves of detours into
+#: an obstacle (two_uav_polygons' UAV2 at 60: seven of eight roots cut one).  Accepted
+#: roots are checked exactly all the same.
+G2_SCREEN_DEPTH = 0.1
+G2_SCREEN_SAMPLES = 17
+_G2_SCREEN_T = np.linspace(0.0, 1.0, G2_SCREEN_SAMPLES)
+#: brentq's offset tolerance relative to the leg's scale: the length is Lipschitz in the
+#: offset with a constant of order 2, so this is far below STRETCH_TOLERANCE of the length.
+G2_ROOT_XTOL = 1e-13
+
+
+def _g2_quintic(
+    a: Pose, b: Pose, k0: float, k1: float, length: float, turn: float, kappa_max: float
+) -> Any | None:
+    """The PH quintic from ``a`` to ``b`` whose end curvatures are ``k0`` and ``k1`` (G2
+    Hermite data), by Newton on the log end speeds from ``(length, length)``; None when
+    Newton does not converge (see :data:`G2_HERMITE_RTOL`).
+
+    The branch is the guide piece's: ``w2`` along ``exp(i (a.heading + turn) / 2)`` (the
+    preimage turns by half the tangent's ``turn``, the piece's own turning), the Hermite root
+    on the side of ``w0 + w2`` (the straight preimage of a piece without turning), followed
+    as the speeds change.  ``kappa(0) = 4 Im(conj(u0) w1) / |d0|**1.5`` and ``kappa(1) =
+    -4 Im(conj(u2) w1) / |d1|**1.5`` with ``w0 = sqrt|d0| u0``, ``w2 = sqrt|d1| u2`` and
+    ``w1`` the Hermite root (:func:`planner.curves.ph.quintic_hermite_solutions`); the
+    Jacobian in closed form."""
+    from planner.curves import ph
+
+    u0 = complex(math.cos(0.5 * a.heading), math.sin(0.5 * a.heading))
+    u2 = complex(math.cos(0.5 * (a.heading + turn)), math.sin(0.5 * (a.heading + turn)))
+    ref = u0 + u2
+    c0, c2 = u0.conjugate(), u2.conjugate()
+    p0 = complex(a.x, a.y)
+    dp = complex(b.x, b.y) - p0
+    e0, e1 = u0 * u0, u2 * u2
+    x_start = math.log(length)
+    x0 = x1 = x_start
+    for _ in range(G2_HERMITE_ITERATIONS):
+        sa, sb = math.exp(0.5 * x0), math.exp(0.5 * x1)
+        aa, bb = sa * sa, sb * sb
+        w0, w2 = sa * u0, sb * u2
+        root = (120.0 * dp - 15.0 * (aa * e0 + bb * e1) + 10.0 * w0 * w2) ** 0.5
+        rel = root * ref.conjugate()
+        if rel.real < 0.0 or (rel.real == 0.0 and rel.imag < 0.0):
+            root = -root
+        w1 = -0.75 * (w0 + w2) + 0.25 * root
+        na, nb = aa * sa, bb * sb
+        k0v = 4.0 * (c0 * w1).imag / na
+        k1v = -4.0 * (c2 * w1).imag / nb
+        r0, r1 = (k0v - k0) / kappa_max, (k1v - k1) / kappa_max
+        if abs(r0) <= G2_HERMITE_RTOL and abs(r1) <= G2_HERMITE_RTOL:
+            return ph.PHQuintic(w0, w1, w2, p0)
+        if root == 0.0:
+            return None
+        p = 5.0 * w0 * w2
+        g10 = -0.375 * w0 + (-15.0 * aa * e0 + p) / (8.0 * root)
+        g11 = -0.375 * w2 + (-15.0 * bb * e1 + p) / (8.0 * root)
+        j00 = 4.0 * (c0 * g10).imag / na - 1.5 * k0v
+        j01 = 4.0 * (c0 * g11).imag / na
+        j10 = -4.0 * (c2 * g10).imag / nb
+        j11 = -4.0 * (c2 * g11).imag / nb - 1.5 * k1v
+        det = (j00 * j11 - j01 * j10) / kappa_max
+        if not math.isfinite(det) or det == 0.0:
+            return None
+        d0 = -(j11 * r0 - j01 * r1) / det
+        d1 = -(j00 * r1 - j10 * r0) / det
+        big = max(abs(d0), abs(d1))
+        if big > G2_HERMITE_STEP:
+            d0, d1 = d0 * G2_HERMITE_STEP / big, d1 * G2_HERMITE_STEP / big
+        x0, x1 = x0 + d0, x1 + d1
+        if max(abs(x0 - x_start), abs(x1 - x_start)) > G2_HERMITE_SPAN:
+            return None
+    return None
+
+
+def _primitive_knots(prim: Any, total: float) -> tuple[list[float], list[Pose], list[float]]:
+    """Arc lengths, poses and curvatures of a guide primitive cut into parts of at most
+    :data:`G2_PIECE_TURN` turning (lines and arcs in closed form, others by their own
+    ``poses`` and ``curvature``)."""
+    if isinstance(prim, Line):
+        st = prim.start
+        c, sn = math.cos(st.heading), math.sin(st.heading)
+        return (
+            [0.0, total],
+            [st, Pose(st.x + total * c, st.y + total * sn, st.heading)],
+            [
+                0.0,
+                0.0,
+            ],
+        )
+    if isinstance(prim, Arc):
+        k = float(prim.curvature_value)
+        parts = max(1, math.ceil(abs(k) * total / G2_PIECE_TURN))
+        st = prim.start
+        s = [total * j / parts for j in range(parts + 1)]
+        poses = [st]
+        for sj in s[1:]:
+            h = st.heading + k * sj
+            poses.append(
+                Pose(
+                    st.x + (math.sin(h) - math.sin(st.heading)) / k,
+                    st.y - (math.cos(h) - math.cos(st.heading)) / k,
+                    h,
+                )
+            )
+        return s, poses, [k] * (parts + 1)
+    end_k = np.asarray(prim.curvature([0.0, total]), dtype=float)
+    parts = max(1, math.ceil(float(np.max(np.abs(end_k))) * total / G2_PIECE_TURN))
+    sa = np.linspace(0.0, total, parts + 1)
+    rows = np.asarray(prim.poses(sa), dtype=float)
+    kappa = np.asarray(prim.curvature(sa), dtype=float)
+    return sa.tolist(), [Pose(*r) for r in rows.tolist()], kappa.tolist()
+
+
+def ph_g2_follower(
+    guide: Any, kappa_max: float, ends: tuple[Pose, Pose] | None = None
+) -> tuple[tuple[Any, ...], tuple[Pose, ...]]:
+    """PH quintics along a curvature-continuous guide, curvature-continuous themselves.
+
+    Every primitive of ``guide`` (line, arc, clothoid of a continuous-curvature path) is cut
+    into parts of at most :data:`G2_PIECE_TURN` turning, and each part is followed by the PH
+    quintic with its end poses and end curvatures (:func:`_g2_quintic`).  One curvature is
+    used at each joint for both quintics, so the joints jump by at most
+    ``2 * G2_HERMITE_RTOL * kappa_max`` (rounding of a joint the guide itself jumps at is
+    carried over).
+
+    Parameters
+    ----------
+    guide : Path
+        A curvature-continuous path (e.g. a :class:`~planner.curves.clothoid.CCPath`).
+    kappa_max : float
+        The UAV's curvature bound (the scale of the Newton tolerance; the quintics' curvature
+        is not bounded here: the caller checks it).
+    ends : (Pose, Pose), optional
+        The guide's end poses as the caller holds them (the guide's own evaluation of its
+        ends may differ by rounding): the first and last quintics join these.
+
+    Returns
+    -------
+    (curves, poses)
+        ``curves``: the PH quintics; ``poses``: their ``len(curves) + 1`` end poses.
+
+    Raises
+    ------
+    ValueError
+        When a part has no converged G2 Hermite quintic (the message names it).
+    """
+    kappa_max = positive_number("kappa_max", kappa_max)
+    # (pose, curvature, arc length and turning from the previous knot)
+    knots: list[tuple[Pose, float, float, float]] = []
+    carry = 0.0  # the length of tiny primitives passed over since the last knot
+    prims = flatten(guide)
+    for n_prim, prim in enumerate(prims):
+        total = float(prim.length)
+        if total <= G2_TINY_PIECE / kappa_max and knots:
+            # A sliver (a line of a CC word just born): its quintic's end curvatures would
+            # be the rounding of its headings over its length; the next part spans it.
+            carry += total
+            if n_prim == len(prims) - 1:
+                pose, kappa, ds, turn = knots.pop()
+                end = np.asarray(prim.poses([total])[0], dtype=float)
+                knots.append((Pose(*end), kappa, ds + carry, turn))
+            continue
+        s, poses, kappa = _primitive_knots(prim, total)
+        if not knots:
+            knots.append((poses[0], kappa[0], 0.0, 0.0))
+        for j in range(1, len(s)):
+            # Curvature linear in arc length (line, arc, clothoid): the part's turning.
+            ds = s[j] - s[j - 1]
+            turn = 0.5 * (kappa[j - 1] + kappa[j]) * ds
+            knots.append((poses[j], kappa[j], ds + carry, turn))
+            carry = 0.0
+    if len(knots) < 2:
+        raise ValueError("guide must have a positive length")
+    if ends is not None:
+        knots[0] = (ends[0], *knots[0][1:])
+        knots[-1] = (ends[1], *knots[-1][1:])
+    curves = []
+    for k, ((a, ka, _, _), (b, kb, ds, turn)) in enumerate(zip(knots[:-1], knots[1:], strict=True)):
+        c = _g2_quintic(a, b, ka, kb, ds, turn, kappa_max)
+        if c is None:
+            raise ValueError(
+                f"guide part {k} (length {ds:.6g}, curvatures {ka:.6g} -> {kb:.6g}) has no "
+                "converged curvature-continuous PH quintic"
+            )
+        curves.append(c)
+    return tuple(curves), tuple(k[0] for k in knots)
+
+
+@dataclass(frozen=True)
+class _G2Leg:
+    """One leg's G2 follower of its guide: the quintics, their end poses, their length."""
+
+    curves: tuple[Any, ...]
+    poses: tuple[Pose, ...]
+    length: float
+    guide_length: float
+
+
+class _G2Detour:
+    """The G2 detour family of one PH path (:data:`cooperative.PH_G2_DETOUR_RULE`): every leg
+    is the :func:`ph_g2_follower` of the shortest CC path between its poses (at
+    :data:`G2_GUIDE_RATIO` of ``kappa_max``, sharpness :data:`G2_GUIDE_SHARPNESS` times its
+    square), one leg through a waypoint offset sideways."""
+
+    def __init__(
+        self,
+        poses: tuple[Pose, ...],
+        legs: tuple[Any, ...],
+        kappa_max: float,
+        obstacles: Sequence[Any],
+        safety_radius: float,
+    ) -> None:
+        self.poses = poses
+        self.legs = legs
+        self.kappa_max = kappa_max
+        self.kg = G2_GUIDE_RATIO * kappa_max
+        self.sigma = G2_GUIDE_SHARPNESS * self.kg * self.kg
+        # The screen's turns (cc_word_path builds the same from the same limits).
+        self.geometry = clothoid.CCTurnGeometry.from_limits(self.kg, self.sigma)
+        self.obstacles = tuple(obstacles)
+        self.radius = safety_radius
+        self._base: dict[int, _G2Leg | None] = {}
+        self._circles = [
+            (float(c.center[0]), float(c.center[1]), float(c.radius))
+            for c in (o.safety_circle for o in self.obstacles)
+        ]
+
+    def follow(self, a: Pose, b: Pose) -> _G2Leg | None:
+        try:
+            guide = clothoid.cc_word_path(a, b, None, self.kg, self.sigma)
+            curves, poses = ph_g2_follower(guide, self.kappa_max, (a, b))
+        except ValueError:
+            return None
+        length = math.fsum(float(c.length) for c in curves)
+        return _G2Leg(curves, poses, length, float(guide.length))
+
+    def base(self, i: int) -> _G2Leg | None:
+        if i not in self._base:
+            self._base[i] = self.follow(self.poses[i], self.poses[i + 1])
+        return self._base[i]
+
+    def cuts(self, split: tuple[_G2Leg, _G2Leg]) -> bool:
+        """:data:`G2_SCREEN_DEPTH`: a sample of the detour's quintics is deeper than that
+        inside an obstacle's inflated circle."""
+        if not self._circles:
+            return False
+        pts = np.concatenate([c.point(_G2_SCREEN_T) for part in split for c in part.curves])
+        for cx, cy, rho in self._circles:
+            limit = rho + self.radius - G2_SCREEN_DEPTH * self.radius
+            if np.min(np.hypot(pts[:, 0] - cx, pts[:, 1] - cy)) < limit:
+                return True
+        return False
+
+    def inside(self, x: float, y: float) -> bool:
+        r = self.radius
+        return any(math.hypot(x - cx, y - cy) < rho + r for cx, cy, rho in self._circles)
+
+    def chain(self, i: int, split: tuple[_G2Leg, _G2Leg] | None) -> tuple[list[Any], list[Pose]]:
+        """All legs' quintics and poses, leg ``i`` replaced by ``split`` (None: its base)."""
+        curves: list[Any] = []
+        poses: list[Pose] = [self.poses[0]]
+        for j in range(len(self.legs)):
+            parts = split if (j == i and split is not None) else (self.base(j),)
+            for part in parts:
+                if part is None:
+                    raise ValueError(f"leg {j} has no G2 follower (checked by the caller)")
+                curves.extend(part.curves)
+                poses.extend(part.poses[1:])
+        return curves, poses
+
+
+def _g2_joint_gap(curves: Sequence[Any]) -> float:
+    """The largest curvature jump between consecutive quintics (from their preimages)."""
+    gap = 0.0
+    for a, b in zip(curves[:-1], curves[1:], strict=True):
+        ka = -4.0 * (a.w2.conjugate() * a.w1).imag / abs(a.w2) ** 4
+        kb = 4.0 * (b.w0.conjugate() * b.w1).imag / abs(b.w0) ** 4
+        gap = max(gap, abs(ka - kb))
+    return gap
+
+
+def ph_g2_detour(
+    uav_id: str,
+    poses: Sequence[Pose],
+    legs: Sequence[Any],
+    target_length: float,
+    kappa_max: float,
+    *,
+    obstacles: Sequence[Any] = (),
+    safety_radius: float = 0.0,
+    round_number: int = 1,
+) -> Stretch:
+    """A curvature-continuous PH path through ``poses`` and one detour waypoint, exactly
+    ``target_length`` long (:data:`planner.heuristics.cooperative.PH_G2_DETOUR_RULE`).
+
+    Every leg becomes the :func:`ph_g2_follower` of the shortest CC path between its poses
+    (peak curvature :data:`G2_GUIDE_RATIO` ``* kappa_max``, sharpness
+    :data:`G2_GUIDE_SHARPNESS` times its square); one leg (longest first) is split by a
+    waypoint offset ``d`` sideways from a point of the current leg
+    (:data:`G2_DETOUR_ANCHORS`; left, then right) with the path's heading there, turned by
+    :data:`G2_DETOUR_TURNS`.  The offsets (:data:`G2_DETOUR_FIRST`,
+    :data:`G2_DETOUR_GROWTH`, :data:`G2_DETOUR_STEPS`; 0 first) are screened on the guides'
+    closed-form lengths: a bracket is a pair of neighbouring offsets of the same CC words
+    whose guide lengths straddle the target (scaled by the base path's ratio of follower to
+    guide length), or, where the words change between two offsets, the change located by
+    :data:`G2_BOUNDARY_BISECTIONS` bisections and the near side of it paired with the
+    neighbour of its word when they straddle the target (a continuous stretch of lengths
+    that begins between two grid offsets).  In each bracket the followers' total length is
+    solved for the target by ``brentq`` on the offset (a grid bracket widened by up to
+    :data:`G2_BRACKET_WIDEN` steps when the followers do not straddle the target where the
+    guides do).  A root is kept when its length is exact (:data:`STRETCH_TOLERANCE`), the
+    path is within ``kappa_max`` (exact peaks), curvature-continuous
+    (:data:`G2_JOINT_RTOL`, from the quintics' preimages) and clear of the obstacles'
+    inflated circles; otherwise the next bracket is tried.
+
+    Reach: on a leg whose detour keeps one CC word (a straight or gently curved leg, the
+    heading kept), every length from the followers' length at offset 0 up to that at
+    ``G2_DETOUR_FIRST * G2_DETOUR_GROWTH**(G2_DETOUR_STEPS - 1)`` (~10 scales of the leg,
+    several times the leg's length); where the word changes (a tight leg), the lengths on
+    the continuous stretches between the changes.
+
+    Parameters
+    ----------
+    uav_id : str
+    poses : sequence of Pose, length ``n + 1``
+    legs : sequence of Path, length ``n``
+        The current legs (any paths: they give the detours' anchors and the length the
+        target must not be below).
+    target_length : float
+    kappa_max : float
+    obstacles : sequence of obstacles
+    safety_radius : float
+    round_number : int
+        Recorded in the added waypoint.
+
+    Returns
+    -------
+    Stretch
+        ``how="detour"``, the waypoint in ``added``, ``poses`` with every follower joint;
+        ``exact=False`` with the legs unchanged and the reason when no candidate works (the
+        target is reported, never clamped).
+
+    Raises
+    ------
+    ValueError
+        On bad input, in particular a target below the current length.
+    """
+    poses_t, legs_t = _check_inputs(uav_id, poses, legs, "ph")
+    target = positive_number("target_length", target_length)
+    kappa_max = positive_number("kappa_max", kappa_max)
+    if isinstance(round_number, bool) or not isinstance(round_number, int) or round_number < 1:
+        raise ValueError(f"round_number must be an integer >= 1, got {round_number!r}")
+    current = math.fsum(float(leg.length) for leg in legs_t)
+    if target < current * (1.0 - STRETCH_TOLERANCE):
+        raise ValueError(
+            f"target_length must be at least the current length {current:.12g}, got {target!r}"
+        )
+    fam = _G2Detour(poses_t, legs_t, kappa_max, obstacles, safety_radius)
+    unchanged = Stretch(Chain(list(legs_t)), legs_t, poses_t, target, False, "detour", (), "")
+    bases = [fam.base(i) for i in range(len(legs_t))]
+    if any(b is None for b in bases):
+        why = "a leg's CC guide has no curvature-continuous PH follower"
+        return replace(unchanged, reason=f"no G2 detour: {why}")
+    known = [b for b in bases if b is not None]
+    tried = 0
+    for i in sorted(range(len(legs_t)), key=lambda j: -float(legs_t[j].length)):
+        others = [b for j, b in enumerate(known) if j != i]
+        rest = math.fsum(o.length for o in others)
+        # The followers' length over the guides', on the base path: the screen's scale.
+        ratio = (rest + known[i].length) / (
+            math.fsum(o.guide_length for o in others) + known[i].guide_length
+        )
+        screen = _G2Screen(fam, i, target / ratio, math.fsum(o.guide_length for o in others))
+        for fa, fraction in enumerate(G2_DETOUR_ANCHORS):
+            anchor = screen.anchors[fa]
+            for si, side in enumerate((1.0, -1.0)):
+                for tu, turn in enumerate(G2_DETOUR_TURNS):
+                    tried += 1
+                    for x0, x1, alternates in screen.brackets(fa, si, tu):
+                        found = _g2_root(
+                            fam, i, anchor, side, turn, x0, x1, alternates, rest, target
+                        )
+                        if found is None:
+                            continue
+                        done = _g2_accept(
+                            fam,
+                            i,
+                            found,
+                            target,
+                            uav_id,
+                            round_number,
+                            anchor,
+                            side,
+                            turn,
+                            fraction,
+                        )
+                        if done is not None:
+                            return done
+    return replace(
+        unchanged,
+        reason=f"no G2 detour waypoint reaches {target:.12g} from {current:.12g} "
+        f"({tried} anchor, side and heading families screened)",
+    )
+
+
+#: A G2 detour is flyable within this share above ``kappa_max``: the verifier's allowance
+#: (:data:`planner.safety.CURVATURE_TOLERANCE`).
+G2_FLYABLE_RTOL = 1e-9
+#: A G2 detour's joints must match to this share of ``kappa_max``: the cooperative loop's
+#: :data:`~planner.heuristics.cooperative.PH_JOINT_RTOL`.
+G2_JOINT_RTOL = 1e-9
+#: A word change between two screened offsets is located to ``2**-G2_BOUNDARY_BISECTIONS``
+#: of their gap (~5e-5 of the offset), close enough that the near side's guide length is
+#: that of the continuous stretch's end to ~1e-4 relative (the length is Lipschitz in the
+#: offset, with a constant of about 2): a target nearer the end than that is missed.
+G2_BOUNDARY_BISECTIONS = 10
+#: Word changes are located only where the grid neighbour on the far side is within this
+#: share of the target above it (or below it, for a stretch that ends there): a continuous
+#: stretch of the length starts or ends between the offsets and may reach the target.
+G2_BOUNDARY_WINDOW = 0.1
+
+
+class _G2Screen:
+    """The screen of one leg's detour families on the CC guides' lengths: every anchor,
+    side, turn and offset in one batch, and the word changes of all of them located by one
+    batched bisection."""
+
+    def __init__(self, fam: _G2Detour, i: int, aim: float, rest_guide: float) -> None:
+        self.fam = fam
+        self.a, self.b = fam.poses[i], fam.poses[i + 1]
+        leg = fam.legs[i]
+        self.scale = max(math.hypot(self.b.x - self.a.x, self.b.y - self.a.y), 1.0 / fam.kappa_max)
+        self.aim = aim
+        self.rest_guide = rest_guide
+        self.offsets = self.scale * np.concatenate(
+            [[0.0], G2_DETOUR_FIRST * G2_DETOUR_GROWTH ** np.arange(G2_DETOUR_STEPS)]
+        )
+        self.turns = np.array(G2_DETOUR_TURNS)
+        #: ``(A, 3)`` the current leg's poses at the anchors' fractions of its length.
+        self.anchors = np.asarray(
+            leg.poses(np.array(G2_DETOUR_ANCHORS) * float(leg.length)), dtype=float
+        ).reshape(len(G2_DETOUR_ANCHORS), 3)
+        # Per anchor, measured when its families are first asked for (the first anchor's
+        # detour often suffices).
+        self._rows: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._edges: dict[int, dict[tuple[int, int], list[tuple[float, float, list[Any]]]]] = {}
+
+    def measure(
+        self, fa: np.ndarray, side: np.ndarray, turn: np.ndarray, d: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Guide lengths, word pairs and usability (finite, waypoint outside every inflated
+        circle) of the waypoints of anchors ``fa`` at offsets ``d`` (arrays of one shape)."""
+        mx, my, mh = (self.anchors[fa, k] for k in range(3))
+        px = mx - side * d * np.sin(mh)
+        py = my + side * d * np.cos(mh)
+        ph_ = mh + side * turn
+        pts = np.stack([px.ravel(), py.ravel(), ph_.ravel()], axis=-1)
+        n = pts.shape[0]
+        a, b = self.a, self.b
+        starts = np.broadcast_to(np.array([a.x, a.y, a.heading]), (n, 3))
+        ends = np.broadcast_to(np.array([b.x, b.y, b.heading]), (n, 3))
+        geo = self.fam.geometry
+        one = clothoid.cc_lengths_and_turning(starts, pts, geo)
+        two = clothoid.cc_lengths_and_turning(pts, ends, geo)
+        length = self.rest_guide + one.length + two.length
+        words = one.word_index * len(clothoid.WORDS) + two.word_index
+        ok = np.isfinite(length)
+        for c in (o.safety_circle for o in self.fam.obstacles):
+            ok &= np.hypot(pts[:, 0] - c.center[0], pts[:, 1] - c.center[1]) >= (
+                c.radius + self.fam.radius
+            )
+        shape = px.shape
+        return length.reshape(shape), words.reshape(shape), ok.reshape(shape)
+
+    def rows(self, fa: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`measure` of anchor ``fa``'s families, ``(2, T, K)``: side, turn, offset."""
+        if fa not in self._rows:
+            shape = (2, len(self.turns), len(self.offsets))
+            self._rows[fa] = self.measure(
+                np.full(shape, fa),
+                np.broadcast_to(np.array([1.0, -1.0])[:, None, None], shape),
+                np.broadcast_to(self.turns[None, :, None], shape),
+                np.broadcast_to(self.offsets[None, None, :], shape),
+            )
+        return self._rows[fa]
+
+    def brackets(
+        self, fa: int, si: int, tu: int
+    ) -> list[tuple[float, float, list[tuple[float, float]]]]:
+        """The brackets of one family, nearest offset first: ``(x0, x1, alternates)``."""
+        g, w, ok = (r[si, tu] for r in self.rows(fa))
+        aim, x = self.aim, self.offsets
+        out: list[tuple[float, float, list[tuple[float, float]]]] = list(
+            self.edges(fa).get((si, tu), [])
+        )
+        same = ok[:-1] & ok[1:] & (w[:-1] == w[1:]) & ((g[:-1] - aim) * (g[1:] - aim) <= 0.0)
+        for k in np.flatnonzero(same).tolist():
+            lo, hi = k, k + 1
+            alternates = []
+            for _ in range(G2_BRACKET_WIDEN):
+                if lo > 0 and ok[lo - 1] and w[lo - 1] == w[k]:
+                    lo -= 1
+                if hi + 1 < len(x) and ok[hi + 1] and w[hi + 1] == w[k]:
+                    hi += 1
+                alternates.append((float(x[lo]), float(x[hi])))
+            out.append((float(x[k]), float(x[k + 1]), alternates))
+        out.sort(key=lambda t: t[0])
+        return out
+
+    def edges(self, fa: int) -> dict[tuple[int, int], list[tuple[float, float, list[Any]]]]:
+        """The word-change brackets of anchor ``fa``'s families (see :func:`ph_g2_detour`),
+        located by one batched bisection for all of them."""
+        if fa in self._edges:
+            return self._edges[fa]
+        g, w, ok = self.rows(fa)
+        aim, x = self.aim, self.offsets
+        usable = ok[..., :-1] & ok[..., 1:] & (w[..., :-1] != w[..., 1:])
+        window = G2_BOUNDARY_WINDOW * aim
+        up = usable & (g[..., 1:] - aim > 0.0) & (g[..., 1:] - aim <= window)
+        down = usable & (aim - g[..., :-1] > 0.0) & (aim - g[..., :-1] <= window)
+        rows = [(*ix, 1) for ix in zip(*np.nonzero(up), strict=True)] + [
+            (*ix, 0) for ix in zip(*np.nonzero(down), strict=True)
+        ]
+        out: dict[tuple[int, int], list[tuple[float, float, list[Any]]]] = {}
+        self._edges[fa] = out
+        if not rows:
+            return out
+        si, tu, k, which = (np.array(c) for c in zip(*rows, strict=True))
+        side = np.where(si == 0, 1.0, -1.0)
+        turn = self.turns[tu]
+        lo, hi = x[k].copy(), x[k + 1].copy()
+        w_lo = w[si, tu, k]
+        at = np.full(k.shape, fa)
+        for _ in range(G2_BOUNDARY_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            _, wm, _ = self.measure(at, side, turn, mid)
+            left = wm == w_lo
+            lo = np.where(left, mid, lo)
+            hi = np.where(left, hi, mid)
+        near = np.where(which == 1, hi, lo)
+        gn, wn, okn = self.measure(at, side, turn, near)
+        far = np.where(which == 1, k + 1, k)
+        for j in range(len(rows)):
+            key = (int(si[j]), int(tu[j]))
+            f = int(far[j])
+            gf = g[key[0], key[1], f]
+            if not okn[j] or wn[j] != w[key[0], key[1], f] or (gn[j] - aim) * (gf - aim) > 0.0:
+                continue
+            x0, x1 = sorted((float(near[j]), float(x[f])))
+            out.setdefault(key, []).append((x0, x1, []))
+        return out
+
+
+def _g2_root(
+    fam: _G2Detour,
+    i: int,
+    anchor: np.ndarray,
+    side: float,
+    turn: float,
+    x0: float,
+    x1: float,
+    alternates: Sequence[tuple[float, float]],
+    rest: float,
+    target: float,
+) -> tuple[Pose, tuple[_G2Leg, _G2Leg]] | None:
+    """The offset of one detour family at which the followers' total is ``target``: brentq
+    on ``(x0, x1)``, else on the first of ``alternates`` whose followers straddle the target
+    (None: none does, or a follower fails inside)."""
+    a, b = fam.poses[i], fam.poses[i + 1]
+    mx, my, mh = (float(v) for v in anchor)
+    nx, ny = -side * math.sin(mh), side * math.cos(mh)
+    seen: dict[float, tuple[Pose, tuple[_G2Leg, _G2Leg], float] | None] = {}
+
+    def value(x: float) -> tuple[Pose, tuple[_G2Leg, _G2Leg], float] | None:
+        if x not in seen:
+            p = Pose(mx + x * nx, my + x * ny, mh + side * turn)
+            first = fam.follow(a, p)
+            second = fam.follow(p, b) if first is not None else None
+            seen[x] = (
+                None
+                if first is None or second is None
+                else (p, (first, second), rest + first.length + second.length)
+            )
+        return seen[x]
+
+    def f(x: float) -> float:
+        v = value(x)
+        if v is None:
+            raise _Infeasible
+        return v[2] - target
+
+    scale = max(x1, x0, 1.0 / fam.kappa_max)
+    for lo, hi in [(x0, x1), *alternates]:
+        try:
+            f0, f1 = f(lo), f(hi)
+        except _Infeasible:
+            continue
+        if f0 * f1 > 0.0:
+            continue
+        if fam.cuts(seen[lo][1]) and fam.cuts(seen[hi][1]):  # type: ignore[index]
+            return None  # G2_SCREEN_DEPTH: the detour cuts a circle at both ends
+        if f0 == 0.0 or f1 == 0.0:
+            v = value(lo if f0 == 0.0 else hi)
+            return None if v is None else (v[0], v[1])
+        try:
+            root = float(brentq(f, lo, hi, xtol=G2_ROOT_XTOL * scale, rtol=_RTOL, maxiter=200))
+        except (_Infeasible, RuntimeError):
+            return None
+        v = value(root)
+        return None if v is None else (v[0], v[1])
+    return None
+
+
+def _g2_accept(
+    fam: _G2Detour,
+    i: int,
+    found: tuple[Pose, tuple[_G2Leg, _G2Leg]],
+    target: float,
+    uav_id: str,
+    round_number: int,
+    anchor: np.ndarray,
+    side: float,
+    turn: float,
+    fraction: float,
+) -> Stretch | None:
+    """The G2 detour's stretch when ``found`` is exact, flyable, continuous and clear."""
+    from planner.heuristics import conflicts, ph_chain
+
+    p, split = found
+    curves, new_poses = fam.chain(i, split)
+    path = Chain(curves)
+    if abs(float(path.length) - target) > STRETCH_TOLERANCE * target:
+        return None
+    kappa_max = fam.kappa_max
+    peak = max(ph_chain._max_abs_curvature(c) for c in curves)
+    if peak > kappa_max * (1.0 + G2_FLYABLE_RTOL):
+        return None
+    if _g2_joint_gap(curves) > G2_JOINT_RTOL * kappa_max:
+        return None
+    if fam.obstacles and conflicts.meets_obstacle(path, fam.obstacles, fam.radius):
+        return None
+    where = (
+        f"{math.hypot(p.x - anchor[0], p.y - anchor[1]):.6g} to the "
+        f"{'left' if side > 0 else 'right'} of leg {i} at {fraction:g} of its length, "
+        f"heading turned {math.degrees(side * turn):+.0f} deg"
+    )
+    before = sum(len(fam.base(j).curves) for j in range(i))  # type: ignore[union-attr]
+    added = AddedWaypoint(
+        uav_id,
+        p,
+        before + len(split[0].curves),
+        "length",
+        round_number,
+        f"curvature-continuous detour to {target:.12g}: {where}",
+    )
+    reason = (
+        f"curvature-continuous detour waypoint {where}, every leg the PH follower of its CC "
+        f"guide at {G2_GUIDE_RATIO:g} kappa_max (max |kappa| / kappa_max = "
+        f"{peak / kappa_max:.6g})"
+    )
+    return Stretch(path, tuple(curves), tuple(new_poses), target, True, "detour", (added,), reason)
