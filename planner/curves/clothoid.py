@@ -390,6 +390,17 @@ def generalized_fresnel(a: ArrayLike, b: ArrayLike, c: ArrayLike = 0.0) -> np.nd
     ndarray of complex, shape (N,)
         Accurate to ~``eps * (1 + |b|)`` for every ``a`` (including ``a == 0``).
     """
+    if (
+        type(a) is np.ndarray
+        and type(b) is np.ndarray
+        and type(c) is np.ndarray
+        and a.ndim == 1
+        and a.shape == b.shape == c.shape
+        and a.dtype == b.dtype == c.dtype == np.float64
+    ):
+        # The screens' and repairs' own arrays (many small calls): already what the
+        # conversions below would make, so the same numbers without their cost.
+        return _fresnel0(a, b) * np.exp(1j * c)
     a, b, c = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (a, b, c))
     a, b, c = np.broadcast_arrays(a, b, c)
     return _fresnel0(a.ravel(), b.ravel()) * np.exp(1j * c.ravel())
@@ -2566,6 +2577,33 @@ def cc_words(start: Pose, end: Pose, geometry: CCTurnGeometry) -> tuple[CCWord, 
     return _word_table_one(start, end, _check_geometry(geometry)._one).words()
 
 
+def cc_word_measures(
+    start: Pose, end: Pose, geometry: CCTurnGeometry
+) -> tuple[tuple[float, float], ...]:
+    """Length and total turning of every CC word from ``start`` to ``end`` with the turns of
+    ``geometry``, in :data:`WORDS` order, ``(inf, inf)`` for a word that does not exist:
+    :func:`cc_words` without building the words (for the root-finds that measure one pair
+    at a time).
+
+    Each existing word's numbers are its :class:`CCWord`'s ``length`` and ``turning`` bit
+    for bit (the same table, the same left-to-right sum of the deflections).
+
+    Raises
+    ------
+    ValueError
+        As :func:`cc_words`.
+    """
+    _check_pose("start", start)
+    _check_pose("end", end)
+    table = _word_table_one(start, end, _check_geometry(geometry)._one)
+    defl = table.deflections
+    inf = math.inf
+    return tuple(
+        (v, sum(tuple(defl[r] for r in table.rows(w)))) if math.isfinite(v) else (inf, inf)
+        for w, v in enumerate(table.lengths)
+    )
+
+
 # --------------------------------------------------------------------------------------
 # Shortest words of many pose pairs
 # --------------------------------------------------------------------------------------
@@ -2841,17 +2879,19 @@ def cc_lengths_and_turning_at(
         raise ValueError(
             f"kappa must be a number or numbers of shape ({n},), got {kappa!r}"
         ) from None
-    if peaks.ndim == 0:
-        peaks = np.full(
-            n, _check_positive("kappa", kappa if isinstance(kappa, bool) else float(peaks))
-        )
+    single = peaks.ndim == 0
+    if single:
+        peak = _check_positive("kappa", kappa if isinstance(kappa, bool) else float(peaks))
     elif peaks.shape != (n,):
         raise ValueError(f"kappa must be a number or have shape ({n},), got {peaks.shape}")
     elif not (np.isfinite(peaks) & (peaks > 0.0)).all():
         raise ValueError("kappa must be finite and > 0 for every pair")
     if n == 0:
         return _shortest_rows(np.empty((len(WORDS), 0)), np.empty((len(WORDS), 0)), w)
-    fam = _TurnFamily.from_peaks(peaks, sigma)
+    # One peak for every pair: its one-member family, whose entries are those of a family
+    # of n equal peaks bit for bit (elementwise operations), at a fraction of the cost on
+    # large grids (no per-pair centre arrays to gather).
+    fam = _single_family(peak, sigma) if single else _TurnFamily.from_peaks(peaks, sigma)
     return _shortest_rows(*_word_rows(p0, p1, fam), w)
 
 

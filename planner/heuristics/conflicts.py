@@ -113,7 +113,7 @@ class ObstacleHit:
 
 
 def obstacle_hits(
-    path: Path, obstacles: Sequence[Any], safety_radius: float
+    path: Path, obstacles: Sequence[Any], safety_radius: float, *, screened: bool = False
 ) -> tuple[ObstacleHit, ...]:
     """Every stretch of ``path`` where the UAV's safety circle overlaps an obstacle's.
 
@@ -124,6 +124,12 @@ def obstacle_hits(
         Anything with ``.safety_circle`` (circles, ellipses, polygons, buildings).
     safety_radius : float
         The UAV's safety radius ``r`` (> 0).
+    screened : bool
+        The caller's own clearance screen (:func:`~planner.heuristics.clearance.clearances`)
+        found none of ``obstacles`` clear of ``path`` by the margin this function's screen
+        uses: the verifier is asked about all of them at once, without screening them
+        again (the hits are the verifier's either way; a second screen could only set
+        aside circles it finds clear, of which the verifier reports no hit).
 
     Returns
     -------
@@ -137,7 +143,7 @@ def obstacle_hits(
         On a bad path, obstacle or safety radius (from :func:`planner.safety.obstacle_conflicts`).
     """
     obstacles = list(obstacles)
-    near = _not_screened_clear(path, obstacles, safety_radius)
+    near = None if screened else _not_screened_clear(path, obstacles, safety_radius)
     if near is None:
         conflicts = obstacle_conflicts(path, obstacles, safety_radius)
         index = list(range(len(obstacles)))
@@ -177,7 +183,9 @@ def meets_obstacle(path: Path, obstacles: Sequence[Any], safety_radius: float) -
 
     The screen's distances are attained by points of the path, so a screened overlap deeper
     than :data:`HIT_CERTAINTY` times the verifier's tolerance is one the verifier reports too
-    (it is asked only about the obstacles the screen can decide neither way).
+    (it is asked only about the obstacles the screen can decide neither way); so is a
+    piece's start point that deep inside a circle, which is tested before the screen
+    (:func:`_joint_certainly_inside`).
 
     Parameters
     ----------
@@ -191,6 +199,8 @@ def meets_obstacle(path: Path, obstacles: Sequence[Any], safety_radius: float) -
     obstacles = list(obstacles)
     if not obstacles:
         return False
+    if _joint_certainly_inside(path, obstacles, safety_radius):
+        return True
     screened = _screen(path, obstacles, safety_radius)
     if screened is None:
         return bool(obstacle_conflicts(path, obstacles, safety_radius))
@@ -201,6 +211,42 @@ def meets_obstacle(path: Path, obstacles: Sequence[Any], safety_radius: float) -
     if near.size == 0:
         return False
     return bool(obstacle_conflicts(path, [obstacles[j] for j in near], safety_radius))
+
+
+def _joint_certainly_inside(path: Path, obstacles: list[Any], safety_radius: float) -> bool:
+    """Whether a piece's start point (a line's, an arc's, a clothoid's: points of the path
+    its construction holds, no evaluation needed) lies inside an inflated circle by more
+    than :data:`HIT_CERTAINTY` times the verifier's tolerance: then the verifier reports a
+    hit too (its position there differs by rounding), as for :func:`meets_obstacle`'s
+    screen, whose sampling this spares on the many candidate legs that cross an obstacle.
+    False when it cannot tell (no such point, other pieces only, or bad input: the screen
+    and the verifier then decide, and say what is wrong)."""
+    from planner.heuristics.clearance import path_pieces
+
+    try:
+        r = float(safety_radius)
+        if not (math.isfinite(r) and r > 0.0) or not float(path.length) > 0.0:
+            return False
+        points = []
+        for piece in path_pieces(path):
+            if piece[0] in ("S", "C"):
+                points.append((float(piece[1]), float(piece[2])))
+            elif piece[0] == "K":
+                st = piece[1].start
+                points.append((float(st.x), float(st.y)))
+        if not points:
+            return False
+        circles = [o.safety_circle for o in obstacles]
+        for c in circles:
+            cx, cy = float(c.center[0]), float(c.center[1])
+            rho = float(c.radius) + r
+            deep = rho - HIT_CERTAINTY * CLEARANCE_TOLERANCE * max(1.0, rho)
+            for x, y in points:
+                if math.hypot(x - cx, y - cy) < deep:
+                    return True
+    except (AttributeError, TypeError, ValueError, IndexError):
+        return False
+    return False
 
 
 def _screen(

@@ -1434,6 +1434,42 @@ def _swap_brackets(lengths: np.ndarray, target: float) -> list[tuple[int, int, i
     return sorted(found, key=lambda t: (t[0], min(turns[t[1]], turns[t[2]])))
 
 
+def _swap_grid_brackets(
+    uav_id: str,
+    a: Pose,
+    b: Pose,
+    rows: np.ndarray,
+    inside: Sequence[bool],
+    target: float,
+    cfg: _Config,
+) -> Iterator[tuple[int, int, int]]:
+    """:func:`_swap_brackets` of the grid ``rows`` ``(E, H, 3)`` (its lengths by
+    :func:`_swap_lengths`, NaN at the extensions ``inside`` an inflated circle), in its
+    order, with the grid measured only as far as the brackets are asked for.
+
+    The brackets are ordered by extension first, so those of extension ``e`` are those of
+    its row alone; clothoid rows are measured one extension at a time (the word table is
+    elementwise in the pose pairs: a row's numbers do not depend on the others measured
+    with it; one extension's batch costs ~1/30 of the whole grid's, whose large arrays cost
+    more per row, and the first few extensions usually hold the root: two_uav_polygons
+    finds it at the seventh), and an extension inside a circle not at all.  Dubins grids
+    are cheap and measured whole, as before (a small batch of the Dubins kernel may go row
+    by row, whose numbers agree only to rounding)."""
+    n_ext, n_turns = rows.shape[0], rows.shape[1]
+    if cfg.family == "dubins":
+        whole = _swap_lengths(uav_id, a, b, rows.reshape(-1, 3), cfg).reshape(n_ext, n_turns)
+        whole[list(inside)] = math.nan
+    for e in range(n_ext):
+        if cfg.family == "dubins":
+            row = whole[e]
+        elif inside[e]:
+            continue  # every length NaN: no bracket
+        else:
+            row = _swap_lengths(uav_id, a, b, rows[e], cfg)
+        for _, k0, k1 in _swap_brackets(row[None, :], target):
+            yield e, k0, k1
+
+
 def _swap_turns(n_turns: int) -> np.ndarray:
     """The heading turns of :data:`LENGTH_SWAP_RULE` (radians, ``(H,)``): multiples of
     :data:`SWAP_TURN_STEP` from just above minus half a turn to half a turn."""
@@ -1569,21 +1605,27 @@ def _swap_at(
     rows = np.empty((len(ext), n_turns, 3))
     rows[:, :, :2] = points[:, None, :]
     rows[:, :, 2] = headings
-    lengths = _swap_lengths(uav_id, a, b, rows.reshape(-1, 3), cfg).reshape(len(ext), n_turns)
     # A waypoint inside an inflated circle is a pose no path through it clears.
-    lengths[[_inside_any(p, r, cfg.obstacles) for p in points]] = math.nan
+    inside = [_inside_any(p, r, cfg.obstacles) for p in points]
     rest = math.fsum(float(x.length) for i, x in enumerate(track.legs) if i not in (j - 1, j))
     legs = _SwapLegs(builder, a, b, points, rest)
     tried = 0
-    for e, k0, k1 in _swap_brackets(lengths, target):
+    for e, k0, k1 in _swap_grid_brackets(uav_id, a, b, rows, inside, target, cfg):
         h0 = float(headings[k0])
         h1 = float(headings[k1]) + (2.0 * math.pi if k1 < k0 else 0.0)
-        f0, f1 = legs.excess(e, h0, target), legs.excess(e, h1, target)
-        if not (math.isfinite(f0) and math.isfinite(f1) and f0 * f1 < 0.0):
+        # Each test is a pure function of the bracket, so the order in which they are asked
+        # changes nothing but the work: the first end's clearance before the second end is
+        # built (the grid's brackets fail mostly there: legs through an inner waypoint
+        # that cross the obstacle).
+        f0 = legs.excess(e, h0, target)
+        if not math.isfinite(f0) or not legs.clear(e, h0, cfg, r):
+            continue
+        f1 = legs.excess(e, h1, target)
+        if not (math.isfinite(f1) and f0 * f1 < 0.0):
             continue
         if abs(f1 - f0) > SWAP_JUMP_SHARE * target:
             continue  # the family's legs jump across the target (a lower peak, a loop)
-        if not (legs.clear(e, h0, cfg, r) and legs.clear(e, h1, cfg, r)):
+        if not legs.clear(e, h1, cfg, r):
             continue
         tried += 1
         h = _swap_root(lambda x, e=e: legs.excess(e, x, target), h0, f0, h1, f1, target)

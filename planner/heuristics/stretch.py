@@ -999,32 +999,39 @@ def _cc_measure(
     word: str | None,
     kappa: float,
     sigma: float,
-    seen: dict[float, tuple[Any, ...] | None] | None = None,
+    seen: dict[float, tuple[tuple[float, float], ...] | None] | None = None,
 ) -> tuple[float, float]:
     """Length and total turning of the CC word (the shortest when ``word`` is None); inf
-    when it does not exist.  ``seen``: the words of ``start``, ``end`` and ``sigma`` by
-    ``kappa`` (None: none join them), computed before: a leg's word knob and its any-word
-    knob evaluate the same peaks while the shortest word is the leg's (their scans and
-    root-finds then visit the same parameters), and the words are a function of these
-    numbers alone, so a remembered tuple is the one a new call would return."""
-    words: tuple[Any, ...] | None
+    when it does not exist.  ``seen``: every word's length and turning
+    (:func:`~planner.curves.clothoid.cc_word_measures`) of ``start``, ``end`` and ``sigma``
+    by ``kappa`` (None: the poses were rejected), computed before: a leg's word knob and its
+    any-word knob evaluate the same peaks while the shortest word is the leg's (their scans
+    and root-finds then visit the same parameters), and the numbers are a function of these
+    alone, so a remembered tuple is the one a new call would return.
+
+    The numbers are those of the shortest of :func:`~planner.curves.clothoid.cc_words` by
+    ``(length, word index)`` and its ``turning``, bit for bit, without building the words
+    (a detour's root-find measures two legs per step)."""
+    rows: tuple[tuple[float, float], ...] | None
     if seen is not None and kappa in seen:
-        words = seen[kappa]
+        rows = seen[kappa]
     else:
         try:
-            words = tuple(clothoid.cc_words(start, end, _cc_geometry(kappa, sigma)))
+            rows = clothoid.cc_word_measures(start, end, _cc_geometry(kappa, sigma))
         except ValueError:
-            words = None
+            rows = None
         if seen is not None:
-            seen[kappa] = words
-    if words is None:
+            seen[kappa] = rows
+    if rows is None:
         return math.inf, math.inf
     if word is not None:
-        words = tuple(w for w in words if w.word == word)
-    if not words:
-        return math.inf, math.inf
-    best = min(words, key=lambda w: (w.length, _CC_ORDER[w.word]))
-    return best.length, best.turning
+        return rows[_CC_ORDER[word]]
+    best = (math.inf, math.inf)
+    for row in rows:
+        # Strictly shorter: of equal lengths the earlier word, as min by (length, index).
+        if row[0] < best[0]:
+            best = row
+    return best
 
 
 _CC_ORDER = {w: k for k, w in enumerate(clothoid.WORDS)}

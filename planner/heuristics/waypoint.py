@@ -715,7 +715,7 @@ class _Screen:
         if near.size:
             out = [
                 replace(h, obstacle_index=int(near[h.obstacle_index]))
-                for h in obstacle_hits(leg, [obstacles[j] for j in near], r)
+                for h in obstacle_hits(leg, [obstacles[j] for j in near], r, screened=True)
             ]
         self._hits[id(leg)] = (leg, out)
         return out
