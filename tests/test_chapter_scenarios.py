@@ -270,17 +270,18 @@ FEASIBLE_AT_DEFAULTS = (
     ("five_uav_ellipses", "dubins", "waypoint"),
     # Back since PH_G2_DETOUR_RULE: UAV2 reaches UAV1's 50.25 curvature-continuously.
     ("two_uav_polygons", "ph", "curvature"),
+    # Back since PH_G2_GUIDE_RULE: the UAVs whose waypoint repair leaves no G2 chain fly
+    # G2 followers of CC guides through their waypoints (the PH team of five is slow).
+    ("two_uav_polygons", "ph", "waypoint"),
+    pytest.param("five_uav_ellipses", "ph", "waypoint", marks=pytest.mark.slow),
+    pytest.param("five_uav_ellipses", "ph", "curvature", marks=pytest.mark.slow),
 )
 
 #: PH cases for which the heuristic finds no curvature-continuous plan (PH_CONTINUITY_RULE
 #: in planner.heuristics.cooperative): they must say so -- infeasible, with the UAV and the
 #: reason -- until it does.  Moving one back to FEASIBLE_AT_DEFAULTS is progress.  The PH
 #: team of five is slow (see :func:`matrix`).
-PH_FAILING_HONESTLY = (
-    ("two_uav_polygons", "ph", "waypoint"),
-    pytest.param("five_uav_ellipses", "ph", "waypoint", marks=pytest.mark.slow),
-    pytest.param("five_uav_ellipses", "ph", "curvature", marks=pytest.mark.slow),
-)
+PH_FAILING_HONESTLY: tuple[Any, ...] = ()
 
 
 @pytest.mark.parametrize(("name", "family", "method"), FEASIBLE_AT_DEFAULTS)

@@ -351,8 +351,10 @@ PH_CONTINUITY_RULE = (
 #: target length that is curvature-continuous (a tight path: its shortest legs through a
 #: waypoint loop, or its re-fit through the detour has no continuous chain within kappa_max).
 PH_G2_DETOUR_RULE = (
-    "where no stretch and no detour waypoint of DETOUR_RULE gives a curvature-continuous PH "
-    "path of the target length, every leg is re-made as PH quintics following the shortest "
+    "where the speeds give no curvature-continuous PH path of the target length (tried "
+    "before a guide stretch that jumps in curvature is re-fitted, and in place of DETOUR_RULE's "
+    "re-fits once two have failed, then given up), every leg is re-made as PH quintics "
+    "following the shortest "
     "continuous-curvature (CC) path between its poses (turns at "
     "planner.heuristics.stretch.G2_GUIDE_RATIO of kappa_max, sharp clothoids), each quintic "
     "matching its guide piece's end poses and end curvatures (so the joints are curvature-"
@@ -365,6 +367,30 @@ PH_G2_DETOUR_RULE = (
     "passed over); kept when exact, within kappa_max and clear, else the next bracket, "
     "family and leg"
 )
+#: Where PH_CONTINUITY_RULE's re-fits find no curvature-continuous chain (a waypoint the
+#: repair placed with a heading no speeds of a chain can bend to within kappa_max).
+PH_G2_GUIDE_RULE = (
+    "where no curvature-continuous PH chain through a UAV's safe poses is flyable and clear, "
+    "its path is re-made as PH quintics following continuous-curvature (CC) guides through "
+    "its waypoints (its own and the added ones, headings as placed): the shortest CC legs "
+    "at planner.heuristics.stretch.G2_GUIDE_RATIO of kappa_max with sharp clothoids "
+    "(G2_GUIDE_SHARPNESS times its square), or, where their follower is not clear, those "
+    "legs repaired by the clothoid family's own safe step at the guides' limits (the same "
+    "repair method; for the curvature method also the waypoint one, the shorter follower "
+    "kept); one quintic per guide part of at most a quarter turn matching its end "
+    "poses and end curvatures (curvature-continuous by construction), kept when within "
+    "kappa_max (exact peaks), curvature-continuous and clear; such a path is stretched by "
+    "speeds (keeping continuity), else by PH_G2_DETOUR_RULE through its guides' poses, "
+    "else as any PH path"
+)
+#: DETOUR_RULE's PH candidates are re-fitted curvature-continuous (three NLPs each,
+#: ~0.1-0.5 s) until this many have failed; then PH_G2_DETOUR_RULE (closed-form guides,
+#: tiny Newton solves) is tried instead of the rest of them (a budget, not a proof: where
+#: the first re-fits fail the others mostly do too: two_uav_polygons' UAV2 ten of ten, the
+#: five-UAV PH plans 70 of 72, together over a minute; two, since two_uav_ph's detour
+#: searched left first and trying every track takes two).  For the same reason a guide
+#: stretch that is not curvature-continuous tries PH_G2_DETOUR_RULE before its re-fit.
+PH_DETOUR_REFITS = 2
 #: Joints count as curvature-continuous when the curvature jumps by at most this times
 #: kappa_max: :data:`planner.heuristics.ph_chain.CONTINUITY_RTOL`, what the chains' Newton
 #: polish guarantees, a thousand times below the verifier's
@@ -397,6 +423,9 @@ class _Track:
     added: tuple[_Added, ...] = ()
     #: PH only: the :class:`~planner.heuristics.ph_chain.PHChain` of ``path``, if it is one.
     chain: Any = None
+    #: PH only: the poses of the CC guides ``legs`` follow (:data:`PH_G2_GUIDE_RULE`), ()
+    #: for a track that is no such follower.
+    g2_waypoints: tuple[Pose, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -470,6 +499,11 @@ class _Config:
     #: One per plan: whether a path meets an obstacle (by identity, kept alive here), which
     #: the curvature fallback asks again of the chain its waypoint repair made continuous.
     meets_memo: dict[tuple[str, int], tuple[Any, bool]] = field(
+        default_factory=dict, compare=False, repr=False
+    )
+    #: One per plan: PH_G2_DETOUR_RULE's result for a track (by identity, kept alive here),
+    #: a target and a round, which a stretch may ask for twice (PH_DETOUR_REFITS).
+    g2_detour_memo: dict[tuple[Any, ...], tuple[Any, ...]] = field(
         default_factory=dict, compare=False, repr=False
     )
     #: Each UAV's own poses (start, waypoints, finish), filled by step (i): the poses a
@@ -557,6 +591,24 @@ def _ph_continuous(track: _Track, kappa: float) -> bool:
     )
 
 
+def _waypoints_of(uav_id: str, track: _Track, cfg: _Config) -> tuple[Pose, ...]:
+    """The track's waypoints: its first and last pose and those of its poses that are the
+    UAV's own waypoints or added ones (follower joints dropped), a position repeated by
+    the next kept pose passed over (a loop's own joint: one leg cannot join them)."""
+    keep = set(cfg.own_poses.get(uav_id, ())) | {w.pose for w in track.added}
+    poses = track.poses
+    fewer: list[Pose] = []
+    for i, p in enumerate(poses):
+        if not (p in keep or i in (0, len(poses) - 1)):
+            continue
+        if fewer and (fewer[-1].x, fewer[-1].y) == (p.x, p.y):
+            if i < len(poses) - 1:
+                continue
+            fewer.pop()  # the final pose is kept, whatever repeats it
+        fewer.append(p)
+    return tuple(fewer)
+
+
 def _ph_refit(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track | None, str]:
     """:data:`PH_CONTINUITY_RULE`: the curvature-continuous, flyable and clear PH chain
     through the track's waypoints (own and added), else through all its poses (warm-started
@@ -566,19 +618,8 @@ def _ph_refit(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track | None, 
     from planner.heuristics import ph_chain
 
     kappa = cfg.kappa[uav_id]
-    keep = set(cfg.own_poses.get(uav_id, ())) | {w.pose for w in track.added}
     poses = track.poses
-    fewer_list: list[Pose] = []
-    for i, p in enumerate(poses):
-        if not (p in keep or i in (0, len(poses) - 1)):
-            continue
-        # A loop's own joint may repeat a pose's position: one leg cannot join them.
-        if fewer_list and (fewer_list[-1].x, fewer_list[-1].y) == (p.x, p.y):
-            if i < len(poses) - 1:
-                continue
-            fewer_list.pop()  # the final pose is kept, whatever repeats it
-        fewer_list.append(p)
-    fewer = tuple(fewer_list)
+    fewer = _waypoints_of(uav_id, track, cfg)
     attempts: list[tuple[str, Callable[[], Any]]] = []
     if fewer != poses:
         attempts.append(("through its waypoints", lambda: _continuous_chain(fewer, kappa, cfg)))
@@ -628,6 +669,125 @@ def _ph_exact(uav_id: str, track: _Track, target: float, cfg: _Config) -> _Track
     if not (st.ok and st.continuous(kappa)):
         return f"its curvature-continuous chain cannot be stretched by speeds ({st.reason})"
     return _Track(tuple(st.poses), tuple(st.path.segments), st.path, track.added, chain=st)
+
+
+def _g2_follower_track(
+    uav_id: str, guide: _Track, added: tuple[_Added, ...], cfg: _Config
+) -> tuple[_Track | None, str]:
+    """The PH track following ``guide`` (CC legs, one per pose pair) by
+    :func:`planner.heuristics.stretch.ph_g2_follower`, checked exactly: within kappa_max
+    (exact peaks), curvature-continuous (:data:`PH_JOINT_RTOL`) and clear; (track, "") or
+    (None, why not)."""
+    from planner.heuristics import ph_chain, stretch
+
+    kappa = cfg.kappa[uav_id]
+    curves: list[Any] = []
+    poses: list[Pose] = [guide.poses[0]]
+    for i, leg in enumerate(guide.legs):
+        try:
+            part, joints = stretch.ph_g2_follower(leg, kappa, (guide.poses[i], guide.poses[i + 1]))
+        except ValueError as exc:
+            return None, f"guide leg {i}: {exc}"
+        curves.extend(part)
+        poses.extend(joints[1:])
+    peak = max(ph_chain._max_abs_curvature(c) for c in curves)
+    if peak > kappa * (1.0 + FLYABLE_TOLERANCE):
+        return None, f"its follower reaches {peak / kappa:.9g} kappa_max"
+    gap = _joint_gap(curves)
+    if gap > PH_JOINT_RTOL * kappa:
+        return None, f"its follower jumps by {gap / kappa:.3g} kappa_max at a joint"
+    path = _chain(curves)
+    if _meets_obstacle(uav_id, path, cfg):
+        return None, "its follower meets an obstacle"
+    chain = ph_chain.PHChain(
+        poses=tuple(poses),
+        speeds=tuple((float(a), float(b)) for a, b in (c.speeds for c in curves)),
+        path=path,
+        max_curvature_ratio=peak / kappa,
+        joint_curvature_gap=gap,
+        cleared=True,
+        reason="the G2 follower of a CC guide",
+    )
+    return _Track(tuple(poses), tuple(curves), path, added, chain, guide.poses), ""
+
+
+def _g2_legs(track: _Track) -> tuple[Any, ...]:
+    """A :data:`PH_G2_GUIDE_RULE` track's quintics grouped into one chain per guide leg."""
+    from planner.curves.path import Chain
+
+    cuts: list[int] = []
+    for p in track.g2_waypoints:
+        # In order: a position a loop repeats is cut where the guide passes it.
+        cuts.append(track.poses.index(p, cuts[-1] + 1 if cuts else 0))
+    return tuple(Chain(list(track.legs[a:b])) for a, b in zip(cuts[:-1], cuts[1:], strict=True))
+
+
+def _stretch_g2_track(
+    uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
+) -> tuple[_Track, str, str] | None:
+    """:data:`PH_G2_GUIDE_RULE`'s stretch of a follower track: by speeds (its chain, keeping
+    continuity), else :data:`PH_G2_DETOUR_RULE` through its guides' poses; None when
+    neither reaches ``target``."""
+    from planner.heuristics import ph_chain
+
+    kappa = cfg.kappa[uav_id]
+    st = ph_chain.stretch_by_speeds(
+        track.chain, target, kappa, cfg.obstacles, cfg.radius[uav_id], best_attempt=False
+    )
+    if st.ok and st.continuous(kappa):
+        out = _Track(tuple(st.poses), tuple(st.path.segments), st.path, track.added, st)
+        if _ph_continuous(out, kappa):
+            return out, f"{uav_id}: speeds ({st.reason})", ""
+    base = replace(track, poses=track.g2_waypoints, legs=_g2_legs(track))
+    return _stretch_g2_detour(uav_id, base, target, cfg, rnd)
+
+
+def _ph_g2_guide(uav_id: str, track: _Track, cfg: _Config, rnd: int) -> tuple[_Track | None, str]:
+    """:data:`PH_G2_GUIDE_RULE`: the UAV's track re-made as the G2 PH follower of CC guides
+    through its waypoints (:func:`_waypoints_of`), the guides repaired by the clothoid
+    family's own step (ii) at the guides' limits where the follower of the shortest ones
+    is not clear; (track, how) or (None, why not)."""
+    from planner.heuristics import stretch
+
+    kappa = cfg.kappa[uav_id]
+    kg = stretch.G2_GUIDE_RATIO * kappa
+    sigma = stretch.G2_GUIDE_SHARPNESS * kg * kg
+    builder = LegBuilder("clothoid", kg, sigma, memo=cfg.leg_memo)
+    waypoints = _waypoints_of(uav_id, track, cfg)
+    legs = tuple(
+        builder.build(a, b).path for a, b in zip(waypoints[:-1], waypoints[1:], strict=True)
+    )
+    shortest = _Track(waypoints, legs, _chain(legs), track.added)
+    out, why = _g2_follower_track(uav_id, shortest, track.added, cfg)
+    if out is not None:
+        return out, "as the G2 follower of its shortest CC guides"
+    tried = [f"the shortest CC guides: {why}"]
+    best: tuple[_Track, str] | None = None
+    # The method's own repair; for the curvature method also the waypoint one (as its
+    # fallback would), the shorter follower kept.
+    for method in (cfg.repair, "waypoint") if cfg.repair == "curvature" else (cfg.repair,):
+        gcfg = replace(
+            cfg,
+            family="clothoid",
+            repair=method,
+            sharpness={**cfg.sharpness, uav_id: sigma},
+            builders={**cfg.builders, uav_id: builder},
+            kappa={**cfg.kappa, uav_id: kg},
+            repair_memo=_new_repair_memo(),
+        )
+        start = replace(_flyable(uav_id, waypoints, gcfg).track, added=track.added)
+        res = _make_safe(uav_id, start, gcfg, rnd)
+        if not res.cleared:
+            tried.append(f"the {method} repair's guides: {res.reason}")
+            continue
+        out, why2 = _g2_follower_track(uav_id, res.track, res.track.added, cfg)
+        if out is None:
+            tried.append(f"the {method} repair's guides: {why2}")
+        elif best is None or float(out.path.length) < float(best[0].path.length):
+            best = (out, f"as the G2 follower of its CC guides after the {method} repair")
+    if best is None:
+        return None, "; ".join(tried)
+    return best
 
 
 def _chain(legs: Sequence[Any]) -> Any:
@@ -930,6 +1090,11 @@ def _make_safe(
     # PH_CONTINUITY_RULE: legs only tangent-continuous are no flyable PH path.
     fit, why = _ph_refit(uav_id, res.track, cfg)
     if fit is None:
+        g2, how = _ph_g2_guide(uav_id, res.track, cfg, rnd)
+        if g2 is not None:
+            note = f"{uav_id}: re-made curvature-continuous {how}"
+            return _Safe(g2, True, "", "; ".join(x for x in (res.note, note) if x))
+        why += f"; PH_G2_GUIDE_RULE: {how}"
         return _Safe(
             res.track,
             False,
@@ -1012,6 +1177,10 @@ def _stretch_once(
         for i, pair in enumerate(zip(track.poses[:-1], track.poses[1:], strict=True))
         if pair in frozen
     ]
+    if cfg.family == "ph" and track.g2_waypoints and not fixed:
+        g2 = _stretch_g2_track(uav_id, track, target, cfg, rnd)
+        if g2 is not None:
+            return g2
     st = _stretch(uav_id, track, target, cfg, rnd, fixed)
     if fixed and not st.exact:
         # Keeping those legs leaves no stretch: the hit is handled by a waypoint instead.
@@ -1021,6 +1190,10 @@ def _stretch_once(
     note = f"{uav_id}: {st.how}" + (f" ({st.reason})" if st.reason else "")
     kappa = cfg.kappa[uav_id]
     if st.exact and cfg.family == "ph" and not _ph_continuous(out, kappa):
+        # PH_DETOUR_REFITS: the closed-form G2 detour before the guide's re-fit.
+        g2 = _stretch_g2_detour(uav_id, track, target, cfg, rnd)
+        if g2 is not None:
+            return g2
         # PH_CONTINUITY_RULE: a guide's followers are re-fitted, then stretched by speeds.
         fixed = _ph_exact(uav_id, out, target, cfg)
         if isinstance(fixed, str):
@@ -1279,12 +1452,23 @@ def _detour_to_length(
     legs = track.legs
     offsets = np.concatenate([[0.0], np.cumsum([float(leg.length) for leg in legs])])
 
+    g2_tried: list[bool] = []
+    refits_failed: list[bool] = []
+
     def finished(found: _Track) -> tuple[_Track, str, str] | None:
         """``found`` stretched exactly and clear (None when it is not)."""
         if cfg.family == "ph":
             # PH_CONTINUITY_RULE: re-fitted curvature-continuous, stretched by speeds.
             fixed = _ph_exact(uav_id, found, target, cfg)
             if isinstance(fixed, str):
+                refits_failed.append(True)
+                if len(refits_failed) == PH_DETOUR_REFITS:
+                    # PH_DETOUR_REFITS: the closed-form G2 detour instead of further re-fits.
+                    g2 = _stretch_g2_detour(uav_id, track, target, cfg, rnd)
+                    g2_tried.append(True)
+                    if g2 is None:
+                        raise _GiveUp
+                    return g2
                 return None
             return (
                 fixed,
@@ -1298,6 +1482,28 @@ def _detour_to_length(
             return out, f"{uav_id}: detour waypoint, then {st.how} ({st.reason})", ""
         return None
 
+    try:
+        return _detour_candidates(uav_id, track, target, cfg, rnd, offsets, finished, g2_tried)
+    except _GiveUp:
+        return None
+
+
+class _GiveUp(Exception):
+    """:data:`PH_DETOUR_REFITS`: DETOUR_RULE's PH re-fits and the G2 detour have failed."""
+
+
+def _detour_candidates(
+    uav_id: str,
+    track: _Track,
+    target: float,
+    cfg: _Config,
+    rnd: int,
+    offsets: np.ndarray,
+    finished: Callable[[_Track], tuple[_Track, str, str] | None],
+    g2_tried: list[bool],
+) -> tuple[_Track, str, str] | None:
+    """:func:`_detour_to_length`'s search of DETOUR_RULE's candidates."""
+    legs = track.legs
     for i in sorted(range(len(legs)), key=lambda j: -float(legs[j].length)):
         a, b = track.poses[i], track.poses[i + 1]
         chord = math.hypot(b.x - a.x, b.y - a.y)
@@ -1330,7 +1536,7 @@ def _detour_to_length(
                     done = finished(found)
                     if done is not None:
                         return done
-    if cfg.family == "ph":
+    if cfg.family == "ph" and not g2_tried:
         return _stretch_g2_detour(uav_id, track, target, cfg, rnd)
     return None
 
@@ -1339,7 +1545,20 @@ def _stretch_g2_detour(
     uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
 ) -> tuple[_Track, str, str] | None:
     """:data:`PH_G2_DETOUR_RULE`: the curvature-continuous PH path through the track's poses
-    and one detour waypoint, exactly ``target`` long and clear; None when there is none."""
+    and one detour waypoint, exactly ``target`` long and clear; None when there is none.
+    Remembered in ``cfg`` (deterministic; the stretch may ask twice, PH_DETOUR_REFITS)."""
+    key = (uav_id, id(track), target, rnd)
+    kept = cfg.g2_detour_memo.get(key)
+    if kept is None or kept[0] is not track:
+        kept = (track, _stretch_g2_detour_once(uav_id, track, target, cfg, rnd))
+        cfg.g2_detour_memo[key] = kept
+    return kept[1]
+
+
+def _stretch_g2_detour_once(
+    uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
+) -> tuple[_Track, str, str] | None:
+    """:func:`_stretch_g2_detour`, computed."""
     from planner.heuristics import ph_chain, stretch
 
     kappa = cfg.kappa[uav_id]
@@ -2257,6 +2476,7 @@ def cooperative_plan(
         options["ph_repair_start_rule"] = PH_REPAIR_START_RULE
         options["ph_continuity_rule"] = PH_CONTINUITY_RULE
         options["ph_g2_detour_rule"] = PH_G2_DETOUR_RULE
+        options["ph_g2_guide_rule"] = PH_G2_GUIDE_RULE
     if repair == "curvature":
         options["curvature_fallback_rule"] = CURVATURE_FALLBACK_RULE
         options["fallback_detour_rule"] = FALLBACK_DETOUR_RULE
@@ -2488,6 +2708,7 @@ __all__ = [
     "LENGTH_SWAP_RULE",
     "LENGTH_TOLERANCE",
     "PH_CONTINUITY_RULE",
+    "PH_G2_GUIDE_RULE",
     "REPAIRS",
     "SEPARATION_RULE",
     "RAISED_ARRIVAL_RULE",

@@ -3390,18 +3390,24 @@ def ph_g2_follower(
     kappa_max = positive_number("kappa_max", kappa_max)
     # (pose, curvature, arc length and turning from the previous knot)
     knots: list[tuple[Pose, float, float, float]] = []
-    carry = 0.0  # the length of tiny primitives passed over since the last knot
+    # The length and turning of tiny primitives passed over since the last knot.
+    carry = carry_turn = 0.0
     prims = flatten(guide)
     for n_prim, prim in enumerate(prims):
         total = float(prim.length)
         if total <= G2_TINY_PIECE / kappa_max and knots:
-            # A sliver (a line of a CC word just born): its quintic's end curvatures would
-            # be the rounding of its headings over its length; the next part spans it.
+            # A sliver (a line of a CC word just born, a clothoid's last rounding): its
+            # quintic's end curvatures would be the rounding of its headings over its
+            # length; the next part spans it, turning by its turning too (curvature linear
+            # in arc length).
             carry += total
+            if not isinstance(prim, Line):
+                ends_k = np.asarray(prim.curvature([0.0, total]), dtype=float)
+                carry_turn += 0.5 * float(ends_k[0] + ends_k[1]) * total
             if n_prim == len(prims) - 1:
                 pose, kappa, ds, turn = knots.pop()
                 end = np.asarray(prim.poses([total])[0], dtype=float)
-                knots.append((Pose(*end), kappa, ds + carry, turn))
+                knots.append((Pose(*end), kappa, ds + carry, turn + carry_turn))
             continue
         s, poses, kappa = _primitive_knots(prim, total)
         if not knots:
@@ -3410,8 +3416,8 @@ def ph_g2_follower(
             # Curvature linear in arc length (line, arc, clothoid): the part's turning.
             ds = s[j] - s[j - 1]
             turn = 0.5 * (kappa[j - 1] + kappa[j]) * ds
-            knots.append((poses[j], kappa[j], ds + carry, turn))
-            carry = 0.0
+            knots.append((poses[j], kappa[j], ds + carry, turn + carry_turn))
+            carry = carry_turn = 0.0
     if len(knots) < 2:
         raise ValueError("guide must have a positive length")
     if ends is not None:
@@ -3463,6 +3469,7 @@ class _G2Detour:
         self.obstacles = tuple(obstacles)
         self.radius = safety_radius
         self._base: dict[int, _G2Leg | None] = {}
+        self._bad: dict[int, bool] = {}
         self._circles = [
             (float(c.center[0]), float(c.center[1]), float(c.radius))
             for c in (o.safety_circle for o in self.obstacles)
@@ -3481,6 +3488,20 @@ class _G2Detour:
         if i not in self._base:
             self._base[i] = self.follow(self.poses[i], self.poses[i + 1])
         return self._base[i]
+
+    def bad_base(self, j: int) -> bool:
+        """Leg ``j``'s base follower exceeds ``kappa_max`` or meets an obstacle (the checks
+        of :func:`_g2_accept`, on that leg alone)."""
+        from planner.heuristics import conflicts, ph_chain
+
+        if j not in self._bad:
+            curves = self.base(j).curves  # type: ignore[union-attr]
+            peak = max(ph_chain._max_abs_curvature(c) for c in curves)
+            self._bad[j] = peak > self.kappa_max * (1.0 + G2_FLYABLE_RTOL) or bool(
+                self.obstacles
+                and conflicts.meets_obstacle(Chain(list(curves)), self.obstacles, self.radius)
+            )
+        return self._bad[j]
 
     def cuts(self, split: tuple[_G2Leg, _G2Leg]) -> bool:
         """:data:`G2_SCREEN_DEPTH`: a sample of the detour's quintics is deeper than that
@@ -3554,7 +3575,9 @@ def ph_g2_detour(
     guides do).  A root is kept when its length is exact (:data:`STRETCH_TOLERANCE`), the
     path is within ``kappa_max`` (exact peaks), curvature-continuous
     (:data:`G2_JOINT_RTOL`, from the quintics' preimages) and clear of the obstacles'
-    inflated circles; otherwise the next bracket is tried.
+    inflated circles; otherwise the next bracket is tried.  The other legs stay their base
+    followers, so where one of those is beyond ``kappa_max`` or meets an obstacle only the
+    leg it is (one) or no leg (two or more) is searched: no other root could be kept.
 
     Reach: on a leg whose detour keeps one CC word (a straight or gently curved leg, the
     heading kept), every length from the followers' length at offset 0 up to that at
@@ -3605,8 +3628,16 @@ def ph_g2_detour(
         why = "a leg's CC guide has no curvature-continuous PH follower"
         return replace(unchanged, reason=f"no G2 detour: {why}")
     known = [b for b in bases if b is not None]
+    # A detour changes one leg only: the others stay their base followers, so where one of
+    # those is beyond kappa_max or meets an obstacle no detour of another leg is accepted
+    # (a sound pruning).  Only the bad leg is then searched; with two bad, none.
+    bad = [j for j in range(len(known)) if fam.bad_base(j)]
+    if len(bad) > 1:
+        why = f"the followers of legs {bad} exceed kappa_max or meet an obstacle"
+        return replace(unchanged, reason=f"no G2 detour: {why} (one detour changes one leg)")
+    order = sorted(range(len(legs_t)), key=lambda j: -float(legs_t[j].length))
     tried = 0
-    for i in sorted(range(len(legs_t)), key=lambda j: -float(legs_t[j].length)):
+    for i in bad or order:
         others = [b for j, b in enumerate(known) if j != i]
         rest = math.fsum(o.length for o in others)
         # The followers' length over the guides', on the base path: the screen's scale.
