@@ -217,16 +217,14 @@ def test_two_uav_ph_stage_lengths(plans, method):
 
 
 def matrix() -> list[Any]:
-    """(scenario, family, method) for every planar built-in; the PH team of five (NLPs for
-    every leg of every UAV, minutes) is marked slow."""
-    out = []
-    for name in planar_builtins():
-        for family in FAMILIES:
-            for method in METHODS:
-                slow = family == "ph" and len(load_builtin(name).uavs) > 2
-                marks = (pytest.mark.slow,) if slow else ()
-                out.append(pytest.param(name, family, method, marks=marks))
-    return out
+    """(scenario, family, method) for every planar built-in (the PH team of five takes about
+    a second per plan)."""
+    return [
+        pytest.param(name, family, method)
+        for name in planar_builtins()
+        for family in FAMILIES
+        for method in METHODS
+    ]
 
 
 @pytest.mark.parametrize(("name", "family", "method"), matrix())
@@ -254,7 +252,8 @@ def test_status_matches_verify_and_failures_say_why(plans, name, family, method)
 #: grows): each was feasible by verify when it was added here.  The PH cases of
 #: two_uav_polygons and five_uav_ellipses were taken out when verify began to check that
 #: PH and clothoid paths are curvature-continuous (DESIGN.md's "flyable"): their paths
-#: jumped in curvature at joints, so they had never been flyable (PH_FAILING_HONESTLY).
+#: jumped in curvature at joints, so they had never been flyable; they failed honestly
+#: (infeasible, with the UAV and the reason) until PH_G2_DETOUR_RULE and PH_G2_GUIDE_RULE.
 FEASIBLE_AT_DEFAULTS = (
     ("two_uav_polygons", "dubins", "curvature"),
     ("two_uav_polygons", "dubins", "waypoint"),
@@ -271,17 +270,11 @@ FEASIBLE_AT_DEFAULTS = (
     # Back since PH_G2_DETOUR_RULE: UAV2 reaches UAV1's 50.25 curvature-continuously.
     ("two_uav_polygons", "ph", "curvature"),
     # Back since PH_G2_GUIDE_RULE: the UAVs whose waypoint repair leaves no G2 chain fly
-    # G2 followers of CC guides through their waypoints (the PH team of five is slow).
+    # G2 followers of CC guides through their waypoints.
     ("two_uav_polygons", "ph", "waypoint"),
-    pytest.param("five_uav_ellipses", "ph", "waypoint", marks=pytest.mark.slow),
-    pytest.param("five_uav_ellipses", "ph", "curvature", marks=pytest.mark.slow),
+    ("five_uav_ellipses", "ph", "waypoint"),
+    ("five_uav_ellipses", "ph", "curvature"),
 )
-
-#: PH cases for which the heuristic finds no curvature-continuous plan (PH_CONTINUITY_RULE
-#: in planner.heuristics.cooperative): they must say so -- infeasible, with the UAV and the
-#: reason -- until it does.  Moving one back to FEASIBLE_AT_DEFAULTS is progress.  The PH
-#: team of five is slow (see :func:`matrix`).
-PH_FAILING_HONESTLY: tuple[Any, ...] = ()
 
 
 @pytest.mark.parametrize(("name", "family", "method"), FEASIBLE_AT_DEFAULTS)
@@ -289,11 +282,3 @@ def test_cases_feasible_at_defaults_stay_feasible(plans, name, family, method):
     plan = plans(name, family, method)
     assert plan.status is Status.FEASIBLE, stage_table(plan) + f"\n{plan.reason}"
     assert verify(load_builtin(name), plan).feasible
-
-
-@pytest.mark.parametrize(("name", "family", "method"), PH_FAILING_HONESTLY)
-def test_ph_cases_without_a_curvature_continuous_plan_fail_honestly(plans, name, family, method):
-    plan = plans(name, family, method)
-    assert plan.status is Status.INFEASIBLE, stage_table(plan)
-    assert "curvature-continuous" in plan.reason or "stretched" in plan.reason, plan.reason
-    assert not verify(load_builtin(name), plan).feasible
