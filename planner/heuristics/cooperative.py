@@ -341,7 +341,9 @@ PH_CONTINUITY_RULE = (
     "pieces, the curvature fallback) leaves PH legs that are only tangent-continuous, they "
     "are replaced by the curvature-continuous chain of least length through the UAV's "
     "waypoints (its own and the added ones: a follower's joints dropped), else through all "
-    "its poses (from the legs' own speeds, then from the default ones), cleared by speeds "
+    "its poses (from the legs' own speeds, then from the default ones; where the repair's "
+    "own fit from the default speeds found none, PH_G2_GUIDE_RULE's follower of the "
+    "shortest CC guides is tried before these re-fits), cleared by speeds "
     "(keeping continuity) where it hits; the stretch changes speeds keeping continuity, and "
     "a guide or detour stretch is re-fitted the same way through its poses, then stretched "
     "by speeds to the exact length; a UAV for which none of this gives a curvature-"
@@ -353,7 +355,8 @@ PH_CONTINUITY_RULE = (
 PH_G2_DETOUR_RULE = (
     "where the speeds give no curvature-continuous PH path of the target length (tried "
     "before a guide stretch that jumps in curvature is re-fitted, and in place of DETOUR_RULE's "
-    "re-fits once two have failed, then given up), every leg is re-made as PH quintics "
+    "re-fits once two have failed, then given up; for a PH_G2_GUIDE_RULE follower, before "
+    "its speeds), every leg is re-made as PH quintics "
     "following the shortest "
     "continuous-curvature (CC) path between its poses (turns at "
     "planner.heuristics.stretch.G2_GUIDE_RATIO of kappa_max, sharp clothoids), each quintic "
@@ -370,18 +373,24 @@ PH_G2_DETOUR_RULE = (
 #: Where PH_CONTINUITY_RULE's re-fits find no curvature-continuous chain (a waypoint the
 #: repair placed with a heading no speeds of a chain can bend to within kappa_max).
 PH_G2_GUIDE_RULE = (
-    "where no curvature-continuous PH chain through a UAV's safe poses is flyable and clear, "
-    "its path is re-made as PH quintics following continuous-curvature (CC) guides through "
+    "where no curvature-continuous PH chain through a UAV's safe poses is flyable and clear "
+    "(for the follower of the shortest CC guides: where the repair's own fit from the "
+    "default speeds is none, before PH_CONTINUITY_RULE's re-fits), its path is re-made as "
+    "PH quintics following continuous-curvature (CC) guides through "
     "its waypoints (its own and the added ones, headings as placed): the shortest CC legs "
     "at planner.heuristics.stretch.G2_GUIDE_RATIO of kappa_max with sharp clothoids "
-    "(G2_GUIDE_SHARPNESS times its square), or, where their follower is not clear, those "
-    "legs repaired by the clothoid family's own safe step at the guides' limits (the same "
-    "repair method; for the curvature method also the waypoint one, the shorter follower "
-    "kept); one quintic per guide part of at most a quarter turn matching its end "
+    "(G2_GUIDE_SHARPNESS times its square), or, where their follower is not clear, CC "
+    "legs repaired by the clothoid family's own safe step at the guides' limits: from those "
+    "waypoints (the same repair method; for the curvature method also the waypoint one), "
+    "and by the waypoint repair from the waypoints that the Dubins family's waypoint repair "
+    "at the guides' curvature places, starting from the waypoints the PH repair started "
+    "from (Dubins legs are the sharp guides' limit: their repair detours least, where a "
+    "heading the PH repair placed may need a loop), the shortest follower kept; one "
+    "quintic per guide part of at most a quarter turn matching its end "
     "poses and end curvatures (curvature-continuous by construction), kept when within "
     "kappa_max (exact peaks), curvature-continuous and clear; such a path is stretched by "
-    "speeds (keeping continuity), else by PH_G2_DETOUR_RULE through its guides' poses, "
-    "else as any PH path"
+    "PH_G2_DETOUR_RULE through its guides' poses (closed forms and tiny Newton solves), "
+    "else by speeds (keeping continuity), else as any PH path"
 )
 #: DETOUR_RULE's PH candidates are re-fitted curvature-continuous (three NLPs each,
 #: ~0.1-0.5 s) until this many have failed; then PH_G2_DETOUR_RULE (closed-form guides,
@@ -725,11 +734,17 @@ def _g2_legs(track: _Track) -> tuple[Any, ...]:
 def _stretch_g2_track(
     uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
 ) -> tuple[_Track, str, str] | None:
-    """:data:`PH_G2_GUIDE_RULE`'s stretch of a follower track: by speeds (its chain, keeping
-    continuity), else :data:`PH_G2_DETOUR_RULE` through its guides' poses; None when
-    neither reaches ``target``."""
+    """:data:`PH_G2_GUIDE_RULE`'s stretch of a follower track: :data:`PH_G2_DETOUR_RULE`
+    through its guides' poses, else by speeds (its chain, keeping continuity); None when
+    neither reaches ``target``.  The detour first: its guides are closed forms and its
+    quintics tiny Newton solves, while the speeds of a follower's many quintics are one
+    large NLP (~0.8 s on the five-UAV plans, where it failed wherever it was tried)."""
     from planner.heuristics import ph_chain
 
+    base = replace(track, poses=track.g2_waypoints, legs=_g2_legs(track))
+    g2 = _stretch_g2_detour(uav_id, base, target, cfg, rnd)
+    if g2 is not None:
+        return g2
     kappa = cfg.kappa[uav_id]
     st = ph_chain.stretch_by_speeds(
         track.chain, target, kappa, cfg.obstacles, cfg.radius[uav_id], best_attempt=False
@@ -738,21 +753,22 @@ def _stretch_g2_track(
         out = _Track(tuple(st.poses), tuple(st.path.segments), st.path, track.added, st)
         if _ph_continuous(out, kappa):
             return out, f"{uav_id}: speeds ({st.reason})", ""
-    base = replace(track, poses=track.g2_waypoints, legs=_g2_legs(track))
-    return _stretch_g2_detour(uav_id, base, target, cfg, rnd)
+    return None
 
 
-def _ph_g2_guide(uav_id: str, track: _Track, cfg: _Config, rnd: int) -> tuple[_Track | None, str]:
-    """:data:`PH_G2_GUIDE_RULE`: the UAV's track re-made as the G2 PH follower of CC guides
-    through its waypoints (:func:`_waypoints_of`), the guides repaired by the clothoid
-    family's own step (ii) at the guides' limits where the follower of the shortest ones
-    is not clear; (track, how) or (None, why not)."""
+def _g2_guide_limits(uav_id: str, cfg: _Config) -> tuple[float, float, LegBuilder]:
+    """:data:`PH_G2_GUIDE_RULE`'s guide curvature, sharpness and clothoid builder."""
     from planner.heuristics import stretch
 
-    kappa = cfg.kappa[uav_id]
-    kg = stretch.G2_GUIDE_RATIO * kappa
+    kg = stretch.G2_GUIDE_RATIO * cfg.kappa[uav_id]
     sigma = stretch.G2_GUIDE_SHARPNESS * kg * kg
-    builder = LegBuilder("clothoid", kg, sigma, memo=cfg.leg_memo)
+    return kg, sigma, LegBuilder("clothoid", kg, sigma, memo=cfg.leg_memo)
+
+
+def _g2_shortest(uav_id: str, track: _Track, cfg: _Config) -> tuple[_Track | None, str]:
+    """:data:`PH_G2_GUIDE_RULE`'s first candidate: the G2 follower of the shortest CC guides
+    through the track's waypoints; (track, how) or (None, why not)."""
+    _, _, builder = _g2_guide_limits(uav_id, cfg)
     waypoints = _waypoints_of(uav_id, track, cfg)
     legs = tuple(
         builder.build(a, b).path for a, b in zip(waypoints[:-1], waypoints[1:], strict=True)
@@ -761,30 +777,97 @@ def _ph_g2_guide(uav_id: str, track: _Track, cfg: _Config, rnd: int) -> tuple[_T
     out, why = _g2_follower_track(uav_id, shortest, track.added, cfg)
     if out is not None:
         return out, "as the G2 follower of its shortest CC guides"
+    return None, why
+
+
+def _guide_added(
+    added: tuple[_Added, ...], kept: tuple[_Added, ...], repair: str
+) -> tuple[_Added, ...]:
+    """``added`` with the waypoints beyond ``kept`` (those a guide repair placed) saying so:
+    their reasons name the legs of that repair, not the follower's."""
+    note = f" (placed by {repair} repair of PH_G2_GUIDE_RULE's guides)"
+    new = tuple(replace(w, reason=w.reason + note) for w in added if w not in kept)
+    return kept + new
+
+
+def _ph_g2_guide(
+    uav_id: str,
+    track: _Track,
+    cfg: _Config,
+    rnd: int,
+    before: _Track | None = None,
+    shortest_failed: str = "",
+) -> tuple[_Track | None, str]:
+    """:data:`PH_G2_GUIDE_RULE`: the UAV's track re-made as the G2 PH follower of CC guides
+    through its waypoints (:func:`_waypoints_of`), the guides repaired by the clothoid
+    family's own step (ii) at the guides' limits where the follower of the shortest ones
+    is not clear, from those waypoints and from the ones the Dubins family's waypoint
+    repair at the guides' curvature places from the waypoints of ``before`` (the track the
+    PH repair started from), the shortest clear follower kept; (track, how) or (None, why
+    not).  ``shortest_failed``: why the shortest guides' follower failed, when the caller
+    tried it (:func:`_g2_shortest`)."""
+    kg, sigma, builder = _g2_guide_limits(uav_id, cfg)
+    waypoints = _waypoints_of(uav_id, track, cfg)
+    why = shortest_failed
+    if not why:
+        out, why = _g2_shortest(uav_id, track, cfg)
+        if out is not None:
+            return out, why
     tried = [f"the shortest CC guides: {why}"]
-    best: tuple[_Track, str] | None = None
     # The method's own repair; for the curvature method also the waypoint one (as its
     # fallback would), the shorter follower kept.
-    for method in (cfg.repair, "waypoint") if cfg.repair == "curvature" else (cfg.repair,):
-        gcfg = replace(
+    methods = (cfg.repair, "waypoint") if cfg.repair == "curvature" else (cfg.repair,)
+    starts: list[tuple[str, tuple[Pose, ...], tuple[_Added, ...], tuple[str, ...]]] = [
+        ("its waypoints", waypoints, track.added, methods)
+    ]
+    if before is not None:
+        # The Dubins legs are the sharp CC guides' limit (sharpness without bound), so the
+        # Dubins repair's waypoints are where such guides clear the obstacles with the
+        # least detour; the PH repair's added headings may need a loop of a guide.
+        dubins = LegBuilder("dubins", kg, memo=cfg.leg_memo)
+        dcfg = replace(
             cfg,
-            family="clothoid",
-            repair=method,
-            sharpness={**cfg.sharpness, uav_id: sigma},
-            builders={**cfg.builders, uav_id: builder},
+            family="dubins",
+            repair="waypoint",
+            builders={**cfg.builders, uav_id: dubins},
             kappa={**cfg.kappa, uav_id: kg},
             repair_memo=_new_repair_memo(),
         )
-        start = replace(_flyable(uav_id, waypoints, gcfg).track, added=track.added)
-        res = _make_safe(uav_id, start, gcfg, rnd)
-        if not res.cleared:
-            tried.append(f"the {method} repair's guides: {res.reason}")
-            continue
-        out, why2 = _g2_follower_track(uav_id, res.track, res.track.added, cfg)
-        if out is None:
-            tried.append(f"the {method} repair's guides: {why2}")
-        elif best is None or float(out.path.length) < float(best[0].path.length):
-            best = (out, f"as the G2 follower of its CC guides after the {method} repair")
+        dstart = replace(
+            _flyable(uav_id, _waypoints_of(uav_id, before, cfg), dcfg).track, added=before.added
+        )
+        dres = _make_safe(uav_id, dstart, dcfg, rnd)
+        if not dres.cleared:
+            tried.append(f"the Dubins repair: {dres.reason}")
+        elif dres.track.poses != waypoints:
+            # Waypoints of the waypoint algorithm: its clothoid version finishes them.
+            label = "the Dubins repair's waypoints"
+            marked = _guide_added(dres.track.added, before.added, "the Dubins waypoint")
+            starts.append((label, dres.track.poses, marked, ("waypoint",)))
+    best: tuple[_Track, str] | None = None
+    for label, poses, added, repairs in starts:
+        for method in repairs:
+            gcfg = replace(
+                cfg,
+                family="clothoid",
+                repair=method,
+                sharpness={**cfg.sharpness, uav_id: sigma},
+                builders={**cfg.builders, uav_id: builder},
+                kappa={**cfg.kappa, uav_id: kg},
+                repair_memo=_new_repair_memo(),
+            )
+            start = replace(_flyable(uav_id, poses, gcfg).track, added=added)
+            res = _make_safe(uav_id, start, gcfg, rnd)
+            if not res.cleared:
+                tried.append(f"the {method} repair's guides from {label}: {res.reason}")
+                continue
+            marked = _guide_added(res.track.added, added, f"the clothoid {method}")
+            out, why2 = _g2_follower_track(uav_id, res.track, marked, cfg)
+            if out is None:
+                tried.append(f"the {method} repair's guides from {label}: {why2}")
+            elif best is None or float(out.path.length) < float(best[0].path.length):
+                how = f"as the G2 follower of its CC guides after the {method} repair from {label}"
+                best = (out, how)
     if best is None:
         return None, "; ".join(tried)
     return best
@@ -1088,9 +1171,25 @@ def _make_safe(
     if cfg.family != "ph" or not res.cleared or _ph_continuous(res.track, cfg.kappa[uav_id]):
         return res
     # PH_CONTINUITY_RULE: legs only tangent-continuous are no flyable PH path.
+    kappa = cfg.kappa[uav_id]
+    try:
+        # The fit from the default speeds, which the repair made already (remembered).
+        fly = _continuous_chain(res.track.poses, kappa, cfg)
+        fitted = fly.max_curvature_ratio <= 1.0 + FLYABLE_TOLERANCE and fly.continuous(kappa)
+    except ValueError:  # poses no chain can join (a repeated position)
+        fitted = False
+    if not fitted:
+        # PH_G2_GUIDE_RULE: no chain from the default speeds; the closed-form follower of
+        # the shortest CC guides before the re-fits' NLPs.
+        g2, shortest_failed = _g2_shortest(uav_id, res.track, cfg)
+        if g2 is not None:
+            note = f"{uav_id}: re-made curvature-continuous {shortest_failed}"
+            return _Safe(g2, True, "", "; ".join(x for x in (res.note, note) if x))
+    else:
+        shortest_failed = ""
     fit, why = _ph_refit(uav_id, res.track, cfg)
     if fit is None:
-        g2, how = _ph_g2_guide(uav_id, res.track, cfg, rnd)
+        g2, how = _ph_g2_guide(uav_id, res.track, cfg, rnd, track, shortest_failed)
         if g2 is not None:
             note = f"{uav_id}: re-made curvature-continuous {how}"
             return _Safe(g2, True, "", "; ".join(x for x in (res.note, note) if x))
@@ -1575,18 +1674,21 @@ def _stretch_g2_detour_once(
     if not st.exact:
         return None
     curves = tuple(st.legs)
+    peak = max(float(c.max_curvature) for c in curves)
+    gap = _joint_gap(curves)
+    # _ph_continuous's test, on the peak and gap the chain records (measured once).
+    if peak > kappa * (1.0 + FLYABLE_TOLERANCE) or gap > PH_JOINT_RTOL * kappa:
+        return None
     chain = ph_chain.PHChain(
         poses=tuple(st.poses),
         speeds=tuple((float(a), float(b)) for a, b in (c.speeds for c in curves)),
         path=st.path,
-        max_curvature_ratio=max(float(c.max_curvature) for c in curves) / kappa,
-        joint_curvature_gap=_joint_gap(curves),
+        max_curvature_ratio=peak / kappa,
+        joint_curvature_gap=gap,
         cleared=True,
         reason=st.reason,
     )
     out = _Track(tuple(st.poses), curves, st.path, track.added + _added_from(st.added, rnd), chain)
-    if not _ph_continuous(out, kappa):
-        return None
     return out, f"{uav_id}: G2 detour ({st.reason})", ""
 
 
