@@ -10,6 +10,7 @@ those, clearance by dense sampling of positions.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -122,6 +123,9 @@ def test_follower_of_cc_guides_is_g2_flyable_and_through_the_waypoint() -> None:
     cfg = _config()
     out, how = co._ph_g2_guide("U", _track(cfg), cfg, 1)
     assert out is not None, how
+    # Nothing in the way: the shortest guides' follower, no repair.
+    assert how == "as the G2 follower of its shortest CC guides"
+    assert out.added == _track(cfg).added
     curves = list(out.legs)
     _check_g2(curves, POSES[0], POSES[-1], KAPPA)
     # The waypoint is a joint of the follower, passed with its heading as placed.
@@ -246,3 +250,27 @@ def test_g2_detour_pruning_of_bad_base_legs_changes_nothing(on_leg, monkeypatch)
             for c in circles:
                 centre = complex(*c.center)
                 assert np.min(np.abs(_point(q, t) - centre)) >= c.radius + 0.5 - 1e-9
+
+
+@pytest.mark.parametrize(("where", "rho"), [(4, 0.5), (4, 2.0)])
+def test_curvature_method_keeps_the_shorter_of_both_repairs(where: int, rho: float) -> None:
+    """PH_G2_GUIDE_RULE for the curvature method tries its own repair and the waypoint one
+    and keeps the shorter follower: never longer than the waypoint method's own (the same
+    waypoint repair), and clear (dense samples)."""
+    free_cfg = _config()
+    free, _ = co._ph_g2_guide("U", _track(free_cfg), free_cfg, 1)
+    assert free is not None
+    p = _point(free.legs[len(free.legs) // where], np.array([0.5]))[0]
+    r = 0.5
+    obstacle = Circle((float(p.real), float(p.imag)), rho)
+    got = {}
+    for method, ratio in (("waypoint", None), ("curvature", 0.5)):
+        cfg = replace(_config((obstacle,), r), repair=method, curvature_ratio=ratio)
+        out, how = co._ph_g2_guide("U", _track(cfg), cfg, 1)
+        assert out is not None, how
+        _check_g2(list(out.legs), POSES[0], POSES[-1], KAPPA)
+        t = np.linspace(0.0, 1.0, SAMPLES)
+        for q in out.legs:
+            assert np.min(np.abs(_point(q, t) - p)) >= rho + r - 1e-9
+        got[method] = float(out.path.length)
+    assert got["curvature"] <= got["waypoint"]

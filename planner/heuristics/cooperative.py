@@ -699,7 +699,8 @@ def _g2_follower_track(
             return None, f"guide leg {i}: {exc}"
         curves.extend(part)
         poses.extend(joints[1:])
-    peak = max(ph_chain._max_abs_curvature(c) for c in curves)
+    # As _ph_continuous measures it (critical points and guard grid, stops inf).
+    peak = max(float(c.max_curvature) for c in curves)
     if peak > kappa * (1.0 + FLYABLE_TOLERANCE):
         return None, f"its follower reaches {peak / kappa:.9g} kappa_max"
     gap = _joint_gap(curves)
@@ -2810,6 +2811,7 @@ __all__ = [
     "LENGTH_SWAP_RULE",
     "LENGTH_TOLERANCE",
     "PH_CONTINUITY_RULE",
+    "PH_G2_DETOUR_RULE",
     "PH_G2_GUIDE_RULE",
     "REPAIRS",
     "SEPARATION_RULE",

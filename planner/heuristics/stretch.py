@@ -3492,11 +3492,11 @@ class _G2Detour:
     def bad_base(self, j: int) -> bool:
         """Leg ``j``'s base follower exceeds ``kappa_max`` or meets an obstacle (the checks
         of :func:`_g2_accept`, on that leg alone)."""
-        from planner.heuristics import conflicts, ph_chain
+        from planner.heuristics import conflicts
 
         if j not in self._bad:
             curves = self.base(j).curves  # type: ignore[union-attr]
-            peak = max(ph_chain._max_abs_curvature(c) for c in curves)
+            peak = max(float(c.max_curvature) for c in curves)
             self._bad[j] = peak > self.kappa_max * (1.0 + G2_FLYABLE_RTOL) or bool(
                 self.obstacles
                 and conflicts.meets_obstacle(Chain(list(curves)), self.obstacles, self.radius)
@@ -3898,7 +3898,7 @@ def _g2_accept(
     fraction: float,
 ) -> Stretch | None:
     """The G2 detour's stretch when ``found`` is exact, flyable, continuous and clear."""
-    from planner.heuristics import conflicts, ph_chain
+    from planner.heuristics import conflicts
 
     p, split = found
     curves, new_poses = fam.chain(i, split)
@@ -3906,7 +3906,8 @@ def _g2_accept(
     if abs(float(path.length) - target) > STRETCH_TOLERANCE * target:
         return None
     kappa_max = fam.kappa_max
-    peak = max(ph_chain._max_abs_curvature(c) for c in curves)
+    # As the loop's _ph_continuous measures it (critical points and guard grid, stops inf).
+    peak = max(float(c.max_curvature) for c in curves)
     if peak > kappa_max * (1.0 + G2_FLYABLE_RTOL):
         return None
     if _g2_joint_gap(curves) > G2_JOINT_RTOL * kappa_max:
