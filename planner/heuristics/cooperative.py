@@ -349,13 +349,22 @@ PH_CONTINUITY_RULE = (
     "by speeds to the exact length; a UAV for which none of this gives a curvature-"
     "continuous path is not safe (or not stretched), with the reason"
 )
+#: DETOUR_RULE's PH candidates are re-fitted curvature-continuous (three NLPs each,
+#: ~0.1-0.5 s) until this many have failed; then PH_G2_DETOUR_RULE (closed-form guides,
+#: tiny Newton solves) is tried instead of the rest of them (a budget, not a proof: where
+#: the first re-fits fail the others mostly do too: two_uav_polygons' UAV2 ten of ten, the
+#: five-UAV PH plans 70 of 72, together over a minute; two, since two_uav_ph's detour
+#: searched left first and trying every track takes two).  For the same reason a guide
+#: stretch that is not curvature-continuous tries PH_G2_DETOUR_RULE before its re-fit.
+PH_DETOUR_REFITS = 2
 #: Where neither the speeds, the guide nor DETOUR_RULE's waypoint give a PH path of the
 #: target length that is curvature-continuous (a tight path: its shortest legs through a
 #: waypoint loop, or its re-fit through the detour has no continuous chain within kappa_max).
 PH_G2_DETOUR_RULE = (
     "where the speeds give no curvature-continuous PH path of the target length (tried "
     "before a guide stretch that jumps in curvature is re-fitted, and in place of DETOUR_RULE's "
-    "re-fits once two have failed, then given up; for a PH_G2_GUIDE_RULE follower, before "
+    f"re-fits once {PH_DETOUR_REFITS} have failed, then given up; for a PH_G2_GUIDE_RULE "
+    "follower, before "
     "its speeds), every leg is re-made as PH quintics "
     "following the shortest "
     "continuous-curvature (CC) path between its poses (turns at "
@@ -390,16 +399,9 @@ PH_G2_GUIDE_RULE = (
     "poses and end curvatures (curvature-continuous by construction), kept when within "
     "kappa_max (exact peaks), curvature-continuous and clear; such a path is stretched by "
     "PH_G2_DETOUR_RULE through its guides' poses (closed forms and tiny Newton solves), "
-    "else by speeds (keeping continuity), else as any PH path"
+    "else by speeds (keeping continuity), else as any PH path (a stretch that must keep "
+    "some legs as they are, after a separation repair, goes as any PH path's)"
 )
-#: DETOUR_RULE's PH candidates are re-fitted curvature-continuous (three NLPs each,
-#: ~0.1-0.5 s) until this many have failed; then PH_G2_DETOUR_RULE (closed-form guides,
-#: tiny Newton solves) is tried instead of the rest of them (a budget, not a proof: where
-#: the first re-fits fail the others mostly do too: two_uav_polygons' UAV2 ten of ten, the
-#: five-UAV PH plans 70 of 72, together over a minute; two, since two_uav_ph's detour
-#: searched left first and trying every track takes two).  For the same reason a guide
-#: stretch that is not curvature-continuous tries PH_G2_DETOUR_RULE before its re-fit.
-PH_DETOUR_REFITS = 2
 #: Joints count as curvature-continuous when the curvature jumps by at most this times
 #: kappa_max: :data:`planner.heuristics.ph_chain.CONTINUITY_RTOL`, what the chains' Newton
 #: polish guarantees, a thousand times below the verifier's

@@ -232,6 +232,9 @@ PH_GUIDE_RULE = (
 _TWO_PI = 2.0 * math.pi
 #: brentq's smallest allowed relative tolerance: roots to the last few ulps.
 _RTOL = 4.0 * float(np.finfo(float).eps)
+#: brentq's iteration cap: at _RTOL a bracket of any double width needs fewer than ~110
+#: bisection-rate steps, so this is reached only by a non-finite function.
+_BRENT_ITERATIONS = 200
 #: Knobs that may change the leg's word.
 _ANY_WORD = ("shortest", "kappa, any word")
 _HOWS = ("radii", "curvature", "speeds", "guide", "loop", "detour", "none")
@@ -714,7 +717,7 @@ def _brent(
         return g
 
     try:
-        root = brentq(h, lo, hi, xtol=1e-300, rtol=_RTOL, maxiter=200)
+        root = brentq(h, lo, hi, xtol=1e-300, rtol=_RTOL, maxiter=_BRENT_ITERATIONS)
     except _Converged as done:
         yield done.x
         return
@@ -3210,7 +3213,11 @@ G2_HERMITE_ITERATIONS = 40
 #: but spanned by the next part (the last one: by the previous): a sliver's headings differ
 #: by rounding over its length, so its "end curvatures" are noise.
 G2_TINY_PIECE = 1e-3
+#: The G2 Hermite Newton's largest step in a log speed (a factor e**0.5): a full step from
+#: the piece's length may jump to another Hermite branch's basin.
 G2_HERMITE_STEP = 0.5
+#: The G2 Hermite Newton gives up beyond this many e-folds of a speed from the piece's
+#: length (speeds e**6 ~ 400 times the piece: a near-cusp, not the piece's shape).
 G2_HERMITE_SPAN = 6.0
 #: Where along a leg (fraction of its length) the detour's offset starts: the middle, then
 #: the chapter's 0.3 and 0.7 (as DETOUR_RULE).
@@ -3877,7 +3884,9 @@ def _g2_root(
             v = value(lo if f0 == 0.0 else hi)
             return None if v is None else (v[0], v[1])
         try:
-            root = float(brentq(f, lo, hi, xtol=G2_ROOT_XTOL * scale, rtol=_RTOL, maxiter=200))
+            root = float(
+                brentq(f, lo, hi, xtol=G2_ROOT_XTOL * scale, rtol=_RTOL, maxiter=_BRENT_ITERATIONS)
+            )
         except (_Infeasible, RuntimeError):
             return None
         v = value(root)
