@@ -15,6 +15,10 @@ from typing import Any
 
 import numpy as np
 import pytest
+from ph_reference import assert_g2_chain
+from ph_reference import curvature as _kappa
+from ph_reference import heading as _heading
+from ph_reference import points as _point
 
 from planner.curves import ph
 from planner.curves.path import Arc, Chain, Line
@@ -30,60 +34,17 @@ JOINT_RTOL = 1e-9
 FLY_RTOL = 1e-9
 #: Dense samples per quintic for the curvature bound and the clearance.
 SAMPLES = 2001
-#: Gauss-Legendre nodes: ``w**2`` is a polynomial of degree 4, integrated exactly.
-GAUSS = np.polynomial.legendre.leggauss(8)
 #: A waypoint whose heading (a quarter turn off its chords) no PH chain through these poses
 #: bends to curvature-continuously within KAPPA (checked in the test itself).
 POSES = (Pose(0.0, 0.0, 0.0), Pose(12.0, 0.0, 0.5 * math.pi), Pose(24.0, 0.0, 0.0))
 
 
-def _w(c: ph.PHQuintic, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    u = 1.0 - t
-    w = c.w0 * u * u + 2.0 * c.w1 * u * t + c.w2 * t * t
-    dw = 2.0 * ((c.w1 - c.w0) * u + (c.w2 - c.w1) * t)
-    return w, dw
-
-
-def _kappa(c: ph.PHQuintic, t: np.ndarray) -> np.ndarray:
-    w, dw = _w(c, t)
-    d1 = w * w
-    d2 = 2.0 * w * dw
-    return (np.conj(d1) * d2).imag / np.abs(d1) ** 3
-
-
-def _point(c: ph.PHQuintic, t: np.ndarray) -> np.ndarray:
-    x, wts = GAUSS
-    out = []
-    for tt in np.atleast_1d(t):
-        s = 0.5 * tt * (x + 1.0)
-        w, _ = _w(c, s)
-        out.append(c.p0 + 0.5 * tt * np.sum(wts * w * w))
-    return np.array(out)
-
-
-def _heading(c: ph.PHQuintic, t: float) -> float:
-    return float(np.angle(_w(c, np.array([t]))[0][0] ** 2))
-
-
 def _check_g2(curves: list[ph.PHQuintic], start: Pose, end: Pose, kappa: float) -> None:
     """Flyable (dense hodograph samples), G1 and G2 at every joint, from start to end."""
     assert all(isinstance(c, ph.PHQuintic) for c in curves)
-    t = np.linspace(0.0, 1.0, SAMPLES)
-    for c in curves:
-        assert np.max(np.abs(_kappa(c, t))) <= kappa * (1.0 + FLY_RTOL)
-    for a, b in zip(curves[:-1], curves[1:], strict=True):
-        pa = _point(a, np.array([1.0]))[0]
-        assert abs(pa - b.p0) <= 1e-9 * max(1.0, abs(pa))
-        assert abs(math.remainder(_heading(a, 1.0) - _heading(b, 0.0), 2 * math.pi)) <= 1e-9
-        ka = _kappa(a, np.array([1.0]))[0]
-        kb = _kappa(b, np.array([0.0]))[0]
-        assert abs(ka - kb) <= JOINT_RTOL * kappa
-    first, last = curves[0], curves[-1]
-    assert abs(first.p0 - complex(start.x, start.y)) <= 1e-12 * max(1.0, abs(first.p0))
-    pe = _point(last, np.array([1.0]))[0]
-    assert abs(pe - complex(end.x, end.y)) <= 1e-9 * max(1.0, abs(pe))
-    assert abs(math.remainder(_heading(first, 0.0) - start.heading, 2 * math.pi)) <= 1e-9
-    assert abs(math.remainder(_heading(last, 1.0) - end.heading, 2 * math.pi)) <= 1e-9
+    assert_g2_chain(
+        curves, start, end, kappa, joint_rtol=JOINT_RTOL, fly_rtol=FLY_RTOL, samples=SAMPLES
+    )
 
 
 def _config(obstacles: tuple[Circle, ...] = (), radius: float = 0.5) -> co._Config:

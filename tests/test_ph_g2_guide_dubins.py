@@ -14,6 +14,10 @@ import math
 
 import numpy as np
 import pytest
+from ph_reference import assert_g2_chain
+from ph_reference import curvature as _kappa
+from ph_reference import length as _length
+from ph_reference import points as _points
 
 from planner.curves import ph
 from planner.curves.path import Chain
@@ -29,47 +33,11 @@ JOINT_RTOL = 1e-9
 FLY_RTOL = 1e-9
 #: Dense samples per quintic for the curvature bound and the clearance.
 SAMPLES = 2001
-#: Gauss-Legendre nodes: ``|w|**2`` and ``w**2`` are polynomials of degree 4 (exact).
-GAUSS = np.polynomial.legendre.leggauss(8)
 #: Relative agreement of a length integrated here with the one the code reports.
 LENGTH_RTOL = 1e-9
 #: The UAV's own poses and the safety radius of the constructed cases.
 A, B = Pose(0.0, 0.0, 0.0), Pose(40.0, 0.0, 0.0)
 RADIUS = 0.5
-
-
-def _w(c: ph.PHQuintic, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    u = 1.0 - t
-    w = c.w0 * u * u + 2.0 * c.w1 * u * t + c.w2 * t * t
-    dw = 2.0 * ((c.w1 - c.w0) * u + (c.w2 - c.w1) * t)
-    return w, dw
-
-
-def _kappa(c: ph.PHQuintic, t: np.ndarray) -> np.ndarray:
-    w, dw = _w(c, t)
-    d1 = w * w
-    d2 = 2.0 * w * dw
-    return (np.conj(d1) * d2).imag / np.abs(d1) ** 3
-
-
-def _points(c: ph.PHQuintic, t: np.ndarray) -> np.ndarray:
-    x, wts = GAUSS
-    out = []
-    for tt in np.atleast_1d(t):
-        s = 0.5 * tt * (x + 1.0)
-        w, _ = _w(c, s)
-        out.append(c.p0 + 0.5 * tt * np.sum(wts * w * w))
-    return np.array(out)
-
-
-def _length(c: ph.PHQuintic) -> float:
-    x, wts = GAUSS
-    w, _ = _w(c, 0.5 * (x + 1.0))
-    return float(0.5 * np.sum(wts * np.abs(w) ** 2))
-
-
-def _heading(c: ph.PHQuintic, t: float) -> float:
-    return float(np.angle(_w(c, np.array([t]))[0][0] ** 2))
 
 
 def _check_g2_clear(curves, start: Pose, end: Pose, circles) -> float:
@@ -83,18 +51,9 @@ def _check_g2_clear(curves, start: Pose, end: Pose, circles) -> float:
         for circle in circles:
             centre = complex(*circle.center)
             assert np.min(np.abs(p - centre)) >= circle.radius + RADIUS - 1e-9
-    for a, b in zip(curves[:-1], curves[1:], strict=True):
-        pa = _points(a, np.array([1.0]))[0]
-        assert abs(pa - b.p0) <= 1e-9 * max(1.0, abs(pa))
-        assert abs(math.remainder(_heading(a, 1.0) - _heading(b, 0.0), 2 * math.pi)) <= 1e-9
-        ka = _kappa(a, np.array([1.0]))[0]
-        kb = _kappa(b, np.array([0.0]))[0]
-        assert abs(ka - kb) <= JOINT_RTOL * KAPPA
-    assert abs(curves[0].p0 - complex(start.x, start.y)) <= 1e-12
-    pe = _points(curves[-1], np.array([1.0]))[0]
-    assert abs(pe - complex(end.x, end.y)) <= 1e-9 * max(1.0, abs(pe))
-    assert abs(math.remainder(_heading(curves[0], 0.0) - start.heading, 2 * math.pi)) <= 1e-9
-    assert abs(math.remainder(_heading(curves[-1], 1.0) - end.heading, 2 * math.pi)) <= 1e-9
+    assert_g2_chain(
+        curves, start, end, KAPPA, joint_rtol=JOINT_RTOL, fly_rtol=FLY_RTOL, samples=SAMPLES
+    )
     return math.fsum(_length(c) for c in curves)
 
 

@@ -13,6 +13,10 @@ import math
 
 import numpy as np
 import pytest
+from ph_reference import assert_g2_chain
+from ph_reference import curvature as _kappa
+from ph_reference import length as _length
+from ph_reference import points as _point
 
 from planner.curves import clothoid, ph
 from planner.geometry import Circle, Pose
@@ -27,42 +31,6 @@ FLY_RTOL = 1e-9
 LENGTH_RTOL = 1e-9
 #: Dense samples per quintic for the curvature bound and the clearance.
 SAMPLES = 2001
-#: Gauss-Legendre nodes: |r'| = |w|**2 is a polynomial of degree 4, integrated exactly.
-GAUSS = np.polynomial.legendre.leggauss(8)
-
-
-def _w(c: ph.PHQuintic, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The preimage ``w(t)`` and ``w'(t)`` from its quadratic Bernstein coefficients."""
-    u = 1.0 - t
-    w = c.w0 * u * u + 2.0 * c.w1 * u * t + c.w2 * t * t
-    dw = 2.0 * ((c.w1 - c.w0) * u + (c.w2 - c.w1) * t)
-    return w, dw
-
-
-def _kappa(c: ph.PHQuintic, t: np.ndarray) -> np.ndarray:
-    """Curvature ``Im(conj(r') r'') / |r'|**3`` with ``r' = w**2``, ``r'' = 2 w w'``."""
-    w, dw = _w(c, t)
-    d1 = w * w
-    d2 = 2.0 * w * dw
-    return (np.conj(d1) * d2).imag / np.abs(d1) ** 3
-
-
-def _length(c: ph.PHQuintic) -> float:
-    x, wts = GAUSS
-    t = 0.5 * (x + 1.0)
-    w, _ = _w(c, t)
-    return float(0.5 * np.sum(wts * np.abs(w) ** 2))
-
-
-def _point(c: ph.PHQuintic, t: np.ndarray) -> np.ndarray:
-    """Positions by integrating the hodograph (Gauss-Legendre on [0, t], exact)."""
-    x, wts = GAUSS
-    out = []
-    for tt in np.atleast_1d(t):
-        s = 0.5 * tt * (x + 1.0)
-        w, _ = _w(c, s)
-        out.append(c.p0 + 0.5 * tt * np.sum(wts * w * w))
-    return np.array(out)
 
 
 def _check_g2_path(st: stretch.Stretch, start: Pose, end: Pose, target: float) -> None:
@@ -72,28 +40,10 @@ def _check_g2_path(st: stretch.Stretch, start: Pose, end: Pose, target: float) -
     # Exact length, independently.
     total = math.fsum(_length(c) for c in curves)
     assert abs(total - target) <= LENGTH_RTOL * target
-    t = np.linspace(0.0, 1.0, SAMPLES)
-    for c in curves:
-        assert np.max(np.abs(_kappa(c, t))) <= KAPPA * (1.0 + FLY_RTOL)
-    # Positions, headings and curvature continuous at every joint.
-    for a, b in zip(curves[:-1], curves[1:], strict=True):
-        pa = _point(a, np.array([1.0]))[0]
-        assert abs(pa - b.p0) <= 1e-9 * max(1.0, abs(pa))
-        ha = np.angle(_w(a, np.array([1.0]))[0][0] ** 2)
-        hb = np.angle(_w(b, np.array([0.0]))[0][0] ** 2)
-        assert abs(math.remainder(ha - hb, 2 * math.pi)) <= 1e-9
-        ka = _kappa(a, np.array([1.0]))[0]
-        kb = _kappa(b, np.array([0.0]))[0]
-        assert abs(ka - kb) <= JOINT_RTOL * KAPPA
-    # The UAV's own start and end poses.
-    first, last = curves[0], curves[-1]
-    assert abs(first.p0 - complex(start.x, start.y)) <= 1e-12 * max(1.0, abs(first.p0))
-    pe = _point(last, np.array([1.0]))[0]
-    assert abs(pe - complex(end.x, end.y)) <= 1e-9 * max(1.0, abs(pe))
-    h0 = np.angle(_w(first, np.array([0.0]))[0][0] ** 2)
-    h1 = np.angle(_w(last, np.array([1.0]))[0][0] ** 2)
-    assert abs(math.remainder(h0 - start.heading, 2 * math.pi)) <= 1e-9
-    assert abs(math.remainder(h1 - end.heading, 2 * math.pi)) <= 1e-9
+    # Flyable, curvature-continuous, from the UAV's own start to its end pose.
+    assert_g2_chain(
+        curves, start, end, KAPPA, joint_rtol=JOINT_RTOL, fly_rtol=FLY_RTOL, samples=SAMPLES
+    )
     # The detour waypoint is one of the poses, at the index it says.
     (added,) = st.added
     assert added.kind == "length"
