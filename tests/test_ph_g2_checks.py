@@ -13,12 +13,12 @@ import math
 
 import numpy as np
 import pytest
+from one_uav_config import one_ph_uav_config
 
 from planner.curves import clothoid, ph
 from planner.curves.path import Arc, Chain, Line
 from planner.geometry import Circle, Pose
 from planner.heuristics import conflicts, cooperative, stretch
-from planner.heuristics.legs import LegBuilder
 from planner.safety import CLEARANCE_TOLERANCE, obstacle_conflicts
 
 KAPPA = 0.5
@@ -127,19 +127,7 @@ def _guide_track(legs: tuple, poses: tuple) -> cooperative._Track:  # noqa: ANN0
 
 
 def _cfg(kappa: float) -> cooperative._Config:
-    return cooperative._Config(
-        family="ph",
-        repair="waypoint",
-        max_rounds=1,
-        curvature_ratio=None,
-        sharpness={},
-        obstacles=(),
-        builders={"U": LegBuilder("ph", kappa)},
-        kappa={"U": kappa},
-        radius={"U": 0.5},
-        speed={"U": 1.0},
-        equalise=True,
-    )
+    return one_ph_uav_config(kappa)
 
 
 def test_follower_track_rejects_a_follower_beyond_kappa_max() -> None:

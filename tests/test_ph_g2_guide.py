@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from one_uav_config import one_ph_uav_config
 from ph_reference import assert_g2_chain
 from ph_reference import curvature as _kappa
 from ph_reference import heading as _heading
@@ -25,7 +26,6 @@ from planner.curves.path import Arc, Chain, Line
 from planner.geometry import Circle, Pose
 from planner.heuristics import cooperative as co
 from planner.heuristics import ph_chain, stretch
-from planner.heuristics.legs import LegBuilder
 
 KAPPA = 0.5
 #: Joints must match to this share of kappa_max (the loop's PH_JOINT_RTOL).
@@ -48,21 +48,7 @@ def _check_g2(curves: list[ph.PHQuintic], start: Pose, end: Pose, kappa: float) 
 
 
 def _config(obstacles: tuple[Circle, ...] = (), radius: float = 0.5) -> co._Config:
-    cfg = co._Config(
-        family="ph",
-        repair="waypoint",
-        max_rounds=1,
-        curvature_ratio=None,
-        sharpness={},
-        obstacles=obstacles,
-        builders={"U": LegBuilder("ph", KAPPA)},
-        kappa={"U": KAPPA},
-        radius={"U": radius},
-        speed={"U": 1.0},
-        equalise=True,
-    )
-    cfg.own_poses["U"] = (POSES[0], POSES[-1])
-    return cfg
+    return one_ph_uav_config(KAPPA, obstacles, radius, (POSES[0], POSES[-1]))
 
 
 def _track(cfg: co._Config) -> co._Track:

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+from one_uav_config import one_ph_uav_config
 from ph_reference import assert_g2_chain
 from ph_reference import curvature as _kappa
 from ph_reference import length as _length
@@ -24,7 +25,6 @@ from planner.curves.path import Chain
 from planner.geometry import Circle, Pose
 from planner.heuristics import cooperative as co
 from planner.heuristics import ph_chain
-from planner.heuristics.legs import LegBuilder
 
 KAPPA = 0.5
 #: Joints must match to this share of kappa_max (the loop's PH_JOINT_RTOL).
@@ -58,21 +58,7 @@ def _check_g2_clear(curves, start: Pose, end: Pose, circles) -> float:
 
 
 def _config(circles) -> co._Config:
-    cfg = co._Config(
-        family="ph",
-        repair="waypoint",
-        max_rounds=1,
-        curvature_ratio=None,
-        sharpness={},
-        obstacles=tuple(circles),
-        builders={"U": LegBuilder("ph", KAPPA)},
-        kappa={"U": KAPPA},
-        radius={"U": RADIUS},
-        speed={"U": 1.0},
-        equalise=True,
-    )
-    cfg.own_poses["U"] = (A, B)
-    return cfg
+    return one_ph_uav_config(KAPPA, circles, RADIUS, (A, B))
 
 
 def _track(poses, added=()) -> co._Track:
