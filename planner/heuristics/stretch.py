@@ -3541,13 +3541,11 @@ class _G2Detour:
 
 
 def _g2_joint_gap(curves: Sequence[Any]) -> float:
-    """The largest curvature jump between consecutive quintics (from their preimages)."""
-    gap = 0.0
-    for a, b in zip(curves[:-1], curves[1:], strict=True):
-        ka = -4.0 * (a.w2.conjugate() * a.w1).imag / abs(a.w2) ** 4
-        kb = 4.0 * (b.w0.conjugate() * b.w1).imag / abs(b.w0) ** 4
-        gap = max(gap, abs(ka - kb))
-    return gap
+    """The largest curvature jump between consecutive quintics: the verifier's arithmetic
+    (:func:`planner.safety.joint_curvatures`), 0.0 for one quintic."""
+    from planner.safety import joint_curvatures
+
+    return max((abs(kb - ka) for ka, kb in joint_curvatures(list(curves))), default=0.0)
 
 
 def ph_g2_detour(
