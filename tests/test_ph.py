@@ -216,6 +216,26 @@ def test_parameter_at_converges_tightly() -> None:
     assert np.max(err) <= 1e-13
 
 
+def test_parameter_at_the_ends_is_exact_without_the_table() -> None:
+    # S(0) = 0 and S(1) = length: the ends map to t = 0 and 1 exactly, and a query of the
+    # ends alone (the joint-curvature checks) builds no arc-length table.
+    for start, end, speeds in HERMITE_CASES:
+        for curve in ph.quintic_hermite_solutions(start, end, speeds):
+            t = curve.parameter_at([curve.length, 0.0, curve.length])
+            assert t.tolist() == [1.0, 0.0, 1.0]
+            assert "_arc_length_table" not in curve.__dict__
+            # Its arc length there is the length, to the residual Newton stops at.
+            assert abs(float(curve.arc_length([1.0])[0]) - curve.length) <= 1e-13 * curve.length
+            k = curve.curvature([0.0, curve.length])
+            assert k.tolist() == curve.curvature_at([0.0, 1.0]).tolist()
+            # An interior point among them is found by Newton as before.
+            s = np.array([0.0, 0.5 * curve.length, curve.length])
+            tt = curve.parameter_at(s)
+            assert tt[0] == 0.0 and 0.0 < tt[1] < 1.0
+            err = abs(float(curve.arc_length(tt[1:2])[0]) - s[1])
+            assert err <= 1e-13 * curve.length
+
+
 def test_straight_line_case() -> None:
     start = Pose(1.0, 2.0, 0.7)
     end = Pose(1.0 + 10 * math.cos(0.7), 2.0 + 10 * math.sin(0.7), 0.7)

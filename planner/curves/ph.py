@@ -206,6 +206,11 @@ def _inverse_arc_length(curve: Any, s: ArrayLike) -> np.ndarray:
     ``S`` resolves) or a step of :data:`~planner.curves.bezier.PARAMETER_TOL`.
     """
     ss = as_arc_lengths(s, curve.length)
+    # The ends are exact (S(0) = 0, S(1) = length) and the joint checks ask only for them:
+    # no arc-length table is built for a curve queried there alone.
+    length = float(curve.length)
+    if ss.size and np.all((ss == 0.0) | (ss == length)):
+        return np.where(ss == 0.0, 0.0, 1.0)
     t_table, s_table = curve._arc_length_table
     arc = curve.arc_length_coefficients
     speed = curve.speed_coefficients
