@@ -689,7 +689,7 @@ def _g2_follower_track(
     :func:`planner.heuristics.stretch.ph_g2_follower`, checked exactly: within kappa_max
     (exact peaks), curvature-continuous (:data:`PH_JOINT_RTOL`) and clear; (track, "") or
     (None, why not)."""
-    from planner.heuristics import ph_chain, stretch
+    from planner.heuristics import stretch
 
     kappa = cfg.kappa[uav_id]
     curves: list[Any] = []
@@ -701,16 +701,31 @@ def _g2_follower_track(
             return None, f"guide leg {i}: {exc}"
         curves.extend(part)
         poses.extend(joints[1:])
-    # As _ph_continuous measures it (critical points and guard grid, stops inf).
-    peak = max(float(c.max_curvature) for c in curves)
-    if peak > kappa * (1.0 + FLYABLE_TOLERANCE):
-        return None, f"its follower reaches {peak / kappa:.9g} kappa_max"
-    gap = _joint_gap(curves)
-    if gap > PH_JOINT_RTOL * kappa:
-        return None, f"its follower jumps by {gap / kappa:.3g} kappa_max at a joint"
     path = _chain(curves)
+    chain, why = _g2_chain(curves, poses, path, kappa, "the G2 follower of a CC guide")
+    if chain is None:
+        return None, f"its follower {why}"
     if _meets_obstacle(uav_id, path, cfg):
         return None, "its follower meets an obstacle"
+    return _Track(tuple(poses), tuple(curves), path, added, chain, guide.poses), ""
+
+
+def _g2_chain(
+    curves: Sequence[Any], poses: Sequence[Pose], path: Any, kappa: float, reason: str
+) -> tuple[Any, str]:
+    """The :class:`~planner.heuristics.ph_chain.PHChain` of G2 PH quintics ``curves`` (their
+    joints ``poses``, chained as ``path``, cleared by the caller) when they pass
+    :func:`_ph_continuous`'s test (exact peaks: critical points and guard grid, a stop
+    infinite; joints to :data:`PH_JOINT_RTOL`), measured once for the chain's record;
+    (chain, "") or (None, what fails)."""
+    from planner.heuristics import ph_chain
+
+    peak = max(float(c.max_curvature) for c in curves)
+    if peak > kappa * (1.0 + FLYABLE_TOLERANCE):
+        return None, f"reaches {peak / kappa:.9g} kappa_max"
+    gap = _joint_gap(curves)
+    if gap > PH_JOINT_RTOL * kappa:
+        return None, f"jumps by {gap / kappa:.3g} kappa_max at a joint"
     chain = ph_chain.PHChain(
         poses=tuple(poses),
         speeds=tuple((float(a), float(b)) for a, b in (c.speeds for c in curves)),
@@ -718,9 +733,9 @@ def _g2_follower_track(
         max_curvature_ratio=peak / kappa,
         joint_curvature_gap=gap,
         cleared=True,
-        reason="the G2 follower of a CC guide",
+        reason=reason,
     )
-    return _Track(tuple(poses), tuple(curves), path, added, chain, guide.poses), ""
+    return chain, ""
 
 
 def _g2_legs(track: _Track) -> tuple[Any, ...]:
@@ -1661,7 +1676,7 @@ def _stretch_g2_detour_once(
     uav_id: str, track: _Track, target: float, cfg: _Config, rnd: int
 ) -> tuple[_Track, str, str] | None:
     """:func:`_stretch_g2_detour`, computed."""
-    from planner.heuristics import ph_chain, stretch
+    from planner.heuristics import stretch
 
     kappa = cfg.kappa[uav_id]
     st = stretch.ph_g2_detour(
@@ -1677,20 +1692,9 @@ def _stretch_g2_detour_once(
     if not st.exact:
         return None
     curves = tuple(st.legs)
-    peak = max(float(c.max_curvature) for c in curves)
-    gap = _joint_gap(curves)
-    # _ph_continuous's test, on the peak and gap the chain records (measured once).
-    if peak > kappa * (1.0 + FLYABLE_TOLERANCE) or gap > PH_JOINT_RTOL * kappa:
+    chain, _ = _g2_chain(curves, st.poses, st.path, kappa, st.reason)
+    if chain is None:
         return None
-    chain = ph_chain.PHChain(
-        poses=tuple(st.poses),
-        speeds=tuple((float(a), float(b)) for a, b in (c.speeds for c in curves)),
-        path=st.path,
-        max_curvature_ratio=peak / kappa,
-        joint_curvature_gap=gap,
-        cleared=True,
-        reason=st.reason,
-    )
     out = _Track(tuple(st.poses), curves, st.path, track.added + _added_from(st.added, rnd), chain)
     return out, f"{uav_id}: G2 detour ({st.reason})", ""
 
